@@ -1,0 +1,14 @@
+"""Physics and control laws of the MAMR, pure Python on the standard library.
+
+This package is bundled into the FMUs; it must import in a bare interpreter.
+"""
+
+from .controller import PHASE_DESCRIPTION, Phase, SmcController, format_waypoints, parse_waypoints, wrap_angle
+from .params import ControllerParams, ParameterError, PlantParams
+from .plant import Plant, motor_force
+
+__all__ = [
+    "ControllerParams", "ParameterError", "PHASE_DESCRIPTION", "Phase", "Plant",
+    "PlantParams", "SmcController", "format_waypoints", "motor_force",
+    "parse_waypoints", "wrap_angle",
+]

@@ -1,0 +1,331 @@
+"""Sliding mode parking controller of the MAMR (paper Section 3).
+
+Per waypoint (leg) the controller runs the paper's phases in order:
+
+    REACH_S1  pivot about one brake until the heading points at the target
+    SLIDE_S1  drive along the frozen line S1, brakes switched by sgn(S1)
+    REACH_S2  pivot about one brake to the final heading
+    STOP_S2   slide on S2 (brakes by sgn(S2)) under the stopping law
+    PARKED    F_d = 0, both brakes on
+
+The controller sees only the measured pose and estimates rates by finite
+differences over the communication step.  docs/controller.md explains the
+choices the paper leaves open (stop point on S1, line of sight, halting).
+"""
+
+import enum
+import math
+
+from .params import ControllerParams
+
+_PI = math.pi
+
+
+class Phase(enum.IntEnum):
+    """Phase of the parking state machine (the ``phase`` output of the FMU)."""
+
+    INIT = 0
+    REACH_S1 = 1
+    SLIDE_S1 = 2
+    REACH_S2 = 3
+    STOP_S2 = 4
+    PARKED = 5
+
+
+PHASE_DESCRIPTION = "; ".join(f"{p.value}={p.name}" for p in Phase)
+
+
+def wrap_angle(a):
+    """Wrap an angle to (-pi, pi]."""
+    a = math.fmod(a + _PI, 2.0 * _PI)
+    if a <= 0.0:
+        a += 2.0 * _PI
+    return a - _PI
+
+
+def _sgn(v):
+    return 1.0 if v >= 0.0 else -1.0
+
+
+def _clamp(v, lo, hi):
+    return lo if v < lo else hi if v > hi else v
+
+
+_DIRECTIONS = {"": 0, "auto": 0, "f": 1, "fwd": 1, "forward": 1, "+1": 1, "1": 1,
+               "b": -1, "back": -1, "backward": -1, "-1": -1}
+
+
+def parse_waypoints(text):
+    """Parse ``"x,y,deg[,dir];..."`` (metres, degrees) into waypoints.
+
+    ``dir`` is ``fwd``, ``back`` or omitted (chosen from where the target lies).
+    Returns a list of ``(x, y, theta_rad, direction)`` with direction in {-1, 0, 1}.
+    """
+    points = []
+    for k, item in enumerate(p for p in text.replace(" ", "").split(";") if p):
+        parts = item.split(",")
+        if len(parts) not in (3, 4):
+            raise ValueError(f"waypoint {k + 1} '{item}' must be x,y,deg or x,y,deg,fwd|back")
+        try:
+            x, y, deg = (float(v) for v in parts[:3])
+        except ValueError:
+            raise ValueError(f"waypoint {k + 1} '{item}' has a value that is not a number") from None
+        if not all(math.isfinite(v) for v in (x, y, deg)):
+            raise ValueError(f"waypoint {k + 1} '{item}' must be finite")
+        direction = parts[3].lower() if len(parts) == 4 else ""
+        if direction not in _DIRECTIONS:
+            raise ValueError(f"waypoint {k + 1} direction '{parts[3]}' must be fwd or back")
+        points.append((x, y, math.radians(deg), _DIRECTIONS[direction]))
+    return points
+
+
+def format_waypoints(points):
+    """Inverse of :func:`parse_waypoints`."""
+    names = {0: "", 1: ",fwd", -1: ",back"}
+    return ";".join(f"{x:.17g},{y:.17g},{math.degrees(t):.17g}{names[d]}"
+                    for x, y, t, d in points)
+
+
+class SmcController:
+    """The parking state machine.
+
+    Parameters
+    ----------
+    params : ControllerParams
+        Gains and thresholds.
+    waypoints : list of (x, y, theta, direction)
+        Targets in order (metres, radians); see :func:`parse_waypoints`.
+    """
+
+    def __init__(self, params=None, waypoints=((2.0, 0.0, 0.0, 0),)):
+        self.params = params if params is not None else ControllerParams()
+        if not waypoints:
+            raise ValueError("the controller needs at least one waypoint")
+        self.waypoints = [tuple(w) for w in waypoints]
+        self.reset()
+
+    def reset(self):
+        """Back to the start of the first leg, no rate history."""
+        self.phase = Phase.INIT
+        self.waypoint = 0
+        self.parked = False
+        self.F_d = 0.0
+        self.brake_left = True
+        self.brake_right = True
+        self.S = 0.0
+        self._prev_pose = None
+        self._u = 0.0          # estimated forward speed [m/s]
+        self._om = 0.0         # estimated yaw rate [rad/s]
+        self._e_prev = None
+        self._dt = 0.0
+        self._sigma = 1.0      # direction of travel of the leg (+1 forward)
+        self._pivot = 0.0      # +1 left brake, -1 right brake
+        self._line = None      # (psi, x, y) of the frozen S1 line
+        self._s_pivot = 0.0    # stop position on S1 along its heading axis
+        self._halting = False
+        self._hold_until = 0.0
+
+    # state save/restore (all internal state, plain values)
+    def get_state(self):
+        """All internal state as a dict of plain values."""
+        return {k: (int(v) if isinstance(v, Phase) else v) for k, v in self.__dict__.items()
+                if k not in ("params", "waypoints")}
+
+    def set_state(self, state):
+        """Restore a dict from :meth:`get_state`."""
+        for k, v in state.items():
+            setattr(self, k, tuple(v) if isinstance(v, list) else v)
+        self.phase = Phase(self.phase)
+
+    @property
+    def target(self):
+        """The active waypoint (x, y, theta, direction)."""
+        return self.waypoints[min(self.waypoint, len(self.waypoints) - 1)]
+
+    def update(self, t, x, y, theta, dt):
+        """Take the pose measured at time ``t``; set the commands for [t, t + dt].
+
+        Returns ``(F_d, brake_left, brake_right)``.
+        """
+        for name, v in (("x", x), ("y", y), ("theta", theta)):
+            if not math.isfinite(v):
+                raise ValueError(f"measured {name} must be finite (got {v!r})")
+        self._dt = dt
+        self._estimate_rates(x, y, theta, dt)
+        if self.phase == Phase.INIT:
+            self._begin_leg(x, y, theta)
+        for _ in range(6):
+            handler = _HANDLERS[self.phase]
+            if handler(self, t, x, y, theta):
+                break
+        return self.F_d, self.brake_left, self.brake_right
+
+    # ------------------------------------------------------------------ helpers
+    def _estimate_rates(self, x, y, th, dt):
+        prev = self._prev_pose
+        self._prev_pose = (x, y, th)
+        if prev is None or dt <= 0.0:
+            return
+        px, py, pth = prev
+        dth = wrap_angle(th - pth)
+        mid = pth + 0.5 * dth
+        u = ((x - px) * math.cos(mid) + (y - py) * math.sin(mid)) / dt
+        om = dth / dt
+        tau = self.params.rate_filter
+        a = dt / (tau + dt) if tau > 0.0 else 1.0
+        self._u += a * (u - self._u)
+        self._om += a * (om - self._om)
+
+    def _error_rate(self, e):
+        prev = self._e_prev
+        self._e_prev = e
+        if prev is None or self._dt <= 0.0:
+            return -self._om
+        return wrap_angle(e - prev) / self._dt
+
+    def _enter(self, phase):
+        self.phase = phase
+        self._e_prev = None
+        self._halting = False
+
+    def _stopped(self):
+        return abs(self._u) < self.params.v_stop and abs(self._om) < self.params.rate_tol
+
+    def _set(self, F, left, right, S):
+        self.F_d, self.brake_left, self.brake_right, self.S = F, left, right, S
+
+    def _bounded(self, F, lo, hi):
+        mag = _clamp(abs(F), lo, hi)
+        return mag if F >= 0.0 else -mag
+
+    def _begin_leg(self, x, y, th):
+        p = self.params
+        xf, yf, thf, direction = self.target
+        dx, dy = xf - x, yf - y
+        lateral = -math.sin(thf) * dx + math.cos(thf) * dy
+        along = math.cos(thf) * dx + math.sin(thf) * dy
+        on_final_line = abs(lateral) < p.line_tol
+        if on_final_line:
+            self._sigma = float(direction) if direction else _sgn(along)
+            self._enter(Phase.REACH_S2)
+        else:
+            bearing = math.atan2(dy, dx)
+            self._sigma = float(direction) if direction else _sgn(math.cos(bearing - th))
+            self._enter(Phase.REACH_S1)
+        self._pivot = 0.0
+
+    def _pivot_force(self, e, edot):
+        p = self.params
+        if self._pivot == 0.0:
+            self._pivot = self._sigma * _sgn(e)
+        # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side
+        F = self._pivot * (p.Kp * e + p.Kd * edot)
+        return self._bounded(F, p.F_min, p.F_reach_max)
+
+    def _drive(self, dist, S):
+        """Sliding along a surface toward a stop point ``dist`` ahead."""
+        p = self.params
+        sigma = self._sigma
+        v = sigma * self._u
+        if not self._halting and dist - max(v, 0.0) * v / (2.0 * p.a_halt) <= p.halt_margin:
+            self._halting = True
+        if self._halting:
+            self._set(0.0, True, True, S)
+            return self._stopped()
+        left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
+        F = _clamp(p.F_slide + p.K1 * dist - p.K2 * v, p.F_min, p.F_max)
+        self._set(sigma * F, left, not left, S)
+        return False
+
+    # ------------------------------------------------------------------ phases
+    def _reach_s1(self, t, x, y, th):
+        p = self.params
+        xf, yf, thf, _ = self.target
+        psi = math.atan2(yf - y, xf - x) + (0.0 if self._sigma > 0.0 else _PI)
+        e = wrap_angle(psi - th)
+        edot = self._error_rate(e)
+        if abs(e) < p.heading_tol and abs(self._om) < p.rate_tol:
+            psi = wrap_angle(psi)
+            self._line = (psi, xf, yf)
+            delta = wrap_angle(psi - thf)
+            # CoM lands on the final line after pivoting about the wheel at y_p
+            y_p = -self._sigma * p.b * _sgn(delta)
+            self._s_pivot = -p.alpha + y_p * math.tan(0.5 * delta)
+            self._enter(Phase.SLIDE_S1)
+            return False
+        F = self._pivot_force(e, edot)
+        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda1 * e)
+        return True
+
+    def _slide_s1(self, t, x, y, th):
+        p = self.params
+        psi, xt, yt = self._line
+        c, s = math.cos(psi), math.sin(psi)
+        rx, ry = x - xt, y - yt
+        along = c * rx + s * ry
+        lateral = -s * rx + c * ry
+        e = wrap_angle(psi - self._sigma * math.atan(lateral / p.lookahead) - th)
+        edot = self._error_rate(e)
+        S = edot + p.lambda1 * e
+        if self._drive(self._sigma * (self._s_pivot - along), S):
+            self._enter(Phase.REACH_S2)
+            self._pivot = 0.0
+            return False
+        return True
+
+    def _reach_s2(self, t, x, y, th):
+        p = self.params
+        e = wrap_angle(self.target[2] - th)
+        edot = self._error_rate(e)
+        if abs(e) < p.heading_tol and abs(self._om) < p.rate_tol:
+            xf, yf, thf, _ = self.target
+            e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
+            self._sigma = -_sgn(e_c) if abs(e_c) > p.position_tol else self._sigma
+            self._enter(Phase.STOP_S2)
+            return False
+        F = self._pivot_force(e, edot)
+        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda2 * e)
+        return True
+
+    def _stop_s2(self, t, x, y, th):
+        p = self.params
+        xf, yf, thf, _ = self.target
+        e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
+        e = wrap_angle(thf - th)
+        edot = self._error_rate(e)
+        S = edot + p.lambda2 * e
+        if not self._drive(-self._sigma * e_c, S):
+            return True
+        # halted: accept, correct the heading, or slide again
+        if abs(e_c) <= p.position_tol and abs(e) <= p.park_heading_tol:
+            self._arrive(t)
+        elif abs(e) > p.park_heading_tol:
+            self._enter(Phase.REACH_S2)
+            self._pivot = 0.0
+        else:
+            self._sigma = -_sgn(e_c)
+            self._enter(Phase.STOP_S2)
+        return False
+
+    def _arrive(self, t):
+        self._enter(Phase.PARKED)
+        if self.waypoint >= len(self.waypoints) - 1:
+            self.parked = True
+        self._hold_until = t + self.params.hold_time
+
+    def _parked(self, t, x, y, th):
+        self._set(0.0, True, True, 0.0)
+        if not self.parked and t >= self._hold_until - 1e-12:
+            self.waypoint += 1
+            self._begin_leg(x, y, th)
+            return False
+        return True
+
+
+_HANDLERS = {
+    Phase.REACH_S1: SmcController._reach_s1,
+    Phase.SLIDE_S1: SmcController._slide_s1,
+    Phase.REACH_S2: SmcController._reach_s2,
+    Phase.STOP_S2: SmcController._stop_s2,
+    Phase.PARKED: SmcController._parked,
+}

@@ -1,0 +1,172 @@
+"""Parameters of the MAMR plant and of the SMC controller (PHYSICS.md defaults)."""
+
+import math
+from dataclasses import dataclass, fields
+
+
+class ParameterError(ValueError):
+    """A model or controller parameter has a value the model cannot use."""
+
+
+def _check(name, value, ok, what):
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ParameterError(f"parameter {name} must be a finite number (got {value!r})")
+    if not ok(value):
+        raise ParameterError(f"parameter {name} must be {what} (got {value!r})")
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the robot.
+
+    Parameters
+    ----------
+    m : float
+        Total mass [kg].
+    I : float
+        Yaw inertia about the centre of mass [kg m^2].
+    alpha : float
+        Body x coordinate of the braked-wheel axle [m] (negative: behind the CoM).
+    b : float
+        Half track [m]; Brake 1 (left) at y_r = +b, Brake 2 (right) at y_r = -b.
+    mu_k, mu_s : float
+        Kinetic and static friction coefficients of a braked wheel.
+    g : float
+        Gravity [m/s^2].
+    F_max : float
+        Drive-force saturation [N].
+    F_deadzone : float
+        Commands with smaller magnitude give no force [N].
+    substep : float
+        Largest integration substep [s].
+    """
+
+    m: float = 3.0
+    I: float = 0.05
+    alpha: float = -0.10
+    b: float = 0.12
+    mu_k: float = 0.7
+    mu_s: float = 0.9
+    g: float = 9.81
+    F_max: float = 15.0
+    F_deadzone: float = 1.5
+    substep: float = 1e-3
+
+    def __post_init__(self):
+        positive = (lambda v: v > 0, "positive")
+        nonneg = (lambda v: v >= 0, "zero or positive")
+        rules = {
+            "m": positive, "I": positive, "b": positive, "g": positive,
+            "F_max": positive, "substep": positive,
+            "mu_k": nonneg, "mu_s": nonneg, "F_deadzone": nonneg,
+            "alpha": (lambda v: True, "a number"),
+        }
+        for f in fields(self):
+            ok, what = rules[f.name]
+            _check(f.name, getattr(self, f.name), ok, what)
+        if self.mu_s < self.mu_k:
+            raise ParameterError(
+                f"parameter mu_s must be >= mu_k (got mu_s={self.mu_s}, mu_k={self.mu_k})")
+        if self.F_deadzone >= self.F_max:
+            raise ParameterError(
+                f"parameter F_deadzone must be below F_max (got {self.F_deadzone} >= {self.F_max})")
+
+    @property
+    def normal_load(self):
+        """Normal force at each of the three contacts, m g / 3 [N]."""
+        return self.m * self.g / 3.0
+
+    @property
+    def yaw_inertia_axle(self):
+        """I + m alpha^2: the inertia of the constrained 2-DOF system [kg m^2]."""
+        return self.I + self.m * self.alpha ** 2
+
+    def pivot_inertia(self, y_p):
+        """I^(p) = I + m (alpha^2 + y_p^2): inertia about a stuck wheel at y_r = y_p."""
+        return self.I + self.m * (self.alpha ** 2 + y_p ** 2)
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Gains and thresholds of the sliding mode parking controller.
+
+    Parameters
+    ----------
+    lambda1, lambda2 : float
+        Slopes of the sliding surfaces S = de/dt + lambda e [1/s].
+    Kp, Kd : float
+        Reaching-phase PD gains on the heading error [N/rad], [N s/rad].
+    K1, K2 : float
+        Stopping-law gains on the distance to the stop point and its rate [N/m], [N s/m].
+    F_slide : float
+        Friction compensation added to the stopping law while sliding [N].
+    F_min : float
+        Lower bound on |F_d| in the reaching and sliding phases (motor dead zone) [N].
+    F_max : float
+        Largest |F_d| the controller commands [N].
+    F_reach_max : float
+        Largest |F_d| while pivoting, so that the pivot wheel keeps sticking [N].
+    v_max : float
+        Cruise speed along a surface [m/s].
+    a_halt : float
+        Deceleration assumed when both brakes halt the robot [m/s^2].
+    lookahead : float
+        Line-of-sight distance of the frozen sliding line [m].
+    alpha, b : float
+        Robot geometry the controller assumes [m] (axle position, half track).
+    heading_tol : float
+        Heading error that ends a reaching phase [rad].
+    park_heading_tol : float
+        Heading error that parking accepts [rad].
+    rate_tol : float
+        Yaw rate below which a reaching phase may end [rad/s].
+    position_tol : float
+        Distance error that parking accepts [m].
+    halt_margin : float
+        Distance before the stop point at which the brakes close at the latest [m].
+    v_stop : float
+        Speed below which the robot counts as stopped [m/s].
+    line_tol : float
+        Lateral offset from the final line below which S1 is not needed [m].
+    hold_time : float
+        Time spent parked at an intermediate waypoint [s].
+    rate_filter : float
+        Time constant of the first-order filter on the estimated rates [s].
+    """
+
+    lambda1: float = 2.0
+    lambda2: float = 2.0
+    Kp: float = 16.0
+    Kd: float = 8.0
+    K1: float = 20.0
+    K2: float = 40.0
+    F_slide: float = 7.5
+    F_min: float = 2.0
+    F_max: float = 15.0
+    F_reach_max: float = 10.0
+    v_max: float = 0.5
+    a_halt: float = 4.0
+    lookahead: float = 0.5
+    alpha: float = -0.10
+    b: float = 0.12
+    heading_tol: float = math.radians(0.5)
+    park_heading_tol: float = math.radians(1.0)
+    rate_tol: float = 0.05
+    position_tol: float = 0.01
+    halt_margin: float = 0.003
+    v_stop: float = 0.005
+    line_tol: float = 0.01
+    hold_time: float = 0.2
+    rate_filter: float = 0.0
+
+    def __post_init__(self):
+        nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time"}
+        for f in fields(self):
+            if f.name == "alpha":
+                _check(f.name, self.alpha, lambda v: True, "a number")
+            elif f.name in nonneg:
+                _check(f.name, getattr(self, f.name), lambda v: v >= 0, "zero or positive")
+            else:
+                _check(f.name, getattr(self, f.name), lambda v: v > 0, "positive")
+        if self.F_min > self.F_max or self.F_reach_max > self.F_max:
+            raise ParameterError("parameters F_min and F_reach_max must not exceed F_max")

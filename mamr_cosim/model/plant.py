@@ -1,0 +1,214 @@
+"""MAMR plant: 2-DOF nonholonomic robot with ON/OFF braked wheels.
+
+Velocity-level time stepping (Moreau-Jean): per substep h the free velocity
+nu* = (u, omega) gets the drive impulse and the gyroscopic terms, then the
+friction impulses p_i of the braked wheels solve the box problem
+
+    v+ = v* + W p,   |p_i| <= mu_i N h,   p_i = -mu_i N h sgn(v+_i) unless v+_i = 0,
+
+with W = J M^-1 J^T, J_i = [1, -y_i], M = diag(m, I + m alpha^2).  The pose takes
+the exact SE(2) exponential of the new body twist (u, w = -alpha omega, omega).
+See docs/physics.md for the derivation and the checks.
+"""
+
+import math
+
+from .params import PlantParams
+
+_cos = math.cos
+# rounding allowance on the sign conditions of a sliding contact [m/s]
+_TOL = 1e-12
+_sin = math.sin
+
+
+def motor_force(command, F_max, F_deadzone):
+    """Force the drive motor gives for a command: dead zone, then saturation."""
+    if abs(command) < F_deadzone:
+        return 0.0
+    if command > F_max:
+        return F_max
+    if command < -F_max:
+        return -F_max
+    return float(command)
+
+
+def solve_one_contact(v, w, c):
+    """Friction impulse of one braked wheel: (p, stuck) with v+ = v + w p."""
+    p = -v / w
+    if p > c:
+        return c, False
+    if p < -c:
+        return -c, False
+    return p, True
+
+
+def solve_two_contacts(v1, v2, A, B, c1, c2):
+    """Exact solution of the 2-contact box problem with W = [[A, B], [B, A]].
+
+    Returns (p1, p2, stuck1, stuck2).  W is positive definite (A > |B|), so the
+    problem is a strictly convex QP; the stick/slip-sign cases are enumerated
+    until the one whose complementarity conditions hold is found.
+    """
+    det = A * A - B * B
+    # both stick
+    p1 = -(A * v1 - B * v2) / det
+    p2 = -(A * v2 - B * v1) / det
+    if -c1 <= p1 <= c1 and -c2 <= p2 <= c2:
+        return p1, p2, True, True
+    # one sticks, the other slides
+    for s2 in ((1.0, -1.0) if v2 >= 0.0 else (-1.0, 1.0)):
+        q2 = -s2 * c2
+        q1 = -(v1 + B * q2) / A
+        if -c1 <= q1 <= c1 and s2 * (v2 + B * q1 + A * q2) >= -_TOL:
+            return q1, q2, True, False
+    for s1 in ((1.0, -1.0) if v1 >= 0.0 else (-1.0, 1.0)):
+        q1 = -s1 * c1
+        q2 = -(v2 + B * q1) / A
+        if -c2 <= q2 <= c2 and s1 * (v1 + A * q1 + B * q2) >= -_TOL:
+            return q1, q2, False, True
+    # both slide
+    for s1 in ((1.0, -1.0) if v1 >= 0.0 else (-1.0, 1.0)):
+        for s2 in ((1.0, -1.0) if v2 >= 0.0 else (-1.0, 1.0)):
+            q1 = -s1 * c1
+            q2 = -s2 * c2
+            if s1 * (v1 + A * q1 + B * q2) >= -_TOL and s2 * (v2 + B * q1 + A * q2) >= -_TOL:
+                return q1, q2, False, False
+    raise ArithmeticError(f"no solution of the contact problem for v=({v1}, {v2})")
+
+
+class Plant:
+    """State and stepping of the robot.
+
+    Parameters
+    ----------
+    params : PlantParams
+        Physical parameters.
+    x0, y0, theta0 : float
+        Initial pose of the centre of mass [m, m, rad].
+    """
+
+    __slots__ = ("params", "x", "y", "theta", "u", "omega", "stuck_left", "stuck_right",
+                 "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B", "_W1")
+
+    def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
+        self.params = params if params is not None else PlantParams()
+        p = self.params
+        self._m = p.m
+        self._Ia = p.yaw_inertia_axle
+        self._b = p.b
+        self._alpha = p.alpha
+        self._N = p.normal_load
+        # rate of the energy-preserving gyroscopic rotation per unit omega
+        self._gyro = p.alpha * math.sqrt(p.m / self._Ia)
+        self._A = 1.0 / p.m + p.b * p.b / self._Ia
+        self._B = 1.0 / p.m - p.b * p.b / self._Ia
+        self._W1 = self._A
+        self.reset(x0, y0, theta0)
+
+    def reset(self, x0=0.0, y0=0.0, theta0=0.0):
+        """Put the robot at rest at the given pose, no wheel stuck."""
+        for name, v in (("x0", x0), ("y0", y0), ("theta0", theta0)):
+            if not math.isfinite(v):
+                raise ValueError(f"initial pose {name} must be finite (got {v!r})")
+        self.x, self.y, self.theta = float(x0), float(y0), float(theta0)
+        self.u = 0.0
+        self.omega = 0.0
+        self.stuck_left = False
+        self.stuck_right = False
+
+    @property
+    def wheel_speeds(self):
+        """Speeds of the left and right wheel contacts along x_r [m/s]."""
+        return self.u - self._b * self.omega, self.u + self._b * self.omega
+
+    @property
+    def kinetic_energy(self):
+        """Kinetic energy 1/2 m u^2 + 1/2 (I + m alpha^2) omega^2 [J]."""
+        return 0.5 * self._m * self.u ** 2 + 0.5 * self._Ia * self.omega ** 2
+
+    def get_state(self):
+        """All internal state as a tuple (for save and restore)."""
+        return (self.x, self.y, self.theta, self.u, self.omega,
+                self.stuck_left, self.stuck_right)
+
+    def set_state(self, state):
+        """Restore a tuple from :meth:`get_state`."""
+        (self.x, self.y, self.theta, self.u, self.omega,
+         self.stuck_left, self.stuck_right) = state
+
+    def step(self, force_command, brake_left, brake_right, duration):
+        """Advance by ``duration`` seconds with constant inputs.
+
+        The interval is cut into the fewest equal substeps no longer than
+        ``params.substep``.
+        """
+        if not math.isfinite(force_command):
+            raise ValueError(f"drive force command must be finite (got {force_command!r})")
+        if not duration > 0.0:
+            raise ValueError(f"step duration must be positive (got {duration!r})")
+        p = self.params
+        n = max(1, math.ceil(duration / p.substep - 1e-9))
+        h = duration / n
+        F = motor_force(force_command, p.F_max, p.F_deadzone)
+        m, Ia, b, alpha = self._m, self._Ia, self._b, self._alpha
+        sm, sI = math.sqrt(m), math.sqrt(Ia)
+        half_gyro = 0.5 * h * self._gyro
+        du_drive = h * F / m
+        muN_h = self._N * h
+        ck, cs = p.mu_k * muN_h, p.mu_s * muN_h
+        A, B = self._A, self._B
+        x, y, th, u, om = self.x, self.y, self.theta, self.u, self.omega
+        stuck_l, stuck_r = self.stuck_left, self.stuck_right
+        for _ in range(n):
+            # gyroscopic terms: exact-norm Cayley rotation of (sqrt(m) u, sqrt(Ia) omega)
+            t = half_gyro * om
+            d = 1.0 / (1.0 + t * t)
+            c, s = (1.0 - t * t) * d, 2.0 * t * d
+            pu, po = sm * u, sI * om
+            u = (c * pu - s * po) / sm + du_drive
+            om = (s * pu + c * po) / sI
+            # friction impulses of the braked wheels
+            if brake_left and brake_right:
+                v1, v2 = u - b * om, u + b * om
+                p1, p2, stuck_l, stuck_r = solve_two_contacts(
+                    v1, v2, A, B, cs if stuck_l else ck, cs if stuck_r else ck)
+                u += (p1 + p2) / m
+                om += b * (p2 - p1) / Ia
+            elif brake_left:
+                p1, stuck_l = solve_one_contact(u - b * om, A, cs if stuck_l else ck)
+                stuck_r = False
+                u += p1 / m
+                om -= b * p1 / Ia
+            elif brake_right:
+                p2, stuck_r = solve_one_contact(u + b * om, A, cs if stuck_r else ck)
+                stuck_l = False
+                u += p2 / m
+                om += b * p2 / Ia
+            else:
+                stuck_l = stuck_r = False
+            # pose: exact SE(2) exponential of the body twist (u, -alpha omega, omega)
+            w = -alpha * om
+            dth = om * h
+            if abs(dth) < 1e-4:
+                dth2 = dth * dth
+                sinc = 1.0 - dth2 / 6.0
+                cosc = 0.5 * dth * (1.0 - dth2 / 12.0)
+            else:
+                sinc = _sin(dth) / dth
+                cosc = (1.0 - _cos(dth)) / dth
+            bx = h * (u * sinc - w * cosc)
+            by = h * (u * cosc + w * sinc)
+            ct, st = _cos(th), _sin(th)
+            x += ct * bx - st * by
+            y += st * bx + ct * by
+            th += dth
+        # keep theta in (-pi, pi]
+        if th > math.pi or th <= -math.pi:
+            th = math.atan2(_sin(th), _cos(th))
+        self.x, self.y, self.theta, self.u, self.omega = x, y, th, u, om
+        self.stuck_left, self.stuck_right = stuck_l, stuck_r
+
+
+def make_plant(x0=0.0, y0=0.0, theta0=0.0, **params):
+    """Build a :class:`Plant` from keyword parameters (validated)."""
+    return Plant(PlantParams(**params), x0, y0, theta0)
