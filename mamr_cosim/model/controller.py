@@ -233,7 +233,9 @@ class SmcController:
             self._set(0.0, True, True, S)
             return self._stopped()
         left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
-        F = _clamp(p.F_slide + p.K1 * dist - p.K2 * v, p.F_min, p.F_max)
+        # stopping law on the distance left, capped so the cruise speed is v_max
+        dist_law = min(dist, p.v_max * p.K2 / p.K1)
+        F = _clamp(p.F_slide + p.K1 * dist_law - p.K2 * v, p.F_min, p.F_max)
         self._set(sigma * F, left, not left, S)
         return False
 

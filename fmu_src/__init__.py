@@ -1,0 +1,1 @@
+"""pythonfmu wrappers of the MAMR model; `build_fmu.py` packs them into FMUs."""

@@ -1,0 +1,106 @@
+"""SmcController: FMI 2.0 co-simulation wrapper of mamr_cosim.model.SmcController."""
+
+from dataclasses import fields
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+from mamr_cosim.model import PHASE_DESCRIPTION, ControllerParams, parse_waypoints
+from mamr_cosim.model import SmcController as SmcModel
+
+_GAIN_UNITS = {
+    "lambda1": "1/s", "lambda2": "1/s", "Kp": "N/rad", "Kd": "N.s/rad", "K1": "N/m",
+    "K2": "N.s/m", "F_slide": "N", "F_min": "N", "F_max": "N", "F_reach_max": "N",
+    "v_max": "m/s", "a_halt": "m/s2", "lookahead": "m", "alpha": "m", "b": "m",
+    "heading_tol": "rad", "park_heading_tol": "rad", "rate_tol": "rad/s", "position_tol": "m",
+    "halt_margin": "m", "v_stop": "m/s", "line_tol": "m", "hold_time": "s", "rate_filter": "s",
+}
+
+
+def _gain_descriptions():
+    """First sentence of each parameter's entry in the ControllerParams docstring."""
+    lines = (ControllerParams.__doc__ or "").splitlines()
+    out = {}
+    for i, line in enumerate(lines):
+        names = [n.strip() for n in line.split(":")[0].split(",")]
+        if ":" in line and all(n in _GAIN_UNITS for n in names) and i + 1 < len(lines):
+            for n in names:
+                out[n] = lines[i + 1].strip()
+    return out
+
+
+class SmcController(Fmi2Slave):
+    """Sliding mode parking controller of the MAMR (measured pose in, drive and brakes out)."""
+
+    author = "mamr-cosim"
+    description = "SMC parking controller for the MAMR: sliding surfaces S1, S2; phases " + PHASE_DESCRIPTION
+    units = {**_GAIN_UNITS, "x": "m", "y": "m", "theta": "rad", "F_d": "N", "S": "rad/s",
+             "x_f": "m", "y_f": "m", "theta_f": "rad"}
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.x_f, self.y_f, self.theta_f = 2.0, 0.0, 0.0
+        self.waypoints = ""
+        for name, text in (("x_f", "target x"), ("y_f", "target y"), ("theta_f", "target heading")):
+            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed, description=text))
+        self.register_variable(String(
+            "waypoints", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            description="targets 'x,y,deg[,fwd|back];...' in metres and degrees; "
+                        "overrides x_f, y_f, theta_f when set"))
+        defaults = ControllerParams()
+        text = _gain_descriptions()
+        for f in fields(ControllerParams):
+            setattr(self, f.name, getattr(defaults, f.name))
+            self.register_variable(Real(f.name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed,
+                                        description=text.get(f.name, f.name)))
+        self.x, self.y, self.theta = 0.0, 0.0, 0.0
+        for name, text in (("x", "measured x"), ("y", "measured y"), ("theta", "measured heading")):
+            self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
+        self.F_d, self.S = 0.0, 0.0
+        self.brake_1, self.brake_2, self.parked = True, True, False
+        self.phase, self.waypoint = 0, 0
+        self.register_variable(Real("F_d", causality=Fmi2Causality.output,
+                                    description="drive force command along x_r"))
+        self.register_variable(Boolean("brake_1", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       description="Brake 1 (left wheel) on"))
+        self.register_variable(Boolean("brake_2", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       description="Brake 2 (right wheel) on"))
+        self.register_variable(Integer("phase", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       description="controller phase: " + PHASE_DESCRIPTION))
+        self.register_variable(Real("S", causality=Fmi2Causality.output,
+                                    description="value of the active sliding surface de/dt + lambda e"))
+        self.register_variable(Integer("waypoint", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       description="index of the active waypoint, from 0"))
+        self.register_variable(Boolean("parked", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       description="true once the last waypoint is reached"))
+        self._ctrl = None
+
+    def _publish(self):
+        c = self._ctrl
+        self.F_d, self.brake_1, self.brake_2, self.S = c.F_d, c.brake_left, c.brake_right, c.S
+        self.phase, self.waypoint, self.parked = int(c.phase), c.waypoint, c.parked
+
+    def exit_initialization_mode(self):
+        try:
+            params = ControllerParams(**{f.name: float(getattr(self, f.name))
+                                         for f in fields(ControllerParams)})
+            if self.waypoints.strip():
+                points = parse_waypoints(self.waypoints)
+            else:
+                points = [(float(self.x_f), float(self.y_f), float(self.theta_f), 0)]
+            self._ctrl = SmcModel(params, points)
+        except ValueError as exc:
+            self.log(str(exc), Fmi2Status.error)
+            raise
+        self._publish()
+
+    def do_step(self, current_time, step_size):
+        try:
+            self._ctrl.update(current_time, self.x, self.y, self.theta, step_size)
+        except ValueError as exc:
+            self.log(f"t={current_time:g}: {exc}", Fmi2Status.error)
+            raise
+        self._publish()
+        return True

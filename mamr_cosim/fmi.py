@@ -1,0 +1,241 @@
+"""FMI binding: an FMI 2.0 co-simulation FMU as a master unit.  The only module that imports fmpy.
+
+Value references and ctypes buffers are prepared once in :meth:`FmuUnit.bind`;
+each step then costs one fmi2Set/fmi2Get call per variable type.  Every failed
+FMI call raises :class:`FmiError`, which names the unit, the function, the
+status and the last message the FMU logged.
+"""
+
+import ctypes
+import shutil
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2Boolean,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Integer,
+    fmi2Real,
+    fmi2ValueReference,
+)
+
+from .units import ConfigError, CosimError, Unit, Variable
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+_CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}
+
+
+class FmiError(CosimError):
+    """An FMI call failed."""
+
+
+def _libc_functions():
+    import ctypes.util
+
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    libc.calloc.restype = ctypes.c_void_p
+    libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    return libc
+
+
+def read_variables(path):
+    """Variables of an FMU's model description, by name (:class:`Variable`)."""
+    md = _model_description(path)
+    return {v.name: Variable(v.name, v.type, v.causality, v.unit or "", v.description or "")
+            for v in md.modelVariables}
+
+
+def _model_description(path):
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"FMU not found: {path} (build it with 'python build_fmu.py')")
+    try:
+        return read_model_description(str(path))
+    except Exception as exc:  # fmpy raises plain Exceptions for unreadable files
+        raise ConfigError(f"cannot read FMU {path}: {exc}") from None
+
+
+class FmuUnit(Unit):
+    """An FMI 2.0 co-simulation FMU stepped through fmpy.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    name : str
+        Instance name (unique in the system).
+    """
+
+    def __init__(self, path, name):
+        self.path = Path(path)
+        self.name = name
+        self.model_description = _model_description(self.path)
+        if self.model_description.coSimulation is None:
+            raise ConfigError(f"FMU {self.path} does not support co-simulation")
+        self._vars = {v.name: v for v in self.model_description.modelVariables}
+        self.messages = []
+        self._fmu = None
+        self._dir = None
+        self._libc = _libc_functions()
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(self._libc.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(self._libc.free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:  # without the proxy, messages arrive unformatted
+            pass
+
+    # ------------------------------------------------------------ interface
+    def variables(self):
+        return {n: Variable(n, v.type, v.causality, v.unit or "", v.description or "")
+                for n, v in self._vars.items()}
+
+    def _log(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        self.messages.append((_STATUS[status] if 0 <= status < 6 else str(status), text))
+
+    def _last_message(self):
+        for status, text in reversed(self.messages):
+            if status in ("error", "fatal", "warning"):
+                return text.strip().splitlines()[-1] if text.strip() else text
+        return ""
+
+    def _fail(self, function, status):
+        label = _STATUS[status] if 0 <= status < 6 else str(status)
+        msg = self._last_message()
+        raise FmiError(f"{self.name}: {function} returned {label}" + (f": {msg}" if msg else ""))
+
+    def _call(self, fn, *args):
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            self._fail(exc.function, exc.status)
+
+    def start(self, start_time, parameters):
+        md = self.model_description
+        for k in parameters:
+            v = self._vars.get(k)
+            if v is None or v.causality not in ("parameter", "input"):
+                raise ConfigError(f"unit '{self.name}' ({self.path.name}) has no parameter named '{k}'")
+        self.stop()
+        self._dir = extract(str(self.path))
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=self.name)
+        self._call(self._fmu.instantiate, False, self._callbacks, True)
+        self._initialise(start_time, parameters)
+
+    def _initialise(self, start_time, parameters):
+        f = self._fmu
+        self._t0 = start_time
+        self._call(f.setupExperiment, None, start_time)
+        self._call(f.enterInitializationMode)
+        for k, value in parameters.items():
+            self._set_by_name(k, value)
+        self._call(f.exitInitializationMode)
+
+    def reset(self, start_time, parameters):
+        """fmi2Reset, then initialise again with new ``parameters``."""
+        self._call(self._fmu.reset)
+        self._initialise(start_time, parameters)
+
+    def _set_by_name(self, name, value):
+        v = self._vars[name]
+        f = self._fmu
+        try:
+            if v.type == "Real":
+                f.setReal([v.valueReference], [float(value)])
+            elif v.type == "Integer":
+                f.setInteger([v.valueReference], [int(value)])
+            elif v.type == "Boolean":
+                f.setBoolean([v.valueReference], [bool(value)])
+            elif v.type == "String":
+                f.setString([v.valueReference], [str(value)])
+        except FMICallException as exc:
+            self._fail(f"{exc.function}({name})", exc.status)
+        except (TypeError, ValueError):
+            raise ConfigError(f"unit '{self.name}': {name} needs a {v.type} value (got {value!r})") from None
+
+    def bind(self, inputs, outputs):
+        for names, causality in ((inputs, ("input",)), (outputs, ("output",))):
+            for n in names:
+                v = self._vars.get(n)
+                if v is None or v.causality not in causality:
+                    raise ConfigError(f"unit '{self.name}' ({self.path.name}) has no "
+                                      f"{causality[0]} named '{n}'")
+        super().bind(inputs, outputs)
+        self._in_groups = self._groups(inputs, "Set")
+        self._out_groups = self._groups(outputs, "Get")
+        # output i comes from position j of a group buffer
+        where = {}
+        for gi, (_, _, _, vals, names) in enumerate(self._out_groups):
+            for j, n in enumerate(names):
+                where[n] = (gi, j)
+        self._out_map = [where[n] for n in outputs]
+        self._in_map = [[inputs.index(n) for n in g[4]] for g in self._in_groups]
+
+    def _groups(self, names, verb):
+        groups = []
+        for typ, ctype in _CTYPES.items():
+            sel = [n for n in names if self._vars[n].type == typ]
+            if not sel:
+                continue
+            vr = (fmi2ValueReference * len(sel))(*[self._vars[n].valueReference for n in sel])
+            vals = (ctype * len(sel))()
+            fn = self._fmu._functions[f"fmi2{verb}{typ}"]
+            groups.append((fn, f"fmi2{verb}{typ}", vr, vals, sel))
+        return groups
+
+    def set_inputs(self, values):
+        comp = self._fmu.component
+        for (fn, fname, vr, vals, sel), idx in zip(self._in_groups, self._in_map):
+            for j, i in enumerate(idx):
+                vals[j] = values[i]
+            status = fn(comp, vr, len(sel), vals)
+            if status > 1:
+                self._fail(fname, status)
+
+    def do_step(self, t, h):
+        status = self._fmu._functions["fmi2DoStep"](self._fmu.component, t, h, 1)
+        if status > 1:
+            self._fail(f"fmi2DoStep(t={t:g})", status)
+
+    def get_outputs(self):
+        comp = self._fmu.component
+        for fn, fname, vr, vals, sel in self._out_groups:
+            status = fn(comp, vr, len(sel), vals)
+            if status > 1:
+                self._fail(fname, status)
+        groups = self._out_groups
+        return [groups[g][3][j] for g, j in self._out_map]
+
+    def stop(self):
+        f, self._fmu = self._fmu, None
+        if f is not None:
+            try:
+                f.terminate()
+            except FMICallException:
+                pass
+            try:
+                f.freeInstance()
+            except FMICallException:
+                pass
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
+
+    def metadata(self):
+        md = self.model_description
+        version = md.version or ""
+        model_hash = version.split("+", 1)[1] if "+" in version else ""
+        return {"kind": "FMU", "path": str(self.path), "model": md.modelName,
+                "version": version, "model_hash": model_hash, "guid": md.guid,
+                "generation_tool": md.generationTool or ""}

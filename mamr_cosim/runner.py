@@ -1,0 +1,154 @@
+"""The closed parking loop: system description, running a scenario, the run summary."""
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .master import Master
+from .model import Phase
+from .units import ConfigError, ModelControllerUnit, ModelPlantUnit
+
+CONNECTIONS = (
+    "plant.x -> controller.x",
+    "plant.y -> controller.y",
+    "plant.theta -> controller.theta",
+    "controller.F_d -> plant.F_d",
+    "controller.brake_1 -> plant.brake_1",
+    "controller.brake_2 -> plant.brake_2",
+)
+ORDER = ("controller", "plant")
+STOP_WHEN = "controller.parked"
+
+
+@dataclass
+class SystemDescription:
+    """The closed loop: which unit fills each slot, how they connect, how to step them.
+
+    A slot is a path to an ``.fmu``, ``"model"`` for the in-process model code, or
+    an already built unit object.
+    """
+
+    plant: object = "build/fmus/MamrPlant.fmu"
+    controller: object = "build/fmus/SmcController.fmu"
+    plant_parameters: dict = field(default_factory=dict)
+    controller_parameters: dict = field(default_factory=dict)
+    connections: tuple = CONNECTIONS
+    order: tuple = ORDER
+    step: float = 0.01
+    coupling: str = "gauss-seidel"
+    stop_time: float = 60.0
+    stop_when: str = STOP_WHEN
+
+    def to_json(self):
+        """A JSON-able dict (unit objects are named by their kind)."""
+        d = asdict(self)
+        for slot in ("plant", "controller"):
+            v = getattr(self, slot)
+            d[slot] = str(v) if isinstance(v, (str, Path)) else type(v).__name__
+        d["connections"] = list(self.connections)
+        d["order"] = list(self.order)
+        return d
+
+    @classmethod
+    def from_json(cls, data):
+        """Inverse of :meth:`to_json` (slots must be paths or ``"model"``)."""
+        known = set(cls.__dataclass_fields__)
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"system description has unknown keys: {', '.join(sorted(unknown))}")
+        return cls(**data)
+
+
+def make_unit(slot, spec):
+    """Build the unit for one slot of the system."""
+    from .units import Unit
+
+    if isinstance(spec, Unit):
+        return spec
+    if spec == "model":
+        return ModelPlantUnit(slot) if slot == "plant" else ModelControllerUnit(slot)
+    text = str(spec)
+    if text.endswith(".fmu"):
+        from .fmi import FmuUnit
+        return FmuUnit(text, slot)
+    raise ConfigError(f"{slot}: '{text}' is neither an .fmu file nor 'model'")
+
+
+def run_parameters(run, system):
+    """FMU parameters of both slots for one ScenarioRun (radians for angles)."""
+    x0, y0, deg0 = run.start
+    plant = {"x0": x0, "y0": y0, "theta0": math.radians(deg0)}
+    plant.update(system.plant_parameters)
+    controller = {"waypoints": run.waypoint_string()}
+    controller.update(system.controller_parameters)
+    return {"plant": plant, "controller": controller}
+
+
+def run_scenario(run, system=None, out_dir=None, progress=False):
+    """Co-simulate one :class:`~mamr_cosim.scenarios.ScenarioRun`; return its summary dict.
+
+    Writes ``trajectory.csv``, ``system.json`` and ``summary.json`` into ``out_dir``
+    when given (the CSV as the run goes).
+    """
+    system = system or SystemDescription()
+    units = {slot: make_unit(slot, getattr(system, slot)) for slot in ("plant", "controller")}
+    master = Master(units, system.connections, system.order, system.step, system.coupling)
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "system.json").write_text(json.dumps(
+            {"run": {"name": run.name, "start": run.start, "waypoints": run.waypoints},
+             "system": system.to_json()}, indent=2))
+    wall = time.perf_counter()
+    result = master.run(system.stop_time, run_parameters(run, system), stop_when=system.stop_when,
+                        csv_path=out / "trajectory.csv" if out is not None else None, progress=progress)
+    summary = summarize(result, run, time.perf_counter() - wall)
+    if out is not None:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary, result
+
+
+def summarize(result, run, wall_time):
+    """The run summary the CLI prints with ``--json``."""
+    cols = result.columns
+    last = result.rows[-1]
+    get = {name: last[i] for i, name in enumerate(cols)}
+    x, y, th = get["plant.x"], get["plant.y"], get["plant.theta"]
+    xf, yf, degf = run.target
+    i_parked = cols.index("controller.parked")
+    i_phase = cols.index("controller.phase")
+    i_b1, i_b2 = cols.index("controller.brake_1"), cols.index("controller.brake_2")
+    time_to_park = next((r[0] for r in result.rows if r[i_parked]), None)
+    phases = []
+    switches = 0
+    prev = None
+    for r in result.rows:
+        name = Phase(int(r[i_phase])).name
+        if name != "INIT" and (not phases or phases[-1] != name):
+            phases.append(name)
+        brakes = (bool(r[i_b1]), bool(r[i_b2]))
+        if prev is not None and brakes != prev:
+            switches += 1
+        prev = brakes
+    heading_err = math.degrees(math.atan2(math.sin(th - math.radians(degf)), math.cos(th - math.radians(degf))))
+    meta = result.metadata
+    return {
+        "run": run.name,
+        "start": list(run.start),
+        "target": list(run.target),
+        "final_pose": [x, y, math.degrees(th)],
+        "position_error": math.hypot(x - xf, y - yf),
+        "heading_error_deg": heading_err,
+        "parked": time_to_park is not None,
+        "time_to_park": time_to_park,
+        "sim_time": last[0],
+        "wall_time": wall_time,
+        "phases": phases,
+        "brake_switches": switches,
+        "stopped_by": result.stopped_by,
+        "csv": str(result.csv_path) if result.csv_path else None,
+        "units": meta,
+        "model_hash": meta.get("plant", {}).get("model_hash", ""),
+    }

@@ -1,0 +1,208 @@
+"""The small interface every unit of a co-simulation offers the master.
+
+An FMU loaded through fmpy is one kind of unit (:class:`mamr_cosim.fmi.FmuUnit`);
+the in-process model units below are another, used as the reference run without
+FMI; the serial hardware adapter is a third.  The master only calls:
+
+``variables()``, ``start(start_time, parameters)``, ``bind(inputs, outputs)``,
+``set_inputs(values)``, ``do_step(t, h)``, ``get_outputs()``, ``stop()`` and
+``metadata()``.
+"""
+
+from dataclasses import dataclass, fields
+
+from .model import ControllerParams, Plant, PlantParams, SmcController, parse_waypoints
+
+
+class CosimError(RuntimeError):
+    """A co-simulation could not be set up or a unit failed while it ran."""
+
+
+class ConfigError(ValueError):
+    """A system description, a scenario or a command-line value is not usable."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A unit's variable as the master sees it."""
+
+    name: str
+    type: str          # "Real", "Integer", "Boolean" or "String"
+    causality: str     # "input", "output" or "parameter"
+    unit: str = ""
+    description: str = ""
+
+
+class Unit:
+    """Base class of the units the master can step."""
+
+    name = "unit"
+
+    def variables(self):
+        """All variables by name (:class:`Variable`)."""
+        raise NotImplementedError
+
+    def start(self, start_time, parameters):
+        """Instantiate, apply ``parameters`` (name -> value) and initialise."""
+        raise NotImplementedError
+
+    def bind(self, inputs, outputs):
+        """Fix the inputs ``set_inputs`` takes and the outputs ``get_outputs`` returns, in order."""
+        self._bound_inputs = list(inputs)
+        self._bound_outputs = list(outputs)
+
+    def set_inputs(self, values):
+        """Set the bound inputs to ``values`` (same order as in :meth:`bind`)."""
+        raise NotImplementedError
+
+    def do_step(self, t, h):
+        """Advance from ``t`` to ``t + h``."""
+        raise NotImplementedError
+
+    def get_outputs(self):
+        """Values of the bound outputs (same order as in :meth:`bind`)."""
+        raise NotImplementedError
+
+    def stop(self):
+        """Terminate and release everything; safe to call twice."""
+
+    def metadata(self):
+        """What produced this unit's results (kind, version, model hash)."""
+        return {"kind": type(self).__name__}
+
+
+def _check_names(unit, names, causality):
+    known = unit.variables()
+    for n in names:
+        if n not in known or known[n].causality != causality:
+            raise ConfigError(f"unit '{unit.name}' has no {causality} named '{n}'")
+
+
+class _ModelUnit(Unit):
+    """Common part of the in-process units: variables are attributes."""
+
+    _VARIABLES = ()
+
+    def variables(self):
+        return {v.name: v for v in self._VARIABLES}
+
+    def bind(self, inputs, outputs):
+        _check_names(self, inputs, "input")
+        _check_names(self, outputs, "output")
+        super().bind(inputs, outputs)
+
+    def _apply(self, parameters, allowed):
+        values = {}
+        for k, v in parameters.items():
+            if k not in allowed:
+                raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
+            values[k] = v
+        return values
+
+
+def _input_slots(inputs, names):
+    """Position of each of ``names`` among the bound inputs (None when unbound)."""
+    return [inputs.index(n) if n in inputs else None for n in names]
+
+
+_PLANT_OUTPUTS = {
+    "x": lambda p: p.x, "y": lambda p: p.y, "theta": lambda p: p.theta, "u": lambda p: p.u,
+    "omega": lambda p: p.omega, "wheel_speed_1": lambda p: p.wheel_speeds[0],
+    "wheel_speed_2": lambda p: p.wheel_speeds[1],
+}
+_CONTROLLER_OUTPUTS = {
+    "F_d": lambda c: c.F_d, "brake_1": lambda c: int(c.brake_left),
+    "brake_2": lambda c: int(c.brake_right), "phase": lambda c: int(c.phase),
+    "S": lambda c: c.S, "waypoint": lambda c: c.waypoint, "parked": lambda c: int(c.parked),
+}
+
+
+def _v(name, typ, causality, unit=""):
+    return Variable(name, typ, causality, unit)
+
+
+class ModelPlantUnit(_ModelUnit):
+    """The plant model run in-process (no FMI): same variables as MamrPlant.fmu."""
+
+    _PARAMS = [f.name for f in fields(PlantParams)] + ["x0", "y0", "theta0"]
+    _VARIABLES = tuple(
+        [_v(n, "Real", "parameter") for n in _PARAMS]
+        + [_v("F_d", "Real", "input", "N"), _v("brake_1", "Boolean", "input"),
+           _v("brake_2", "Boolean", "input")]
+        + [_v(n, "Real", "output") for n in
+           ("x", "y", "theta", "u", "omega", "wheel_speed_1", "wheel_speed_2")])
+
+    def __init__(self, name="plant"):
+        self.name = name
+        self.plant = None
+        self._inputs = (0.0, False, False)
+
+    def start(self, start_time, parameters):
+        p = self._apply(parameters, self._PARAMS)
+        pose = [float(p.pop(k, 0.0)) for k in ("x0", "y0", "theta0")]
+        self.plant = Plant(PlantParams(**{k: float(v) for k, v in p.items()}), *pose)
+
+    def bind(self, inputs, outputs):
+        super().bind(inputs, outputs)
+        self._slots = _input_slots(inputs, ("F_d", "brake_1", "brake_2"))
+        self._getters = [_PLANT_OUTPUTS[n] for n in outputs]
+
+    def set_inputs(self, values):
+        self._inputs = [values[i] if i is not None else 0 for i in self._slots]
+
+    def do_step(self, t, h):
+        F, b1, b2 = self._inputs
+        self.plant.step(F, bool(b1), bool(b2), h)
+
+    def get_outputs(self):
+        p = self.plant
+        return [g(p) for g in self._getters]
+
+    def metadata(self):
+        from .fmu_build import model_hash
+        return {"kind": "in-process model", "model_hash": model_hash()}
+
+
+class ModelControllerUnit(_ModelUnit):
+    """The controller model run in-process (no FMI): same variables as SmcController.fmu."""
+
+    _PARAMS = [f.name for f in fields(ControllerParams)] + ["x_f", "y_f", "theta_f", "waypoints"]
+    _VARIABLES = tuple(
+        [_v(n, "String" if n == "waypoints" else "Real", "parameter") for n in _PARAMS]
+        + [_v(n, "Real", "input") for n in ("x", "y", "theta")]
+        + [_v("F_d", "Real", "output", "N"), _v("brake_1", "Boolean", "output"),
+           _v("brake_2", "Boolean", "output"), _v("phase", "Integer", "output"),
+           _v("S", "Real", "output"), _v("waypoint", "Integer", "output"),
+           _v("parked", "Boolean", "output")])
+
+    def __init__(self, name="controller"):
+        self.name = name
+        self.ctrl = None
+        self._pose = (0.0, 0.0, 0.0)
+
+    def start(self, start_time, parameters):
+        p = self._apply(parameters, self._PARAMS)
+        text = str(p.pop("waypoints", "") or "")
+        target = (float(p.pop("x_f", 2.0)), float(p.pop("y_f", 0.0)), float(p.pop("theta_f", 0.0)), 0)
+        points = parse_waypoints(text) if text.strip() else [target]
+        self.ctrl = SmcController(ControllerParams(**{k: float(v) for k, v in p.items()}), points)
+
+    def bind(self, inputs, outputs):
+        super().bind(inputs, outputs)
+        self._slots = _input_slots(inputs, ("x", "y", "theta"))
+        self._getters = [_CONTROLLER_OUTPUTS[n] for n in outputs]
+
+    def set_inputs(self, values):
+        self._pose = [values[i] if i is not None else 0.0 for i in self._slots]
+
+    def do_step(self, t, h):
+        x, y, th = self._pose
+        self.ctrl.update(t, x, y, th, h)
+
+    def get_outputs(self):
+        c = self.ctrl
+        return [g(c) for g in self._getters]
+
+    def metadata(self):
+        from .fmu_build import model_hash
+        return {"kind": "in-process model", "model_hash": model_hash()}
