@@ -55,9 +55,11 @@ class MamrPlant(Fmi2Slave):
         self.brake_2 = False
         self.register_variable(Real("F_d", causality=Fmi2Causality.input,
                                     description="drive force command along x_r"))
-        self.register_variable(Boolean("brake_1", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete,
+        self.register_variable(Boolean("brake_1", causality=Fmi2Causality.input,
+                                       variability=Fmi2Variability.discrete,
                                        description="Brake 1 (left wheel) on"))
-        self.register_variable(Boolean("brake_2", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete,
+        self.register_variable(Boolean("brake_2", causality=Fmi2Causality.input,
+                                       variability=Fmi2Variability.discrete,
                                        description="Brake 2 (right wheel) on"))
         for name, (_, text) in _OUTPUTS.items():
             setattr(self, name, 0.0)

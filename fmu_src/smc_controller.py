@@ -63,17 +63,22 @@ class SmcController(Fmi2Slave):
         self.phase, self.waypoint = 0, 0
         self.register_variable(Real("F_d", causality=Fmi2Causality.output,
                                     description="drive force command along x_r"))
-        self.register_variable(Boolean("brake_1", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+        self.register_variable(Boolean("brake_1", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
                                        description="Brake 1 (left wheel) on"))
-        self.register_variable(Boolean("brake_2", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+        self.register_variable(Boolean("brake_2", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
                                        description="Brake 2 (right wheel) on"))
-        self.register_variable(Integer("phase", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+        self.register_variable(Integer("phase", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
                                        description="controller phase: " + PHASE_DESCRIPTION))
         self.register_variable(Real("S", causality=Fmi2Causality.output,
                                     description="value of the active sliding surface de/dt + lambda e"))
-        self.register_variable(Integer("waypoint", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+        self.register_variable(Integer("waypoint", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
                                        description="index of the active waypoint, from 0"))
-        self.register_variable(Boolean("parked", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+        self.register_variable(Boolean("parked", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
                                        description="true once the last waypoint is reached"))
         self._ctrl = None
 

@@ -176,8 +176,8 @@ class FmuUnit(Unit):
         self._out_groups = self._groups(outputs, "Get")
         # output i comes from position j of a group buffer
         where = {}
-        for gi, (_, _, _, vals, names) in enumerate(self._out_groups):
-            for j, n in enumerate(names):
+        for gi, group in enumerate(self._out_groups):
+            for j, n in enumerate(group[4]):
                 where[n] = (gi, j)
         self._out_map = [where[n] for n in outputs]
         self._in_map = [[inputs.index(n) for n in g[4]] for g in self._in_groups]
@@ -196,7 +196,7 @@ class FmuUnit(Unit):
 
     def set_inputs(self, values):
         comp = self._fmu.component
-        for (fn, fname, vr, vals, sel), idx in zip(self._in_groups, self._in_map):
+        for (fn, fname, vr, vals, sel), idx in zip(self._in_groups, self._in_map, strict=True):
             for j, i in enumerate(idx):
                 vals[j] = values[i]
             status = fn(comp, vr, len(sel), vals)

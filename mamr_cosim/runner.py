@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .master import Master
-from .model import Phase
+from .model import Phase, wrap_angle
 from .units import ConfigError, ModelControllerUnit, ModelPlantUnit
 
 CONNECTIONS = (
@@ -132,7 +132,7 @@ def summarize(result, run, wall_time):
         if prev is not None and brakes != prev:
             switches += 1
         prev = brakes
-    heading_err = math.degrees(math.atan2(math.sin(th - math.radians(degf)), math.cos(th - math.radians(degf))))
+    heading_err = math.degrees(wrap_angle(th - math.radians(degf)))
     meta = result.metadata
     return {
         "run": run.name,
