@@ -34,7 +34,7 @@ class SmcController(Fmi2Slave):
 
     author = "mamr-cosim"
     description = "SMC parking controller for the MAMR: sliding surfaces S1, S2; phases " + PHASE_DESCRIPTION
-    units = {**_GAIN_UNITS, "x": "m", "y": "m", "theta": "rad", "F_d": "N", "S": "rad/s",
+    units = {**_GAIN_UNITS, "x": "m", "y": "m", "theta": "rad", "F_d": "N", "S": "rad/s", "theta_d": "rad",
              "x_f": "m", "y_f": "m", "theta_f": "rad"}
 
     def __init__(self, **kwargs):
@@ -58,7 +58,7 @@ class SmcController(Fmi2Slave):
         self.x, self.y, self.theta = 0.0, 0.0, 0.0
         for name, text in (("x", "measured x"), ("y", "measured y"), ("theta", "measured heading")):
             self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
-        self.F_d, self.S = 0.0, 0.0
+        self.F_d, self.S, self.theta_d = 0.0, 0.0, 0.0
         self.brake_1, self.brake_2, self.parked = True, True, False
         self.phase, self.waypoint = 0, 0
         self.register_variable(Real("F_d", causality=Fmi2Causality.output,
@@ -74,6 +74,8 @@ class SmcController(Fmi2Slave):
                                        description="controller phase: " + PHASE_DESCRIPTION))
         self.register_variable(Real("S", causality=Fmi2Causality.output,
                                     description="value of the active sliding surface de/dt + lambda e"))
+        self.register_variable(Real("theta_d", causality=Fmi2Causality.output,
+                                    description="desired heading of the active sliding surface"))
         self.register_variable(Integer("waypoint", causality=Fmi2Causality.output,
                                        variability=Fmi2Variability.discrete,
                                        description="index of the active waypoint, from 0"))
@@ -85,6 +87,7 @@ class SmcController(Fmi2Slave):
     def _publish(self):
         c = self._ctrl
         self.F_d, self.brake_1, self.brake_2, self.S = c.F_d, c.brake_left, c.brake_right, c.S
+        self.theta_d = c.theta_d
         self.phase, self.waypoint, self.parked = int(c.phase), c.waypoint, c.parked
 
     def exit_initialization_mode(self):

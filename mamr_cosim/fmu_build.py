@@ -16,6 +16,8 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
+from .units import CosimError
+
 MODEL_PACKAGE = "mamr_cosim.model"
 DEFAULT_OUT = Path("build") / "fmus"
 
@@ -33,7 +35,7 @@ _DEG_PER_RAD = 57.29577951308232
 _DISPLAY_UNITS = {"rad": "deg", "rad/s": "deg/s"}
 
 
-class FmuBuildError(RuntimeError):
+class FmuBuildError(CosimError):
     """An FMU could not be built or does not pass validation."""
 
 

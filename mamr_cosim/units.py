@@ -113,7 +113,7 @@ _PLANT_OUTPUTS = {
 _CONTROLLER_OUTPUTS = {
     "F_d": lambda c: c.F_d, "brake_1": lambda c: int(c.brake_left),
     "brake_2": lambda c: int(c.brake_right), "phase": lambda c: int(c.phase),
-    "S": lambda c: c.S, "waypoint": lambda c: c.waypoint, "parked": lambda c: int(c.parked),
+    "S": lambda c: c.S, "theta_d": lambda c: c.theta_d, "waypoint": lambda c: c.waypoint, "parked": lambda c: int(c.parked),
 }
 
 
@@ -172,7 +172,8 @@ class ModelControllerUnit(_ModelUnit):
         + [_v(n, "Real", "input") for n in ("x", "y", "theta")]
         + [_v("F_d", "Real", "output", "N"), _v("brake_1", "Boolean", "output"),
            _v("brake_2", "Boolean", "output"), _v("phase", "Integer", "output"),
-           _v("S", "Real", "output"), _v("waypoint", "Integer", "output"),
+           _v("S", "Real", "output"), _v("theta_d", "Real", "output", "rad"),
+           _v("waypoint", "Integer", "output"),
            _v("parked", "Boolean", "output")])
 
     def __init__(self, name="controller"):

@@ -113,6 +113,7 @@ class SmcController:
         self.brake_left = True
         self.brake_right = True
         self.S = 0.0
+        self.theta_d = 0.0     # desired heading of the active surface [rad]
         self._prev_pose = None
         self._u = 0.0          # estimated forward speed [m/s]
         self._om = 0.0         # estimated yaw rate [rad/s]
@@ -191,8 +192,9 @@ class SmcController:
     def _stopped(self):
         return abs(self._u) < self.params.v_stop and abs(self._om) < self.params.rate_tol
 
-    def _set(self, F, left, right, S):
+    def _set(self, F, left, right, S, theta_d):
         self.F_d, self.brake_left, self.brake_right, self.S = F, left, right, S
+        self.theta_d = theta_d
 
     def _bounded(self, F, lo, hi):
         mag = _clamp(abs(F), lo, hi)
@@ -218,11 +220,13 @@ class SmcController:
         p = self.params
         if self._pivot == 0.0:
             self._pivot = self._sigma * _sgn(e)
+        if abs(e) < p.heading_tol:
+            return 0.0      # within tolerance: let the brake hold while the rates settle
         # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side
         F = self._pivot * (p.Kp * e + p.Kd * edot)
         return self._bounded(F, p.F_min, p.F_reach_max)
 
-    def _drive(self, dist, S):
+    def _drive(self, dist, S, theta_d):
         """Sliding along a surface toward a stop point ``dist`` ahead."""
         p = self.params
         sigma = self._sigma
@@ -230,13 +234,13 @@ class SmcController:
         if not self._halting and dist - max(v, 0.0) * v / (2.0 * p.a_halt) <= p.halt_margin:
             self._halting = True
         if self._halting:
-            self._set(0.0, True, True, S)
+            self._set(0.0, True, True, S, theta_d)
             return self._stopped()
         left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
         # stopping law on the distance left, capped so the cruise speed is v_max
         dist_law = min(dist, p.v_max * p.K2 / p.K1)
         F = _clamp(p.F_slide + p.K1 * dist_law - p.K2 * v, p.F_min, p.F_max)
-        self._set(sigma * F, left, not left, S)
+        self._set(sigma * F, left, not left, S, theta_d)
         return False
 
     # ------------------------------------------------------------------ phases
@@ -256,7 +260,7 @@ class SmcController:
             self._enter(Phase.SLIDE_S1)
             return False
         F = self._pivot_force(e, edot)
-        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda1 * e)
+        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda1 * e, wrap_angle(psi))
         return True
 
     def _slide_s1(self, t, x, y, th):
@@ -266,10 +270,11 @@ class SmcController:
         rx, ry = x - xt, y - yt
         along = c * rx + s * ry
         lateral = -s * rx + c * ry
-        e = wrap_angle(psi - self._sigma * math.atan(lateral / p.lookahead) - th)
+        theta_d = wrap_angle(psi - self._sigma * math.atan(lateral / p.lookahead))
+        e = wrap_angle(theta_d - th)
         edot = self._error_rate(e)
         S = edot + p.lambda1 * e
-        if self._drive(self._sigma * (self._s_pivot - along), S):
+        if self._drive(self._sigma * (self._s_pivot - along), S, theta_d):
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
             return False
@@ -286,7 +291,7 @@ class SmcController:
             self._enter(Phase.STOP_S2)
             return False
         F = self._pivot_force(e, edot)
-        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda2 * e)
+        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda2 * e, self.target[2])
         return True
 
     def _stop_s2(self, t, x, y, th):
@@ -296,7 +301,7 @@ class SmcController:
         e = wrap_angle(thf - th)
         edot = self._error_rate(e)
         S = edot + p.lambda2 * e
-        if not self._drive(-self._sigma * e_c, S):
+        if not self._drive(-self._sigma * e_c, S, thf):
             return True
         # halted: accept, correct the heading, or slide again
         if abs(e_c) <= p.position_tol and abs(e) <= p.park_heading_tol:
@@ -316,7 +321,7 @@ class SmcController:
         self._hold_until = t + self.params.hold_time
 
     def _parked(self, t, x, y, th):
-        self._set(0.0, True, True, 0.0)
+        self._set(0.0, True, True, 0.0, self.target[2])
         if not self.parked and t >= self._hold_until - 1e-12:
             self.waypoint += 1
             self._begin_leg(x, y, th)

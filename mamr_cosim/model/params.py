@@ -138,7 +138,7 @@ class ControllerParams:
     lambda2: float = 2.0
     Kp: float = 16.0
     Kd: float = 8.0
-    K1: float = 20.0
+    K1: float = 40.0
     K2: float = 40.0
     F_slide: float = 7.5
     F_min: float = 2.0

@@ -1,0 +1,157 @@
+"""Command line: ``mamr-cosim run | scenarios | plot``.
+
+Errors a user can cause end in one line on stderr and exit status 2; set
+``MAMR_COSIM_DEBUG=1`` to see the traceback instead.
+"""
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from .units import ConfigError, CosimError
+
+EXIT_USAGE = 2
+
+
+class CliError(Exception):
+    """A user error to report in one line."""
+
+
+def _parse_set(items):
+    """``unit.name=value`` items -> {unit: {name: value}} (numbers where they parse)."""
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        unit, dot, name = key.partition(".")
+        if not sep or not dot or not unit or not name:
+            raise ConfigError(f"--set '{item}' must look like unit.parameter=value, e.g. plant.mu_k=0.5")
+        try:
+            parsed = float(value)
+        except ValueError:
+            parsed = value
+        out.setdefault(unit, {})[name] = parsed
+    for unit in out:
+        if unit not in ("plant", "controller"):
+            raise ConfigError(f"--set names unknown unit '{unit}' (use plant or controller)")
+    return out
+
+
+def _slot(value, fmu_dir, name):
+    """An FMU path (default: the built one) or ``model``."""
+    if value is None:
+        return fmu_dir / f"{name}.fmu"
+    return value if value == "model" else Path(value)
+
+
+def cmd_run(args):
+    from .fmu_build import ensure_fmus
+    from .runner import SystemDescription, run_scenario
+    from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
+
+    name = args.scenario or DEFAULT_SCENARIO
+    scenario = get_scenario(name)
+    runs = list(scenario.runs)
+    if args.start or args.target or args.via:
+        runs = [custom_run(runs[0], args.start, args.target, args.via)]
+        name = "custom" if not args.scenario else name
+    settings = _parse_set(args.set)
+    fmu_dir = Path(args.fmu_dir)
+    plant = _slot(args.plant, fmu_dir, "MamrPlant")
+    controller = _slot(args.controller, fmu_dir, "SmcController")
+    if args.plant is None or args.controller is None:
+        ensure_fmus(fmu_dir)
+    plant_params = dict(settings.get("plant", {}))
+    if args.substep is not None:
+        plant_params["substep"] = args.substep
+    system = SystemDescription(plant=plant, controller=controller, plant_parameters=plant_params,
+                               controller_parameters=settings.get("controller", {}),
+                               step=args.step, coupling=args.coupling, stop_time=args.t_stop)
+    out_root = Path(args.out) if args.out else Path("runs") / name
+    for run in runs:
+        run_dir = out_root / run.name
+        summary, _ = run_scenario(run, system, run_dir, progress=not args.json)
+        if args.json:
+            print(json.dumps(summary), flush=True)
+        else:
+            state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
+                     else f"NOT parked within {summary['sim_time']:.1f} s")
+            print(f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
+                  f"heading error {summary['heading_error_deg']:+.2f} deg, "
+                  f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s; "
+                  f"record in {run_dir}", flush=True)
+    return 0
+
+
+def cmd_scenarios(args):
+    from .scenarios import SCENARIOS
+
+    for s in SCENARIOS.values():
+        print(f"{s.name:6s} {s.title}")
+        for r in s.runs:
+            via = " -> ".join(f"[{x:g}, {y:g}, {d:g}]" for x, y, d, *_ in r.waypoints)
+            print(f"{'':6s}   {r.name}: [{r.start[0]:g}, {r.start[1]:g}, {r.start[2]:g}] -> {via}")
+    return 0
+
+
+def cmd_plot(args):
+    from .plots import plot_run_dir
+
+    written = plot_run_dir(Path(args.run_dir), Path(args.out) if args.out else None)
+    for p in written:
+        print(p)
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="mamr-cosim", description=(
+        "Co-simulate sliding mode parking control of the MAMR through FMI 2.0 FMUs."))
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a parking scenario through the FMUs")
+    run.add_argument("scenario", nargs="?", help="scenario name (default exp1; see 'mamr-cosim scenarios')")
+    run.add_argument("--start", help="start pose x,y,deg (metres, degrees)")
+    run.add_argument("--target", help="final pose x,y,deg")
+    run.add_argument("--via", action="append", default=[], help="intermediate pose x,y,deg (repeatable)")
+    run.add_argument("--out", help="output folder (default runs/SCENARIO)")
+    run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
+    run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
+    run.add_argument("--plant", help="plant unit: an .fmu path or 'model' (default: the built MamrPlant.fmu)")
+    run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
+    run.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
+    run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
+    run.add_argument("--t-stop", type=float, default=60.0, help="time limit [s] (default %(default)s)")
+    run.add_argument("--coupling", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    run.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                     help="set an FMU parameter, e.g. plant.mu_k=0.5 (repeatable)")
+    run.set_defaults(func=cmd_run)
+
+    sc = sub.add_parser("scenarios", help="list the named scenarios")
+    sc.set_defaults(func=cmd_scenarios)
+
+    pl = sub.add_parser("plot", help="write PNG figures of a run folder")
+    pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")
+    pl.add_argument("--out", help="where to write the PNGs (default: next to each trajectory.csv)")
+    pl.set_defaults(func=cmd_plot)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("mamr-cosim: interrupted; what was computed is on disk", file=sys.stderr)
+        return 130
+    except (ConfigError, CosimError, CliError, OSError, ValueError) as exc:
+        if os.environ.get("MAMR_COSIM_DEBUG"):
+            raise
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"mamr-cosim: error: {text}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
