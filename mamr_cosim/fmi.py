@@ -7,7 +7,9 @@ status and the last message the FMU logged.
 """
 
 import ctypes
+import itertools
 import shutil
+import weakref
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -32,6 +34,21 @@ _CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}
 
 class FmiError(CosimError):
     """An FMI call failed."""
+
+
+# fmpy's native logger proxy (which formats the variadic message) forwards to a single
+# process-wide Python callback, so one logger dispatches to the unit by componentEnvironment.
+_SINKS = weakref.WeakValueDictionary()
+_KEYS = itertools.count(1)
+
+
+def _dispatch_log(env, instance, status, category, message):
+    unit = _SINKS.get(env or 0)
+    if unit is not None:
+        unit._log(status, message)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch_log)
 
 
 def _libc_functions():
@@ -83,8 +100,11 @@ class FmuUnit(Unit):
         self._fmu = None
         self._dir = None
         self._libc = _libc_functions()
+        self._log_key = next(_KEYS)
+        _SINKS[self._log_key] = self
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.logger = _LOGGER
+        self._callbacks.componentEnvironment = self._log_key
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(self._libc.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(self._libc.free)
         try:
@@ -98,14 +118,17 @@ class FmuUnit(Unit):
         return {n: Variable(n, v.type, v.causality, v.unit or "", v.description or "")
                 for n, v in self._vars.items()}
 
-    def _log(self, env, instance, status, category, message):
+    def _log(self, status, message):
         text = message.decode("utf-8", "replace") if message else ""
         self.messages.append((_STATUS[status] if 0 <= status < 6 else str(status), text))
 
     def _last_message(self):
-        for status, text in reversed(self.messages):
-            if status in ("error", "fatal", "warning"):
-                return text.strip().splitlines()[-1] if text.strip() else text
+        # the wrappers log the model's own message as an error before pythonfmu reports the
+        # exception: prefer that one, then fatal, then warning
+        for level in ("error", "fatal", "warning"):
+            for status, text in reversed(self.messages):
+                if status == level and text.strip():
+                    return text.strip().splitlines()[-1]
         return ""
 
     def _fail(self, function, status):
