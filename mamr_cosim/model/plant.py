@@ -172,18 +172,25 @@ class Plant:
                 v1, v2 = u - b * om, u + b * om
                 p1, p2, stuck_l, stuck_r = solve_two_contacts(
                     v1, v2, A, B, cs if stuck_l else ck, cs if stuck_r else ck)
-                u += (p1 + p2) / m
-                om += b * (p2 - p1) / Ia
+                if stuck_l and stuck_r:
+                    u = om = 0.0        # both contacts at rest: J is invertible
+                else:
+                    u += (p1 + p2) / m
+                    om += b * (p2 - p1) / Ia
+                    if stuck_l:
+                        u = b * om      # v_left = 0 exactly, not only to rounding
+                    elif stuck_r:
+                        u = -b * om
             elif brake_left:
                 p1, stuck_l = solve_one_contact(u - b * om, A, cs if stuck_l else ck)
                 stuck_r = False
-                u += p1 / m
                 om -= b * p1 / Ia
+                u = b * om if stuck_l else u + p1 / m
             elif brake_right:
                 p2, stuck_r = solve_one_contact(u + b * om, A, cs if stuck_r else ck)
                 stuck_l = False
-                u += p2 / m
                 om += b * p2 / Ia
+                u = -b * om if stuck_r else u + p2 / m
             else:
                 stuck_l = stuck_r = False
             # pose: exact SE(2) exponential of the body twist (u, -alpha omega, omega)
