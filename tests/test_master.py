@@ -1,0 +1,81 @@
+"""The master: time base, recording as it runs, connections, coupling schemes."""
+
+import csv
+
+import pytest
+
+from mamr_cosim.master import Master
+from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters, run_scenario
+from mamr_cosim.scenarios import SCENARIOS
+from mamr_cosim.units import ConfigError, CosimError, ModelControllerUnit, ModelPlantUnit
+
+RUN = SCENARIOS["exp1"].runs[0]
+
+
+def _master(plant=None, coupling="gauss-seidel", step=0.01):
+    units = {"controller": ModelControllerUnit(), "plant": plant or ModelPlantUnit()}
+    return Master(units, CONNECTIONS, ORDER, step, coupling)
+
+
+def test_time_is_t0_plus_k_h_exactly():
+    m = _master(step=0.01)
+    res = m.run(0.5 + 3.0, run_parameters(RUN, SystemDescription()), start_time=0.5)
+    times = [r[0] for r in res.rows]
+    assert times == [0.5 + k * 0.01 for k in range(len(times))]
+    assert len(times) == 301
+
+
+class FailingPlant(ModelPlantUnit):
+    """The in-process plant, with a unit failure injected at t = 1 s."""
+
+    def do_step(self, t, h):
+        if t >= 1.0 - 1e-9:
+            raise CosimError("plant: link lost")
+        super().do_step(t, h)
+
+
+def test_csv_keeps_every_computed_row_when_a_unit_fails(tmp_path):
+    m = _master(plant=FailingPlant())
+    path = tmp_path / "trajectory.csv"
+    with pytest.raises(CosimError, match="link lost"):
+        m.run(10.0, run_parameters(RUN, SystemDescription()), csv_path=path, flush_rows=1000)
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    assert rows[0][0] == "time" and "plant.x" in rows[0] and "controller.phase" in rows[0]
+    assert len(rows) == 1 + 101                       # t = 0.00 ... 1.00
+    assert float(rows[-1][0]) == pytest.approx(1.0)
+
+
+def test_unknown_variable_in_a_connection_is_named():
+    units = {"controller": ModelControllerUnit(), "plant": ModelPlantUnit()}
+    with pytest.raises(ConfigError, match="unit 'plant' has no output named 'xx'"):
+        Master(units, ["plant.xx -> controller.x"], ORDER)
+    with pytest.raises(ConfigError, match="no unit named 'robot'"):
+        Master(units, ["robot.x -> controller.x"], ORDER)
+    with pytest.raises(ConfigError, match="must look like"):
+        Master(units, ["plant.x controller.x"], ORDER)
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_both_couplings_park(coupling):
+    system = SystemDescription(plant="model", controller="model", coupling=coupling)
+    summary, _ = run_scenario(RUN, system)
+    assert summary["parked"] and summary["position_error"] <= 0.02
+
+
+def test_jacobi_delays_the_command_by_one_step():
+    gs = _master().run(2.0, run_parameters(RUN, SystemDescription()))
+    ja = _master(coupling="jacobi").run(2.0, run_parameters(RUN, SystemDescription()))
+    i_f = gs.columns.index("controller.F_d")
+    i_x = gs.columns.index("plant.x")
+    # controller outputs match; the plant sees them one step later under Jacobi
+    assert gs.rows[1][i_f] == ja.rows[1][i_f]
+    assert gs.rows[1][i_x] != ja.rows[1][i_x]
+    assert ja.rows[1][i_x] == 0.0                    # first Jacobi plant step uses F_d = 0
+
+
+def test_stop_condition_ends_the_run_at_the_first_true_row():
+    res = _master().run(60.0, run_parameters(RUN, SystemDescription()), stop_when="controller.parked")
+    i = res.columns.index("controller.parked")
+    assert res.stopped_by == "condition"
+    assert res.rows[-1][i] == 1 and not any(r[i] for r in res.rows[:-1])
