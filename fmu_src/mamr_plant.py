@@ -1,7 +1,7 @@
 """MamrPlant: FMI 2.0 co-simulation wrapper of mamr_cosim.model.Plant."""
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Status
+from mamr_cosim._fmu_src.slave_base import RobustSlave
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Real
 
 from mamr_cosim.model import Plant, PlantParams
 
@@ -17,6 +17,8 @@ _PARAMETERS = {
     "F_deadzone": ("N", "drive commands of smaller magnitude give no force"),
     "substep": ("s", "largest integration substep"),
 }
+# may change between steps (floor and drive conditions), e.g. in a branched run
+_TUNABLE = ("mu_k", "mu_s", "F_max", "F_deadzone")
 _OUTPUTS = {
     "x": ("m", "x of the centre of mass, global frame"),
     "y": ("m", "y of the centre of mass, global frame"),
@@ -28,7 +30,7 @@ _OUTPUTS = {
 }
 
 
-class MamrPlant(Fmi2Slave):
+class MamrPlant(RobustSlave):
     """Mixed conventional/braking actuation mobile robot: 2-DOF nonholonomic plant."""
 
     author = "mamr-cosim"
@@ -38,14 +40,18 @@ class MamrPlant(Fmi2Slave):
              **{k: u for k, (u, _) in _OUTPUTS.items()},
              "F_d": "N", "x0": "m", "y0": "m", "theta0": "rad"}
     initial_dependencies = {"x": ("x0",), "y": ("y0",), "theta": ("theta0",)}
+    finite_reals = (*_PARAMETERS, "x0", "y0", "theta0", "F_d")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = PlantParams()
         for name, (_, text) in _PARAMETERS.items():
             setattr(self, name, getattr(defaults, name))
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
+            tunable = name in _TUNABLE
+            self.register_variable(Real(
+                name, causality=Fmi2Causality.parameter, description=text,
+                variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
+                setter=self._tunable_setter(name) if tunable else None))
         self.x0, self.y0, self.theta0 = 0.0, 0.0, 0.0
         for name, text in (("x0", "initial x"), ("y0", "initial y"), ("theta0", "initial heading")):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
@@ -64,27 +70,15 @@ class MamrPlant(Fmi2Slave):
         for name, (_, text) in _OUTPUTS.items():
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.output, description=text))
-        self._plant = None
+
+    def _make_model(self):
+        params = PlantParams(**{name: float(getattr(self, name)) for name in _PARAMETERS})
+        return Plant(params, float(self.x0), float(self.y0), float(self.theta0))
+
+    def _step(self, current_time, step_size):
+        self._model.step(self.F_d, bool(self.brake_1), bool(self.brake_2), step_size)
 
     def _publish(self):
-        p = self._plant
+        p = self._model
         self.x, self.y, self.theta, self.u, self.omega = p.x, p.y, p.theta, p.u, p.omega
         self.wheel_speed_1, self.wheel_speed_2 = p.wheel_speeds
-
-    def exit_initialization_mode(self):
-        try:
-            params = PlantParams(**{name: float(getattr(self, name)) for name in _PARAMETERS})
-            self._plant = Plant(params, self.x0, self.y0, self.theta0)
-        except ValueError as exc:
-            self.log(str(exc), Fmi2Status.error)
-            raise
-        self._publish()
-
-    def do_step(self, current_time, step_size):
-        try:
-            self._plant.step(self.F_d, self.brake_1, self.brake_2, step_size)
-        except ValueError as exc:
-            self.log(f"t={current_time:g}: {exc}", Fmi2Status.error)
-            raise
-        self._publish()
-        return True

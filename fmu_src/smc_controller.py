@@ -2,8 +2,8 @@
 
 from dataclasses import fields
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
-from pythonfmu.enums import Fmi2Status
+from mamr_cosim._fmu_src.slave_base import RobustSlave
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
 
 from mamr_cosim.model import PHASE_DESCRIPTION, ControllerParams, parse_waypoints
 from mamr_cosim.model import SmcController as SmcModel
@@ -29,13 +29,14 @@ def _gain_descriptions():
     return out
 
 
-class SmcController(Fmi2Slave):
+class SmcController(RobustSlave):
     """Sliding mode parking controller of the MAMR (measured pose in, drive and brakes out)."""
 
     author = "mamr-cosim"
     description = "SMC parking controller for the MAMR: sliding surfaces S1, S2; phases " + PHASE_DESCRIPTION
     units = {**_GAIN_UNITS, "x": "m", "y": "m", "theta": "rad", "F_d": "N", "S": "rad/s", "theta_d": "rad",
              "x_f": "m", "y_f": "m", "theta_f": "rad"}
+    finite_reals = (*(f.name for f in fields(ControllerParams)), "x_f", "y_f", "theta_f", "x", "y", "theta")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -52,9 +53,11 @@ class SmcController(Fmi2Slave):
         text = _gain_descriptions()
         for f in fields(ControllerParams):
             setattr(self, f.name, getattr(defaults, f.name))
+            # gains may change between steps (tunable), e.g. in a branched run
             self.register_variable(Real(f.name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed,
-                                        description=text.get(f.name, f.name)))
+                                        variability=Fmi2Variability.tunable,
+                                        description=text.get(f.name, f.name),
+                                        setter=self._tunable_setter(f.name)))
         self.x, self.y, self.theta = 0.0, 0.0, 0.0
         for name, text in (("x", "measured x"), ("y", "measured y"), ("theta", "measured heading")):
             self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
@@ -82,33 +85,20 @@ class SmcController(Fmi2Slave):
         self.register_variable(Boolean("parked", causality=Fmi2Causality.output,
                                        variability=Fmi2Variability.discrete,
                                        description="true once the last waypoint is reached"))
-        self._ctrl = None
+
+    def _make_model(self):
+        params = ControllerParams(**{f.name: float(getattr(self, f.name)) for f in fields(ControllerParams)})
+        if self.waypoints.strip():
+            points = parse_waypoints(self.waypoints)
+        else:
+            points = [(float(self.x_f), float(self.y_f), float(self.theta_f), 0)]
+        return SmcModel(params, points)
+
+    def _step(self, current_time, step_size):
+        self._model.update(current_time, self.x, self.y, self.theta, step_size)
 
     def _publish(self):
-        c = self._ctrl
+        c = self._model
         self.F_d, self.brake_1, self.brake_2, self.S = c.F_d, c.brake_left, c.brake_right, c.S
         self.theta_d = c.theta_d
         self.phase, self.waypoint, self.parked = int(c.phase), c.waypoint, c.parked
-
-    def exit_initialization_mode(self):
-        try:
-            params = ControllerParams(**{f.name: float(getattr(self, f.name))
-                                         for f in fields(ControllerParams)})
-            if self.waypoints.strip():
-                points = parse_waypoints(self.waypoints)
-            else:
-                points = [(float(self.x_f), float(self.y_f), float(self.theta_f), 0)]
-            self._ctrl = SmcModel(params, points)
-        except ValueError as exc:
-            self.log(str(exc), Fmi2Status.error)
-            raise
-        self._publish()
-
-    def do_step(self, current_time, step_size):
-        try:
-            self._ctrl.update(current_time, self.x, self.y, self.theta, step_size)
-        except ValueError as exc:
-            self.log(f"t={current_time:g}: {exc}", Fmi2Status.error)
-            raise
-        self._publish()
-        return True

@@ -163,7 +163,13 @@ class FmuUnit(Unit):
         self._call(f.enterInitializationMode)
         for k, value in parameters.items():
             self._set_by_name(k, value)
+        logged = len(self.messages)
         self._call(f.exitInitializationMode)
+        # a pythonfmu slave cannot return fmi2Error from Python: ours log the error instead
+        errors = [text for status, text in self.messages[logged:] if status in ("error", "fatal")]
+        if errors:
+            raise FmiError(f"{self.name}: fmi2ExitInitializationMode logged an error: "
+                           + errors[-1].strip().splitlines()[-1])
 
     def reset(self, start_time, parameters):
         """fmi2Reset, then initialise again with new ``parameters``."""
@@ -239,6 +245,44 @@ class FmuUnit(Unit):
                 self._fail(fname, status)
         groups = self._out_groups
         return [groups[g][3][j] for g, j in self._out_map]
+
+    # ------------------------------------------------------------ FMU state
+    def _can(self, flag):
+        cs = self.model_description.coSimulation
+        if not getattr(cs, flag, False):
+            raise ConfigError(f"unit '{self.name}' ({self.path.name}) does not declare {flag}")
+
+    def get_state(self):
+        """The FMU's whole state, serialised (fmi2GetFMUstate + fmi2SerializeFMUstate), as bytes."""
+        self._can("canSerializeFMUstate")
+        state = self._call(self._fmu.getFMUstate)
+        try:
+            return bytes(self._call(self._fmu.serializeFMUstate, state))
+        finally:
+            self._call(self._fmu.freeFMUstate, state)
+
+    def set_state(self, data):
+        """Restore bytes from :meth:`get_state` (fmi2DeSerializeFMUstate + fmi2SetFMUstate)."""
+        self._can("canSerializeFMUstate")
+        logged = len(self.messages)
+        state = self._call(self._fmu.deSerializeFMUstate, bytes(data))
+        try:
+            self._call(self._fmu.setFMUstate, state)
+        finally:
+            self._call(self._fmu.freeFMUstate, state)
+        errors = [text for status, text in self.messages[logged:] if status in ("error", "fatal")]
+        if errors:
+            raise FmiError(f"{self.name}: fmi2SetFMUstate logged an error: {errors[-1].strip()}")
+
+    def set_parameters(self, parameters):
+        """Set tunable parameters between steps (name -> value)."""
+        for k in parameters:
+            v = self._vars.get(k)
+            if v is None or v.causality != "parameter" or v.variability != "tunable":
+                raise ConfigError(f"unit '{self.name}' ({self.path.name}) has no tunable parameter "
+                                  f"named '{k}'")
+        for k, value in parameters.items():
+            self._set_by_name(k, value)
 
     def stop(self):
         f, self._fmu = self._fmu, None

@@ -19,6 +19,7 @@ from pathlib import Path
 from .units import CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
+SLAVE_BASE = "mamr_cosim._fmu_src.slave_base"
 DEFAULT_OUT = Path("build") / "fmus"
 
 # FMU name -> wrapper module in fmu_src
@@ -49,16 +50,20 @@ def model_dir():
     return Path(__file__).resolve().parent / "model"
 
 
-def source_files():
+def source_files(model_root=None):
     """Every file an FMU is built from (for staleness checks and the hash)."""
-    files = sorted(model_dir().glob("*.py")) + sorted(source_dir().glob("*.py"))
+    root = Path(model_root) if model_root is not None else model_dir()
+    files = sorted(root.glob("*.py")) + sorted(source_dir().glob("*.py"))
     return files + [Path(__file__).resolve()]
 
 
-def model_hash():
-    """Short SHA-256 of the model and wrapper code: names the physics a result came from."""
+def model_hash(model_root=None):
+    """Short SHA-256 of the model and wrapper code: names the physics a result came from.
+
+    ``model_root`` is another copy of the model package to hash instead of the installed one.
+    """
     h = hashlib.sha256()
-    for f in source_files():
+    for f in source_files(model_root):
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:12]
@@ -83,19 +88,22 @@ def fmus_stale(out_dir=DEFAULT_OUT):
     return any(not p.exists() or p.stat().st_mtime < newest for p in fmu_paths(out_dir).values())
 
 
-def _stage(name, workdir, digest):
-    """Copy wrapper and model package under version-unique module names."""
+def _stage(name, workdir, digest, model_root):
+    """Copy wrapper, slave base and model package under version-unique module names."""
     package = f"mamr_model_{digest}"
     pkg_dir = workdir / package
     pkg_dir.mkdir()
-    for f in model_dir().glob("*.py"):
+    for f in Path(model_root).glob("*.py"):
         shutil.copy2(f, pkg_dir / f.name)
+    base = workdir / f"mamr_slave_base_{digest}.py"
+    shutil.copy2(source_dir() / "slave_base.py", base)
     wrapper = (source_dir() / f"{FMUS[name]}.py").read_text()
-    if MODEL_PACKAGE not in wrapper:
-        raise FmuBuildError(f"{FMUS[name]}.py does not import {MODEL_PACKAGE}")
+    for module in (MODEL_PACKAGE, SLAVE_BASE):
+        if module not in wrapper:
+            raise FmuBuildError(f"{FMUS[name]}.py does not import {module}")
     script = workdir / f"{FMUS[name]}_{digest}.py"
-    script.write_text(wrapper.replace(MODEL_PACKAGE, package))
-    return script, pkg_dir
+    script.write_text(wrapper.replace(SLAVE_BASE, base.stem).replace(MODEL_PACKAGE, package))
+    return script, [pkg_dir, base]
 
 
 def _unit_definitions(used):
@@ -182,19 +190,26 @@ def validate(fmu):
     return validate_fmu(str(fmu))
 
 
-def build_fmu(name, out_dir=DEFAULT_OUT):
-    """Build one FMU (``MamrPlant`` or ``SmcController``) into ``out_dir``; return its path."""
+def build_fmu(name, out_dir=DEFAULT_OUT, model_root=None):
+    """Build one FMU (``MamrPlant`` or ``SmcController``) into ``out_dir``; return its path.
+
+    ``model_root`` bundles another copy of the model package (a variant) instead of the installed one.
+    """
     from pythonfmu import FmuBuilder
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    digest = model_hash()
+    model_root = Path(model_root) if model_root is not None else model_dir()
+    digest = model_hash(model_root)
     with tempfile.TemporaryDirectory(prefix="mamr_fmu_") as tmp:
         workdir = Path(tmp)
-        script, pkg_dir = _stage(name, workdir, digest)
+        script, project_files = _stage(name, workdir, digest, model_root)
+        # both slaves step with any positive step size, and save, restore and
+        # serialise their whole state (fmu_src/slave_base.py)
         built = FmuBuilder.build_FMU(script, dest=workdir / "out" / f"{name}.fmu",
-                                     project_files=[pkg_dir],
-                                     canHandleVariableCommunicationStepSize=True)
+                                     project_files=project_files,
+                                     canHandleVariableCommunicationStepSize=True,
+                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         slave_cls = _slave_class(workdir, script, name)
         with zipfile.ZipFile(built) as z:
             xml_text = z.read("modelDescription.xml")
@@ -224,9 +239,9 @@ def _slave_class(workdir, script, name):
     return getattr(module, name)
 
 
-def build_all(out_dir=DEFAULT_OUT):
+def build_all(out_dir=DEFAULT_OUT, model_root=None):
     """Build both FMUs; return their paths by name."""
-    return {name: build_fmu(name, out_dir) for name in FMUS}
+    return {name: build_fmu(name, out_dir, model_root) for name in FMUS}
 
 
 def ensure_fmus(out_dir=DEFAULT_OUT):
