@@ -137,3 +137,18 @@ def test_fmus_run_without_the_project_two_instances_each(fmus, tmp_path):
     assert a is not None and b is not None, out.stdout
     assert abs(a[0] - 2.0) < 0.02 and abs(a[1]) < 0.02
     assert abs(b[0] - 2.0) < 0.02 and abs(b[1] - 1.0) < 0.02
+
+
+def test_fmus_are_rebuilt_when_older_than_their_sources(tmp_path):
+    import os
+
+    from mamr_cosim.fmu_build import ensure_fmus, fmu_paths, fmus_stale
+
+    assert fmus_stale(tmp_path)
+    paths = ensure_fmus(tmp_path)
+    assert not fmus_stale(tmp_path)
+    os.utime(paths["MamrPlant"], (0, 0))               # older than every source
+    assert fmus_stale(tmp_path)
+    ensure_fmus(tmp_path)
+    assert not fmus_stale(tmp_path)
+    assert set(paths) == set(fmu_paths(tmp_path))

@@ -1,0 +1,81 @@
+"""Controller unit checks: waypoint strings, the reaching law's sign, the pivot start point."""
+
+import math
+
+import pytest
+
+from mamr_cosim.model import (
+    ControllerParams,
+    ParameterError,
+    Phase,
+    Plant,
+    PlantParams,
+    SmcController,
+    format_waypoints,
+    parse_waypoints,
+    wrap_angle,
+)
+
+
+def test_waypoint_strings_round_trip():
+    pts = parse_waypoints("2,0,0;0,0,0,back; 1.5,-0.5,90,fwd")
+    assert pts == [(2.0, 0.0, 0.0, 0), (0.0, 0.0, 0.0, -1), (1.5, -0.5, math.radians(90), 1)]
+    for a, b in zip(parse_waypoints(format_waypoints(pts)), pts, strict=True):
+        assert a == pytest.approx(b)
+
+
+@pytest.mark.parametrize("text,fragment", [
+    ("2,0", "must be x,y,deg"), ("2,a,0", "not a number"), ("2,0,0,sideways", "fwd or back"),
+    ("2,0,inf", "finite"),
+])
+def test_bad_waypoint_strings_are_named(text, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        parse_waypoints(text)
+
+
+def test_wrap_angle_range():
+    for a in (-7.0, -math.pi, 0.0, math.pi, 3 * math.pi, 10.0):
+        w = wrap_angle(a)
+        assert -math.pi < w <= math.pi
+        assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-12)
+
+
+@pytest.mark.parametrize("heading_deg,brake", [(30.0, "right"), (-60.0, "left")])
+def test_reaching_pivots_toward_the_target_and_converges(heading_deg, brake):
+    # the paper's F_d = Kp e + Kd de is unstable on Brake 2 (c < 0): the sign follows the pivot side
+    plant = Plant(PlantParams(), 0.0, 1.0, math.radians(heading_deg))
+    ctrl = SmcController(ControllerParams(), [(2.0, 0.0, 0.0, 0)])
+    seen = set()
+    for k in range(400):
+        F, left, right = ctrl.update(k * 0.01, plant.x, plant.y, plant.theta, 0.01)
+        if ctrl.phase != Phase.REACH_S1:
+            break
+        seen.add("left" if left else "right")
+        plant.step(F, left, right, 0.01)
+    assert seen == {brake}
+    assert ctrl.phase == Phase.SLIDE_S1
+    bearing = math.atan2(0.0 - plant.y, 2.0 - plant.x)
+    assert abs(wrap_angle(bearing - plant.theta)) < ControllerParams().heading_tol + 1e-9
+
+
+def test_pivot_start_point_puts_the_com_on_the_final_line():
+    # pivot in place about the left wheel from the S1 stop point: the CoM must land on y = 0
+    p = ControllerParams()
+    psi = math.atan2(-1.0, 2.0)                      # S1 heading of the first experiment
+    delta = wrap_angle(psi - 0.0)
+    y_p = -p.b * math.copysign(1.0, delta)
+    s = -p.alpha + y_p * math.tan(0.5 * delta)
+    x0, y0 = 2.0 + s * math.cos(psi), s * math.sin(psi)
+    plant = Plant(PlantParams(), x0, y0, psi)
+    while plant.theta < 0.0:                       # drive forward on the pivot wheel until theta = 0
+        plant.step(3.0, y_p > 0, y_p < 0, 0.001)
+        assert plant.stuck_left
+    assert plant.theta < 0.005
+    assert abs(plant.y) < 1e-3                     # the CoM is on the final line y = 0
+
+
+def test_controller_parameters_are_validated():
+    with pytest.raises(ParameterError, match="parameter Kp must be positive"):
+        ControllerParams(Kp=-1.0)
+    with pytest.raises(ValueError, match="at least one waypoint"):
+        SmcController(ControllerParams(), [])
