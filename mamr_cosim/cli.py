@@ -46,6 +46,8 @@ def _slot(value, fmu_dir, name):
 
 
 def cmd_run(args):
+    if args.system:
+        return _run_system(args)
     from .fmu_build import ensure_fmus
     from .runner import SystemDescription, run_scenario
     from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
@@ -104,6 +106,54 @@ def cmd_plot(args):
     return 0
 
 
+def _run_system(args):
+    import tempfile
+
+    from .runner import run_scenario
+    from .ssp import read_ssp
+
+    with tempfile.TemporaryDirectory(prefix="mamr_ssp_") as tmp:
+        system, run = read_ssp(args.system, tmp)
+        run_dir = Path(args.out) if args.out else Path("runs") / run.name
+        summary, _ = run_scenario(run, system, run_dir, progress=not args.json)
+    if args.json:
+        print(json.dumps(summary), flush=True)
+    else:
+        state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
+                 else f"NOT parked within {summary['sim_time']:.1f} s")
+        print(f"{run.name} ({args.system}, {system.coupling}): {state}; position error "
+              f"{1000 * summary['position_error']:.1f} mm; record in {run_dir}", flush=True)
+    return 0
+
+
+def cmd_export_ssp(args):
+    from .fmu_build import ensure_fmus
+    from .runner import SystemDescription
+    from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
+    from .ssp import write_ssp
+
+    scenario = get_scenario(args.scenario or DEFAULT_SCENARIO)
+    run = scenario.runs[0]
+    if args.start or args.target or args.via:
+        run = custom_run(run, args.start, args.target, args.via)
+    fmus = ensure_fmus(Path(args.fmu_dir))
+    settings = _parse_set(args.set)
+    system = SystemDescription(plant=fmus["MamrPlant"], controller=fmus["SmcController"],
+                               plant_parameters=settings.get("plant", {}),
+                               controller_parameters=settings.get("controller", {}),
+                               step=args.step, coupling=args.coupling, stop_time=args.t_stop)
+    out = Path(args.out) if args.out else Path(f"{run.name}.ssp")
+    print(write_ssp(out, run, system))
+    return 0
+
+
+def cmd_fmu_env(args):
+    from .fmu_env import export_lines
+
+    print("\n".join(export_lines()))
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="mamr-cosim", description=(
         "Co-simulate sliding mode parking control of the MAMR through FMI 2.0 FMUs."))
@@ -125,10 +175,29 @@ def build_parser():
     run.add_argument("--coupling", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
     run.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                      help="set an FMU parameter, e.g. plant.mu_k=0.5 (repeatable)")
+    run.add_argument("--system", metavar="FILE.ssp",
+                     help="run an SSP package (see export-ssp) instead of a scenario")
     run.set_defaults(func=cmd_run)
 
     sc = sub.add_parser("scenarios", help="list the named scenarios")
     sc.set_defaults(func=cmd_scenarios)
+
+    ex = sub.add_parser("export-ssp", help="write the closed loop of a scenario as an SSP package (.ssp)")
+    ex.add_argument("scenario", nargs="?", help="scenario name (default exp1; its first run)")
+    ex.add_argument("--out", help="the .ssp file to write (default RUN.ssp)")
+    ex.add_argument("--start", help="start pose x,y,deg")
+    ex.add_argument("--target", help="final pose x,y,deg")
+    ex.add_argument("--via", action="append", default=[], help="intermediate pose x,y,deg (repeatable)")
+    ex.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
+    ex.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
+    ex.add_argument("--t-stop", type=float, default=60.0, help="time limit [s] (default %(default)s)")
+    ex.add_argument("--coupling", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    ex.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                    help="set an FMU parameter in the parameter set (repeatable)")
+    ex.set_defaults(func=cmd_export_ssp)
+
+    fe = sub.add_parser("fmu-env", help="print the shell lines a non-Python FMI host needs to run the FMUs")
+    fe.set_defaults(func=cmd_fmu_env)
 
     pl = sub.add_parser("plot", help="write PNG figures of a run folder")
     pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")

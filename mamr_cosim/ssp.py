@@ -1,0 +1,196 @@
+"""The closed loop as an SSP 1.0 package (``.ssp``): SystemStructure.ssd, both FMUs, parameter sets.
+
+Layout of the archive::
+
+    SystemStructure.ssd          components, connectors, connections, default experiment,
+                                 and the master settings (step, coupling, order, stop
+                                 condition) as an annotation of type ``org.mamr-cosim.master``
+    resources/MamrPlant.fmu
+    resources/SmcController.fmu
+    resources/plant.ssv          parameter set of each component (SSV 1.0)
+    resources/controller.ssv
+
+:func:`write_ssp` writes one for a scenario run; :func:`read_ssp` reads it back into
+a :class:`~mamr_cosim.runner.SystemDescription` and a scenario run.
+"""
+
+import math
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from .fmi import read_variables
+from .model import parse_waypoints
+from .runner import SystemDescription, run_parameters
+from .scenarios import ScenarioRun
+from .units import ConfigError
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "mamr": "urn:mamr-cosim:ssp-master",
+}
+MASTER_ANNOTATION = "org.mamr-cosim.master"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+_SLOTS = {"plant": "MamrPlant", "controller": "SmcController"}
+_KINDS = {"input": "input", "output": "output", "parameter": "parameter"}
+
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+
+def _q(prefix, tag):
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _typed(parent, prefix, typ, value=None, unit=""):
+    attrs = {}
+    if value is not None:
+        attrs["value"] = _format(typ, value)
+    if unit and typ == "Real":
+        attrs["unit"] = unit
+    return ET.SubElement(parent, _q(prefix, typ), attrs)
+
+
+def _format(typ, value):
+    if typ == "Real":
+        return repr(float(value))
+    if typ == "Integer":
+        return str(int(value))
+    if typ == "Boolean":
+        return "true" if value else "false"
+    return str(value)
+
+
+def _parameter_set(name, parameters, variables):
+    root = ET.Element(_q("ssv", "ParameterSet"), version="1.0", name=name)
+    params = ET.SubElement(root, _q("ssv", "Parameters"))
+    for key in sorted(parameters):
+        v = variables.get(key)
+        if v is None or v.causality != "parameter":
+            raise ConfigError(f"{name}: '{key}' is not a parameter of the FMU")
+        p = ET.SubElement(params, _q("ssv", "Parameter"), name=key)
+        _typed(p, "ssv", v.type, parameters[key], v.unit)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def write_ssp(path, run, system=None):
+    """Write the closed loop of ``run`` (a ScenarioRun) with ``system``'s FMUs and settings as ``path``."""
+    system = system or SystemDescription()
+    path = Path(path)
+    fmus = {slot: Path(getattr(system, slot)) for slot in _SLOTS}
+    for slot, fmu in fmus.items():
+        if fmu.suffix != ".fmu" or not fmu.is_file():
+            raise ConfigError(f"{slot}: an SSP needs an FMU file (got '{fmu}')")
+    variables = {slot: read_variables(fmu) for slot, fmu in fmus.items()}
+    parameters = run_parameters(run, system)
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=run.name)
+    sysnode = ET.SubElement(root, _q("ssd", "System"), name="mamr_parking",
+                            description="MAMR plant and SMC parking controller in closed loop")
+    elements = ET.SubElement(sysnode, _q("ssd", "Elements"))
+    for slot in fmus:
+        comp = ET.SubElement(elements, _q("ssd", "Component"), name=slot, type=FMU_TYPE,
+                             source=f"resources/{_SLOTS[slot]}.fmu")
+        connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
+        for v in variables[slot].values():
+            if v.causality in _KINDS:
+                c = ET.SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=_KINDS[v.causality])
+                _typed(c, "ssc", v.type, unit=v.unit)
+        bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+        ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{slot}.ssv")
+    connections = ET.SubElement(sysnode, _q("ssd", "Connections"))
+    for text in system.connections:
+        src, dst = (p.strip() for p in text.split("->"))
+        (se, sc), (ee, ec) = src.split(".", 1), dst.split(".", 1)
+        ET.SubElement(connections, _q("ssd", "Connection"), startElement=se, startConnector=sc,
+                      endElement=ee, endConnector=ec)
+    ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0", stopTime=repr(float(system.stop_time)))
+    annotations = ET.SubElement(root, _q("ssd", "Annotations"))
+    annotation = ET.SubElement(annotations, _q("ssc", "Annotation"), type=MASTER_ANNOTATION)
+    ET.SubElement(annotation, _q("mamr", "Master"), stepSize=repr(float(system.step)),
+                  coupling=system.coupling, order=" ".join(system.order), stopWhen=system.stop_when or "")
+    ET.indent(root)
+    ssd = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        for slot, fmu in fmus.items():
+            z.write(fmu, f"resources/{_SLOTS[slot]}.fmu")
+            z.writestr(f"resources/{slot}.ssv", _parameter_set(slot, parameters[slot], variables[slot]))
+    return path
+
+
+def _parse_value(node):
+    typ = node.tag.split("}")[1]
+    text = node.get("value")
+    if typ == "Real":
+        return float(text)
+    if typ == "Integer":
+        return int(text)
+    if typ == "Boolean":
+        return text in ("true", "1")
+    return text
+
+
+def read_ssp(path, extract_dir):
+    """Read an ``.ssp`` written by :func:`write_ssp`; unpack its FMUs into ``extract_dir``.
+
+    Returns
+    -------
+    (SystemDescription, ScenarioRun)
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"SSP file not found: {path}")
+    try:
+        z = zipfile.ZipFile(path)
+    except zipfile.BadZipFile:
+        raise ConfigError(f"{path} is not an SSP archive (not a zip file)") from None
+    with z:
+        try:
+            root = ET.fromstring(z.read("SystemStructure.ssd"))
+        except KeyError:
+            raise ConfigError(f"{path} has no SystemStructure.ssd") from None
+        system = root.find("ssd:System", NS)
+        slots, params = {}, {}
+        for comp in system.findall("ssd:Elements/ssd:Component", NS):
+            name, source = comp.get("name"), comp.get("source")
+            if name not in _SLOTS:
+                raise ConfigError(f"{path}: component '{name}' is neither plant nor controller")
+            target = Path(extract_dir) / name / Path(source).name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(z.read(source))
+            slots[name] = target
+            params[name] = {}
+            for b in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+                ssv = ET.fromstring(z.read(b.get("source")))
+                for p in ssv.findall("ssv:Parameters/ssv:Parameter", NS):
+                    params[name][p.get("name")] = _parse_value(list(p)[0])
+        missing = set(_SLOTS) - set(slots)
+        if missing:
+            raise ConfigError(f"{path}: no component named {', '.join(sorted(missing))}")
+        connections = tuple(f"{c.get('startElement')}.{c.get('startConnector')} -> "
+                            f"{c.get('endElement')}.{c.get('endConnector')}"
+                            for c in system.findall("ssd:Connections/ssd:Connection", NS))
+        settings = {}
+        for a in root.findall("ssd:Annotations/ssc:Annotation", NS):
+            if a.get("type") == MASTER_ANNOTATION:
+                settings = a.find("mamr:Master", NS).attrib
+        experiment = root.find("ssd:DefaultExperiment", NS)
+    stop_time = float(experiment.get("stopTime", 60.0)) if experiment is not None else 60.0
+    plant, controller = params["plant"], params["controller"]
+    start = (plant.get("x0", 0.0), plant.get("y0", 0.0), math.degrees(plant.get("theta0", 0.0)))
+    text = controller.get("waypoints", "")
+    points = parse_waypoints(text) if text.strip() else [
+        (controller.get("x_f", 2.0), controller.get("y_f", 0.0), controller.get("theta_f", 0.0), 0)]
+    run = ScenarioRun(root.get("name") or path.stem, start,
+                      tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
+    description = SystemDescription(
+        plant=slots["plant"], controller=slots["controller"], plant_parameters=plant,
+        controller_parameters=controller, connections=connections,
+        order=tuple(settings.get("order", "controller plant").split()),
+        step=float(settings.get("stepSize", 0.01)), coupling=settings.get("coupling", "gauss-seidel"),
+        stop_time=stop_time, stop_when=settings.get("stopWhen") or None)
+    return description, run
