@@ -1,0 +1,127 @@
+"""FMU state: save, run, restore, run again is bit-identical; branching a run from a save point."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mamr_cosim.branch import BranchingRun
+from mamr_cosim.fmi import FmiError, FmuUnit, read_variables
+from mamr_cosim.master import Master
+from mamr_cosim.runner import CONNECTIONS, ORDER, run_parameters
+from mamr_cosim.scenarios import get_scenario
+from mamr_cosim.units import ConfigError
+
+EXP1 = get_scenario("exp1").runs[0]
+
+
+def _master(fmus, coupling="gauss-seidel"):
+    units = {slot: FmuUnit(fmus[slot], slot) for slot in ("plant", "controller")}
+    return Master(units, CONNECTIONS, ORDER, 0.01, coupling)
+
+
+def _params():
+    from mamr_cosim.runner import SystemDescription
+
+    return run_parameters(EXP1, SystemDescription())
+
+
+def test_model_description_declares_state_capabilities(fmus):
+    from fmpy import read_model_description
+
+    for path in fmus.values():
+        cs = read_model_description(str(path)).coSimulation
+        assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+        assert cs.canHandleVariableCommunicationStepSize
+
+
+def test_plant_state_covers_model_state(fmus):
+    """The serialised state carries the model's velocities and stick flags, not only variables."""
+    u = FmuUnit(fmus["plant"], "plant")
+    u.start(0.0, {"theta0": 0.3})
+    u.bind(["F_d", "brake_1", "brake_2"], ["x", "u", "omega"])
+    for k in range(30):
+        u.set_inputs([8.0, k < 15, False])
+        u.do_step(k * 0.01, 0.01)
+    state = json.loads(u.get_state())
+    u.stop()
+    x, y, theta, speed, omega, stuck_l, stuck_r = state["model"]
+    assert state["variables"]["u"] == speed and state["variables"]["omega"] == omega
+    assert speed > 0.05 and theta != 0.3
+    assert isinstance(stuck_l, bool) and stuck_r is False
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_trunk_plus_branch_equals_straight_run(fmus, coupling):
+    straight = _master(fmus, coupling).run(8.0, _params())
+    with BranchingRun(_master(fmus, coupling), _params()) as run:
+        run.advance(3.0)
+        here = run.save()
+        first = run.branch(here, 8.0)
+        second = run.branch(here, 8.0)
+    assert here.step == 300 and here.time == pytest.approx(3.0)
+    rows = np.array(run.rows[:301] + first.rows[1:], dtype=float)
+    assert np.array_equal(rows, np.array(straight.rows, dtype=float))
+    # restore and run again: bit-identical, row by row
+    assert np.array_equal(np.array(first.rows, dtype=float), np.array(second.rows, dtype=float))
+
+
+def test_serialised_state_restores_into_a_fresh_instance(fmus):
+    """A new FMU instance given the bytes continues exactly as the one they came from."""
+    with BranchingRun(_master(fmus), _params()) as run:
+        run.advance(4.0)
+        here = run.save()
+        reference = run.branch(here, 7.0)
+    # fresh instances started with default parameters: the state brings pose, speeds,
+    # controller phase, rate estimates and the frozen S1 line with it
+    with BranchingRun(_master(fmus), {}) as other:
+        again = other.branch(here, 7.0)
+    assert np.array_equal(np.array(reference.rows, dtype=float), np.array(again.rows, dtype=float))
+    phase = reference.column("controller.phase")
+    assert phase[0] > 0  # the save point is mid-manoeuvre, not the initial state
+
+
+def test_branch_with_other_parameters_and_inputs(fmus):
+    with BranchingRun(_master(fmus), _params()) as run:
+        run.advance(2.0)
+        here = run.save()
+        base = run.branch(here, 30.0, stop_when="controller.parked")
+        slippery = run.branch(here, 30.0, parameters={"plant": {"mu_k": 0.35, "mu_s": 0.45}},
+                              stop_when="controller.parked")
+        coast = run.branch(here, 3.0, inputs={"plant.F_d": 0.0, "plant.brake_1": True, "plant.brake_2": True})
+        back = run.branch(here, 30.0, stop_when="controller.parked")
+    assert base.stopped_by == "condition"
+    assert np.array_equal(np.array(base.rows, dtype=float), np.array(back.rows, dtype=float))
+    # same start point, other floor: a measurably different path
+    n = min(len(base.rows), len(slippery.rows))
+    dx = base.column("plant.x")[:n] - slippery.column("plant.x")[:n]
+    dy = base.column("plant.y")[:n] - slippery.column("plant.y")[:n]
+    assert np.max(np.hypot(dx, dy)) > 0.01
+    # both brakes on and no drive: the robot comes to rest and stays put
+    speed = coast.column("plant.u")
+    assert abs(speed[-1]) < 1e-12 and abs(coast.column("plant.omega")[-1]) < 1e-12
+    assert len(coast.rows) == 101
+
+
+def test_branch_refuses_fixed_parameters_and_bad_values(fmus):
+    with BranchingRun(_master(fmus), _params()) as run:
+        run.advance(0.5)
+        here = run.save()
+        with pytest.raises(ConfigError, match="no tunable parameter named 'm'"):
+            run.branch(here, 1.0, parameters={"plant": {"m": 5.0}})
+        with pytest.raises(ConfigError, match="not a connected input"):
+            run.branch(here, 1.0, inputs={"plant.mu_k": 1.0})
+        with pytest.raises(FmiError, match="mu_s"):
+            run.branch(here, 1.0, parameters={"plant": {"mu_k": 0.9, "mu_s": 0.5}})
+
+
+def test_tunable_parameters_are_declared(fmus):
+    plant = read_variables(fmus["plant"])
+    assert {n for n, v in plant.items() if v.causality == "parameter"} >= {"mu_k", "mu_s", "m", "x0"}
+    from fmpy import read_model_description
+
+    md = {v.name: v for v in read_model_description(str(fmus["plant"])).modelVariables}
+    assert md["mu_k"].variability == "tunable" and md["m"].variability == "fixed"
+    assert md["x0"].variability == "fixed"
+    ctrl = {v.name: v for v in read_model_description(str(fmus["controller"])).modelVariables}
+    assert ctrl["Kp"].variability == "tunable" and ctrl["waypoints"].variability == "fixed"
