@@ -139,6 +139,7 @@ class Master:
         self.coupling = coupling
         self.connections = [c if isinstance(c, Connection) else Connection.parse(c) for c in connections]
         self._plan()
+        self._kept = set()  # units left started by run(keep_started=True)
 
     def _plan(self):
         variables = {n: u.variables() for n, u in self.units.items()}
@@ -173,7 +174,7 @@ class Master:
             start += len(self.outputs[n])
 
     def run(self, stop_time, parameters=None, start_time=0.0, stop_when=None, csv_path=None,
-            progress=False, flush_rows=100):
+            progress=False, flush_rows=100, keep_started=False):
         """Run from ``start_time`` until ``stop_when`` holds or ``stop_time``.
 
         Parameters
@@ -190,6 +191,11 @@ class Master:
             Where to write the record as the run goes.
         progress : bool
             Show a progress bar on stderr for runs that take more than half a second.
+        keep_started : bool
+            Leave the units started when the run ends without an error, and reset
+            (``unit.reset(start_time, parameters)``) rather than start the units a
+            previous such run left started.  Call :meth:`stop` when done.  After an
+            error every unit is stopped, as without this option.
 
         Returns
         -------
@@ -211,11 +217,15 @@ class Master:
         result = RunResult(self.columns, rows, Path(csv_path) if csv_path else None)
         bar = None
         started = []
+        finished = False
         try:
             for n in self.order:
                 unit = self.units[n]
                 started.append(unit)
-                unit.start(start_time, parameters.get(n, {}))
+                if keep_started and n in self._kept:
+                    unit.reset(start_time, parameters.get(n, {}))
+                else:
+                    unit.start(start_time, parameters.get(n, {}))
                 unit.bind(self.inputs[n], self.outputs[n])
             values = []
             for n in self.order:
@@ -245,6 +255,7 @@ class Master:
                     result.stopped_by = "condition"
                     break
             result.wall_time = time.perf_counter() - t_wall
+            finished = True
         except (CosimError, ValueError) as exc:
             result.stopped_by = f"error: {exc}"
             raise
@@ -253,9 +264,20 @@ class Master:
                 bar.close()
             if recorder is not None:
                 recorder.close()
-            for unit in reversed(started):
-                unit.stop()
+            if keep_started and finished:
+                self._kept.update(self.order)
+            else:
+                for unit in reversed(started):
+                    unit.stop()
+                self.stop()
         return result
+
+    def stop(self):
+        """Stop the units that runs with ``keep_started`` left started."""
+        kept, self._kept = self._kept, set()
+        for n in reversed(self.order):
+            if n in kept:
+                self.units[n].stop()
 
     @staticmethod
     def _record(t, values, rows, recorder):
