@@ -97,6 +97,30 @@ def cmd_scenarios(args):
     return 0
 
 
+def cmd_sweep(args):
+    from .sweep import RESULTS, load_sweep, read_results, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be 1 or more (got {args.workers})")
+    sweep = load_sweep(args.sweep_file)
+    out = Path(args.out)
+    try:
+        report = run_sweep(sweep, out, fmu_dir=args.fmu_dir, workers=args.workers, scheduler=args.scheduler,
+                           resume=args.resume, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        print(f"mamr-cosim: interrupted; every finished manoeuvre is in {out / RESULTS}; "
+              f"continue with --resume", file=sys.stderr)
+        return 130
+    rows = read_results(report.results)
+    parked = sum(1 for r in rows if r["parked"])
+    errors = sum(1 for r in rows if r["error"])
+    rate = f", {report.rate:.1f} manoeuvres/s on {report.workers} workers" if report.ran else ""
+    print(f"{len(rows)} of {report.total} manoeuvres done ({report.ran} now{rate}): {parked} parked, "
+          f"{errors} with an error; results in {report.results}"
+          + ("" if args.no_plots else f", figures in {out / 'figures'}"), flush=True)
+    return 0
+
+
 def cmd_plot(args):
     from .plots import plot_run_dir
 
@@ -181,6 +205,18 @@ def build_parser():
 
     sc = sub.add_parser("scenarios", help="list the named scenarios")
     sc.set_defaults(func=cmd_scenarios)
+
+    sw = sub.add_parser("sweep", help="run a capture-volume / Monte Carlo sweep on Dask")
+    sw.add_argument("sweep_file", help="sweep file (TOML; see docs/sweeps.md)")
+    sw.add_argument("--out", required=True, help="output folder: results.csv, sweep.json, figures/")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: one per CPU)")
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running Dask scheduler")
+    sw.add_argument("--resume", action="store_true", help="continue the sweep in --out")
+    sw.add_argument("--fmu-dir", default="build/fmus",
+                    help="where the FMUs are built; every worker must read it (default %(default)s)")
+    sw.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    sw.set_defaults(func=cmd_sweep)
 
     ex = sub.add_parser("export-ssp", help="write the closed loop of a scenario as an SSP package (.ssp)")
     ex.add_argument("scenario", nargs="?", help="scenario name (default exp1; its first run)")
