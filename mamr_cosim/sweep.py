@@ -1,0 +1,620 @@
+"""Capture-volume and Monte Carlo sweeps: many parking manoeuvres on a Dask cluster.
+
+A sweep file (TOML) names axes over the start pose, the target and the FMU
+parameters.  Each axis is fixed, a grid (a list, or ``{min, max, n}``) or random
+(``{uniform = [lo, hi]}``, ``{normal = [mean, sd]}``, ``{choice = [...]}``).  The
+manoeuvres are the Cartesian product of the grid axes, with ``samples`` random
+draws at every grid point, drawn from ``numpy.random.default_rng(seed)`` in
+manoeuvre order, so the same file always gives the same manoeuvres.
+
+Every manoeuvre is one Dask task.  A worker process builds its two FMU units
+once and then resets them (fmi2Reset and a new initialisation) between
+manoeuvres; pythonfmu's fmi2Reset creates a new slave object, so nothing of
+the previous manoeuvre survives.  The client writes one CSV row per finished
+manoeuvre and flushes it at once; ``resume`` reads the rows back and runs only
+the manoeuvres that have none.  A manoeuvre that fails (an FMU error, the
+wall-clock limit, a worker that died on it repeatedly) is a row with ``error``
+set, not a failed sweep.
+"""
+
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import socket
+import sys
+import time
+import uuid
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from .model import ControllerParams, PlantParams
+from .units import ConfigError, CosimError, Unit
+
+RESULTS = "results.csv"
+MANIFEST = "sweep.json"
+
+POSE_KEYS = ("x", "y", "deg")
+PLANT_KEYS = tuple(f.name for f in fields(PlantParams))
+CONTROLLER_KEYS = tuple(f.name for f in fields(ControllerParams))
+SECTIONS = {"start": POSE_KEYS, "target": POSE_KEYS, "plant": PLANT_KEYS, "controller": CONTROLLER_KEYS}
+SWEEP_KEYS = {"name": str, "seed": int, "samples": int, "stop_time": float, "step": float,
+              "coupling": str, "wall_limit": float}
+DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y": 0.0, "deg": 0.0}}
+
+OUTCOME_COLUMNS = ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
+                   "final_deg", "sim_time", "brake_switches", "phases", "stopped_by", "setup", "setup_time",
+                   "run_time", "worker", "error")
+
+
+# ------------------------------------------------------------------ the sweep file
+@dataclass(frozen=True)
+class Axis:
+    """One swept quantity: ``kind`` is ``fixed``, ``grid`` or a random distribution."""
+
+    column: str
+    kind: str
+    values: tuple = ()
+
+    def describe(self):
+        return {"kind": self.kind, "values": list(self.values)}
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{where} must be a finite number (got {value!r})")
+    return float(value)
+
+
+def _axis(column, value):
+    where = f"sweep file: {column}"
+    if isinstance(value, list):
+        if not value:
+            raise ConfigError(f"{where} is an empty list; give at least one value")
+        return Axis(column, "grid", tuple(_number(v, where) for v in value))
+    if isinstance(value, dict):
+        keys = set(value)
+        if keys == {"min", "max", "n"}:
+            lo, hi = _number(value["min"], where + ".min"), _number(value["max"], where + ".max")
+            n = value["n"]
+            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+                raise ConfigError(f"{where}.n must be a whole number >= 1 (got {n!r})")
+            grid = (lo,) if n == 1 else tuple(lo + (hi - lo) * i / (n - 1) for i in range(n))
+            return Axis(column, "grid", grid)
+        if len(keys) == 1 and keys <= {"uniform", "normal", "choice"}:
+            kind = keys.pop()
+            args = value[kind]
+            if not isinstance(args, list) or not args:
+                raise ConfigError(f"{where}.{kind} must be a list of numbers")
+            args = tuple(_number(v, f"{where}.{kind}") for v in args)
+            if kind in ("uniform", "normal") and len(args) != 2:
+                raise ConfigError(f"{where}.{kind} takes two numbers, "
+                                  + ("[low, high]" if kind == "uniform" else "[mean, standard deviation]"))
+            if kind == "uniform" and not args[0] <= args[1]:
+                raise ConfigError(f"{where}.uniform must be [low, high] with low <= high (got {list(args)})")
+            if kind == "normal" and args[1] < 0:
+                raise ConfigError(f"{where}.normal standard deviation must be >= 0 (got {args[1]})")
+            return Axis(column, kind, args)
+        raise ConfigError(f"{where} must be a number, a list (grid), {{min, max, n}} (grid), "
+                          f"{{uniform = [lo, hi]}}, {{normal = [mean, sd]}} or {{choice = [...]}} "
+                          f"(got keys {', '.join(sorted(keys)) or 'none'})")
+    return Axis(column, "fixed", (_number(value, where),))
+
+
+def _column(section, key):
+    return f"{section}_{key}" if section in ("start", "target") else f"{section}.{key}"
+
+
+@dataclass
+class Sweep:
+    """A parsed sweep file.
+
+    Attributes
+    ----------
+    axes : list of Axis
+        In file order: start, target, plant, controller.
+    """
+
+    name: str = "sweep"
+    seed: int = None
+    samples: int = 1
+    stop_time: float = 60.0
+    step: float = 0.01
+    coupling: str = "gauss-seidel"
+    wall_limit: float = 120.0
+    axes: list = field(default_factory=list)
+    source: str = ""
+
+    @property
+    def random_axes(self):
+        return [a for a in self.axes if a.kind in ("uniform", "normal", "choice")]
+
+    @property
+    def parameter_columns(self):
+        return [a.column for a in self.axes if "." in a.column]
+
+    @property
+    def columns(self):
+        pose = [_column(s, k) for s in ("start", "target") for k in POSE_KEYS]
+        return ["id", "sample"] + pose + self.parameter_columns + list(OUTCOME_COLUMNS)
+
+    def __len__(self):
+        n = self.samples
+        for a in self.axes:
+            if a.kind == "grid":
+                n *= len(a.values)
+        return n
+
+    def manoeuvres(self):
+        """Every manoeuvre as a dict of its input columns (``id`` counts from 0)."""
+        import numpy as np
+
+        rng = np.random.default_rng(self.seed if self.seed is not None else 0)
+        grid = [a for a in self.axes if a.kind == "grid"]
+        out = []
+        for point in itertools.product(*(a.values for a in grid)):
+            chosen = dict(zip((a.column for a in grid), point, strict=True))
+            for sample in range(self.samples):
+                m = {"id": len(out), "sample": sample}
+                for a in self.axes:
+                    if a.kind == "fixed":
+                        m[a.column] = a.values[0]
+                    elif a.kind == "grid":
+                        m[a.column] = chosen[a.column]
+                    elif a.kind == "uniform":
+                        m[a.column] = float(rng.uniform(*a.values))
+                    elif a.kind == "normal":
+                        m[a.column] = float(rng.normal(*a.values))
+                    else:
+                        m[a.column] = float(a.values[int(rng.integers(len(a.values)))])
+                out.append(m)
+        return out
+
+    def settings(self):
+        """Everything that decides the results (for the manifest and the fingerprint)."""
+        return {"name": self.name, "seed": self.seed, "samples": self.samples, "stop_time": self.stop_time,
+                "step": self.step, "coupling": self.coupling, "wall_limit": self.wall_limit,
+                "axes": {a.column: a.describe() for a in self.axes}}
+
+
+def parse_sweep(text, source="<sweep>"):
+    """Parse sweep-file TOML text into a :class:`Sweep`."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ImportError:
+            raise ConfigError("sweep files need Python 3.11 (tomllib) or the tomli package") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    unknown = set(data) - set(SECTIONS) - {"sweep"}
+    if unknown:
+        raise ConfigError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}; "
+                          f"use [sweep], [start], [target], [plant], [controller]")
+    head = data.get("sweep", {})
+    if not isinstance(head, dict):
+        raise ConfigError(f"{source}: 'sweep' must be a table [sweep]")
+    sweep = Sweep(name=Path(source).stem if source != "<sweep>" else "sweep", source=str(source))
+    for key, value in head.items():
+        typ = SWEEP_KEYS.get(key)
+        if typ is None:
+            raise ConfigError(f"{source}: unknown key sweep.{key}; known: {', '.join(SWEEP_KEYS)}")
+        if typ is float:
+            value = _number(value, f"sweep.{key}")
+        elif not isinstance(value, typ) or isinstance(value, bool):
+            raise ConfigError(f"{source}: sweep.{key} must be {'a whole number' if typ is int else 'text'} "
+                              f"(got {value!r})")
+        setattr(sweep, key, value)
+    if sweep.samples < 1:
+        raise ConfigError(f"{source}: sweep.samples must be >= 1 (got {sweep.samples})")
+    for key in ("stop_time", "step", "wall_limit"):
+        if getattr(sweep, key) <= 0:
+            raise ConfigError(f"{source}: sweep.{key} must be positive (got {getattr(sweep, key)})")
+    if sweep.coupling not in ("gauss-seidel", "jacobi"):
+        raise ConfigError(f"{source}: sweep.coupling must be gauss-seidel or jacobi (got {sweep.coupling!r})")
+    for section, keys in SECTIONS.items():
+        given = data.get(section, {})
+        if not isinstance(given, dict):
+            raise ConfigError(f"{source}: '{section}' must be a table [{section}]")
+        for key in given:
+            if key not in keys:
+                raise ConfigError(f"{source}: [{section}] has no quantity '{key}'; known: {', '.join(keys)}")
+        values = {**DEFAULTS.get(section, {}), **given}
+        for key in (keys if section in DEFAULTS else given):
+            sweep.axes.append(_axis(_column(section, key), values[key]))
+    if sweep.random_axes and sweep.seed is None:
+        raise ConfigError(f"{source}: random axes need sweep.seed (a whole number) "
+                          f"so the sweep is reproducible")
+    if len(sweep) == 0:
+        raise ConfigError(f"{source}: the sweep has no manoeuvres")
+    return sweep
+
+
+def load_sweep(path):
+    """Read and parse a sweep file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"sweep file not found: {path}") from None
+    return parse_sweep(text, str(path))
+
+
+# ------------------------------------------------------------------ on a worker
+class _WallClockLimit(Unit):
+    """Wraps a unit; ``do_step`` fails once the manoeuvre has used its wall-clock budget."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.name = inner.name
+        self.deadline = math.inf
+        self.limit = math.inf
+
+    def arm(self, limit):
+        self.limit = limit
+        self.deadline = time.perf_counter() + limit
+
+    def variables(self):
+        return self.inner.variables()
+
+    def start(self, start_time, parameters):
+        self.inner.start(start_time, parameters)
+
+    def reset(self, start_time, parameters):
+        self.inner.reset(start_time, parameters)
+
+    def bind(self, inputs, outputs):
+        self.inner.bind(inputs, outputs)
+
+    def set_inputs(self, values):
+        self.inner.set_inputs(values)
+
+    def do_step(self, t, h):
+        if time.perf_counter() > self.deadline:
+            raise CosimError(f"wall-clock limit of {self.limit:g} s exceeded at t={t:g} s")
+        self.inner.do_step(t, h)
+
+    def get_outputs(self):
+        return self.inner.get_outputs()
+
+    def stop(self):
+        self.inner.stop()
+
+    def metadata(self):
+        return self.inner.metadata()
+
+
+class _Loop:
+    """One worker process's closed loop: the FMU units, built once, reset per manoeuvre."""
+
+    def __init__(self, job):
+        from .fmi import FmuUnit
+        from .master import Master
+        from .runner import CONNECTIONS, ORDER
+
+        self.plant = FmuUnit(job["plant"], "plant")
+        self.controller = _WallClockLimit(FmuUnit(job["controller"], "controller"))
+        self.master = Master({"plant": self.plant, "controller": self.controller}, CONNECTIONS, ORDER,
+                             job["step"], job["coupling"])
+        self.live = False  # units started and kept by the master: the next run resets them
+
+    def run(self, m, job):
+        from .runner import STOP_WHEN, summarize
+        from .scenarios import ScenarioRun
+
+        run = ScenarioRun(f"m{m['id']}", tuple(m[f"start_{k}"] for k in POSE_KEYS),
+                          (tuple(m[f"target_{k}"] for k in POSE_KEYS) + (0,),))
+        x0, y0, deg0 = run.start
+        params = {"plant": {"x0": x0, "y0": y0, "theta0": math.radians(deg0)},
+                  "controller": {"waypoints": run.waypoint_string()}}
+        for col, value in m.items():
+            unit, dot, name = col.partition(".")
+            if dot:
+                params[unit][name] = value
+        setup = "reset" if self.live else "start"
+        self.live = False
+        for u in (self.plant, self.controller.inner):
+            u.messages.clear()
+        self.controller.arm(job["wall_limit"])
+        t0 = time.perf_counter()
+        result = self.master.run(job["stop_time"], params, stop_when=STOP_WHEN, keep_started=True)
+        total = time.perf_counter() - t0
+        self.live = True
+        summary = summarize(result, run, total)
+        return summary, setup, total - result.wall_time, result.wall_time
+
+
+_LOOPS = {}
+
+
+def _worker_name():
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_manoeuvre(m, job):
+    """Run one manoeuvre on this process's loop; return its CSV row (never raises for a failed run)."""
+    row = dict(m)
+    row.update({k: "" for k in OUTCOME_COLUMNS})
+    row["worker"] = _worker_name()
+    key = (job["plant"], job["controller"], job["step"], job["coupling"])
+    t0 = time.perf_counter()
+    try:
+        loop = _LOOPS.get(key)
+        if loop is None:
+            loop = _LOOPS[key] = _Loop(job)
+        summary, setup, setup_time, run_time = loop.run(m, job)
+    except Exception as exc:  # an FMU error, the wall-clock limit, bad parameters: a row, not a crash
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        row.update(error=f"{type(exc).__name__}: {text}", run_time=time.perf_counter() - t0)
+        return row
+    fx, fy, fdeg = summary["final_pose"]
+    row.update(parked=summary["parked"], position_error=summary["position_error"],
+               heading_error_deg=summary["heading_error_deg"],
+               time_to_park=summary["time_to_park"] if summary["time_to_park"] is not None else "",
+               final_x=fx, final_y=fy, final_deg=fdeg, sim_time=summary["sim_time"],
+               brake_switches=summary["brake_switches"], phases=">".join(summary["phases"]),
+               stopped_by=summary["stopped_by"], setup=setup, setup_time=setup_time, run_time=run_time)
+    return row
+
+
+def _check_worker(paths):
+    """Run on each worker before a sweep: can it read the FMUs?"""
+    missing = [p for p in paths if not os.path.isfile(p)]
+    return {"worker": _worker_name(), "missing": missing}
+
+
+# ------------------------------------------------------------------ the results file
+def _format(value):
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+class ResultsFile:
+    """``results.csv``: read the finished rows back, append new ones (each flushed at once)."""
+
+    def __init__(self, path, columns):
+        self.path = Path(path)
+        self.columns = list(columns)
+        self._file = None
+        self._writer = None
+
+    def finished(self):
+        """Rows already in the file, by id; repairs a last line cut off by a crash."""
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return {}
+        raw = self.path.read_bytes()
+        if not raw.endswith(b"\n"):
+            cut = raw.rfind(b"\n") + 1
+            with open(self.path, "r+b") as f:
+                f.truncate(cut)
+            raw = raw[:cut]
+        reader = csv.reader(io.StringIO(raw.decode()))
+        header = next(reader, None)
+        if header is None:
+            return {}
+        if header != self.columns:
+            raise ConfigError(f"{self.path} has other columns than this sweep file gives; "
+                              f"use a new --out folder")
+        rows = {}
+        for values in reader:
+            if len(values) != len(header):
+                continue
+            row = dict(zip(header, values, strict=True))
+            rows[int(row["id"])] = row
+        return rows
+
+    def open(self):
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        self._file = open(self.path, "a", newline="")
+        self._writer = csv.writer(self._file, lineterminator="\n")
+        if new:
+            self._writer.writerow(self.columns)
+            self._file.flush()
+
+    def write(self, row):
+        self._writer.writerow([_format(row.get(c, "")) for c in self.columns])
+        self._file.flush()
+
+    def close(self):
+        if self._file is not None and not self._file.closed:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+
+
+def read_results(path):
+    """``results.csv`` as a list of dicts with numbers parsed (``None`` for empty cells)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    text = {"phases", "stopped_by", "setup", "worker", "error"}
+    out = []
+    for r in rows:
+        d = {}
+        for k, v in r.items():
+            if k in text:
+                d[k] = v
+            elif v == "":
+                d[k] = None
+            elif v in ("True", "False"):
+                d[k] = v == "True"
+            else:
+                d[k] = float(v)
+        d["id"] = int(d["id"])
+        out.append(d)
+    return out
+
+
+# ------------------------------------------------------------------ the client
+@dataclass
+class SweepReport:
+    """What :func:`run_sweep` did."""
+
+    total: int
+    already_done: int
+    ran: int
+    errors: int
+    parked: int
+    wall_time: float
+    results: Path
+    workers: int
+
+    @property
+    def rate(self):
+        """Manoeuvres per second of this invocation."""
+        return self.ran / self.wall_time if self.wall_time > 0 else float("nan")
+
+
+def _fingerprint(sweep, model_hash):
+    blob = json.dumps({"settings": sweep.settings(), "model_hash": model_hash}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _client(client, workers, scheduler):
+    """The Dask client to use and what to close afterwards."""
+    from dask.distributed import Client, LocalCluster
+
+    if client is not None:
+        return client, []
+    if scheduler:
+        try:
+            c = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); "
+                              f"start one with 'dask scheduler' and give its tcp:// address") from None
+        return c, [c]
+    n = workers or os.cpu_count() or 1
+    if n < 1:
+        raise ConfigError(f"--workers must be >= 1 (got {n})")
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    c = Client(cluster)
+    return c, [c, cluster]
+
+
+def run_sweep(sweep, out_dir, fmu_dir="build/fmus", client=None, workers=None, scheduler=None, resume=False,
+              progress=True, on_row=None, plots=False):
+    """Run every manoeuvre of ``sweep`` not yet in ``out_dir/results.csv``.
+
+    Parameters
+    ----------
+    sweep : Sweep or path
+        The sweep, or its TOML file.
+    out_dir : path
+        Gets ``results.csv`` (one row per manoeuvre, written as each finishes) and
+        ``sweep.json`` (the settings, the model hash, the manoeuvre count).
+    fmu_dir : path
+        Where the FMUs are (built here when missing or stale).  Every worker must
+        be able to read this path.
+    client : dask.distributed.Client, optional
+        Use this client; otherwise connect to ``scheduler`` or start a LocalCluster
+        of ``workers`` processes (default: one per CPU) with one thread each.
+    resume : bool
+        Continue a sweep in ``out_dir``; without it an existing results file is an error.
+    on_row : callable, optional
+        Called with each row dict after it is on disk.
+    plots : bool
+        Write the figures into ``out_dir/figures`` when the sweep is complete.
+
+    Returns
+    -------
+    SweepReport
+    """
+    from .fmi import FmuUnit
+    from .fmu_build import ensure_fmus
+
+    if not isinstance(sweep, Sweep):
+        sweep = load_sweep(sweep)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {k: str(Path(p).resolve()) for k, p in ensure_fmus(Path(fmu_dir)).items()}
+    model_hash = FmuUnit(paths["MamrPlant"], "plant").metadata()["model_hash"]
+    fingerprint = _fingerprint(sweep, model_hash)
+    manifest = out / MANIFEST
+    results = ResultsFile(out / RESULTS, sweep.columns)
+    if manifest.exists() or results.path.exists():
+        if not resume:
+            raise ConfigError(f"{out} already holds a sweep; pass --resume to continue it "
+                              f"or choose another --out")
+        if manifest.exists():
+            old = json.loads(manifest.read_text())
+            if old.get("fingerprint") != fingerprint:
+                why = ("the model changed since (model hash "
+                       f"{old.get('model_hash')} -> {model_hash})" if old.get("model_hash") != model_hash
+                       else "it was started from a different sweep file")
+                raise ConfigError(f"cannot resume the sweep in {out}: {why}; use a new --out folder")
+    manifest.write_text(json.dumps({"fingerprint": fingerprint, "model_hash": model_hash,
+                                    "manoeuvres": len(sweep), "fmus": paths, "source": sweep.source,
+                                    "settings": sweep.settings()}, indent=2))
+    done = results.finished()
+    todo = [m for m in sweep.manoeuvres() if m["id"] not in done]
+    report = SweepReport(total=len(sweep), already_done=len(done), ran=0, errors=0, parked=0, wall_time=0.0,
+                         results=results.path, workers=0)
+    if todo:
+        job = {"plant": paths["MamrPlant"], "controller": paths["SmcController"], "step": sweep.step,
+               "coupling": sweep.coupling, "stop_time": sweep.stop_time, "wall_limit": sweep.wall_limit}
+        results.open()
+        try:
+            _run_on_dask(todo, job, results, report, client, workers, scheduler, progress, on_row)
+        finally:
+            results.close()
+    if plots and report.already_done + report.ran == report.total:
+        from .sweep_plots import plot_sweep
+        plot_sweep(out)
+    return report
+
+
+def _run_on_dask(todo, job, results, report, client, workers, scheduler, progress, on_row):
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    client, owned = _client(client, workers, scheduler)
+    futures = []
+    bar = None
+    try:
+        client.wait_for_workers(1, timeout=60)
+        checks = client.run(_check_worker, [job["plant"], job["controller"]])
+        report.workers = len(checks)
+        for addr, check in checks.items():
+            if check["missing"]:
+                raise ConfigError(f"worker {addr} cannot read {check['missing'][0]}; put --fmu-dir on a "
+                                  f"filesystem every worker shares")
+        token = uuid.uuid4().hex[:8]
+        keys = [f"manoeuvre-{token}-{m['id']}" for m in todo]
+        t0 = time.perf_counter()
+        futures = client.map(run_manoeuvre, todo, job=job, key=keys, pure=False)
+        by_key = {f.key: m for f, m in zip(futures, todo, strict=True)}
+        if progress:
+            bar = tqdm(total=report.total, initial=report.already_done, unit="manoeuvre", file=sys.stderr,
+                       dynamic_ncols=True, smoothing=0.1)
+        for future in as_completed(futures):
+            try:
+                row = future.result()
+            except Exception as exc:  # KilledWorker after repeated worker deaths, a lost connection
+                row = dict(by_key[future.key])
+                text = " ".join(str(exc).split()) or type(exc).__name__
+                row["error"] = f"{type(exc).__name__}: {text}"
+            future.release()
+            results.write(row)
+            report.ran += 1
+            report.errors += bool(row.get("error"))
+            report.parked += row.get("parked") is True
+            report.wall_time = time.perf_counter() - t0
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(parked=report.parked, errors=report.errors, refresh=False)
+            if on_row is not None:
+                on_row(row)
+    finally:
+        if bar is not None:
+            bar.close()
+        for f in futures:
+            if not f.done():
+                f.cancel()
+        for obj in owned:
+            obj.close()

@@ -1,0 +1,191 @@
+"""Figures of a sweep's ``results.csv``: capture-volume heatmaps, error histograms, time to park."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .sweep import RESULTS, read_results
+
+MAX_HEADING_PANELS = 8
+
+
+def _headings(rows):
+    """Start-heading groups: the distinct values, or equal bins when there are many."""
+    values = sorted({r["start_deg"] for r in rows})
+    if len(values) <= MAX_HEADING_PANELS:
+        return [(f"start heading {v:g} deg", lambda r, v=v: r["start_deg"] == v) for v in values]
+    edges = np.linspace(values[0], values[-1], 7)
+    groups = []
+    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        top = math.inf if i == len(edges) - 2 else hi
+        groups.append((f"start heading {lo:.0f} to {hi:.0f} deg",
+                       lambda r, lo=lo, top=top: lo <= r["start_deg"] < top))
+    return groups
+
+
+def _edges(centres):
+    c = np.asarray(centres, dtype=float)
+    if len(c) == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = (c[:-1] + c[1:]) / 2
+    return np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
+
+
+def capture_grid(rows):
+    """Per start (x, y) cell: fraction parked and median final position error [m].
+
+    Returns ``xs, ys, parked, error`` with ``parked[j, i]`` for ``ys[j], xs[i]``
+    (NaN where no manoeuvre started; a failed manoeuvre counts as not parked and
+    has no error).
+    """
+    xs = sorted({r["start_x"] for r in rows})
+    ys = sorted({r["start_y"] for r in rows})
+    ix = {v: i for i, v in enumerate(xs)}
+    iy = {v: j for j, v in enumerate(ys)}
+    cells = {}
+    for r in rows:
+        cells.setdefault((iy[r["start_y"]], ix[r["start_x"]]), []).append(r)
+    parked = np.full((len(ys), len(xs)), np.nan)
+    error = np.full((len(ys), len(xs)), np.nan)
+    for (j, i), group in cells.items():
+        parked[j, i] = np.mean([bool(r["parked"]) and not r["error"] for r in group])
+        errs = [r["position_error"] for r in group if r["position_error"] is not None]
+        if errs:
+            error[j, i] = float(np.median(errs))
+    return xs, ys, parked, error
+
+
+def _on_grid(rows):
+    """True when start x and y take few distinct values (a grid), False for scattered samples."""
+    nx = len({r["start_x"] for r in rows})
+    ny = len({r["start_y"] for r in rows})
+    return nx * ny <= max(4, len(rows)) and nx <= 60 and ny <= 60
+
+
+def _target(ax, rows):
+    tx, ty, tdeg = rows[0]["target_x"], rows[0]["target_y"], rows[0]["target_deg"]
+    ax.plot(tx, ty, marker="*", color="k", markersize=11, zorder=5)
+    ax.annotate("", xy=(tx + 0.25 * math.cos(math.radians(tdeg)), ty + 0.25 * math.sin(math.radians(tdeg))),
+                xytext=(tx, ty), arrowprops={"arrowstyle": "->", "color": "k"}, zorder=5)
+
+
+def plot_capture_volume(rows, path):
+    """Heatmaps over start x-y, one column per start heading: parked fraction, final position error."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    groups = [(title, [r for r in rows if pick(r)]) for title, pick in _headings(rows)]
+    groups = [(t, g) for t, g in groups if g]
+    n = len(groups)
+    fig, axes = plt.subplots(2, n, figsize=(3.4 * n + 1.2, 6.4), squeeze=False, sharex=True, sharey=True,
+                             constrained_layout=True)
+    errs = [r["position_error"] for r in rows if r["position_error"] is not None and r["position_error"] > 0]
+    lo = max(min(errs), 1e-4) if errs else 1e-3
+    hi = max(max(errs), lo * 10) if errs else 1.0
+    norm = LogNorm(vmin=1e3 * lo, vmax=1e3 * hi)
+    grid = _on_grid(rows)
+    for col, (title, group) in enumerate(groups):
+        top, bottom = axes[0, col], axes[1, col]
+        if grid:
+            xs, ys, parked, error = capture_grid(group)
+            ex, ey = _edges(xs), _edges(ys)
+            m1 = top.pcolormesh(ex, ey, parked, cmap="RdYlGn", vmin=0, vmax=1)
+            m2 = bottom.pcolormesh(ex, ey, 1e3 * error, cmap="viridis", norm=norm)
+        else:
+            x = [r["start_x"] for r in group]
+            y = [r["start_y"] for r in group]
+            ok = [1.0 if r["parked"] and not r["error"] else 0.0 for r in group]
+            m1 = top.scatter(x, y, c=ok, cmap="RdYlGn", vmin=0, vmax=1, s=18, edgecolors="none")
+            e = [1e3 * r["position_error"] if r["position_error"] else np.nan for r in group]
+            m2 = bottom.scatter(x, y, c=e, cmap="viridis", norm=norm, s=18, edgecolors="none")
+        failed = [r for r in group if r["error"]]
+        if failed:
+            top.plot([r["start_x"] for r in failed], [r["start_y"] for r in failed], "kx", markersize=5,
+                     label="error")
+            top.legend(loc="lower right", fontsize=7)
+        for ax in (top, bottom):
+            _target(ax, group)
+            ax.set_aspect("equal")
+        top.set_title(title, fontsize=9)
+        bottom.set_xlabel("start x [m]")
+    axes[0, 0].set_ylabel("start y [m]")
+    axes[1, 0].set_ylabel("start y [m]")
+    fig.colorbar(m1, ax=list(axes[0]), label="fraction parked", shrink=0.9)
+    fig.colorbar(m2, ax=list(axes[1]), label="final position error [mm] (median)", shrink=0.9)
+    total = len(rows)
+    parked = sum(1 for r in rows if r["parked"] and not r["error"])
+    fig.suptitle(f"Capture volume: {parked} of {total} manoeuvres parked (star: target pose)", fontsize=11)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_errors(rows, path):
+    """Histograms of the final position and heading errors, parked and not parked apart."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ran = [r for r in rows if not r["error"]]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    for label, sel, colour in (("parked", True, "tab:green"), ("not parked", False, "tab:red")):
+        group = [r for r in ran if bool(r["parked"]) == sel]
+        if not group:
+            continue
+        pos = np.array([max(r["position_error"], 1e-6) for r in group]) * 1e3
+        bins = np.logspace(np.log10(max(pos.min(), 1e-3)), np.log10(max(pos.max(), 1e-2)) + 1e-9, 30)
+        a.hist(pos, bins=bins, alpha=0.7, color=colour, label=f"{label} ({len(group)})")
+        b.hist([r["heading_error_deg"] for r in group], bins=40, alpha=0.7, color=colour,
+               label=f"{label} ({len(group)})")
+    a.set_xscale("log")
+    a.set_xlabel("final position error [mm]")
+    b.set_xlabel("final heading error [deg]")
+    for ax in (a, b):
+        ax.set_ylabel("manoeuvres")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Final errors of {len(ran)} manoeuvres that ran", fontsize=11)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_time_to_park(rows, path):
+    """Histogram and cumulative distribution of the time to park (parked manoeuvres)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.sort([r["time_to_park"] for r in rows if r["parked"] and r["time_to_park"] is not None])
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    if len(t):
+        a.hist(t, bins=min(40, max(5, len(t) // 3)), color="tab:blue", alpha=0.8)
+        med = float(np.median(t))
+        a.axvline(med, color="k", linestyle="--", label=f"median {med:.1f} s")
+        a.legend(fontsize=8)
+        b.step(t, np.arange(1, len(t) + 1) / len(rows), where="post", color="tab:blue")
+    a.set_xlabel("time to park [s]")
+    a.set_ylabel("manoeuvres")
+    b.set_xlabel("time [s]")
+    b.set_ylabel("fraction of all manoeuvres parked by then")
+    b.set_ylim(0, 1.02)
+    b.grid(alpha=0.3)
+    fig.suptitle(f"Time to park: {len(t)} of {len(rows)} manoeuvres parked", fontsize=11)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_sweep(out_dir, fig_dir=None):
+    """Write the sweep figures of ``out_dir/results.csv``; return their paths."""
+    out_dir = Path(out_dir)
+    rows = read_results(out_dir / RESULTS)
+    if not rows:
+        return []
+    fig_dir = Path(fig_dir) if fig_dir else out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    return [plot_capture_volume(rows, fig_dir / "capture_volume.png"),
+            plot_errors(rows, fig_dir / "errors.png"),
+            plot_time_to_park(rows, fig_dir / "time_to_park.png")]
