@@ -1,0 +1,406 @@
+"""The Python API for master scripts: FMUs, systems, runs and their results.
+
+Everything here is re-exported by :mod:`mamr_cosim`; the command line is a thin
+layer over these functions.  A system is a :class:`~mamr_cosim.runner.SystemDescription`
+(which unit fills the plant and the controller slot, how they are connected,
+their parameters, the communication step and the coupling); a run is a
+:class:`~mamr_cosim.scenarios.ScenarioRun` (start pose and waypoints).
+"""
+
+import csv
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .runner import SystemDescription, run_scenario
+from .scenarios import SCENARIOS, Scenario, ScenarioRun, get_scenario
+from .units import ConfigError
+
+DEFAULT_FMU_DIR = Path("build") / "fmus"
+_SLOT_FILES = {"plant": "MamrPlant", "controller": "SmcController"}
+
+
+def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
+    """Where the two FMUs are (or would be) in a folder.
+
+    Parameters
+    ----------
+    fmu_dir : str or Path, optional
+        Folder of the built FMUs (default ``build/fmus``).
+
+    Returns
+    -------
+    dict
+        ``{"plant": Path, "controller": Path}``; the files need not exist.
+    """
+    return {slot: Path(fmu_dir) / f"{name}.fmu" for slot, name in _SLOT_FILES.items()}
+
+
+def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
+    """Build both FMUs from the model code now, and check them with fmpy's validator.
+
+    Parameters
+    ----------
+    fmu_dir : str or Path, optional
+        Folder to write ``MamrPlant.fmu`` and ``SmcController.fmu`` into (created if missing).
+
+    Returns
+    -------
+    dict
+        ``{"plant": Path, "controller": Path}`` of the built FMUs.
+    """
+    from .fmu_build import build_all
+
+    build_all(fmu_dir)
+    return fmu_paths(fmu_dir)
+
+
+def ensure_fmus(fmu_dir=DEFAULT_FMU_DIR):
+    """Locate the FMUs, building them first when missing or older than the model code.
+
+    Parameters
+    ----------
+    fmu_dir : str or Path, optional
+        Folder of the built FMUs (default ``build/fmus``).
+
+    Returns
+    -------
+    dict
+        ``{"plant": Path, "controller": Path}`` of FMUs that exist and are up to date.
+    """
+    from .fmu_build import ensure_fmus as _ensure
+
+    _ensure(fmu_dir)
+    return fmu_paths(fmu_dir)
+
+
+def default_system(fmu_dir=DEFAULT_FMU_DIR, build=True, **fields):
+    """The paper's closed loop: MamrPlant.fmu and SmcController.fmu from ``fmu_dir``.
+
+    Parameters
+    ----------
+    fmu_dir : str or Path, optional
+        Folder of the built FMUs (default ``build/fmus``).
+    build : bool, optional
+        Build the FMUs first when they are missing or stale (default True).
+    **fields
+        Any other :class:`SystemDescription` field, e.g. ``step=0.005``,
+        ``coupling="jacobi"``, ``controller_parameters={"Kp": 20.0}``.
+
+    Returns
+    -------
+    SystemDescription
+    """
+    paths = ensure_fmus(fmu_dir) if build else fmu_paths(fmu_dir)
+    fields = {**paths, **fields}
+    unknown = set(fields) - set(SystemDescription.__dataclass_fields__)
+    if unknown:
+        raise ConfigError(f"a system has no field named {', '.join(sorted(unknown))}")
+    return SystemDescription(**fields)
+
+
+def with_changes(system, plant_parameters=None, controller_parameters=None, **fields):
+    """A copy of ``system`` with parameters added and other fields replaced.
+
+    Parameters
+    ----------
+    system : SystemDescription
+        The system to start from; it is not modified.
+    plant_parameters, controller_parameters : dict, optional
+        FMU parameters to set on top of those ``system`` already sets (a value
+        given here wins), e.g. ``controller_parameters={"Kp": 20.0}``.
+    **fields
+        Fields to replace, e.g. ``plant=my_unit`` to swap the plant for another
+        FMU path, ``"model"`` or any :class:`~mamr_cosim.units.Unit` object (such
+        as the serial hardware adapter), or ``step=0.02``, ``coupling="jacobi"``.
+
+    Returns
+    -------
+    SystemDescription
+    """
+    unknown = set(fields) - set(SystemDescription.__dataclass_fields__)
+    if unknown:
+        raise ConfigError(f"a system has no field named {', '.join(sorted(unknown))}")
+    if plant_parameters:
+        fields["plant_parameters"] = {**system.plant_parameters, **plant_parameters}
+    if controller_parameters:
+        fields["controller_parameters"] = {**system.controller_parameters, **controller_parameters}
+    return dataclasses.replace(system, **fields)
+
+
+def manoeuvre(start, *waypoints, name="custom"):
+    """A parking manoeuvre from a start pose through waypoints.
+
+    Parameters
+    ----------
+    start : sequence of float
+        Start pose ``(x, y, deg)`` in metres and degrees.
+    *waypoints : sequence
+        Target poses ``(x, y, deg)`` or ``(x, y, deg, direction)`` with direction
+        +1 (forward), -1 (backward) or 0 (the controller chooses); the last one is
+        where the robot parks.
+    name : str, optional
+        Name of the run (its output folder).
+
+    Returns
+    -------
+    ScenarioRun
+    """
+    if len(start) != 3:
+        raise ConfigError(f"start pose must be (x, y, deg), got {start!r}")
+    if not waypoints:
+        raise ConfigError("a manoeuvre needs at least one waypoint")
+    points = []
+    for w in waypoints:
+        if len(w) not in (3, 4) or (len(w) == 4 and w[3] not in (-1, 0, 1)):
+            raise ConfigError(f"waypoint must be (x, y, deg[, direction +1/-1/0]), got {w!r}")
+        points.append(tuple(float(v) for v in w[:3]) + (int(w[3]) if len(w) == 4 else 0,))
+    return ScenarioRun(str(name), tuple(float(v) for v in start), tuple(points))
+
+
+def scenario_runs(scenario):
+    """The runs a scenario stands for.
+
+    Parameters
+    ----------
+    scenario : str, Scenario, ScenarioRun or iterable of ScenarioRun
+        A name from :data:`SCENARIOS` (``"exp1"`` ... ``"exp5"``), a scenario,
+        one run, or several runs.
+
+    Returns
+    -------
+    tuple of ScenarioRun
+    """
+    if isinstance(scenario, str):
+        return tuple(get_scenario(scenario).runs)
+    if isinstance(scenario, Scenario):
+        return tuple(scenario.runs)
+    if isinstance(scenario, ScenarioRun):
+        return (scenario,)
+    runs = tuple(scenario)
+    if not runs or not all(isinstance(r, ScenarioRun) for r in runs):
+        raise ConfigError("scenario must be a name, a Scenario, or ScenarioRun objects "
+                          f"(known names: {', '.join(SCENARIOS)})")
+    return runs
+
+
+@dataclass
+class Simulation:
+    """One co-simulated run: what was asked, what came out, where it was written.
+
+    Parameters
+    ----------
+    run : ScenarioRun
+        The manoeuvre.
+    system : SystemDescription
+        The system it ran on.
+    summary : dict
+        Final pose, position and heading error, time to park, phases, brake
+        switches, unit metadata (see :func:`mamr_cosim.runner.summarize`).
+    result : RunResult
+        The record: one row per communication point.
+    out_dir : Path or None
+        Folder holding ``trajectory.csv``, ``system.json`` and ``summary.json``.
+    """
+
+    run: ScenarioRun
+    system: SystemDescription
+    summary: dict
+    result: object
+    out_dir: Path = None
+    _arrays: dict = field(default=None, repr=False)
+
+    @property
+    def columns(self):
+        """Recorded column names: ``time`` then ``unit.variable``."""
+        return list(self.result.columns)
+
+    @property
+    def csv_path(self):
+        """The ``trajectory.csv`` written as the run went (None without ``out_dir``)."""
+        return self.result.csv_path
+
+    def as_arrays(self):
+        """Every recorded column as a numpy array, by name (``"time"``, ``"plant.x"``, ...)."""
+        if self._arrays is None:
+            self._arrays = self.result.as_arrays()
+        return self._arrays
+
+    def column(self, name):
+        """One recorded column as a numpy array.
+
+        Parameters
+        ----------
+        name : str
+            ``"time"`` or ``"unit.variable"``, e.g. ``"plant.theta"`` (radians).
+        """
+        try:
+            return self.as_arrays()[name]
+        except KeyError:
+            raise ConfigError(f"no recorded column '{name}'; recorded: {', '.join(self.columns)}") from None
+
+    def to_csv(self, path, columns=None, every=1):
+        """Write the record (or some of its columns, or every n-th row) to a CSV file.
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write.
+        columns : list of str, optional
+            Columns to keep (default: all); ``time`` is always written first.
+        every : int, optional
+            Keep every ``every``-th row; the last row is always kept.
+
+        Returns
+        -------
+        Path
+        """
+        return write_csv(path, self.result.columns, self.result.rows, columns, every)
+
+
+def write_csv(path, columns, rows, keep=None, every=1):
+    """Write rows to a CSV file with a header, as the recorder does.
+
+    Parameters
+    ----------
+    path : str or Path
+        File to write (its folder is created).
+    columns : list of str
+        Names of the row entries.
+    rows : list of sequence
+        The rows.
+    keep : list of str, optional
+        Columns to write (default: all); ``time``, when it is a column, is always written first.
+    every : int, optional
+        Keep every ``every``-th row; the last row is always kept.
+
+    Returns
+    -------
+    Path
+    """
+    columns = list(columns)
+    keep = list(columns if keep is None else keep)
+    if "time" in columns:
+        keep = ["time"] + [c for c in keep if c != "time"]
+    missing = [c for c in keep if c not in columns]
+    if missing:
+        raise ConfigError(f"no recorded column named {', '.join(missing)}")
+    if not (isinstance(every, int) and every >= 1):
+        raise ConfigError(f"every must be a positive integer (got {every!r})")
+    idx = [columns.index(c) for c in keep]
+    picked = list(range(0, len(rows), every))
+    if rows and picked[-1] != len(rows) - 1:
+        picked.append(len(rows) - 1)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keep)
+        for k in picked:
+            w.writerow([repr(v) if isinstance(v, float) else v for v in (rows[k][i] for i in idx)])
+    return path
+
+
+def read_trajectory(path):
+    """Read a ``trajectory.csv`` (or any CSV this package wrote) as numpy arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Returns
+    -------
+    dict
+        Column name -> 1-D numpy array.
+    """
+    from .plots import read_trajectory as _read
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"no such CSV file: {path}")
+    return _read(path)
+
+
+def iter_simulate(scenario="exp1", system=None, out_dir=None, progress=False):
+    """Co-simulate runs one after another, yielding each as it finishes.
+
+    Parameters
+    ----------
+    scenario : str, Scenario, ScenarioRun or iterable of ScenarioRun, optional
+        What to run (default ``"exp1"``, the paper's first experiment).
+    system : SystemDescription, optional
+        The closed loop (default: :func:`default_system`, which builds the FMUs
+        into ``build/fmus`` when needed).
+    out_dir : str or Path, optional
+        When given, each run writes ``out_dir/<run name>/trajectory.csv`` (as it
+        goes), ``system.json`` and ``summary.json``.
+    progress : bool, optional
+        Show a progress bar on stderr for runs longer than half a second.
+
+    Yields
+    ------
+    Simulation
+    """
+    runs = scenario_runs(scenario)
+    system = system if system is not None else default_system()
+    if not isinstance(system, SystemDescription):
+        raise ConfigError(f"system must be a SystemDescription (got {type(system).__name__})")
+    root = Path(out_dir) if out_dir is not None else None
+    for run in runs:
+        run_dir = root / run.name if root is not None else None
+        summary, result = run_scenario(run, system, run_dir, progress=progress)
+        yield Simulation(run, system, summary, result, run_dir)
+
+
+def simulate(scenario="exp1", system=None, out_dir=None, progress=False):
+    """Co-simulate a scenario's runs through the system's units.
+
+    Parameters
+    ----------
+    scenario : str, Scenario, ScenarioRun or iterable of ScenarioRun, optional
+        What to run (default ``"exp1"``, the paper's first experiment).
+    system : SystemDescription, optional
+        The closed loop (default: :func:`default_system`).
+    out_dir : str or Path, optional
+        When given, each run writes ``out_dir/<run name>/trajectory.csv``,
+        ``system.json`` and ``summary.json``.
+    progress : bool, optional
+        Show a progress bar on stderr for runs longer than half a second.
+
+    Returns
+    -------
+    list of Simulation
+        One per run, in order.
+    """
+    return list(iter_simulate(scenario, system, out_dir, progress))
+
+
+def plot(source, out_dir=None):
+    """Write the paper-style figures (path, pose, drive effort) of a run as PNG files.
+
+    Parameters
+    ----------
+    source : Simulation, str or Path
+        A run that wrote its record (``out_dir`` was given), a ``trajectory.csv``,
+        a run folder or a scenario folder of runs.
+    out_dir : str or Path, optional
+        Where to write the PNGs (default: next to each ``trajectory.csv``).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from .plots import plot_run, plot_run_dir
+
+    if isinstance(source, Simulation):
+        if source.csv_path is None:
+            raise ConfigError("this run wrote no trajectory.csv; simulate it with out_dir=... to plot it")
+        return plot_run(source.csv_path, out_dir)
+    path = Path(source)
+    if path.is_file():
+        return plot_run(path, out_dir)
+    if not path.is_dir():
+        raise ConfigError(f"nothing to plot at {path} (give a trajectory.csv or a run folder)")
+    return plot_run_dir(path, out_dir)
