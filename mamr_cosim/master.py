@@ -21,7 +21,15 @@ COUPLINGS = ("gauss-seidel", "jacobi")
 
 @dataclass(frozen=True)
 class Connection:
-    """``source`` output of one unit feeds ``target`` input of another ("unit.variable")."""
+    """``source`` output of one unit feeds ``target`` input of another ("unit.variable").
+
+    Parameters
+    ----------
+    source : str
+        ``"unit.output"``, e.g. ``"plant.x"``.
+    target : str
+        ``"unit.input"``, e.g. ``"controller.x"``.
+    """
 
     source: str
     target: str
@@ -59,6 +67,8 @@ class RunResult:
         ``"condition"`` (the stop condition held), ``"time limit"`` or an error message.
     wall_time : float
         Seconds spent in the stepping loop.
+    metadata : dict
+        Unit name -> what produced its results (kind, path, version, model hash).
     """
 
     columns: list

@@ -28,6 +28,29 @@ class SystemDescription:
 
     A slot is a path to an ``.fmu``, ``"model"`` for the in-process model code, or
     an already built unit object.
+
+    Parameters
+    ----------
+    plant, controller : str, Path or Unit
+        What fills each slot: an ``.fmu`` file with the variables of MamrPlant
+        (SmcController), ``"model"``, or any :class:`~mamr_cosim.units.Unit`
+        (e.g. the serial hardware adapter, or a user's own unit).
+    plant_parameters, controller_parameters : dict
+        FMU parameters by name, set in every run on top of the run's own
+        (start pose on the plant, waypoints on the controller).
+    connections : tuple of str
+        ``"unit.output -> unit.input"`` couplings (default: pose to the
+        controller, drive force and brakes to the plant).
+    order : tuple of str
+        Gauss-Seidel stepping order (default: controller, then plant).
+    step : float
+        Communication step h [s].
+    coupling : str
+        ``"gauss-seidel"`` or ``"jacobi"``.
+    stop_time : float
+        Time limit of a run [s].
+    stop_when : str
+        Recorded Boolean output that ends a run when true (default ``controller.parked``).
     """
 
     plant: object = "build/fmus/MamrPlant.fmu"
@@ -62,7 +85,20 @@ class SystemDescription:
 
 
 def make_unit(slot, spec):
-    """Build the unit for one slot of the system."""
+    """Build the unit for one slot of the system.
+
+    Parameters
+    ----------
+    slot : str
+        ``"plant"`` or ``"controller"`` (also the unit's instance name).
+    spec : str, Path or Unit
+        An ``.fmu`` path, ``"model"``, a unit object (returned as it is), or for
+        the plant what the hardware adapter accepts (see :mod:`mamr_cosim.hil`).
+
+    Returns
+    -------
+    Unit
+    """
     from .units import Unit
 
     if isinstance(spec, Unit):
@@ -91,6 +127,22 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
 
     Writes ``trajectory.csv``, ``system.json`` and ``summary.json`` into ``out_dir``
     when given (the CSV as the run goes).
+
+    Parameters
+    ----------
+    run : ScenarioRun
+        Start pose and waypoints.
+    system : SystemDescription, optional
+        The closed loop (default: the FMUs in ``build/fmus``).
+    out_dir : str or Path, optional
+        Folder for the run's files.
+    progress : bool, optional
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    tuple
+        ``(summary, result)``: the :func:`summarize` dict and the :class:`~mamr_cosim.master.RunResult`.
     """
     system = system or SystemDescription()
     units = {slot: make_unit(slot, getattr(system, slot)) for slot in ("plant", "controller")}

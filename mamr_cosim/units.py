@@ -24,7 +24,21 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Variable:
-    """A unit's variable as the master sees it."""
+    """A unit's variable as the master sees it.
+
+    Parameters
+    ----------
+    name : str
+        Variable name, as in the FMU's model description.
+    type : str
+        ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"String"``.
+    causality : str
+        ``"input"``, ``"output"`` or ``"parameter"``.
+    unit : str, optional
+        Unit of a Real (``"m"``, ``"rad"``, ...).
+    description : str, optional
+        One line of what it is.
+    """
 
     name: str
     type: str          # "Real", "Integer", "Boolean" or "String"
@@ -122,7 +136,13 @@ def _v(name, typ, causality, unit=""):
 
 
 class ModelPlantUnit(_ModelUnit):
-    """The plant model run in-process (no FMI): same variables as MamrPlant.fmu."""
+    """The plant model run in-process (no FMI): same variables as MamrPlant.fmu.
+
+    Parameters
+    ----------
+    name : str, optional
+        Instance name (default ``"plant"``).
+    """
 
     _PARAMS = [f.name for f in fields(PlantParams)] + ["x0", "y0", "theta0"]
     _VARIABLES = tuple(
@@ -164,7 +184,13 @@ class ModelPlantUnit(_ModelUnit):
 
 
 class ModelControllerUnit(_ModelUnit):
-    """The controller model run in-process (no FMI): same variables as SmcController.fmu."""
+    """The controller model run in-process (no FMI): same variables as SmcController.fmu.
+
+    Parameters
+    ----------
+    name : str, optional
+        Instance name (default ``"controller"``).
+    """
 
     _PARAMS = [f.name for f in fields(ControllerParams)] + ["x_f", "y_f", "theta_f", "waypoints"]
     _VARIABLES = tuple(
