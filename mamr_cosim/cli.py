@@ -1,4 +1,4 @@
-"""Command line: ``mamr-cosim run | scenarios | plot``.
+"""Command line: ``mamr-cosim run | scenarios | plot | verify``.
 
 Errors a user can cause end in one line on stderr and exit status 2; set
 ``MAMR_COSIM_DEBUG=1`` to see the traceback instead.
@@ -48,8 +48,9 @@ def _slot(value, fmu_dir, name):
 def cmd_run(args):
     if args.system:
         return _run_system(args)
+    from .api import iter_simulate
     from .fmu_build import ensure_fmus
-    from .runner import SystemDescription, run_scenario
+    from .runner import SystemDescription
     from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
 
     name = args.scenario or DEFAULT_SCENARIO
@@ -71,9 +72,8 @@ def cmd_run(args):
                                controller_parameters=settings.get("controller", {}),
                                step=args.step, coupling=args.coupling, stop_time=args.t_stop)
     out_root = Path(args.out) if args.out else Path("runs") / name
-    for run in runs:
-        run_dir = out_root / run.name
-        summary, _ = run_scenario(run, system, run_dir, progress=not args.json)
+    for sim in iter_simulate(runs, system, out_root, progress=not args.json):
+        run, run_dir, summary = sim.run, sim.out_dir, sim.summary
         if args.json:
             print(json.dumps(summary), flush=True)
         else:
@@ -128,6 +128,12 @@ def cmd_plot(args):
     for p in written:
         print(p)
     return 0
+
+
+def cmd_verify(args):
+    from .verify import cmd_verify as verify
+
+    return verify(args, _parse_set(args.set))
 
 
 def _run_system(args):
@@ -239,6 +245,16 @@ def build_parser():
     pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")
     pl.add_argument("--out", help="where to write the PNGs (default: next to each trajectory.csv)")
     pl.set_defaults(func=cmd_plot)
+
+    ve = sub.add_parser("verify", help="run every named scenario and compare with the reference trajectories")
+    ve.add_argument("--reference", default="tests/reference", metavar="DIR",
+                    help="folder of the reference CSVs and manifest.json (default %(default)s)")
+    ve.add_argument("--update", action="store_true", help="rewrite the references and say what changed")
+    ve.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
+    ve.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
+    ve.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                    help="set an FMU parameter for every run, e.g. controller.Kp=20 (repeatable)")
+    ve.set_defaults(func=cmd_verify)
     return parser
 
 
