@@ -1,0 +1,448 @@
+"""Serial HIL adapter: the real (or virtual) robot as the master's plant unit.
+
+:class:`SerialPlantUnit` has the variables of MamrPlant.fmu.  It is the real-time
+element of the loop: ``do_step(t, h)`` sends the command for ``[t, t + h)`` at the
+release time ``T0 + k h`` of the wall clock, resends it (same sequence number,
+absolute state) until the device acknowledges it, and returns at ``T0 + (k+1) h``
+with the newest telemetry, which the device samples ``lead`` seconds before that
+point.  See docs/protocol.md.
+"""
+
+import math
+import time
+from dataclasses import fields
+
+from ..model import PlantParams
+from ..units import ConfigError, CosimError, Unit, Variable, _check_names, _input_slots
+from . import protocol as P
+from .link import FrameLog, Link
+
+#: a step whose command leaves more than this fraction of a period late is a deadline miss
+DEADLINE_SLACK = 0.5
+#: how long each HELLO waits for its HELLO_ACK [s]
+HELLO_WAIT = 0.25
+#: how long a SAFE message waits for the device to confirm the safe state [s]
+SAFE_WAIT = 0.05
+
+LINK_PARAMETERS = {
+    "link_timeout": 0.2,        # no valid frame for this long: link lost [s]
+    "connect_timeout": 3.0,     # handshake retries for this long (an Arduino boots in ~2 s) [s]
+    "resend_interval": 0.001,   # resend an unacknowledged command after this long [s]
+    "telemetry_lead": 0.002,    # device samples telemetry this long before each communication point [s]
+    "watchdog_periods": 3.0,    # device fail-safe timeout in communication periods
+    "baudrate": 250000.0,
+    "period": 0.01,             # communication period announced at connect (re-armed if do_step differs) [s]
+}
+
+_PLANT_PARAMS = [f.name for f in fields(PlantParams)]
+_OUTPUTS = ("x", "y", "theta", "u", "omega", "wheel_speed_1", "wheel_speed_2")
+
+
+class PoseSource:
+    """Where the pose outputs come from; the default is the device's telemetry.
+
+    A motion-capture stream subclasses this: :meth:`start` connects, :meth:`pose`
+    returns the newest (x, y, theta) at a communication point, :meth:`stop` releases.
+    """
+
+    name = "pose source"
+
+    def start(self, unit):
+        """Called once the link is up (``unit.capabilities`` is known)."""
+
+    def pose(self, telemetry):
+        """(x, y, theta) [m, m, rad] at a communication point; ``telemetry`` is the newest TELEMETRY."""
+        raise NotImplementedError
+
+    def stop(self):
+        """Release the source; safe to call twice."""
+
+
+class TelemetryPose(PoseSource):
+    """Pose as reported by the robot (odometry on the robot, or the virtual robot's model)."""
+
+    name = "device telemetry"
+
+    def start(self, unit):
+        if not unit.capabilities & P.CAP_POSE:
+            raise ConfigError(f"the device on '{unit.url}' reports no pose; give the adapter a pose source "
+                              "(e.g. motion capture)")
+
+    def pose(self, telemetry):
+        f = telemetry.fields
+        return f["x"], f["y"], f["theta"]
+
+
+def _percentile(values, q):
+    if not values:
+        return None
+    s = sorted(values)
+    i = min(len(s) - 1, max(0, math.ceil(q / 100 * len(s)) - 1))
+    return s[i]
+
+
+def timing_stats(periods, h, latencies, misses):
+    """Jitter (|period - h|) and command-to-telemetry latency figures in milliseconds."""
+    jit = [abs(p - h) * 1e3 for p in periods]
+    lat = [v * 1e3 for v in latencies]
+    out = {"steps": len(periods) + (1 if periods else 0), "deadline_misses": misses}
+    for name, vals in (("jitter", jit), ("latency", lat)):
+        for q in (50, 99):
+            v = _percentile(vals, q)
+            out[f"{name}_p{q}_ms"] = None if v is None else round(v, 4)
+        out[f"{name}_max_ms"] = round(max(vals), 4) if vals else None
+    return out
+
+
+class SerialPlantUnit(Unit):
+    """The robot behind a serial port (device path or pyserial URL) as the plant unit.
+
+    Parameters
+    ----------
+    url : str
+        Device path or URL for ``serial.serial_for_url``.
+    name : str
+        Unit name.
+    pose_source : PoseSource, optional
+        Default :class:`TelemetryPose`.
+    log_path : path, optional
+        Frame log file (``attach_run_dir`` sets ``RUN_DIR/frames.log``).
+    """
+
+    _VARIABLES = tuple(
+        [Variable(n, "Real", "parameter") for n in [*_PLANT_PARAMS, "x0", "y0", "theta0", *LINK_PARAMETERS]]
+        + [Variable("F_d", "Real", "input", "N"), Variable("brake_1", "Boolean", "input"),
+           Variable("brake_2", "Boolean", "input")]
+        + [Variable(n, "Real", "output") for n in _OUTPUTS])
+
+    def __init__(self, url, name="plant", pose_source=None, log_path=None):
+        self.url = str(url)
+        self.name = name
+        self.pose_source = pose_source or TelemetryPose()
+        self.log_path = log_path
+        self.link = None
+        self._last_link = None
+        self.log = None
+        self.capabilities = 0
+        self._reset_stats()
+
+    def _reset_stats(self):
+        self._inputs = (0.0, 0, 0)
+        self._seq = 0
+        self._cmd_seq = None
+        self._sent = {}
+        self.latencies = []
+        self.periods = []
+        self.misses = 0
+        self.stale_samples = 0
+        self.resends = 0
+        self.device_counters = {}
+        self.safe_confirmed = None
+        self._telemetry = None
+        self._telemetry_rx = 0.0
+        self._armed_at = math.inf
+        self._T0 = None
+        self._last_send = None
+        self._k_sample = 0
+        self._failed = None
+        self._safe_commanded = False
+
+    def attach_run_dir(self, run_dir):
+        """Write the frame log into the run folder."""
+        from pathlib import Path
+
+        self.log_path = Path(run_dir) / "frames.log"
+
+    def variables(self):
+        return {v.name: v for v in self._VARIABLES}
+
+    # -- lifecycle -----------------------------------------------------------------
+    def start(self, start_time, parameters):
+        known = self.variables()
+        opts = dict(LINK_PARAMETERS)
+        pose = [0.0, 0.0, 0.0]
+        self.ignored_parameters = {}
+        for k, v in parameters.items():
+            if k not in known or known[k].causality != "parameter":
+                raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
+            if k in opts:
+                opts[k] = float(v)
+            elif k in ("x0", "y0", "theta0"):
+                pose[("x0", "y0", "theta0").index(k)] = float(v)
+            else:
+                self.ignored_parameters[k] = v     # physics of the real robot is not ours to set
+        for k in ("link_timeout", "connect_timeout", "period", "watchdog_periods", "baudrate"):
+            if not (math.isfinite(opts[k]) and opts[k] > 0):
+                raise ConfigError(f"{self.name}.{k} must be a positive number (got {opts[k]})")
+        self.opts = opts
+        self._b = float(parameters.get("b", PlantParams.b))
+        self._reset_stats()
+        if self.log_path is not None:
+            self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"])
+        self.link = Link(self.url, opts["baudrate"], self.log)
+        self._period = opts["period"]
+        self._handshake(self._period)
+        self.pose_source.start(self)
+        self._set_pose(*pose)
+        self._sample()
+
+    def _next_seq(self):
+        self._seq = (self._seq + 1) & 0xFFFF
+        return self._seq
+
+    def _now_us(self):
+        return int(time.perf_counter() * 1e6) & 0xFFFFFFFF
+
+    def _handshake(self, period):
+        o = self.opts
+        hello = P.message(P.HELLO, self._next_seq(), self._now_us(), version=P.PROTOCOL_VERSION,
+                          period_us=round(period * 1e6),
+                          watchdog_us=round(o["watchdog_periods"] * period * 1e6),
+                          lead_us=round(min(o["telemetry_lead"], 0.5 * period) * 1e6))
+        give_up = time.perf_counter() + o["connect_timeout"]
+        link = self.link
+        while True:
+            link.send(hello)
+            until = min(give_up, time.perf_counter() + HELLO_WAIT)
+            with link.cond:
+                while time.perf_counter() < until:
+                    for _, m in link.take():
+                        if m.type == P.HELLO_ACK:
+                            return self._accept(m)
+                    if link.error:
+                        raise CosimError(link.error)
+                    link.wait(until)
+            if time.perf_counter() >= give_up:
+                raise CosimError(f"no answer to the handshake from '{self.url}' within "
+                                 f"{o['connect_timeout']:g} s; is the robot (or virtual-robot) running?")
+
+    def _accept(self, ack):
+        f = ack.fields
+        if f["result"] == P.ACK_BAD_VERSION or f["version"] != P.PROTOCOL_VERSION:
+            raise CosimError(f"device on '{self.url}' speaks protocol version {f['version']}, "
+                             f"this host {P.PROTOCOL_VERSION}; update the firmware")
+        if f["result"] != P.ACK_OK:
+            raise CosimError(f"device on '{self.url}' refused the link settings (result {f['result']})")
+        self.capabilities = f["capabilities"]
+        self.watchdog_ms = f["watchdog_us"] / 1000
+        self._armed_at = time.perf_counter()
+
+    def _wait_telemetry(self, after, timeout, what):
+        """Newest TELEMETRY received after perf_counter ``after``; CosimError after ``timeout``."""
+        link = self.link
+        until = time.perf_counter() + timeout
+        got = None
+        with link.cond:
+            while True:
+                for t, m in link.take():
+                    self._note(t, m)
+                    if m.type == P.TELEMETRY and t >= after:
+                        got = m
+                if got is not None:
+                    return got
+                if link.error:
+                    raise CosimError(link.error)
+                if time.perf_counter() >= until:
+                    raise CosimError(f"no telemetry from '{self.url}' within {timeout:g} s {what}")
+                link.wait(until)
+
+    def _set_pose(self, x, y, theta):
+        for _ in range(3):
+            msg = P.message(P.SET_POSE, self._next_seq(), self._now_us(), x=x, y=y, theta=theta)
+            sent = self.link.send(msg)
+            try:
+                self._telemetry = self._wait_telemetry(sent, 0.1, "after setting the start pose")
+            except CosimError:
+                if self.link.error:
+                    raise
+                continue
+            f = self._telemetry.fields
+            if not self.capabilities & P.CAP_POSE or (
+                    abs(f["x"] - x) < 1e-4 and abs(f["y"] - y) < 1e-4 and abs(f["theta"] - theta) < 1e-4):
+                return
+        raise CosimError(f"device on '{self.url}' did not take the start pose ({x:g}, {y:g}, {theta:g})")
+
+    def bind(self, inputs, outputs):
+        _check_names(self, inputs, "input")
+        _check_names(self, outputs, "output")
+        super().bind(inputs, outputs)
+        self._slots = _input_slots(inputs, ("F_d", "brake_1", "brake_2"))
+        self._out_index = [_OUTPUTS.index(n) for n in outputs]
+
+    def set_inputs(self, values):
+        self._inputs = [values[i] if i is not None else 0 for i in self._slots]
+
+    # -- the real-time step ---------------------------------------------------------
+    def _note(self, t, m):
+        """Bookkeeping for one received message (caller holds the link's cond)."""
+        if m.type == P.TELEMETRY:
+            self._telemetry_rx = t
+            self._telemetry = m
+            seq = m.fields["last_seq"]
+            sent = self._sent.pop(seq, None)
+            if sent is not None and m.fields["status"] & P.ST_COMMANDED:
+                self.latencies.append(t - sent)
+            st = m.fields["status"]
+            if not self._safe_commanded and self._failed is None:
+                if st & P.ST_SAFE and st & P.ST_WATCHDOG:
+                    self._failed = (f"device entered its fail-safe state (no valid command within "
+                                    f"{self.watchdog_ms:g} ms); motor off, brakes on")
+                elif not st & P.ST_ARMED:
+                    self._failed = "device is not armed (was it reset?); it holds its safe state"
+                elif st & P.ST_SAFE:
+                    self._failed = "device is in its safe state"
+        elif m.type == P.BOOT and self._failed is None and t > self._armed_at:
+            self._failed = "device reset mid-run (BOOT received); it holds its safe state"
+        elif m.type == P.COUNTERS:
+            self.device_counters = dict(m.fields)
+
+    def do_step(self, t, h):
+        if abs(h - self._period) > 1e-9:
+            self._period = h
+            self._handshake(h)
+        now = time.perf_counter()
+        if self._T0 is None:
+            self._T0, self._t0 = now, t
+        k = round((t - self._t0) / h)
+        release = self._T0 + k * h
+        deadline = release + h
+        if now - release > DEADLINE_SLACK * h:
+            self.misses += 1
+        F, b1, b2 = self._inputs
+        brakes = (P.BRAKE_1 if b1 else 0) | (P.BRAKE_2 if b2 else 0)
+        seq = self._next_seq()
+        cmd = P.message(P.COMMAND, seq, self._now_us(), F_d=float(F), brakes=brakes)
+        sent = self.link.send(cmd)
+        if self._last_send is not None:
+            self.periods.append(sent - self._last_send)
+        self._last_send = sent
+        self._sent = {seq: sent}
+        self._cmd_seq = seq
+        acked = False
+        link = self.link
+        opts = self.opts
+        next_resend = sent + opts["resend_interval"]
+        with link.cond:
+            while True:
+                for tr, m in link.take():
+                    self._note(tr, m)
+                    if m.type == P.TELEMETRY and m.fields["last_seq"] == seq:
+                        acked = True
+                if self._failed:
+                    raise self._fail(t)
+                if link.error:
+                    raise self._fail(t, link.error)
+                now = time.perf_counter()
+                last = link.last_rx if link.last_rx is not None else self._armed_at
+                if now - last > opts["link_timeout"] and not link.pending():
+                    bad = link.bad_since_valid
+                    why = (f"corrupt stream: {bad} bad frames and no valid one" if bad
+                           else "no frame")
+                    raise self._fail(t, f"link lost: {why} from '{self.url}' for {now - last:.2f} s")
+                if now >= deadline:
+                    break
+                if not acked and now >= next_resend:
+                    link.cond.release()
+                    try:
+                        link.send(cmd)
+                    finally:
+                        link.cond.acquire()
+                    self.resends += 1
+                    next_resend = time.perf_counter() + opts["resend_interval"]
+                until = deadline if acked else min(deadline, next_resend)
+                link.wait(until)
+            if self._telemetry_rx < deadline - 0.5 * h:
+                self.stale_samples += 1
+        self._sample()
+
+    def _sample(self):
+        tm = self._telemetry
+        x, y, th = self.pose_source.pose(tm)
+        f = tm.fields
+        if f["status"] & P.ST_WHEEL_SPEEDS:
+            w1, w2 = f["wheel_speed_1"], f["wheel_speed_2"]
+            u, om = 0.5 * (w1 + w2), (w2 - w1) / (2 * self._b)
+        else:
+            w1 = w2 = u = om = math.nan
+        self._outputs = (x, y, th, u, om, w1, w2)
+        if self.log is not None:
+            with self.link.cond:
+                self.log.write("sample", f"{self._k_sample} " + " ".join(f"{v!r}" for v in self._outputs))
+        self._k_sample += 1
+
+    def _fail(self, t, why=None):
+        why = why or self._failed
+        self._failed = why
+        if self.log is not None:
+            with self.link.cond:
+                self.log.write("note", f"stopped at t={t:.3f} s: {why}")
+        return CosimError(f"plant link '{self.url}' at t={t:.2f} s: {why}")
+
+    def get_outputs(self):
+        o = self._outputs
+        return [o[i] for i in self._out_index]
+
+    # -- stopping ---------------------------------------------------------------------
+    def stop(self):
+        """Command the safe state (if the device can still hear), read its counters, close."""
+        link = self.link
+        if link is None:
+            return
+        self.link = None
+        self._last_link = link
+        try:
+            if link.error is None:
+                self._command_safe(link)
+        except CosimError:
+            pass
+        finally:
+            link.close()
+            self.pose_source.stop()
+            if self.log is not None:
+                self.log.write("note", f"closed; host counters {self.link_stats()}")
+                self.log.close()
+
+    def _command_safe(self, link):
+        self._safe_commanded = True
+        alive = link.last_rx is not None and time.perf_counter() - link.last_rx < self.opts["link_timeout"]
+        tries = 3 if alive else 2
+        self.safe_confirmed = False
+        for _ in range(tries):
+            sent = link.send(P.message(P.SAFE, self._next_seq(), self._now_us()))
+            if not alive:
+                continue
+            until = sent + SAFE_WAIT
+            with link.cond:
+                while time.perf_counter() < until and not self.safe_confirmed:
+                    for tr, m in link.take():
+                        self._note(tr, m)
+                        if m.type == P.TELEMETRY and tr >= sent and m.fields["status"] & P.ST_SAFE:
+                            self.safe_confirmed = True
+                    link.wait(until)
+            if self.safe_confirmed:
+                break
+        if alive:
+            sent = link.send(P.message(P.GET_COUNTERS, self._next_seq(), self._now_us()))
+            until = sent + SAFE_WAIT
+            with link.cond:
+                while time.perf_counter() < until and not self.device_counters:
+                    for tr, m in link.take():
+                        self._note(tr, m)
+                    link.wait(until)
+
+    def link_stats(self):
+        """Real-time and link figures of the run (also written into the summary)."""
+        out = timing_stats(self.periods, getattr(self, "_period", 0.0), self.latencies, self.misses)
+        lk = self.link or self._last_link
+        if lk is not None:
+            out.update({"frames_tx": lk.frames_tx, "frames_rx": lk.frames_rx, "bad_frames": lk.bad_frames,
+                        "device_seq_gaps": lk.device_seq_gaps, "decoder": dict(lk.decoder.counters)})
+        out.update({"stale_samples": self.stale_samples, "resends": self.resends,
+                    "safe_confirmed": self.safe_confirmed, "device_counters": self.device_counters})
+        return out
+
+    def metadata(self):
+        return {"kind": "serial HIL adapter", "url": self.url, "protocol_version": P.PROTOCOL_VERSION,
+                "capabilities": self.capabilities, "pose_source": self.pose_source.name,
+                "frame_log": str(self.log_path) if self.log_path else None,
+                "ignored_parameters": sorted(getattr(self, "ignored_parameters", {}))}

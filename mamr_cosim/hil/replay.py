@@ -1,0 +1,121 @@
+"""Replay a logged HIL run: the robot's recorded answers as a plant unit.
+
+``ReplayPlantUnit(frames.log)`` returns, at each communication point, the outputs the
+adapter gave the master in the logged run, and checks that the commands it gets are
+the ones that run sent (same controller, same answers: same commands).  The received
+bytes are decoded again and every sample taken from telemetry is checked against them,
+so a log that does not hold what the run saw is refused.
+"""
+
+import math
+
+from ..units import ConfigError, CosimError, Unit
+from . import protocol as P
+from .adapter import _OUTPUTS, SerialPlantUnit
+
+
+def read_log(path):
+    """Parse a frame log: (samples, commands, decoded messages, notes).
+
+    ``samples[k]`` are the outputs at communication point k, ``commands[k]`` the first
+    COMMAND written after sample k (None if the run ended there).
+    """
+    samples, commands, notes, decoded = [], [], [], []
+    decoder = P.FrameDecoder()
+    try:
+        lines = open(path).read().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"cannot read frame log '{path}': {exc.strerror}") from None
+    latest = None
+    for n, line in enumerate(lines, 1):
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split(" ")
+        try:
+            kind = parts[1]
+            if kind == "rx":
+                for m in decoder.feed(bytes.fromhex(parts[2])):
+                    decoded.append(m)
+                    if m.type == P.TELEMETRY:
+                        latest = m
+            elif kind == "tx":
+                m = P.decode_frame(bytes.fromhex(parts[2]))
+                if m.type == P.COMMAND and len(commands) < len(samples) and len(samples):
+                    commands.append(m)
+            elif kind == "sample":
+                k = int(parts[2])
+                values = [float(v) for v in parts[3:3 + len(_OUTPUTS)]]
+                if k != len(samples) or len(values) != len(_OUTPUTS):
+                    raise ValueError("samples out of order")
+                samples.append((values, latest))
+                while len(commands) < len(samples) - 1:
+                    commands.append(None)
+            elif kind == "note":
+                notes.append(" ".join(parts[2:]))
+        except (IndexError, ValueError) as exc:
+            raise ConfigError(f"frame log '{path}' line {n} is not a frame log line ({exc})") from None
+    if not samples:
+        raise ConfigError(f"frame log '{path}' holds no samples; is it a HIL frame log?")
+    while len(commands) < len(samples):
+        commands.append(None)
+    return samples, commands, decoded, notes
+
+
+class ReplayPlantUnit(Unit):
+    """A logged robot run as the plant unit (``--plant replay:PATH``)."""
+
+    def __init__(self, path, name="plant", strict=False):
+        self.path = str(path)
+        self.name = name
+        self.strict = strict
+        self.mismatches = []
+
+    def variables(self):
+        return {v.name: v for v in SerialPlantUnit._VARIABLES}
+
+    def start(self, start_time, parameters):
+        self.samples, self.commands, self.decoded, self.notes = read_log(self.path)
+        for k, (values, tm) in enumerate(self.samples):
+            if tm is None:
+                raise ConfigError(f"frame log '{self.path}': sample {k} precedes any telemetry")
+            if tm.fields["status"] & P.ST_POSE_VALID:
+                pose = [tm.fields[n] for n in ("x", "y", "theta")]
+                if any(abs(a - b) > 1e-12 for a, b in zip(pose, values[:3], strict=False)):
+                    raise ConfigError(f"frame log '{self.path}': sample {k} does not match its telemetry")
+        self.k = 0
+        self.mismatches = []
+        self._inputs = (0.0, 0, 0)
+
+    def bind(self, inputs, outputs):
+        super().bind(inputs, outputs)
+        self._slots = [inputs.index(n) if n in inputs else None for n in ("F_d", "brake_1", "brake_2")]
+        self._out_index = [_OUTPUTS.index(n) for n in outputs]
+
+    def set_inputs(self, values):
+        self._inputs = [values[i] if i is not None else 0 for i in self._slots]
+
+    def do_step(self, t, h):
+        if self.k + 1 >= len(self.samples):
+            why = self.notes[-1] if self.notes else "end of the log"
+            raise CosimError(f"replay of '{self.path}' ends at step {self.k} (t={t:.2f} s): {why}")
+        cmd = self.commands[self.k]
+        F, b1, b2 = self._inputs
+        brakes = (P.BRAKE_1 if b1 else 0) | (P.BRAKE_2 if b2 else 0)
+        if cmd is not None and (cmd["brakes"] != brakes or not math.isclose(
+                cmd["F_d"], P.f32(float(F)), rel_tol=0, abs_tol=1e-6)):
+            self.mismatches.append(self.k)
+            if self.strict:
+                raise CosimError(f"replay diverged at step {self.k}: commanded F_d={F:.4g} brakes={brakes}, "
+                                 f"the log has F_d={cmd['F_d']:.4g} brakes={cmd['brakes']}")
+        self.k += 1
+
+    def get_outputs(self):
+        values = self.samples[self.k][0]
+        return [values[i] for i in self._out_index]
+
+    def link_stats(self):
+        return {"replayed_steps": self.k, "replay_mismatches": len(self.mismatches),
+                "first_mismatch": self.mismatches[0] if self.mismatches else None}
+
+    def metadata(self):
+        return {"kind": "HIL replay", "frame_log": self.path}

@@ -1,0 +1,310 @@
+"""Virtual robot: the plant model behind the device protocol, in real time, with faults.
+
+It runs :class:`~mamr_cosim.hil.device.DeviceCore` (the firmware's logic) on one end
+of a byte stream (a pseudo-terminal, or a socket pair for the in-process
+``vrobot://`` URL handler) and steps :class:`~mamr_cosim.model.Plant` to the wall
+clock whenever the device reads the pose or changes the actuators, so the model sees
+exactly the piecewise-constant inputs the device applied, at the times it applied them.
+"""
+
+import errno
+import os
+import random
+import select
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+from ..model import Plant, PlantParams
+from . import protocol as P
+from .device import U32, DeviceCore, Hardware
+
+#: longest the loop sleeps without looking at the clock [s]
+IDLE_WAIT = 0.02
+
+
+class ModelHardware(Hardware):
+    """The plant model as the device's motor, brakes and pose sensor."""
+
+    capabilities = P.CAP_WHEEL_SPEEDS | P.CAP_POSE
+
+    def __init__(self, plant, clock, on_actuate=None):
+        self.plant = plant
+        self.clock = clock
+        self.t_model = clock()
+        self.inputs = (0.0, True, True)
+        self.on_actuate = on_actuate
+
+    def advance(self):
+        now = self.clock()
+        dt = now - self.t_model
+        if dt > 0.0:
+            self.plant.step(self.inputs[0], self.inputs[1], self.inputs[2], dt)
+            self.t_model = now
+
+    def actuate(self, force, brake_1, brake_2):
+        self.advance()
+        self.inputs = (float(force), bool(brake_1), bool(brake_2))
+        if self.on_actuate is not None:
+            self.on_actuate(*self.inputs)
+
+    def sense(self):
+        self.advance()
+        p = self.plant
+        w1, w2 = p.wheel_speeds
+        return (p.x, p.y, p.theta, w1, w2)
+
+    def set_pose(self, x, y, theta):
+        self.advance()
+        self.plant.reset(x, y, theta)
+
+
+@dataclass
+class Faults:
+    """Byte-level fault injection (rates are probabilities per byte)."""
+
+    drop: float = 0.0
+    corrupt: float = 0.0
+    delay: float = 0.0
+    delay_time: float = 0.02
+    direction: str = "both"      # "both", "tx" (device -> host) or "rx" (host -> device)
+    stop_after: float = None     # stop answering (and listening) this many seconds after start
+    reset_at: float = None       # reboot the device this many seconds after start
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("drop", "corrupt", "delay"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"fault rate {name} must be between 0 and 1 (got {v})")
+        if self.direction not in ("both", "tx", "rx"):
+            raise ValueError(f"fault direction must be both, tx or rx (got {self.direction!r})")
+
+    @property
+    def any_bytes(self):
+        return self.drop > 0 or self.corrupt > 0 or self.delay > 0
+
+
+class _Lane:
+    """One direction of the byte stream: faults applied, bytes released on time, in order."""
+
+    def __init__(self, faults, active, rng):
+        self.faults = faults if active and faults.any_bytes else None
+        self.rng = rng
+        self.queue = []           # (release time, bytes)
+        self.hold_until = 0.0
+        self.counts = {"dropped": 0, "corrupted": 0, "delayed": 0}
+
+    def push(self, data, now):
+        if not data:
+            return
+        f = self.faults
+        if f is None:
+            self._append(now, bytes(data))
+            return
+        rnd = self.rng.random
+        out = bytearray()
+        for byte in data:
+            if f.drop and rnd() < f.drop:
+                self.counts["dropped"] += 1
+                continue
+            if f.corrupt and rnd() < f.corrupt:
+                byte ^= self.rng.randrange(1, 256)
+                self.counts["corrupted"] += 1
+            if f.delay and rnd() < f.delay:
+                self._append(now, bytes(out))
+                out.clear()
+                self.hold_until = max(self.hold_until, now) + f.delay_time
+                self.counts["delayed"] += 1
+            out.append(byte)
+        self._append(now, bytes(out))
+
+    def _append(self, now, data):
+        if data:
+            self.queue.append((max(now, self.hold_until), data))
+
+    def due(self, now):
+        out = bytearray()
+        while self.queue and self.queue[0][0] <= now:
+            out += self.queue.pop(0)[1]
+        return bytes(out)
+
+    def next_release(self):
+        return self.queue[0][0] if self.queue else None
+
+
+class VirtualRobot:
+    """Device emulator on a file descriptor (pty master or socket end).
+
+    Parameters
+    ----------
+    fd : int
+        Read/write end of the byte stream to the host.
+    params : PlantParams, optional
+        Physics of the emulated robot.
+    faults : Faults, optional
+        Fault injection.
+    report : callable, optional
+        ``report(event, **data)`` for events: ``boot``, ``armed``, ``safe`` (with
+        ``reason``), ``actuate``, ``silent``, ``reset``, ``exit``.
+    """
+
+    def __init__(self, fd, params=None, faults=None, report=None, clock=time.monotonic, pose=(0.0, 0.0, 0.0)):
+        self.fd = fd
+        self.faults = faults or Faults()
+        self.report = report or (lambda event, **data: None)
+        self.clock = clock
+        self.plant = Plant(params or PlantParams(), *pose)
+        self.hw = ModelHardware(self.plant, clock, self._actuated)
+        self._stop = threading.Event()
+        rng = random.Random(self.faults.seed)
+        d = self.faults.direction
+        self.tx = _Lane(self.faults, d in ("both", "tx"), rng)
+        self.rx = _Lane(self.faults, d in ("both", "rx"), rng)
+        self.t_start = clock()
+        self.t_boot = self.t_start
+        self.core = None
+        self.tx_overflow = 0
+
+    def now_us(self, now):
+        return int((now - self.t_boot) * 1e6) & U32
+
+    def _actuated(self, force, brake_1, brake_2):
+        core = self.core
+        if core is not None:
+            self.report("actuate", t=self.clock() - self.t_start, F=force, brake_1=brake_1, brake_2=brake_2,
+                        seq=core.last_seq, latched=core.latched)
+
+    def stop(self):
+        self._stop.set()
+
+    def _watch(self, before):
+        core = self.core
+        now = self.clock() - self.t_start
+        if core.armed and not before[0]:
+            self.report("armed", t=now, watchdog_ms=core.watchdog_us / 1000)
+        if core.latched and not before[1]:
+            reason = "watchdog" if core.watchdog_tripped else "commanded"
+            self.report("safe", t=now, reason=reason, watchdog_ms=core.watchdog_us / 1000)
+
+    def _state(self):
+        return (self.core.armed, self.core.latched)
+
+    def run(self):
+        """Serve until :meth:`stop` (or the stream closes); returns the device counters."""
+        f = self.faults
+        now = self.clock()
+        self.core = DeviceCore(self.hw, 0)
+        self.tx.push(self.core.boot(self.now_us(now)), now)
+        self.report("boot", t=0.0)
+        silent = reset_done = False
+        try:
+            while not self._stop.is_set():
+                now = self.clock()
+                elapsed = now - self.t_start
+                if f.reset_at is not None and not reset_done and elapsed >= f.reset_at:
+                    reset_done = True
+                    self.t_boot = now
+                    self.tx.push(self.core.boot(0), now)
+                    self.report("reset", t=elapsed)
+                if f.stop_after is not None and not silent and elapsed >= f.stop_after:
+                    silent = True
+                    self.report("silent", t=elapsed)
+                waits = [IDLE_WAIT]
+                ev = self.core.next_event_us(self.now_us(now))
+                if ev is not None:
+                    waits.append(ev / 1e6)
+                for lane in (self.tx, self.rx):
+                    r = lane.next_release()
+                    if r is not None:
+                        waits.append(r - now)
+                timeout = max(0.0, min(waits))
+                select.select([self.fd], [], [], timeout)
+                # drain everything that came in, then look at the clock: a late wake-up must not
+                # trip the watchdog while a command waits unread (the firmware loop does the same)
+                data = self._read_all()
+                if data is None:
+                    break
+                now = self.clock()
+                if data and not silent:
+                    self.rx.push(data, now)
+                state = self._state()
+                incoming = self.rx.due(now)
+                if incoming:
+                    self._send(self.core.receive(incoming, self.now_us(now)), now, silent)
+                self._send(self.core.poll(self.now_us(self.clock())), now, silent)
+                self._watch(state)
+                out = self.tx.due(self.clock())
+                if out:
+                    self._write(out)
+        finally:
+            self.report("exit", t=self.clock() - self.t_start, counters=dict(self.core.counters),
+                        faults={"tx": self.tx.counts, "rx": self.rx.counts})
+        return dict(self.core.counters)
+
+    def _read_all(self):
+        """Everything readable now (b"" if nothing), None when the stream is closed."""
+        chunks = []
+        while True:
+            try:
+                data = os.read(self.fd, 4096)
+            except BlockingIOError:
+                break
+            except ConnectionError:           # the in-process port was closed
+                return None
+            except OSError as exc:
+                if exc.errno == errno.EIO:        # pty whose other side is not open
+                    time.sleep(0.001)
+                    break
+                raise
+            if not data:
+                return None if not chunks else b"".join(chunks)
+            chunks.append(data)
+        return b"".join(chunks)
+
+    def _send(self, data, now, silent):
+        if data and not silent:
+            self.tx.push(data, now)
+
+    def _write(self, data):
+        try:
+            os.write(self.fd, data)
+        except BlockingIOError:
+            self.tx_overflow += len(data)
+        except ConnectionError:
+            self._stop.set()
+        except OSError as exc:
+            if exc.errno != errno.EIO:
+                raise
+
+
+def open_pty():
+    """A raw pseudo-terminal: (master fd, slave fd, slave path)."""
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    return master, slave, os.ttyname(slave)
+
+
+def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0)):
+    """Run a virtual robot on a new pty, printing its path as the first line of ``out``."""
+    import signal
+
+    master, slave, path = open_pty()
+    robot = VirtualRobot(master, params, faults, report, pose=pose)
+    print(path, file=out, flush=True)
+
+    def _term(signum, frame):
+        robot.stop()
+
+    old = {s: signal.signal(s, _term) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return robot.run()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        os.close(master)
+        os.close(slave)
