@@ -109,3 +109,11 @@ def test_the_checker_catches_what_is_missing():
                                       "half: parameter 'rest' not documented"]
     assert problems(Data, "Data") == ["Data: parameter 'z' not documented"]
     assert problems(mamr_cosim.ConfigError, "ConfigError") == []
+
+
+def test_the_api_page_names_every_public_name():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "api.md").read_text()
+    missing = [n for n in mamr_cosim.__all__ if not re.search(rf"`[^`]*\b{re.escape(n)}\b[^`]*`", page)]
+    assert not missing, f"docs/api.md does not mention {missing}"
