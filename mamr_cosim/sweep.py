@@ -492,7 +492,7 @@ def _client(client, workers, scheduler):
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise ConfigError(f"--workers must be >= 1 (got {n})")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
     c = Client(cluster)
     return c, [c, cluster]
 

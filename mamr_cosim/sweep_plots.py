@@ -8,6 +8,7 @@ import numpy as np
 from .sweep import RESULTS, read_results
 
 MAX_HEADING_PANELS = 8
+PANELS_PER_ROW = 4
 
 
 def _headings(rows):
@@ -80,26 +81,30 @@ def plot_capture_volume(rows, path):
     groups = [(title, [r for r in rows if pick(r)]) for title, pick in _headings(rows)]
     groups = [(t, g) for t, g in groups if g]
     n = len(groups)
-    fig, axes = plt.subplots(2, n, figsize=(3.4 * n + 1.2, 6.4), squeeze=False, sharex=True, sharey=True,
-                             constrained_layout=True)
+    ncols = min(n, PANELS_PER_ROW)
+    bands = math.ceil(n / ncols)            # each band: a row of parked maps over a row of error maps
+    fig, axes = plt.subplots(2 * bands, ncols, figsize=(3.1 * ncols + 1.6, 5.8 * bands + 0.5), squeeze=False,
+                             sharex=True, sharey=True, constrained_layout=True)
     errs = [r["position_error"] for r in rows if r["position_error"] is not None and r["position_error"] > 0]
     lo = max(min(errs), 1e-4) if errs else 1e-3
     hi = max(max(errs), lo * 10) if errs else 1.0
     norm = LogNorm(vmin=1e3 * lo, vmax=1e3 * hi)
     grid = _on_grid(rows)
-    for col, (title, group) in enumerate(groups):
-        top, bottom = axes[0, col], axes[1, col]
+    for k, (title, group) in enumerate(groups):
+        band, col = divmod(k, ncols)
+        top, bottom = axes[2 * band, col], axes[2 * band + 1, col]
         if grid:
             xs, ys, parked, error = capture_grid(group)
             ex, ey = _edges(xs), _edges(ys)
             m1 = top.pcolormesh(ex, ey, parked, cmap="RdYlGn", vmin=0, vmax=1)
-            m2 = bottom.pcolormesh(ex, ey, 1e3 * error, cmap="viridis", norm=norm)
+            m2 = bottom.pcolormesh(ex, ey, np.clip(1e3 * error, norm.vmin, None), cmap="viridis", norm=norm)
         else:
             x = [r["start_x"] for r in group]
             y = [r["start_y"] for r in group]
             ok = [1.0 if r["parked"] and not r["error"] else 0.0 for r in group]
             m1 = top.scatter(x, y, c=ok, cmap="RdYlGn", vmin=0, vmax=1, s=18, edgecolors="none")
-            e = [1e3 * r["position_error"] if r["position_error"] else np.nan for r in group]
+            e = [max(1e3 * r["position_error"], norm.vmin) if r["position_error"] is not None else np.nan
+                 for r in group]
             m2 = bottom.scatter(x, y, c=e, cmap="viridis", norm=norm, s=18, edgecolors="none")
         failed = [r for r in group if r["error"]]
         if failed:
@@ -110,11 +115,16 @@ def plot_capture_volume(rows, path):
             _target(ax, group)
             ax.set_aspect("equal")
         top.set_title(title, fontsize=9)
-        bottom.set_xlabel("start x [m]")
-    axes[0, 0].set_ylabel("start y [m]")
-    axes[1, 0].set_ylabel("start y [m]")
-    fig.colorbar(m1, ax=list(axes[0]), label="fraction parked", shrink=0.9)
-    fig.colorbar(m2, ax=list(axes[1]), label="final position error [mm] (median)", shrink=0.9)
+    for ax in axes[-1]:
+        ax.set_xlabel("start x [m]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("start y [m]")
+    for k in range(n, bands * ncols):
+        axes[-2, k % ncols].set_visible(False)
+        axes[-1, k % ncols].set_visible(False)
+    for band in range(bands):
+        fig.colorbar(m1, ax=list(axes[2 * band]), label="fraction parked", shrink=0.9)
+        fig.colorbar(m2, ax=list(axes[2 * band + 1]), label="final position error [mm]\n(median)", shrink=0.9)
     total = len(rows)
     parked = sum(1 for r in rows if r["parked"] and not r["error"])
     fig.suptitle(f"Capture volume: {parked} of {total} manoeuvres parked (star: target pose)", fontsize=11)
@@ -131,16 +141,22 @@ def plot_errors(rows, path):
 
     ran = [r for r in rows if not r["error"]]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    if ran:
+        pos = np.array([max(r["position_error"], 1e-6) for r in ran]) * 1e3
+        pos_bins = np.logspace(np.log10(max(pos.min(), 1e-3)), np.log10(max(pos.max(), 1e-2)) + 1e-9, 40)
+        head = np.array([r["heading_error_deg"] for r in ran])
+        span = max(1.0, float(np.abs(head).max()))
+        head_bins = np.linspace(-span, span, 61)
     for label, sel, colour in (("parked", True, "tab:green"), ("not parked", False, "tab:red")):
         group = [r for r in ran if bool(r["parked"]) == sel]
         if not group:
             continue
-        pos = np.array([max(r["position_error"], 1e-6) for r in group]) * 1e3
-        bins = np.logspace(np.log10(max(pos.min(), 1e-3)), np.log10(max(pos.max(), 1e-2)) + 1e-9, 30)
-        a.hist(pos, bins=bins, alpha=0.7, color=colour, label=f"{label} ({len(group)})")
-        b.hist([r["heading_error_deg"] for r in group], bins=40, alpha=0.7, color=colour,
+        a.hist([1e3 * max(r["position_error"], 1e-6) for r in group], bins=pos_bins, alpha=0.7, color=colour,
+               label=f"{label} ({len(group)})")
+        b.hist([r["heading_error_deg"] for r in group], bins=head_bins, alpha=0.7, color=colour,
                label=f"{label} ({len(group)})")
     a.set_xscale("log")
+    b.set_yscale("log")
     a.set_xlabel("final position error [mm]")
     b.set_xlabel("final heading error [deg]")
     for ax in (a, b):
