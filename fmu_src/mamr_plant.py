@@ -41,6 +41,7 @@ class MamrPlant(RobustSlave):
              "F_d": "N", "x0": "m", "y0": "m", "theta0": "rad"}
     initial_dependencies = {"x": ("x0",), "y": ("y0",), "theta": ("theta0",)}
     finite_reals = (*_PARAMETERS, "x0", "y0", "theta0", "F_d")
+    finite_inputs = ("F_d",)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -20,14 +20,37 @@ from pythonfmu.enums import Fmi2Status
 class RobustSlave(Fmi2Slave):
     """Base of the wrappers: subclasses define ``_make_model``, ``_step`` and ``_publish``."""
 
-    # names of the Real variables that must be finite (inputs and parameters)
+    # names of the Real variables that must be finite (inputs and parameters), checked at
+    # initialisation; the inputs among them are checked again before every step
     finite_reals = ()
+    finite_inputs = ()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._model = None
         self._error = ""
         self._dirty = False
+
+    # ------------------------------------------------------------ value access
+    # pythonfmu's getters look every variable up and call a lambda per value; these
+    # are called several times per communication step, so read the attributes directly.
+    def _names_by_vr(self):
+        names = self.__dict__.get("_vr_names")
+        if names is None:
+            names = self._vr_names = {vr: v.name for vr, v in self.vars.items()}
+        return names
+
+    def get_real(self, vrs):
+        names = self._names_by_vr()
+        return [float(getattr(self, names[vr])) for vr in vrs]
+
+    def get_integer(self, vrs):
+        names = self._names_by_vr()
+        return [int(getattr(self, names[vr])) for vr in vrs]
+
+    def get_boolean(self, vrs):
+        names = self._names_by_vr()
+        return [bool(getattr(self, names[vr])) for vr in vrs]
 
     # ------------------------------------------------------------ failures
     def _fail(self, text):
@@ -70,7 +93,8 @@ class RobustSlave(Fmi2Slave):
                 self._model = self._make_model()
                 self._model.set_state(state)
                 self._dirty = False
-            self._check_finite(self.finite_reals)
+            # parameters were checked when the model was made (tunable ones remake it)
+            self._check_finite(self.finite_inputs)
             self._step(current_time, step_size)
             self._publish()
         except Exception as exc:  # noqa: BLE001

@@ -37,6 +37,7 @@ class SmcController(RobustSlave):
     units = {**_GAIN_UNITS, "x": "m", "y": "m", "theta": "rad", "F_d": "N", "S": "rad/s", "theta_d": "rad",
              "x_f": "m", "y_f": "m", "theta_f": "rad"}
     finite_reals = (*(f.name for f in fields(ControllerParams)), "x_f", "y_f", "theta_f", "x", "y", "theta")
+    finite_inputs = ("x", "y", "theta")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
