@@ -2,6 +2,7 @@
 
 import json
 import sys
+import time
 
 from ..units import ConfigError
 
@@ -73,7 +74,7 @@ def cmd_virtual_robot(args):
 
     def report(event, **data):
         if events is not None:
-            events.write(json.dumps({"event": event, **data}) + "\n")
+            events.write(json.dumps({"event": event, "wall": time.time(), **data}) + "\n")
         if event == "safe":
             why = (f"no valid command for {data['watchdog_ms']:g} ms" if data["reason"] == "watchdog"
                    else "commanded by the host")

@@ -134,10 +134,13 @@ class DeviceCore:
     # -- inputs --------------------------------------------------------------------
     def receive(self, data, now_us):
         """Bytes from the host at ``now_us``; returns the bytes to send back."""
-        for msg in self.decoder.feed(data):
-            self._handle(msg, now_us)
-        for k in P.COUNTER_NAMES:
-            self.counters[k] = self.decoder.counters[k]
+        dec, counters = self.decoder, self.counters
+        for i in range(len(data)):
+            msgs = dec.feed(data[i:i + 1])
+            for k in P.COUNTER_NAMES:
+                counters[k] = dec.counters[k]
+            for msg in msgs:
+                self._handle(msg, now_us)
         return self._take()
 
     def _handle(self, msg, now_us):

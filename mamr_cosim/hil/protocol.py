@@ -49,8 +49,19 @@ MESSAGES = {
                 "rejected_commands", "watchdog_trips")),
 }
 NAMES = {t: spec[0] for t, spec in MESSAGES.items()}
-FLOAT_FIELDS = frozenset(n for _, s, names in MESSAGES.values()
-                         for n, c in zip(names, s.format.lstrip("<"), strict=False) if c == "f")
+
+
+def field_codes(type_):
+    """struct codes of a message type's fields, one per field ("8I" -> "IIIIIIII")."""
+    fmt, out, count = MESSAGES[type_][1].format.lstrip("<"), "", ""
+    for c in fmt:
+        if c.isdigit():
+            count += c
+        else:
+            out += c * int(count or 1)
+            count = ""
+    return out
+
 
 # COMMAND.brakes bits
 BRAKE_1 = 0x01   # left
