@@ -127,7 +127,8 @@ _PLANT_OUTPUTS = {
 _CONTROLLER_OUTPUTS = {
     "F_d": lambda c: c.F_d, "brake_1": lambda c: int(c.brake_left),
     "brake_2": lambda c: int(c.brake_right), "phase": lambda c: int(c.phase),
-    "S": lambda c: c.S, "theta_d": lambda c: c.theta_d, "waypoint": lambda c: c.waypoint, "parked": lambda c: int(c.parked),
+    "S": lambda c: c.S, "theta_d": lambda c: c.theta_d, "waypoint": lambda c: c.waypoint,
+    "parked": lambda c: int(c.parked),
 }
 
 
