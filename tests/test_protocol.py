@@ -1,0 +1,239 @@
+"""Wire protocol: round trips, fuzzing of the decoder, device logic, C core against the Python side."""
+
+import math
+import shutil
+import struct
+import subprocess
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mamr_cosim.hil import protocol as P
+from mamr_cosim.hil import vectors
+from mamr_cosim.hil.device import DeviceCore, Hardware
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE = ROOT / "firmware"
+VECTORS = FIRMWARE / "test" / "vectors.txt"
+
+f32s = st.floats(width=32, allow_nan=False)
+u8, u16, u32 = (st.integers(0, (1 << b) - 1) for b in (8, 16, 32))
+_CODE = {"B": u8, "H": u16, "I": u32, "f": f32s}
+
+
+ALL_TYPES = tuple(sorted(P.MESSAGES))
+
+
+@st.composite
+def messages(draw, types=ALL_TYPES):
+    t = draw(st.sampled_from(types))
+    names = P.MESSAGES[t][2]
+    values = {n: draw(_CODE[c]) for n, c in zip(names, P.field_codes(t), strict=True)}
+    return P.message(t, draw(u16), draw(u32), **values)
+
+
+def test_crc_check_value_and_cobs_edge_cases():
+    assert P.crc16(b"123456789") == 0x29B1          # CRC-16/CCITT-FALSE check value
+    assert P.crc16(b"") == 0xFFFF
+    assert P.cobs_encode(b"") == b"\x01"
+    assert P.cobs_encode(b"\x00") == b"\x01\x01"
+    assert P.cobs_encode(b"\x11\x22\x00\x33") == b"\x03\x11\x22\x02\x33"
+    assert P.cobs_encode(bytes(range(1, 256)))[:1] == b"\xff"
+    assert len(P.cobs_encode(bytes([1] * 254))) == 256
+
+
+@pytest.mark.parametrize("type_", sorted(P.MESSAGES))
+def test_every_message_type_round_trips(type_):
+    @given(messages(types=(type_,)))
+    @settings(max_examples=60, deadline=None)
+    def check(msg):
+        wire = P.encode(msg)
+        assert wire.endswith(b"\x00") and b"\x00" not in wire[:-1]
+        assert len(wire) - 1 <= P.MAX_FRAME
+        back = P.decode_frame(wire)
+        assert (back.type, back.seq, back.timestamp) == (msg.type, msg.seq, msg.timestamp)
+        assert back.fields == msg.fields
+        assert P.FrameDecoder().feed(wire) == [back]
+    check()
+
+
+@given(st.binary(max_size=600))
+@settings(max_examples=300, deadline=None)
+def test_cobs_round_trip(data):
+    enc = P.cobs_encode(data)
+    assert 0 not in enc
+    assert P.cobs_decode(enc) == data
+
+
+@given(st.binary(max_size=200))
+@settings(max_examples=500, deadline=None)
+def test_decode_frame_raises_only_protocol_errors(data):
+    try:
+        msg = P.decode_frame(data)
+    except P.ProtocolError:
+        return
+    assert msg.type in P.MESSAGES
+    assert P.encode(msg)[:-1] == data.rstrip(b"\x00")[: len(P.encode(msg)) - 1]
+
+
+@given(st.lists(st.binary(max_size=80), max_size=20), st.lists(messages(), min_size=1, max_size=8))
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_decoder_resynchronises_after_garbage(garbage, msgs):
+    dec = P.FrameDecoder()
+    for chunk in garbage:
+        dec.feed(chunk)                            # never raises
+    wire = b"\x00" + b"".join(P.encode(m) for m in msgs)
+    got = []
+    for i in range(0, len(wire), 7):               # arbitrary chunking
+        got += dec.feed(wire[i:i + 7])
+    assert [(m.type, m.seq, m.fields) for m in got][-len(msgs):] == [(m.type, m.seq, m.fields) for m in msgs]
+    # at most one frame can come out of the garbage that was not sent (only if garbage ends in a frame)
+    assert len(got) <= len(msgs) + 1
+
+
+@given(st.lists(messages(), min_size=1, max_size=10), st.data())
+@settings(max_examples=300, deadline=None, derandomize=True)
+def test_corrupted_frames_are_counted_and_never_delivered(msgs, data):
+    wire = bytearray(b"".join(P.encode(m) for m in msgs))
+    # corrupt one byte in some frames (a corrupted frame must be dropped, never delivered)
+    starts = [0]
+    for m in msgs:
+        starts.append(starts[-1] + len(P.encode(m)))
+    hit = set()
+    for k in range(len(msgs)):
+        if data.draw(st.booleans()):
+            i = data.draw(st.integers(starts[k], starts[k + 1] - 2))
+            wire[i] ^= data.draw(st.integers(1, 255))
+            hit.add(k)
+    dec = P.FrameDecoder()
+    got = dec.feed(bytes(wire))
+    sent = {(m.type, m.seq, m.timestamp, tuple(m.fields.items())) for m in msgs}
+    for m in got:
+        assert (m.type, m.seq, m.timestamp, tuple(m.fields.items())) in sent
+    intact = [m for k, m in enumerate(msgs) if k not in hit]
+    assert len(got) >= len(intact) - 1            # a zero byte made by corruption can swallow a neighbour
+    bad = sum(dec.counters[k] for k in ("crc_errors", "framing_errors", "invalid", "overruns"))
+    assert bad >= 1 if hit else bad == 0
+
+
+def test_decode_errors_are_classified():
+    msg = P.message(P.COMMAND, 7, 9, F_d=2.0, brakes=1)
+    body = bytearray(P.pack(msg))
+    body[8] ^= 0x01
+    with pytest.raises(P.CrcError):
+        P.decode_frame(P.cobs_encode(bytes(body)))
+    with pytest.raises(P.FramingError):
+        P.decode_frame(b"\x05\x01")
+    with pytest.raises(P.MessageError):
+        P.decode_frame(P.cobs_encode(b"\x02\x00"))
+    short = P.HEADER.pack(P.COMMAND, 1, 1) + b"\x00"
+    with pytest.raises(P.MessageError):
+        P.decode_frame(P.cobs_encode(short + struct.pack("<H", P.crc16(short))))
+    dec = P.FrameDecoder()
+    assert dec.feed(b"\x11" * 100 + b"\x00" + P.encode(msg)) == [P.decode_frame(P.encode(msg))]
+    assert dec.counters["overruns"] == 1 and dec.counters["rx_ok"] == 1
+
+
+class _Robot(Hardware):
+    capabilities = P.CAP_POSE
+
+    def __init__(self):
+        self.out = None
+
+    def actuate(self, force, brake_1, brake_2):
+        self.out = (force, brake_1, brake_2)
+
+    def sense(self):
+        return (1.0, 2.0, 0.5, 0.0, 0.0)
+
+
+def _frames(data):
+    return P.FrameDecoder().feed(data)
+
+
+def test_device_fail_safe_latches_until_rearm():
+    hw = _Robot()
+    dev = DeviceCore(hw, 0)
+    assert hw.out == (0.0, True, True) and dev.status & P.ST_SAFE       # boots safe
+    hello = P.encode(P.message(P.HELLO, 1, 0, version=1, period_us=10_000, watchdog_us=0, lead_us=2_000))
+    ack = _frames(dev.receive(hello, 1_000))[0]
+    assert ack.type == P.HELLO_ACK and ack["result"] == P.ACK_OK and ack["watchdog_us"] == 30_000
+    cmd = P.encode(P.message(P.COMMAND, 2, 0, F_d=4.0, brakes=P.BRAKE_1))
+    tm = _frames(dev.receive(cmd, 2_000))[0]
+    assert tm["last_seq"] == 2 and hw.out == (4.0, True, False)
+    dev.poll(32_000)                                   # exactly three periods: still driving
+    assert hw.out == (4.0, True, False)
+    out = _frames(dev.poll(32_001))
+    assert hw.out == (0.0, True, True)
+    assert out[-1]["status"] & (P.ST_SAFE | P.ST_WATCHDOG) == P.ST_SAFE | P.ST_WATCHDOG
+    later = P.encode(P.message(P.COMMAND, 3, 0, F_d=5.0, brakes=0))
+    dev.receive(later, 40_000)
+    assert hw.out == (0.0, True, True) and dev.counters["rejected_commands"] == 1     # latched
+    dev.receive(hello, 50_000)                         # re-arm handshake
+    assert dev.status & P.ST_ARMED and not dev.status & P.ST_SAFE
+    dev.receive(later, 51_000)
+    assert hw.out == (5.0, False, False)
+    assert dev.counters["watchdog_trips"] == 1
+
+
+def test_device_rejects_bad_version_and_stale_commands():
+    hw = _Robot()
+    dev = DeviceCore(hw, 0)
+    bad = P.encode(P.message(P.HELLO, 1, 0, version=2, period_us=10_000, watchdog_us=0, lead_us=0))
+    assert _frames(dev.receive(bad, 10))[0]["result"] == P.ACK_BAD_VERSION
+    assert not dev.armed
+    dev.receive(P.encode(P.message(P.HELLO, 1, 0, version=1, period_us=10_000, watchdog_us=0, lead_us=0)), 20)
+    for seq, f in ((10, 3.0), (10, 3.0), (9, -8.0), (11, 2.0)):
+        dev.receive(P.encode(P.message(P.COMMAND, seq, 0, F_d=f, brakes=3)), 30)
+    assert hw.out == (2.0, True, True)
+    assert dev.counters["stale_commands"] == 1 and dev.counters["rx_ok"] == 6
+    nan = P.encode(P.message(P.COMMAND, 12, 0, F_d=math.nan, brakes=3))
+    dev.receive(nan, 40)
+    assert hw.out == (2.0, True, True) and dev.counters["rejected_commands"] == 1
+
+
+def test_shared_vectors_are_what_the_python_side_produces():
+    assert VECTORS.read_text() == vectors.generate(), f"run: python -m mamr_cosim.hil.vectors > {VECTORS}"
+    kinds = [line.split()[0] for line in VECTORS.read_text().splitlines() if not line.startswith("#")]
+    assert {k: kinds.count(k) for k in set(kinds)} == {"crc": 5, "cobs": 18, "frame": 52, "stream": 6,
+                                                       "dev": 60}
+    # every message type is in the frame vectors
+    types = {int(line.split()[2]) for line in VECTORS.read_text().splitlines() if line.startswith("frame")}
+    assert types == set(P.MESSAGES)
+
+
+@pytest.fixture(scope="module")
+def c_harness(tmp_path_factory):
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.skip("gcc not installed")
+    exe = tmp_path_factory.mktemp("fw") / "test_vectors"
+    src = FIRMWARE / "mamr_hil"
+    subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{src}",
+                    str(src / "mamr_protocol.c"), str(src / "mamr_device.c"),
+                    str(FIRMWARE / "test" / "test_vectors.c"), "-lm", "-o", str(exe)],
+                   check=True, capture_output=True, text=True)
+    return exe
+
+
+def test_c_core_agrees_with_python_on_shared_vectors(c_harness):
+    r = subprocess.run([str(c_harness), str(VECTORS)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stdout
+    assert r.stdout.strip() == "141 vectors, 0 failures"
+
+
+def test_c_harness_fails_on_a_wrong_vector(c_harness, tmp_path):
+    lines = VECTORS.read_text().splitlines()
+    i = next(k for k, line in enumerate(lines) if line.startswith("dev poll") and " - " not in line)
+    parts = lines[i].split()
+    parts[-1] = str(int(parts[-1]) ^ P.ST_SAFE)         # claim a different status
+    lines[i] = " ".join(parts)
+    j = next(k for k, line in enumerate(lines) if line.startswith("crc"))
+    lines[j] = lines[j][:-1] + ("0" if lines[j][-1] != "0" else "1")
+    bad = tmp_path / "vectors.txt"
+    bad.write_text("\n".join(lines) + "\n")
+    r = subprocess.run([str(c_harness), str(bad)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1
+    assert r.stdout.strip().endswith("141 vectors, 2 failures")
