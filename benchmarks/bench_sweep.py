@@ -56,7 +56,7 @@ def trial(n_workers, sweep, fmu_dir, out):
             "busy": run / (n_workers * report.wall_time),
             "start": [r["setup_time"] for r in rows if r["setup"] == "start"],
             "reset": [r["setup_time"] for r in rows if r["setup"] == "reset"],
-            "run": [r["run_time"] for r in rows]}
+            "run": [r["run_time"] for r in rows], "cpu": [r["cpu_time"] for r in rows]}
 
 
 def main(argv=None):
@@ -78,9 +78,11 @@ def main(argv=None):
             for n in ((1, 2) if i % 2 == 0 else (2, 1)):
                 r = trial(n, sweep, args.fmu_dir, Path(tmp) / f"t{i}w{n}")
                 results[n].append(r)
+                wall, cpu = statistics.mean(r["run"]), statistics.mean(r["cpu"])
                 print(f"  trial {i + 1}, {n} worker{'s' if n > 1 else ' '}: {r['rate']:6.2f} manoeuvres/s "
-                      f"({r['elapsed']:.2f} s), workers busy stepping {100 * r['busy']:.1f} % of the time, "
-                      f"load average before {r['load']:.2f}", flush=True)
+                      f"({r['elapsed']:.2f} s); busy stepping {100 * r['busy']:.1f} % of the time; one run "
+                      f"{1e3 * wall:.0f} ms wall for {1e3 * cpu:.0f} ms CPU; load avg {r['load']:.2f}",
+                      flush=True)
     rate = {n: statistics.median(t["rate"] for t in ts) for n, ts in results.items()}
     speedup = rate[2] / rate[1]
     paired = [b["rate"] / a["rate"] for a, b in zip(results[1], results[2], strict=True)]
@@ -102,6 +104,11 @@ def main(argv=None):
     for n in (1, 2):
         print(f"all-in overhead, {n} worker{'s' if n > 1 else ' '}: {100 * (1 - busy[n]) / busy[n]:.1f} % "
               f"of the run time (worker wall time not spent stepping: reset, instantiate, Dask, transfer)")
+    for n in (1, 2):
+        wall = statistics.mean(x for t in results[n] for x in t["run"])
+        cpu = statistics.mean(x for t in results[n] for x in t["cpu"])
+        print(f"CPU share, {n} worker{'s' if n > 1 else ' '}: a run took {1e3 * wall:.0f} ms wall for "
+              f"{1e3 * cpu:.0f} ms of CPU: each worker had {100 * cpu / wall:.0f} % of a core")
     worst = max((1 - b) / b for b in busy.values())
     print(f"overhead target <= 10 %: reset alone {'met' if reset / run <= 0.1 else 'NOT met'}, "
           f"all-in {'met' if worst <= 0.1 else 'NOT met'}")

@@ -47,7 +47,7 @@ DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y"
 
 OUTCOME_COLUMNS = ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
                    "final_deg", "sim_time", "brake_switches", "phases", "stopped_by", "setup", "setup_time",
-                   "run_time", "worker", "error")
+                   "run_time", "cpu_time", "worker", "error")
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -322,12 +322,12 @@ class _Loop:
         for u in (self.plant, self.controller.inner):
             u.messages.clear()
         self.controller.arm(job["wall_limit"])
-        t0 = time.perf_counter()
+        t0, cpu = time.perf_counter(), time.process_time()
         result = self.master.run(job["stop_time"], params, stop_when=STOP_WHEN, keep_started=True)
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, time.process_time() - cpu
         self.live = True
         summary = summarize(result, run, total)
-        return summary, setup, total - result.wall_time, result.wall_time
+        return summary, setup, total - result.wall_time, result.wall_time, cpu
 
 
 _LOOPS = {}
@@ -348,7 +348,7 @@ def run_manoeuvre(m, job):
         loop = _LOOPS.get(key)
         if loop is None:
             loop = _LOOPS[key] = _Loop(job)
-        summary, setup, setup_time, run_time = loop.run(m, job)
+        summary, setup, setup_time, run_time, cpu_time = loop.run(m, job)
     except Exception as exc:  # an FMU error, the wall-clock limit, bad parameters: a row, not a crash
         text = " ".join(str(exc).split()) or type(exc).__name__
         row.update(error=f"{type(exc).__name__}: {text}", run_time=time.perf_counter() - t0)
@@ -359,7 +359,8 @@ def run_manoeuvre(m, job):
                time_to_park=summary["time_to_park"] if summary["time_to_park"] is not None else "",
                final_x=fx, final_y=fy, final_deg=fdeg, sim_time=summary["sim_time"],
                brake_switches=summary["brake_switches"], phases=">".join(summary["phases"]),
-               stopped_by=summary["stopped_by"], setup=setup, setup_time=setup_time, run_time=run_time)
+               stopped_by=summary["stopped_by"], setup=setup, setup_time=setup_time, run_time=run_time,
+               cpu_time=cpu_time)
     return row
 
 
