@@ -11,7 +11,8 @@ from mamr_cosim.model import SmcController as SmcModel
 _GAIN_UNITS = {
     "lambda1": "1/s", "lambda2": "1/s", "Kp": "N/rad", "Kd": "N.s/rad", "K1": "N/m",
     "K2": "N.s/m", "F_slide": "N", "F_min": "N", "F_max": "N", "F_reach_max": "N",
-    "v_max": "m/s", "a_halt": "m/s2", "lookahead": "m", "alpha": "m", "b": "m",
+    "v_max": "m/s", "a_halt": "m/s2", "lookahead": "m", "approach_distance": "m",
+    "pivot_error_max": "rad", "alpha": "m", "b": "m",
     "heading_tol": "rad", "park_heading_tol": "rad", "rate_tol": "rad/s", "position_tol": "m",
     "halt_margin": "m", "v_stop": "m/s", "line_tol": "m", "hold_time": "s", "rate_filter": "s",
 }

@@ -79,3 +79,29 @@ def test_controller_parameters_are_validated():
         ControllerParams(Kp=-1.0)
     with pytest.raises(ValueError, match="at least one waypoint"):
         SmcController(ControllerParams(), [])
+
+
+def _park_in_process(start, target=(2.0, 0.0, 0.0), T=40.0):
+    plant = Plant(PlantParams(), start[0], start[1], math.radians(start[2]))
+    ctrl = SmcController(ControllerParams(), [(target[0], target[1], math.radians(target[2]), 0)])
+    for k in range(int(T / 0.01)):
+        F, left, right = ctrl.update(k * 0.01, plant.x, plant.y, plant.theta, 0.01)
+        if ctrl.parked:
+            break
+        plant.step(F, left, right, 0.01)
+    err = math.hypot(plant.x - target[0], plant.y - target[1])
+    return ctrl.parked, err, math.degrees(wrap_angle(plant.theta - math.radians(target[2])))
+
+
+@pytest.mark.parametrize("start", [
+    (2.0, -0.5, 0.0),      # just beside the target
+    (2.0, 0.0, 135.0),     # on the target, wrong heading
+    (1.0, 0.0, 180.0),     # on the final line, facing away
+    (0.0, 0.0, 60.0),      # on the final line, turned
+    (3.0, 0.0, 180.0),     # past the target, facing away
+    (1.5, 0.0, -135.0),
+    (2.3, 0.2, 90.0),
+])
+def test_awkward_starts_near_the_target_park(start):
+    parked, err, heading = _park_in_process(start)
+    assert parked and err <= 0.02 and abs(heading) <= 2.0, (start, err, heading)

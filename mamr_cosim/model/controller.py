@@ -19,6 +19,8 @@ import math
 from .params import ControllerParams
 
 _PI = math.pi
+# the pivot start point diverges as the final turn approaches 180 deg; cap the half turn
+_MAX_HALF_TURN = math.radians(80.0)
 
 
 class Phase(enum.IntEnum):
@@ -125,6 +127,7 @@ class SmcController:
         self._s_pivot = 0.0    # stop position on S1 along its heading axis
         self._halting = False
         self._hold_until = 0.0
+        self._detour = None    # approach point on the final line when the target is too close
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
@@ -140,7 +143,9 @@ class SmcController:
 
     @property
     def target(self):
-        """The active waypoint (x, y, theta, direction)."""
+        """The active target (x, y, theta, direction): the waypoint, or the approach point before it."""
+        if self._detour is not None:
+            return self._detour
         return self.waypoints[min(self.waypoint, len(self.waypoints) - 1)]
 
     def update(self, t, x, y, theta, dt):
@@ -206,13 +211,29 @@ class SmcController:
         dx, dy = xf - x, yf - y
         lateral = -math.sin(thf) * dx + math.cos(thf) * dy
         along = math.cos(thf) * dx + math.sin(thf) * dy
-        on_final_line = abs(lateral) < p.line_tol
-        if on_final_line:
+        aligned = abs(wrap_angle(th - thf)) <= p.park_heading_tol
+        on_line = abs(lateral) < p.line_tol and (aligned or math.hypot(dx, dy) < p.position_tol)
+        if not on_line and self._detour is None and math.hypot(dx, dy) < p.approach_distance:
+            # too close for S1 (pivoting would swing the bearing round): first go to a point on
+            # the final line, approach_distance from the target on the robot's side, then in
+            side = 1.0 if along <= 0.0 else -1.0
+            d = p.approach_distance
+            self._detour = (xf - side * d * math.cos(thf), yf - side * d * math.sin(thf), thf, 0)
+            self._begin_leg(x, y, th)
+            return
+        if on_line:
+            # already on the final line (paper: "it only uses S2")
             self._sigma = float(direction) if direction else _sgn(along)
             self._enter(Phase.REACH_S2)
         else:
             bearing = math.atan2(dy, dx)
-            self._sigma = float(direction) if direction else _sgn(math.cos(bearing - th))
+            if direction:
+                self._sigma = float(direction)
+            else:
+                # drive the way that needs the least pivoting, now and at the final turn
+                turns = {s: abs(wrap_angle(bearing + (0.0 if s > 0 else _PI) - th))
+                         + abs(wrap_angle(bearing + (0.0 if s > 0 else _PI) - thf)) for s in (1.0, -1.0)}
+                self._sigma = 1.0 if turns[1.0] <= turns[-1.0] + 1e-9 else -1.0
             self._enter(Phase.REACH_S1)
         self._pivot = 0.0
 
@@ -222,8 +243,10 @@ class SmcController:
             self._pivot = self._sigma * _sgn(e)
         if abs(e) < p.heading_tol:
             return 0.0      # within tolerance: let the brake hold while the rates settle
-        # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side
-        F = self._pivot * (p.Kp * e + p.Kd * edot)
+        # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side; saturating e bounds
+        # the pivot rate near Kp e_max / Kd, so the stuck wheel holds against centripetal force
+        e_sat = _clamp(e, -p.pivot_error_max, p.pivot_error_max)
+        F = self._pivot * (p.Kp * e_sat + p.Kd * edot)
         return self._bounded(F, p.F_min, p.F_reach_max)
 
     def _drive(self, dist, S, theta_d):
@@ -256,7 +279,8 @@ class SmcController:
             delta = wrap_angle(psi - thf)
             # CoM lands on the final line after pivoting about the wheel at y_p
             y_p = -self._sigma * p.b * _sgn(delta)
-            self._s_pivot = -p.alpha + y_p * math.tan(0.5 * delta)
+            half = max(-_MAX_HALF_TURN, min(_MAX_HALF_TURN, 0.5 * delta))
+            self._s_pivot = -p.alpha + y_p * math.tan(half)
             self._enter(Phase.SLIDE_S1)
             return False
         F = self._pivot_force(e, edot)
@@ -303,18 +327,25 @@ class SmcController:
         S = edot + p.lambda2 * e
         if not self._drive(-self._sigma * e_c, S, thf):
             return True
-        # halted: accept, correct the heading, or slide again
-        if abs(e_c) <= p.position_tol and abs(e) <= p.park_heading_tol:
-            self._arrive(t)
-        elif abs(e) > p.park_heading_tol:
+        # halted: accept, correct the heading, start the leg again from here, or slide again
+        lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
+        if abs(e) > p.park_heading_tol:
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
-        else:
+        elif abs(lateral) > p.position_tol:
+            self._begin_leg(x, y, th)
+        elif abs(e_c) > p.position_tol:
             self._sigma = -_sgn(e_c)
             self._enter(Phase.STOP_S2)
+        else:
+            self._arrive(t)
         return False
 
     def _arrive(self, t):
+        if self._detour is not None:
+            self._detour = None
+            self._begin_leg(*self._prev_pose)
+            return
         self._enter(Phase.PARKED)
         if self.waypoint >= len(self.waypoints) - 1:
             self.parked = True

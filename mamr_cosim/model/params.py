@@ -112,6 +112,11 @@ class ControllerParams:
         Deceleration assumed when both brakes halt the robot [m/s^2].
     lookahead : float
         Line-of-sight distance of the frozen sliding line [m].
+    approach_distance : float
+        A target closer than this (and off its final line) is approached via a point this far
+        from it on the final line [m].
+    pivot_error_max : float
+        Heading error at which the pivot PD saturates (bounds the pivot rate) [rad].
     alpha, b : float
         Robot geometry the controller assumes [m] (axle position, half track).
     heading_tol : float
@@ -147,6 +152,8 @@ class ControllerParams:
     v_max: float = 0.5
     a_halt: float = 4.0
     lookahead: float = 0.5
+    approach_distance: float = 0.4
+    pivot_error_max: float = 0.5
     alpha: float = -0.10
     b: float = 0.12
     heading_tol: float = math.radians(0.5)
