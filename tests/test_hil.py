@@ -1,0 +1,338 @@
+"""Hardware in the loop against the virtual robot: must-show runs, faults, replay, URL handlers.
+
+The long runs use a device watchdog of 20 periods and a 0.4 s link timeout: this shared
+test machine freezes processes for up to ~80 ms at times (measured with a 1 ms sleep
+loop), which the default 30 ms watchdog rightly treats as a lost host.  The fail-safe
+with the default timeout is tested where the timing is in the test's hands.
+"""
+
+import csv
+import json
+import math
+import os
+import select
+import socket
+import subprocess
+import sys
+import threading
+import time
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+
+from mamr_cosim.hil import PoseSource, SerialPlantUnit
+from mamr_cosim.hil import protocol as P
+from mamr_cosim.hil.link import Link
+from mamr_cosim.hil.replay import read_log
+from mamr_cosim.hil.virtual import VirtualRobot
+from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.scenarios import SCENARIOS
+from mamr_cosim.units import ConfigError, CosimError
+
+CLI = [sys.executable, "-m", "mamr_cosim.cli"]
+TOLERANT = {"watchdog_periods": 20, "link_timeout": 0.4}
+EXP1 = SCENARIOS["exp1"].runs[0]
+
+
+@contextmanager
+def virtual_robot(tmp_path, *args):
+    events = tmp_path / f"events{len(list(tmp_path.glob('events*')))}.jsonl"
+    proc = subprocess.Popen([*CLI, "virtual-robot", "--events", str(events), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 20)
+        assert ready, "virtual-robot printed no port path"
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/")
+        box = {"port": port, "proc": proc, "events": events}
+        yield box
+    finally:
+        proc.terminate()
+        try:
+            _, box_err = proc.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, box_err = proc.communicate()
+        box["stderr"] = box_err
+
+
+def read_events(path):
+    return [json.loads(line) for line in open(path)]
+
+
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def sent_commands(frames_log):
+    out = set()
+    for line in open(frames_log):
+        parts = line.split()
+        if len(parts) > 3 and parts[1] == "tx" and parts[3] == "COMMAND":
+            m = P.decode_frame(bytes.fromhex(parts[2]))
+            out.add((m["F_d"], bool(m["brakes"] & P.BRAKE_1), bool(m["brakes"] & P.BRAKE_2)))
+    return out
+
+
+def trajectory_difference(result, ref):
+    """RMS position difference at equal times, and RMS distance of each point to the reference path [m]."""
+    a, b = result.as_arrays(), ref.as_arrays()
+    n = min(len(a["time"]), len(b["time"]))
+    dx, dy = a["plant.x"][:n] - b["plant.x"][:n], a["plant.y"][:n] - b["plant.y"][:n]
+    pa = np.stack([a["plant.x"], a["plant.y"]], axis=1)
+    pb = np.stack([b["plant.x"], b["plant.y"]], axis=1)
+    d = np.min(np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2), axis=1)
+    return math.sqrt(np.mean(dx ** 2 + dy ** 2)), math.sqrt(np.mean(d ** 2))
+
+
+@pytest.fixture(scope="module")
+def fmu_run(fmus, tmp_path_factory):
+    system = SystemDescription(plant=fmus["plant"], controller=fmus["controller"])
+    summary, result = run_scenario(EXP1, system, tmp_path_factory.mktemp("fmu") / "exp1")
+    return summary, result
+
+
+@pytest.fixture(scope="module")
+def hil_run(fmus, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("hil")
+    with virtual_robot(tmp) as vr:
+        system = SystemDescription(plant=vr["port"], controller=fmus["controller"], plant_parameters=TOLERANT)
+        summary, result = run_scenario(EXP1, system, tmp / "exp1")
+    return summary, result, tmp / "exp1", vr
+
+
+def test_exp1_parks_over_the_virtual_robot_in_real_time(hil_run, fmu_run):
+    summary, result, out, vr = hil_run
+    assert summary["parked"], summary
+    assert summary["position_error"] < 0.05
+    assert abs(summary["heading_error_deg"]) < 5.0
+    # real time: 100 Hz against the wall clock
+    steps = len(result.rows) - 1
+    assert summary["wall_time"] == pytest.approx(steps * 0.01, abs=0.5)
+    assert isinstance(summary["deadline_misses"], int) and summary["deadline_misses"] <= 0.1 * steps
+    link = summary["link"]
+    # the median period is on time; the tail is the machine's (p99 < 1 ms on an idle box, more under load)
+    assert 0.0 <= link["jitter_p50_ms"] < 1.0
+    assert link["jitter_p50_ms"] <= summary["jitter_p99_ms"] <= link["jitter_max_ms"] < 200.0
+    assert link["steps"] == steps and link["bad_frames"] == 0 and link["safe_confirmed"] is True
+    assert link["latency_p50_ms"] < 5.0
+    assert link["device_counters"]["rx_ok"] >= steps and link["device_counters"]["watchdog_trips"] == 0
+    # the trajectory is the FMU run's, to within the link's float32 rounding and the real-time offsets
+    _, ref = fmu_run
+    a, b = result.as_arrays(), ref.as_arrays()
+    n = min(len(a["time"]), len(b["time"]))
+    rms, path_rms = trajectory_difference(result, ref)
+    print(f"\nHIL vs FMU exp1: RMS position difference {1000 * rms:.2f} mm at equal times, "
+          f"{1000 * path_rms:.2f} mm from the FMU path, over {n} points; "
+          f"HIL parked at {summary['time_to_park']:.2f} s, FMU at {fmu_run[0]['time_to_park']:.2f} s; "
+          f"deadline misses {summary['deadline_misses']}, jitter p99 {summary['jitter_p99_ms']:.3f} ms")
+    assert path_rms < 0.02 and rms < 0.15
+    # the record and the frame log are on disk, and the device went to its safe state at the end
+    cols, data = read_csv(out / "trajectory.csv")
+    assert len(data) == len(result.rows)
+    assert (out / "frames.log").stat().st_size > 100_000
+    assert json.load(open(out / "summary.json"))["deadline_misses"] == summary["deadline_misses"]
+    assert "SAFE STATE entered (commanded by the host)" in vr["stderr"]
+
+
+def test_logged_run_replays_to_the_same_trajectory(hil_run, fmus, tmp_path):
+    summary, result, out, _ = hil_run
+    system = SystemDescription(plant=f"replay:{out / 'frames.log'}", controller=fmus["controller"])
+    rsum, rres = run_scenario(EXP1, system, tmp_path / "replay")
+    assert rsum["link"]["replay_mismatches"] == 0
+    assert rsum["time_to_park"] == summary["time_to_park"]
+    assert rres.rows == result.rows
+    samples, commands, decoded, _ = read_log(out / "frames.log")
+    assert len(samples) == len(result.rows)
+    assert sum(c is not None for c in commands) == len(result.rows) - 1
+
+
+def test_replay_detects_a_different_controller(hil_run, fmus, tmp_path):
+    _, _, out, _ = hil_run
+    system = SystemDescription(plant=f"replay:{out / 'frames.log'}", controller=fmus["controller"],
+                               controller_parameters={"Kp": 30.0}, stop_time=3.0)
+    rsum, _ = run_scenario(EXP1, system, tmp_path / "replay")
+    assert rsum["link"]["replay_mismatches"] > 10
+
+
+def test_five_percent_corrupted_bytes_run_completes(fmus, tmp_path):
+    with virtual_robot(tmp_path, "--corrupt", "0.05", "--seed", "7") as vr:
+        system = SystemDescription(plant=vr["port"], controller=fmus["controller"], plant_parameters=TOLERANT,
+                                   stop_time=20.0)
+        summary, result = run_scenario(EXP1, system, tmp_path / "exp1")
+    assert summary["stopped_by"] in ("condition", "time limit")
+    link = summary["link"]
+    print(f"\n5% corruption: host dropped {link['bad_frames']} bad frames, {link['resends']} resends; "
+          f"parked={summary['parked']} error {1000 * summary['position_error']:.1f} mm")
+    assert link["bad_frames"] > 100
+    exit_event = read_events(vr["events"])[-1]
+    assert exit_event["event"] == "exit"
+    dev = exit_event["counters"]
+    assert dev["crc_errors"] + dev["framing_errors"] + dev["invalid"] > 50
+    assert exit_event["faults"]["tx"]["corrupted"] > 100 and exit_event["faults"]["rx"]["corrupted"] > 20
+    # every actuation the device made is a command the host sent, bit for bit; bad frames never acted on
+    sent = sent_commands(tmp_path / "exp1" / "frames.log")
+    acted = [(e["F"], e["brake_1"], e["brake_2"]) for e in read_events(vr["events"])
+             if e["event"] == "actuate" and not e["latched"] and e["seq"] != 0]
+    assert len(acted) > 500
+    assert all(a in sent for a in acted)
+    # the loop closes on poses up to a few periods old (stale_samples); parking quality is not asserted
+    assert link["stale_samples"] > 0 and link["frames_rx"] > 300
+
+
+def test_device_that_stops_answering_ends_the_run_cleanly(tmp_path):
+    with virtual_robot(tmp_path, "--stop-after", "3.0") as vr:
+        out = tmp_path / "run"
+        r = subprocess.run([*CLI, "run", "exp1", "--plant", vr["port"], "--controller", "model",
+                            "--out", str(out), "--json", "--set", "plant.watchdog_periods=20"],
+                           capture_output=True, text=True, timeout=30)
+        ended = time.time()
+        time.sleep(0.3)
+    events = read_events(vr["events"])
+    silent = next(e["wall"] for e in events if e["event"] == "silent")
+    assert r.returncode == 2
+    err = r.stderr.strip()
+    assert "\n" not in err and "Traceback" not in err
+    assert err.startswith("mamr-cosim: error: plant link") and "link lost" in err
+    assert ended - silent < 0.5 + 0.35           # run over within 0.5 s, plus interpreter exit
+    # the device entered its fail-safe state on its own (it no longer hears the host)
+    safe = [e for e in events if e["event"] == "safe"]
+    assert safe and safe[0]["reason"] == "watchdog"
+    assert safe[0]["wall"] - silent == pytest.approx(0.2, abs=0.1)
+    assert "SAFE STATE entered (no valid command for 200 ms)" in vr["stderr"]
+    # the record up to the fault is on disk
+    _, data = read_csv(out / "exp1" / "trajectory.csv")
+    assert len(data) > 50 and data[-1, 0] > 0.5
+    log = (out / "exp1" / "frames.log").read_text()
+    assert "note stopped at t=" in log and "link lost" in log
+    last_rx = max(float(line.split()[0]) for line in log.splitlines() if " rx " in line)
+    stopped = float(next(line.split()[0] for line in log.splitlines() if " note stopped" in line))
+    assert 0.2 <= stopped - last_rx < 0.5
+
+
+def test_device_reset_mid_run_stops_the_run(tmp_path):
+    with virtual_robot(tmp_path, "--reset-at", "2.0") as vr:
+        system = SystemDescription(plant=vr["port"], controller="model", plant_parameters=TOLERANT)
+        with pytest.raises(CosimError, match="reset|not armed"):
+            run_scenario(EXP1, system, tmp_path / "exp1")
+    _, data = read_csv(tmp_path / "exp1" / "trajectory.csv")
+    assert len(data) > 10
+    assert any(e["event"] == "reset" for e in read_events(vr["events"]))
+
+
+def test_no_device_on_the_port_fails_fast(tmp_path):
+    master, slave = os.openpty()
+    try:
+        path = os.ttyname(slave)
+        unit = SerialPlantUnit(path)
+        t = time.perf_counter()
+        with pytest.raises(CosimError, match="no answer to the handshake"):
+            unit.start(0.0, {"connect_timeout": 0.3})
+        assert time.perf_counter() - t < 1.0
+        unit.stop()
+    finally:
+        os.close(master)
+        os.close(slave)
+    with pytest.raises(ConfigError, match="cannot open serial port '/dev/nonexistent-mamr'"):
+        SerialPlantUnit("/dev/nonexistent-mamr").start(0.0, {})
+    with pytest.raises(ConfigError, match="no parameter named 'Kp'"):
+        SerialPlantUnit("loop://").start(0.0, {"Kp": 1.0})
+
+
+def test_loop_url_echo_is_not_a_robot():
+    unit = SerialPlantUnit("loop://")
+    with pytest.raises(CosimError, match="no answer to the handshake"):
+        unit.start(0.0, {"connect_timeout": 0.3})
+    stats = unit.link_stats()
+    unit.stop()
+    assert unit._last_link.frames_rx >= 2         # it heard its own HELLOs, which are not HELLO_ACKs
+    assert stats["steps"] == 0
+
+
+def test_socket_url_and_a_pluggable_pose_source(tmp_path):
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    robots = []
+
+    def serve():
+        conn, _ = server.accept()
+        conn.setblocking(False)
+        robot = VirtualRobot(conn.fileno())
+        robots.append(robot)
+        robot.run()
+        conn.close()
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+
+    class Shifted(PoseSource):
+        """A stand-in for motion capture: the robot's pose seen from a frame shifted by (1, 2)."""
+        name = "shifted"
+
+        def __init__(self):
+            self.seen = []
+
+        def pose(self, telemetry):
+            x, y, th = telemetry["x"] + 1.0, telemetry["y"] + 2.0, telemetry["theta"]
+            self.seen.append((x, y, th))
+            return x, y, th
+
+    source = Shifted()
+    plant = SerialPlantUnit(f"socket://127.0.0.1:{port}", pose_source=source)
+    system = SystemDescription(plant=plant, controller="model", plant_parameters=TOLERANT, stop_time=0.5)
+    summary, result = run_scenario(EXP1, system, tmp_path / "sock")
+    robots[0].stop()
+    th.join(2)
+    server.close()
+    data = result.as_arrays()
+    assert len(data["time"]) == 51
+    assert data["plant.x"][0] == pytest.approx(1.0, abs=1e-6)
+    assert data["plant.y"][0] == pytest.approx(3.0, abs=1e-6)
+    assert list(zip(data["plant.x"], data["plant.y"], strict=True)) == [s[:2] for s in source.seen]
+    assert summary["units"]["plant"]["pose_source"] == "shifted"
+
+
+def test_virtual_robot_fail_safe_latches_until_rearm():
+    link = Link("vrobot://")
+    try:
+        def exchange(msg, want, timeout=0.5):
+            link.send(msg)
+            until = time.perf_counter() + timeout
+            with link.cond:
+                while time.perf_counter() < until:
+                    for _, m in link.take():
+                        if want(m):
+                            return m
+                    link.wait(until)
+            raise AssertionError(f"no answer to {msg.name}")
+
+        hello = P.message(P.HELLO, 1, 0, version=1, period_us=10_000, watchdog_us=0, lead_us=2_000)
+        ack = exchange(hello, lambda m: m.type == P.HELLO_ACK)
+        assert ack["watchdog_us"] == 30_000                    # default: three periods
+        tm = exchange(P.message(P.COMMAND, 2, 0, F_d=3.0, brakes=P.BRAKE_2),
+                      lambda m: m.type == P.TELEMETRY and m["last_seq"] == 2)
+        assert tm["status"] & P.ST_COMMANDED and not tm["status"] & P.ST_BRAKE_1
+        t0 = time.perf_counter()
+        with link.cond:                                     # stop commanding: wait for the trip
+            link.take()
+            got = None
+            while got is None and time.perf_counter() - t0 < 0.5:
+                for _, m in link.take():
+                    if m.type == P.TELEMETRY and m["status"] & P.ST_WATCHDOG:
+                        got = m
+                link.wait(t0 + 0.5)
+        assert got is not None and got["status"] & (P.ST_SAFE | P.ST_BRAKE_1 | P.ST_BRAKE_2)
+        assert 0.03 <= time.perf_counter() - t0 < 0.2
+        tm = exchange(P.message(P.COMMAND, 3, 0, F_d=3.0, brakes=0), lambda m: m.type == P.TELEMETRY)
+        assert tm["last_seq"] == 2 and tm["status"] & P.ST_SAFE     # latched: not applied
+        exchange(hello, lambda m: m.type == P.HELLO_ACK)
+        tm = exchange(P.message(P.COMMAND, 4, 0, F_d=3.0, brakes=0),
+                      lambda m: m.type == P.TELEMETRY and m["last_seq"] == 4)
+        assert not tm["status"] & P.ST_SAFE and tm["status"] & P.ST_ARMED
+        c = exchange(P.message(P.GET_COUNTERS, 5, 0), lambda m: m.type == P.COUNTERS)
+        assert c["watchdog_trips"] == 1 and c["rejected_commands"] == 1
+    finally:
+        link.close()
