@@ -53,14 +53,16 @@ def main(argv=None):
     load = os.getloadavg()
     print(f"HIL link over a pty at {args.rate:g} Hz for {wall:.1f} s ({stats['steps']} steps), "
           f"load average {load[0]:.2f}")
-    print(f"  period jitter |T_k - h|: p50 {stats['jitter_p50_ms']:.3f} ms, p99 {stats['jitter_p99_ms']:.3f} ms, "
+    print(f"  period jitter |T_k - h|: p50 {stats['jitter_p50_ms']:.3f} ms, "
+          f"p99 {stats['jitter_p99_ms']:.3f} ms, "
           f"max {stats['jitter_max_ms']:.3f} ms; deadline misses {stats['deadline_misses']}")
     print(f"  command-to-telemetry latency: p50 {stats['latency_p50_ms']:.3f} ms, "
           f"p99 {stats['latency_p99_ms']:.3f} ms, max {stats['latency_max_ms']:.3f} ms")
     print(f"  frames tx {stats['frames_tx']} rx {stats['frames_rx']}, bad {stats['bad_frames']}, "
           f"resends {stats['resends']}, stale samples {stats['stale_samples']}")
-    print(json.dumps({k: stats[k] for k in ("jitter_p50_ms", "jitter_p99_ms", "jitter_max_ms", "latency_p50_ms",
-                                            "latency_p99_ms", "latency_max_ms", "deadline_misses", "steps")}))
+    keys = ("jitter_p50_ms", "jitter_p99_ms", "jitter_max_ms", "latency_p50_ms", "latency_p99_ms",
+            "latency_max_ms", "deadline_misses", "steps")
+    print(json.dumps({k: stats[k] for k in keys}))
 
 
 if __name__ == "__main__":
