@@ -109,6 +109,11 @@ def make_unit(slot, spec):
     if text.endswith(".fmu"):
         from .fmi import FmuUnit
         return FmuUnit(text, slot)
+    if slot == "plant":
+        from .hil import ReplayPlantUnit, SerialPlantUnit
+        if text.startswith("replay:"):
+            return ReplayPlantUnit(text[len("replay:"):], slot)
+        return SerialPlantUnit(text, slot)
     raise ConfigError(f"{slot}: '{text}' is neither an .fmu file nor 'model'")
 
 
@@ -150,6 +155,9 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+        for unit in units.values():
+            if hasattr(unit, "attach_run_dir"):
+                unit.attach_run_dir(out)
         (out / "system.json").write_text(json.dumps(
             {"run": {"name": run.name, "start": run.start, "waypoints": run.waypoints},
              "system": system.to_json()}, indent=2))
@@ -157,6 +165,13 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
     result = master.run(system.stop_time, run_parameters(run, system), stop_when=system.stop_when,
                         csv_path=out / "trajectory.csv" if out is not None else None, progress=progress)
     summary = summarize(result, run, time.perf_counter() - wall)
+    link = getattr(units["plant"], "link_stats", None)
+    if link is not None:
+        stats = link()
+        summary["link"] = stats
+        if "deadline_misses" in stats:
+            summary["deadline_misses"] = stats["deadline_misses"]
+            summary["jitter_p99_ms"] = stats["jitter_p99_ms"]
     if out is not None:
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary, result
