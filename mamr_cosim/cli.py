@@ -42,7 +42,7 @@ def _slot(value, fmu_dir, name):
     """An FMU path (default: the built one) or ``model``."""
     if value is None:
         return fmu_dir / f"{name}.fmu"
-    return value if value == "model" else Path(value)
+    return Path(value) if value.endswith(".fmu") else value  # else 'model', a serial port or URL
 
 
 def cmd_run(args):
@@ -197,7 +197,9 @@ def build_parser():
     run.add_argument("--out", help="output folder (default runs/SCENARIO)")
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
     run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
-    run.add_argument("--plant", help="plant unit: an .fmu path or 'model' (default: the built MamrPlant.fmu)")
+    run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or pyserial URL "
+                     "(the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
+                     "(default: the built MamrPlant.fmu)")
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
     run.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
     run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
@@ -240,6 +242,9 @@ def build_parser():
 
     fe = sub.add_parser("fmu-env", help="print the shell lines a non-Python FMI host needs to run the FMUs")
     fe.set_defaults(func=cmd_fmu_env)
+
+    from .hil.cli import add_virtual_robot_parser
+    add_virtual_robot_parser(sub)
 
     pl = sub.add_parser("plot", help="write PNG figures of a run folder")
     pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")
