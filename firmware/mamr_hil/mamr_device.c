@@ -6,6 +6,9 @@
 
 static int after(uint32_t a, uint32_t b) { return (uint32_t)(a - b) < 0x80000000UL; }
 
+/* most a late command moves the telemetry sampling grid later [us] (tracks clock drift, not stalls) */
+#define SAMPLE_SLEW_US 10
+
 void mamr_dev_outputs(const mamr_device *d, float *force, int *brake_1, int *brake_2)
 {
     if (d->latched || !d->commanded) {
@@ -68,8 +71,29 @@ static void telemetry(mamr_device *d, uint32_t now_us)
     m.u.telemetry.status = mamr_dev_status(d);
     m.u.telemetry.last_seq = d->last_seq;
     send(d, &m, now_us);
-    if (d->period_us)
-        d->next_tlm_us = now_us + d->period_us - d->lead_us;
+}
+
+/* the periodic telemetry, on a fixed grid of the device clock */
+static void sample(mamr_device *d, uint32_t now_us)
+{
+    uint32_t nxt;
+    telemetry(d, now_us);
+    nxt = d->next_tlm_us + d->period_us;
+    if (after(now_us, nxt))     /* fell a whole period behind: start the grid again */
+        nxt = now_us + d->period_us - d->lead_us;
+    d->next_tlm_us = nxt;
+}
+
+/* put the sampling grid lead before the host's next communication point: the earliest command
+ * arrival sets the phase; a late one moves it by at most SAMPLE_SLEW_US (clock drift) */
+static void align(mamr_device *d, uint32_t now_us, int first)
+{
+    uint32_t cand = now_us + d->period_us - d->lead_us;
+    int32_t diff = (int32_t)(cand - d->next_tlm_us);
+    if (first || diff < 0)
+        d->next_tlm_us = cand;
+    else
+        d->next_tlm_us += (uint32_t)(diff < SAMPLE_SLEW_US ? diff : SAMPLE_SLEW_US);
 }
 
 static void latch(mamr_device *d, int watchdog)
@@ -127,8 +151,10 @@ static void handle(mamr_device *d, const mamr_msg *in, uint32_t now_us)
         m.u.hello_ack.capabilities = d->hw->capabilities;
         m.u.hello_ack.watchdog_us = d->watchdog_us;
         send(d, &m, now_us);
-        if (result == MAMR_ACK_OK)
+        if (result == MAMR_ACK_OK) {
             telemetry(d, now_us);
+            d->next_tlm_us = now_us + d->period_us - d->lead_us;
+        }
         break;
     }
     case MAMR_COMMAND:
@@ -145,9 +171,13 @@ static void handle(mamr_device *d, const mamr_msg *in, uint32_t now_us)
         d->brakes = in->u.command.brakes;
         d->last_seq = in->seq;
         d->last_cmd_us = now_us;
-        d->commanded = 1;
-        drive(d);
-        telemetry(d, now_us);
+        {
+            int first = !d->commanded;
+            d->commanded = 1;
+            drive(d);
+            telemetry(d, now_us);
+            align(d, now_us, first);
+        }
         break;
     case MAMR_SET_POSE:
         if (isfinite(in->u.set_pose.x) && isfinite(in->u.set_pose.y) && isfinite(in->u.set_pose.theta))
@@ -187,6 +217,6 @@ void mamr_dev_poll(mamr_device *d, uint32_t now_us)
         latch(d, 1);
         telemetry(d, now_us);
     } else if (d->armed && d->period_us && after(now_us, d->next_tlm_us)) {
-        telemetry(d, now_us);
+        sample(d, now_us);
     }
 }

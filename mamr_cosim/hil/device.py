@@ -13,6 +13,8 @@ from . import protocol as P
 U32 = 0xFFFFFFFF
 #: watchdog timeout in communication periods when HELLO leaves it at 0
 DEFAULT_WATCHDOG_PERIODS = 3
+#: most a late command moves the telemetry sampling grid later [us] (tracks clock drift, not stalls)
+SAMPLE_SLEW_US = 10
 #: force magnitude a command may carry and still be acted on [N]
 COMMAND_F_LIMIT = 1e3
 
@@ -23,6 +25,11 @@ DEVICE_COUNTERS = ("rx_ok", "crc_errors", "framing_errors", "invalid", "overruns
 def _after(a, b):
     """True when uint32 time ``a`` is at or after ``b``."""
     return ((a - b) & U32) < 0x80000000
+
+
+def _i32(v):
+    v &= U32
+    return v - 0x100000000 if v >= 0x80000000 else v
 
 
 def _i16(v):
@@ -121,8 +128,27 @@ class DeviceCore:
         x, y, th, w1, w2 = self.hw.sense()
         self._send(P.TELEMETRY, now_us, x=x, y=y, theta=th, wheel_speed_1=w1, wheel_speed_2=w2,
                    status=self.status, last_seq=self.last_seq)
-        if self.period_us:
-            self.next_tlm_us = (now_us + self.period_us - self.lead_us) & U32
+
+    def _sample(self, now_us):
+        """The periodic telemetry, on a fixed grid of the device clock."""
+        self._telemetry(now_us)
+        nxt = (self.next_tlm_us + self.period_us) & U32
+        if _after(now_us, nxt):                 # fell a whole period behind: start the grid again
+            nxt = (now_us + self.period_us - self.lead_us) & U32
+        self.next_tlm_us = nxt
+
+    def _align(self, now_us, first):
+        """Put the sampling grid ``lead`` before the host's next communication point.
+
+        The earliest command arrival sets the phase (a late command is a late host, not a
+        new phase); a late one moves it by at most SAMPLE_SLEW_US, which follows clock drift.
+        """
+        cand = (now_us + self.period_us - self.lead_us) & U32
+        d = _i32(cand - self.next_tlm_us)
+        if first or d < 0:
+            self.next_tlm_us = cand
+        else:
+            self.next_tlm_us = (self.next_tlm_us + min(d, SAMPLE_SLEW_US)) & U32
 
     def _latch(self, watchdog):
         self.latched = True
@@ -165,6 +191,7 @@ class DeviceCore:
                        capabilities=self.hw.capabilities, watchdog_us=self.watchdog_us)
             if result == P.ACK_OK:
                 self._telemetry(now_us)
+                self.next_tlm_us = (now_us + self.period_us - self.lead_us) & U32
         elif t == P.COMMAND:
             if not self.armed or self.latched or not P.valid_command(msg):
                 self.counters["rejected_commands"] += 1
@@ -177,9 +204,11 @@ class DeviceCore:
             self.brakes = msg.fields["brakes"]
             self.last_seq = msg.seq
             self.last_cmd_us = now_us
+            first = not self.commanded
             self.commanded = True
             self._drive()
             self._telemetry(now_us)
+            self._align(now_us, first)
         elif t == P.SET_POSE:
             f = msg.fields
             if all(math.isfinite(f[k]) for k in ("x", "y", "theta")):
@@ -199,7 +228,7 @@ class DeviceCore:
             self._latch(True)
             self._telemetry(now_us)
         elif self.armed and self.period_us and _after(now_us, self.next_tlm_us):
-            self._telemetry(now_us)
+            self._sample(now_us)
         return self._take()
 
     def next_event_us(self, now_us):
