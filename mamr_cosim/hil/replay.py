@@ -96,7 +96,8 @@ class ReplayPlantUnit(Unit):
 
     def do_step(self, t, h):
         if self.k + 1 >= len(self.samples):
-            why = self.notes[-1] if self.notes else "end of the log"
+            stops = [n for n in self.notes if n.startswith("stopped at")]
+            why = stops[0] if stops else "end of the log"
             raise CosimError(f"replay of '{self.path}' ends at step {self.k} (t={t:.2f} s): {why}")
         cmd = self.commands[self.k]
         F, b1, b2 = self._inputs
