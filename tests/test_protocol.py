@@ -198,7 +198,7 @@ def test_shared_vectors_are_what_the_python_side_produces():
     assert VECTORS.read_text() == vectors.generate(), f"run: python -m mamr_cosim.hil.vectors > {VECTORS}"
     kinds = [line.split()[0] for line in VECTORS.read_text().splitlines() if not line.startswith("#")]
     assert {k: kinds.count(k) for k in set(kinds)} == {"crc": 5, "cobs": 18, "frame": 52, "stream": 6,
-                                                       "dev": 60}
+                                                       "dev": 64}
     # every message type is in the frame vectors
     types = {int(line.split()[2]) for line in VECTORS.read_text().splitlines() if line.startswith("frame")}
     assert types == set(P.MESSAGES)
@@ -221,7 +221,7 @@ def c_harness(tmp_path_factory):
 def test_c_core_agrees_with_python_on_shared_vectors(c_harness):
     r = subprocess.run([str(c_harness), str(VECTORS)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0, r.stdout
-    assert r.stdout.strip() == "141 vectors, 0 failures"
+    assert r.stdout.strip() == "145 vectors, 0 failures"
 
 
 def test_c_harness_fails_on_a_wrong_vector(c_harness, tmp_path):
@@ -236,4 +236,4 @@ def test_c_harness_fails_on_a_wrong_vector(c_harness, tmp_path):
     bad.write_text("\n".join(lines) + "\n")
     r = subprocess.run([str(c_harness), str(bad)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 1
-    assert r.stdout.strip().endswith("141 vectors, 2 failures")
+    assert r.stdout.strip().endswith("145 vectors, 2 failures")

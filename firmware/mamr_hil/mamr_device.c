@@ -79,8 +79,8 @@ static void sample(mamr_device *d, uint32_t now_us)
     uint32_t nxt;
     telemetry(d, now_us);
     nxt = d->next_tlm_us + d->period_us;
-    if (after(now_us, nxt))     /* fell a whole period behind: start the grid again */
-        nxt = now_us + d->period_us - d->lead_us;
+    if (after(now_us, nxt))     /* fell a period or more behind: skip, keeping the phase */
+        nxt += ((uint32_t)(now_us - nxt) / d->period_us + 1) * d->period_us;
     d->next_tlm_us = nxt;
 }
 

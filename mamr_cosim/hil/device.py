@@ -133,8 +133,8 @@ class DeviceCore:
         """The periodic telemetry, on a fixed grid of the device clock."""
         self._telemetry(now_us)
         nxt = (self.next_tlm_us + self.period_us) & U32
-        if _after(now_us, nxt):                 # fell a whole period behind: start the grid again
-            nxt = (now_us + self.period_us - self.lead_us) & U32
+        if _after(now_us, nxt):                 # fell a period or more behind: skip, keeping the phase
+            nxt = (nxt + (((now_us - nxt) & U32) // self.period_us + 1) * self.period_us) & U32
         self.next_tlm_us = nxt
 
     def _align(self, now_us, first):

@@ -143,6 +143,8 @@ def _device_lines(start, caps):
     poll(50001)                                                              # watchdog: > 3 periods
     rx(51000, cmd(8, 3.0, 1))                                                # latched: rejected
     rx(52000, E(M(P.GET_COUNTERS, 9, 0)))
+    poll(55900)
+    poll(56000)                                                              # the grid kept its phase
     poll(59000)
     rx(60000, E(M(P.HELLO, 10, 0, version=1, period_us=10000, watchdog_us=25000, lead_us=1000)))
     rx(61000, cmd(11, -6.0, 3))
