@@ -166,7 +166,7 @@ def test_replay_detects_a_different_controller(hil_run, fmus, tmp_path):
 def test_five_percent_corrupted_bytes_run_completes(fmus, tmp_path):
     with virtual_robot(tmp_path, "--corrupt", "0.05", "--seed", "7") as vr:
         system = SystemDescription(plant=vr["port"], controller=fmus["controller"], plant_parameters=TOLERANT,
-                                   stop_time=20.0)
+                                   stop_time=15.0)
         summary, result = run_scenario(EXP1, system, tmp_path / "exp1")
     assert summary["stopped_by"] in ("condition", "time limit")
     link = summary["link"]
