@@ -341,3 +341,31 @@ def test_virtual_robot_fail_safe_latches_until_rearm():
         assert c["watchdog_trips"] == 1 and c["rejected_commands"] == 1
     finally:
         link.close()
+
+
+def test_fault_injection_drops_corrupts_and_delays_at_the_given_rates():
+    import random
+
+    from mamr_cosim.hil.virtual import Faults, _Lane
+
+    data = bytes(range(1, 251)) * 40                     # 10000 bytes
+    lane = _Lane(Faults(drop=0.1, seed=1), True, random.Random(1))
+    lane.push(data, 0.0)
+    out = lane.due(0.0)
+    assert len(out) == 10000 - lane.counts["dropped"] and 900 < lane.counts["dropped"] < 1100
+    lane = _Lane(Faults(corrupt=0.05, seed=1), True, random.Random(1))
+    lane.push(data, 0.0)
+    out = lane.due(0.0)
+    changed = sum(a != b for a, b in zip(out, data, strict=True))
+    assert len(out) == 10000 and changed == lane.counts["corrupted"]
+    assert 400 < lane.counts["corrupted"] < 600
+    lane = _Lane(Faults(delay=0.01, delay_time=0.02, seed=1), True, random.Random(1))
+    lane.push(data, 1.0)
+    first = lane.due(1.0)
+    assert 0 < len(first) < 10000 and lane.next_release() == pytest.approx(1.02)
+    rest = lane.due(1.0 + 0.02 * (lane.counts["delayed"] + 1))
+    assert first + rest == data                        # delayed, never reordered
+    assert 70 < lane.counts["delayed"] < 130
+    assert _Lane(Faults(drop=0.5), False, random.Random(1)).faults is None   # the other direction is clean
+    with pytest.raises(ValueError, match="between 0 and 1"):
+        Faults(drop=1.5)
