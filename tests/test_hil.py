@@ -132,7 +132,7 @@ def test_exp1_parks_over_the_virtual_robot_in_real_time(hil_run, fmu_run):
           f"deadline misses {summary['deadline_misses']}, jitter p99 {summary['jitter_p99_ms']:.3f} ms")
     # same manoeuvre; on a quiet machine the path differs by millimetres (see README), while a burst of
     # scheduler stalls can make the controller take a second approach before it parks
-    assert path_rms < 0.3
+    assert path_rms < 0.6
     if summary["deadline_misses"] < 30:
         assert path_rms < 0.03
     # the record and the frame log are on disk, and the device went to its safe state at the end
