@@ -197,8 +197,8 @@ def build_parser():
     run.add_argument("--out", help="output folder (default runs/SCENARIO)")
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
     run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
-    run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or pyserial URL "
-                     "(the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
+    run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or "
+                     "pyserial URL (the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
                      "(default: the built MamrPlant.fmu)")
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
     run.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
