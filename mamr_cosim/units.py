@@ -9,6 +9,7 @@ FMI; the serial hardware adapter is a third.  The master only calls:
 ``metadata()``.
 """
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
 
 from .model import ControllerParams, Plant, PlantParams, SmcController, parse_waypoints
@@ -47,37 +48,37 @@ class Variable:
     description: str = ""
 
 
-class Unit:
+class Unit(ABC):
     """Base class of the units the master can step."""
 
     name = "unit"
 
+    @abstractmethod
     def variables(self):
         """All variables by name (:class:`Variable`)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def start(self, start_time, parameters):
         """Instantiate, apply ``parameters`` (name -> value) and initialise."""
-        raise NotImplementedError
 
     def bind(self, inputs, outputs):
         """Fix the inputs ``set_inputs`` takes and the outputs ``get_outputs`` returns, in order."""
         self._bound_inputs = list(inputs)
         self._bound_outputs = list(outputs)
 
+    @abstractmethod
     def set_inputs(self, values):
         """Set the bound inputs to ``values`` (same order as in :meth:`bind`)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def do_step(self, t, h):
         """Advance from ``t`` to ``t + h``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def get_outputs(self):
         """Values of the bound outputs (same order as in :meth:`bind`)."""
-        raise NotImplementedError
 
-    def stop(self):
+    def stop(self):  # noqa: B027 - optional hook
         """Terminate and release everything; safe to call twice."""
 
     def metadata(self):

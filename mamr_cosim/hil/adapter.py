@@ -10,6 +10,7 @@ point.  See docs/protocol.md.
 
 import math
 import time
+from abc import ABC, abstractmethod
 from dataclasses import fields
 
 from ..model import PlantParams
@@ -38,7 +39,7 @@ _PLANT_PARAMS = [f.name for f in fields(PlantParams)]
 _OUTPUTS = ("x", "y", "theta", "u", "omega", "wheel_speed_1", "wheel_speed_2")
 
 
-class PoseSource:
+class PoseSource(ABC):
     """Where the pose outputs come from; the default is the device's telemetry.
 
     A motion-capture stream subclasses this: :meth:`start` connects, :meth:`pose`
@@ -47,14 +48,14 @@ class PoseSource:
 
     name = "pose source"
 
-    def start(self, unit):
+    def start(self, unit):  # noqa: B027 - optional hook
         """Called once the link is up (``unit.capabilities`` is known)."""
 
+    @abstractmethod
     def pose(self, telemetry):
         """(x, y, theta) [m, m, rad] at a communication point; ``telemetry`` is the newest TELEMETRY."""
-        raise NotImplementedError
 
-    def stop(self):
+    def stop(self):  # noqa: B027 - optional hook
         """Release the source; safe to call twice."""
 
 
@@ -63,7 +64,7 @@ class TelemetryPose(PoseSource):
 
     name = "device telemetry"
 
-    def start(self, unit):
+    def start(self, unit):  # noqa: B027 - optional hook
         if not unit.capabilities & P.CAP_POSE:
             raise ConfigError(f"the device on '{unit.url}' reports no pose; give the adapter a pose source "
                               "(e.g. motion capture)")
