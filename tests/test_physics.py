@@ -148,3 +148,17 @@ def test_step_cuts_interval_into_equal_substeps():
     for _ in range(10):
         b.step(8.0, True, False, 0.001)
     assert (a.x, a.y, a.theta, a.u, a.omega) == pytest.approx((b.x, b.y, b.theta, b.u, b.omega), abs=1e-15)
+
+
+def test_braked_wheel_at_rest_holds_with_static_friction():
+    # from rest, one brake: the wheel holds while |f| = F / (1 + m b^2 / Ia) <= mu_s N
+    ratio = 1.0 / (1.0 + P.m * P.b ** 2 / P.yaw_inertia_axle)
+    f_static, f_kinetic = P.mu_s * P.normal_load / ratio, P.mu_k * P.normal_load / ratio
+    assert f_kinetic < 11.0 < f_static < P.F_max
+    plant = Plant(P)                        # at rest, no wheel flagged as stuck yet
+    plant.step(11.0, True, False, 0.2)      # between the kinetic and static thresholds
+    assert plant.stuck_left
+    assert abs(plant.wheel_speeds[0]) < 1e-12
+    slip = Plant(P)
+    slip.step(f_static * 1.05, True, False, 0.2)
+    assert not slip.stuck_left and slip.wheel_speeds[0] > 0.0

@@ -18,6 +18,8 @@ from .params import PlantParams
 _cos = math.cos
 # rounding allowance on the sign conditions of a sliding contact [m/s]
 _TOL = 1e-12
+# contact speed below which a braked wheel counts as at rest [m/s]
+_REST = 1e-12
 _sin = math.sin
 
 
@@ -88,7 +90,7 @@ class Plant:
     """
 
     __slots__ = ("params", "x", "y", "theta", "u", "omega", "stuck_left", "stuck_right",
-                 "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B", "_W1")
+                 "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B")
 
     def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
         self.params = params if params is not None else PlantParams()
@@ -102,7 +104,6 @@ class Plant:
         self._gyro = p.alpha * math.sqrt(p.m / self._Ia)
         self._A = 1.0 / p.m + p.b * p.b / self._Ia
         self._B = 1.0 / p.m - p.b * p.b / self._Ia
-        self._W1 = self._A
         self.reset(x0, y0, theta0)
 
     def reset(self, x0=0.0, y0=0.0, theta0=0.0):
@@ -160,6 +161,11 @@ class Plant:
         x, y, th, u, om = self.x, self.y, self.theta, self.u, self.omega
         stuck_l, stuck_r = self.stuck_left, self.stuck_right
         for _ in range(n):
+            # a braked wheel at rest at the start of the substep holds with mu_s (Karnopp)
+            if brake_left and not stuck_l:
+                stuck_l = abs(u - b * om) < _REST
+            if brake_right and not stuck_r:
+                stuck_r = abs(u + b * om) < _REST
             # gyroscopic terms: exact-norm Cayley rotation of (sqrt(m) u, sqrt(Ia) omega)
             t = half_gyro * om
             d = 1.0 / (1.0 + t * t)
@@ -215,7 +221,3 @@ class Plant:
         self.x, self.y, self.theta, self.u, self.omega = x, y, th, u, om
         self.stuck_left, self.stuck_right = stuck_l, stuck_r
 
-
-def make_plant(x0=0.0, y0=0.0, theta0=0.0, **params):
-    """Build a :class:`Plant` from keyword parameters (validated)."""
-    return Plant(PlantParams(**params), x0, y0, theta0)
