@@ -150,10 +150,25 @@ class FmuUnit(Unit):
                 raise ConfigError(f"unit '{self.name}' ({self.path.name}) has no parameter named '{k}'")
         self.stop()
         self._dir = extract(str(self.path))
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
-        self._call(self._fmu.instantiate, False, self._callbacks, True)
+        try:
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                            modelIdentifier=md.coSimulation.modelIdentifier,
+                            instanceName=self.name)
+        except Exception as exc:  # fmpy raises plain Exceptions (e.g. no binary for this platform)
+            self.stop()
+            raise FmiError(f"{self.name}: cannot load {self.path.name}: {exc}") from None
+        try:
+            fmu.instantiate(False, self._callbacks, True)
+        except Exception:  # fmpy: "Failed to instantiate model" when fmi2Instantiate returns NULL
+            fmu.component = None
+            self._fmu = fmu
+            self.stop()
+            msg = self._last_message()
+            raise FmiError(f"{self.name}: fmi2Instantiate failed for {self.path.name}"
+                           + (f": {msg}" if msg else "")) from None
+        self._fmu = fmu
+        # save points may be restored (branching), so never promise the opposite in doStep
+        self._no_set_prior = 0 if md.coSimulation.canGetAndSetFMUstate else 1
         self._initialise(start_time, parameters)
 
     def _initialise(self, start_time, parameters):
@@ -233,7 +248,7 @@ class FmuUnit(Unit):
                 self._fail(fname, status)
 
     def do_step(self, t, h):
-        status = self._fmu._functions["fmi2DoStep"](self._fmu.component, t, h, 1)
+        status = self._fmu._functions["fmi2DoStep"](self._fmu.component, t, h, self._no_set_prior)
         if status > 1:
             self._fail(f"fmi2DoStep(t={t:g})", status)
 
@@ -286,7 +301,9 @@ class FmuUnit(Unit):
 
     def stop(self):
         f, self._fmu = self._fmu, None
-        if f is not None:
+        if f is not None and f.component is None:
+            f.freeLibrary()
+        elif f is not None:
             try:
                 f.terminate()
             except FMICallException:

@@ -85,3 +85,34 @@ def test_unknown_variable_in_a_connection_gives_one_line_error(fmu_dir, tmp_path
     assert out.returncode == 2
     assert out.stderr.strip() == ("mamr-cosim: error: connection plant.x -> controller.x: "
                                   "unit 'plant' has no output named 'x'")
+
+
+def _broken_copy(src, dst, drop):
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            name = item.filename
+            if drop(name):
+                continue
+            data = zin.read(name)
+            if name.startswith("resources/mamr_plant_") and name.endswith(".py"):
+                data = b"raise ImportError('this plant cannot be loaded')\n"
+            zout.writestr(item, data)
+    return dst
+
+
+@pytest.mark.parametrize("case,fragment", [
+    ("slave", "fmi2Instantiate failed for Broken.fmu"),
+    ("binary", "cannot load Broken.fmu"),
+])
+def test_an_fmu_that_cannot_load_gives_one_line_error(fmu_dir, tmp_path, case, fragment):
+    if case == "slave":          # the Python slave raises on import: fmi2Instantiate returns NULL
+        drop = lambda name: False  # noqa: E731
+    else:                        # no binary for this platform
+        drop = lambda name: name.startswith("binaries/")  # noqa: E731
+    broken = _broken_copy(fmu_dir / "MamrPlant.fmu", tmp_path / "Broken.fmu", drop)
+    out = _cli("run", "--plant", str(broken), "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / "run"))
+    assert out.returncode == 2, (out.returncode, out.stderr[-2000:])
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], out.stderr
