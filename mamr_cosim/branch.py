@@ -58,17 +58,23 @@ class BranchingRun:
         self.close()
 
     def start(self):
+        """Start and initialise every unit (a failure stops those already started)."""
         m = self.master
         for n in self.parameters:
             if n not in m.units:
                 raise ConfigError(f"parameters given for unknown unit '{n}'")
         for n in m.order:
-            unit = m.units[n]
-            if not hasattr(unit, "get_state"):
+            if not hasattr(m.units[n], "get_state"):
                 raise ConfigError(f"unit '{n}' cannot save its state, so a run cannot branch from it")
-            self._started.append(unit)
-            unit.start(self.start_time, self.parameters.get(n, {}))
-            unit.bind(m.inputs[n], m.outputs[n])
+        try:
+            for n in m.order:
+                unit = m.units[n]
+                self._started.append(unit)
+                unit.start(self.start_time, self.parameters.get(n, {}))
+                unit.bind(m.inputs[n], m.outputs[n])
+        except BaseException:
+            self.close()
+            raise
         self._values = []
         for n in m.order:
             self._values.extend(m.units[n].get_outputs())
@@ -76,6 +82,7 @@ class BranchingRun:
         self.rows = [[self.start_time, *self._values]]
 
     def close(self):
+        """Stop every started unit; safe to call twice."""
         for unit in reversed(self._started):
             unit.stop()
         self._started = []
@@ -97,26 +104,6 @@ class BranchingRun:
             plan.setdefault(unit, {})[m.inputs[unit].index(var)] = source
         return plan
 
-    def _step(self, overrides, rows):
-        m = self.master
-        h = m.step
-        t = self.start_time + self._k * h
-        values = self._values
-        snapshot = values[:] if m.coupling == "jacobi" else values
-        for n in m.order:
-            unit = m.units[n]
-            sources = m._sources[n]
-            if sources:
-                inputs = [snapshot[i] for i in sources]
-                for j, source in overrides.get(n, {}).items():
-                    inputs[j] = source(t) if callable(source) else source
-                unit.set_inputs(inputs)
-            unit.do_step(t, h)
-            a, b = m._slices[n]
-            values[a:b] = unit.get_outputs()
-        self._k += 1
-        rows.append([self.start_time + self._k * h, *values])
-
     def _run(self, stop_time, rows, inputs=None, stop_when=None):
         m = self.master
         stop_col = None
@@ -124,10 +111,12 @@ class BranchingRun:
             if stop_when not in m.columns:
                 raise ConfigError(f"stop condition '{stop_when}' is not a recorded output")
             stop_col = m.columns.index(stop_when) - 1
-        overrides = self._plan_inputs(inputs)
+        plan = m.step_plan(self._plan_inputs(inputs))
         n_steps = max(0, math.ceil((stop_time - self.start_time) / m.step - 1e-9))
         while self._k < n_steps:
-            self._step(overrides, rows)
+            m.step_all(plan, self._values, self.time)
+            self._k += 1
+            rows.append([self.time, *self._values])
             if stop_col is not None and self._values[stop_col]:
                 return "condition"
         return "time limit"
@@ -170,18 +159,22 @@ class BranchingRun:
         Returns
         -------
         RunResult
-            Rows from the branch point (included) on.  The trunk is left at the branch's end;
-            :meth:`restore` the point to branch again.
+            Rows from the branch point (included) on.  The trunk is put back where it was
+            (state and parameters), so :meth:`advance` goes on as if no branch had run.
         """
         m = self.master
         for n in parameters or {}:
             if n not in m.units:
                 raise ConfigError(f"parameters given for unknown unit '{n}'")
-        self.restore(point)
-        for n, values in (parameters or {}).items():
-            m.units[n].set_parameters(values)
-        rows = [[point.time, *point.values]]
-        result = RunResult(m.columns, rows)
-        result.stopped_by = self._run(stop_time, rows, inputs, stop_when)
-        result.metadata = {n: m.units[n].metadata() for n in m.order}
+        trunk = self.save()
+        try:
+            self.restore(point)
+            for n, values in (parameters or {}).items():
+                m.units[n].set_parameters(values)
+            rows = [[point.time, *point.values]]
+            result = RunResult(m.columns, rows)
+            result.stopped_by = self._run(stop_time, rows, inputs, stop_when)
+            result.metadata = {n: m.units[n].metadata() for n in m.order}
+        finally:
+            self.restore(trunk)
         return result

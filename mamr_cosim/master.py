@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .units import ConfigError, CosimError
+from .units import ConfigError
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 
@@ -145,6 +145,9 @@ class Master:
         for n in self.order:
             if n not in self.units:
                 raise ConfigError(f"stepping order names unknown unit '{n}'")
+        if len(set(self.order)) != len(self.order) or set(self.order) != set(self.units):
+            raise ConfigError(f"stepping order {self.order} must name every unit "
+                              f"({', '.join(self.units)}) exactly once")
         self.step = float(step)
         self.coupling = coupling
         self.connections = [c if isinstance(c, Connection) else Connection.parse(c) for c in connections]
@@ -246,18 +249,11 @@ class Master:
                 from tqdm import tqdm
                 bar = tqdm(total=round(n_steps * h, 6), unit="s", delay=0.5, leave=False,
                            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]")
-            plan = [(self.units[n], self._sources[n], self._slices[n]) for n in self.order]
-            jacobi = self.coupling == "jacobi"
+            plan = self.step_plan()
             t_wall = time.perf_counter()
             result.stopped_by = "time limit"
             for k in range(n_steps):
-                t = start_time + k * h
-                snapshot = values[:] if jacobi else values
-                for unit, sources, (a, b) in plan:
-                    if sources:
-                        unit.set_inputs([snapshot[i] for i in sources])
-                    unit.do_step(t, h)
-                    values[a:b] = unit.get_outputs()
+                self.step_all(plan, values, start_time + k * h)
                 self._record(start_time + (k + 1) * h, values, rows, recorder)
                 if bar is not None and k % 50 == 49:
                     bar.update(50 * h)
@@ -266,8 +262,13 @@ class Master:
                     break
             result.wall_time = time.perf_counter() - t_wall
             finished = True
-        except (CosimError, ValueError) as exc:
-            result.stopped_by = f"error: {exc}"
+        except BaseException as exc:
+            # what was computed stays reachable from the error (and is on disk in the CSV)
+            result.stopped_by = f"error: {exc}" if str(exc) else f"error: {type(exc).__name__}"
+            try:
+                exc.partial_result = result
+            except AttributeError:
+                pass
             raise
         finally:
             if bar is not None:
@@ -281,6 +282,42 @@ class Master:
                     unit.stop()
                 self.stop()
         return result
+
+    def step_plan(self, overrides=None):
+        """What :meth:`step_all` needs: per unit in order, (unit, input sources, output slice, overrides).
+
+        Parameters
+        ----------
+        overrides : dict, optional
+            Unit name -> {input position: value or callable of t}, used instead of the connection.
+        """
+        overrides = overrides or {}
+        return [(self.units[n], self._sources[n], self._slices[n], overrides.get(n))
+                for n in self.order]
+
+    def step_all(self, plan, values, t):
+        """One communication step from ``t`` in the master's coupling; updates ``values`` in place.
+
+        Parameters
+        ----------
+        plan : list
+            From :meth:`step_plan`.
+        values : list
+            Every unit's outputs at ``t``, laid out as the columns after ``time``.
+        t : float
+            Communication point the step starts from [s].
+        """
+        h = self.step
+        snapshot = values[:] if self.coupling == "jacobi" else values
+        for unit, sources, (a, b), forced in plan:
+            if sources:
+                inputs = [snapshot[i] for i in sources]
+                if forced:
+                    for j, source in forced.items():
+                        inputs[j] = source(t) if callable(source) else source
+                unit.set_inputs(inputs)
+            unit.do_step(t, h)
+            values[a:b] = unit.get_outputs()
 
     def stop(self):
         """Stop the units that runs with ``keep_started`` left started."""

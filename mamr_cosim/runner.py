@@ -162,8 +162,21 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
             {"run": {"name": run.name, "start": run.start, "waypoints": run.waypoints},
              "system": system.to_json()}, indent=2))
     wall = time.perf_counter()
-    result = master.run(system.stop_time, run_parameters(run, system), stop_when=system.stop_when,
-                        csv_path=out / "trajectory.csv" if out is not None else None, progress=progress)
+    try:
+        result = master.run(system.stop_time, run_parameters(run, system), stop_when=system.stop_when,
+                            csv_path=out / "trajectory.csv" if out is not None else None,
+                            progress=progress)
+    except BaseException as exc:
+        partial = getattr(exc, "partial_result", None)
+        if out is not None and partial is not None and partial.rows:
+            # the run folder says why and when it stopped, next to the CSV that kept the rows
+            try:
+                failed = summarize(partial, run, time.perf_counter() - wall)
+            except (KeyError, ValueError, IndexError):
+                failed = {"run": run.name, "sim_time": partial.rows[-1][0]}
+            failed["error"] = partial.stopped_by
+            (out / "summary.json").write_text(json.dumps(failed, indent=2))
+        raise
     summary = summarize(result, run, time.perf_counter() - wall)
     link = getattr(units["plant"], "link_stats", None)
     if link is not None:

@@ -79,3 +79,22 @@ def test_stop_condition_ends_the_run_at_the_first_true_row():
     i = res.columns.index("controller.parked")
     assert res.stopped_by == "condition"
     assert res.rows[-1][i] == 1 and not any(r[i] for r in res.rows[:-1])
+
+
+def test_a_failed_run_leaves_a_summary_saying_why(tmp_path):
+    import json
+
+    system = SystemDescription(plant=FailingPlant(), controller="model")
+    with pytest.raises(CosimError, match="link lost"):
+        run_scenario(RUN, system, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["error"] == "error: plant: link lost"
+    assert summary["sim_time"] == pytest.approx(1.0) and summary["parked"] is False
+
+
+def test_stepping_order_must_name_every_unit_once():
+    units = {"controller": ModelControllerUnit(), "plant": ModelPlantUnit()}
+    with pytest.raises(ConfigError, match="must name every unit"):
+        Master(units, CONNECTIONS, ["plant"])
+    with pytest.raises(ConfigError, match="must name every unit"):
+        Master(units, CONNECTIONS, ["plant", "plant", "controller"])

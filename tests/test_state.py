@@ -125,3 +125,24 @@ def test_tunable_parameters_are_declared(fmus):
     assert md["x0"].variability == "fixed"
     ctrl = {v.name: v for v in read_model_description(str(fmus["controller"])).modelVariables}
     assert ctrl["Kp"].variability == "tunable" and ctrl["waypoints"].variability == "fixed"
+
+
+def test_a_branch_leaves_the_trunk_where_it_was(fmus):
+    straight = _master(fmus).run(3.0, _params())
+    with BranchingRun(_master(fmus), _params()) as run:
+        run.advance(1.0)
+        here = run.save()
+        icy = run.branch(here, 2.5, parameters={"plant": {"mu_k": 0.3, "mu_s": 0.4}})
+        assert icy.rows[-1][0] == pytest.approx(2.5)
+        run.advance(3.0)
+        times = [r[0] for r in run.rows]
+        assert times == pytest.approx([k * 0.01 for k in range(301)])
+        assert run.rows == straight.rows            # the branch's floor did not leak into the trunk
+
+
+def test_a_failed_start_stops_the_units_already_started(fmus):
+    master = _master(fmus)
+    with pytest.raises(FmiError, match="parameter m must be positive"):
+        with BranchingRun(master, {"plant": {"m": -1.0}}):
+            pass
+    assert all(u._fmu is None and u._dir is None for u in master.units.values())
