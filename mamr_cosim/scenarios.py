@@ -22,7 +22,7 @@ class ScenarioRun:
     def waypoint_string(self):
         """The SmcController ``waypoints`` parameter for this run."""
         names = {0: "", 1: ",fwd", -1: ",back"}
-        return ";".join(f"{x:g},{y:g},{d:g}{names[w[3] if len(w) > 3 else 0]}"
+        return ";".join(f"{x:.17g},{y:.17g},{d:.17g}{names[w[3] if len(w) > 3 else 0]}"
                         for w in self.waypoints for x, y, d in [w[:3]])
 
 

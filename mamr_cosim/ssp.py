@@ -34,7 +34,6 @@ NS = {
 MASTER_ANNOTATION = "org.mamr-cosim.master"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 _SLOTS = {"plant": "MamrPlant", "controller": "SmcController"}
-_KINDS = {"input": "input", "output": "output", "parameter": "parameter"}
 
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
@@ -95,8 +94,8 @@ def write_ssp(path, run, system=None):
                              source=f"resources/{_SLOTS[slot]}.fmu")
         connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
         for v in variables[slot].values():
-            if v.causality in _KINDS:
-                c = ET.SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=_KINDS[v.causality])
+            if v.causality in ("input", "output", "parameter"):
+                c = ET.SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=v.causality)
                 _typed(c, "ssc", v.type, unit=v.unit)
         bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
         ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{slot}.ssv")
@@ -141,7 +140,16 @@ def read_ssp(path, extract_dir):
     -------
     (SystemDescription, ScenarioRun)
     """
-    path = Path(path)
+    try:
+        return _read_ssp(Path(path), extract_dir)
+    except (KeyError, AttributeError, TypeError, ValueError, IndexError, ET.ParseError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        what = f"missing member {exc}" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
+        raise ConfigError(f"{path} is not an SSP package this tool can run ({what})") from None
+
+
+def _read_ssp(path, extract_dir):
     if not path.is_file():
         raise ConfigError(f"SSP file not found: {path}")
     try:

@@ -115,3 +115,20 @@ def test_read_ssp_rejects_other_files(tmp_path):
     junk.write_text("not a zip")
     with pytest.raises(ConfigError, match="not an SSP archive"):
         read_ssp(junk, tmp_path)
+
+
+def test_a_malformed_ssp_is_a_one_line_error(tmp_path):
+    import subprocess
+    import sys
+    import zipfile
+
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(bad, "w") as z:
+        z.writestr("SystemStructure.ssd",
+                   '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/'
+                   'SystemStructureDescription"/>')
+    out = subprocess.run([sys.executable, "-m", "mamr_cosim.cli", "run", "--system", str(bad)],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "is not an SSP package this tool can run" in lines[0]
