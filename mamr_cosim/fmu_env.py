@@ -52,5 +52,7 @@ def environment():
 
 
 def export_lines():
-    """``export NAME=value`` lines for a POSIX shell."""
+    """``export NAME=value`` lines for a POSIX shell (``set "NAME=value"`` for cmd on Windows)."""
+    if sys.platform == "win32":
+        return [f'set "{k}={v}"' for k, v in environment().items()]
     return [f"export {k}={shlex.quote(v)}" for k, v in environment().items()]
