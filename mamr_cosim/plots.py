@@ -38,6 +38,19 @@ def _target(run_dir):
         return None, []
 
 
+def _geometry(run_dir):
+    """The run's axle position and half track (plant parameters in system.json, else defaults)."""
+    from .model import PlantParams
+
+    params = {}
+    try:
+        params = json.loads((run_dir / "system.json").read_text())["system"]["plant_parameters"]
+    except (OSError, KeyError, ValueError, TypeError):
+        pass
+    defaults = PlantParams()
+    return float(params.get("alpha", defaults.alpha)), float(params.get("b", defaults.b))
+
+
 def _shade_phases(ax, t, phase):
     start = 0
     for i in range(1, len(t) + 1):
@@ -146,8 +159,9 @@ def plot_run(csv_path, out_dir=None):
         ax.plot(x, y, color="k", lw=1.0, label="CoM path", zorder=3)
         n = len(t)
         picks = sorted(set(np.linspace(0, n - 1, 9).astype(int)) | {n - 1})
+        alpha, half_track = _geometry(run_dir)
         for j, i in enumerate(picks):
-            body, wheels = robot_outline(x[i], y[i], th[i])
+            body, wheels = robot_outline(x[i], y[i], th[i], alpha, half_track)
             shade = 0.25 + 0.75 * j / max(1, len(picks) - 1)
             ax.plot(*zip(*body, strict=True), color=(0.2, 0.3, 0.6, shade), lw=0.8)
             for k, w in enumerate(wheels):
