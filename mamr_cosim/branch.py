@@ -25,7 +25,19 @@ from .units import ConfigError
 
 @dataclass(frozen=True)
 class SavePoint:
-    """A saved communication point: step index, time, the output table and each unit's state."""
+    """A saved communication point: step index, time, the output table and each unit's state.
+
+    Parameters
+    ----------
+    step : int
+        Index k of the communication point (time ``t0 + k h``).
+    time : float
+        Its time [s].
+    values : tuple
+        Every unit's outputs at that point, laid out as the columns after ``time``.
+    states : dict
+        Unit name -> its serialised state (bytes from ``get_state()``).
+    """
 
     step: int
     time: float
@@ -38,6 +50,15 @@ class BranchingRun:
 
     Every unit must offer ``get_state()``/``set_state()`` (FMUs that declare
     ``canSerializeFMUstate``).  Rows of the trunk are kept in :attr:`rows`.
+
+    Parameters
+    ----------
+    master : Master
+        The system to step (its units, connections, order, step and coupling).
+    parameters : dict, optional
+        Unit name -> {parameter: value}, set when the units start.
+    start_time : float, optional
+        t0 [s].
     """
 
     def __init__(self, master, parameters=None, start_time=0.0):
@@ -122,18 +143,44 @@ class BranchingRun:
         return "time limit"
 
     def advance(self, stop_time, inputs=None, stop_when=None):
-        """Run the trunk on to ``stop_time`` (or until ``stop_when`` holds); return how it stopped."""
+        """Run the trunk on to ``stop_time`` (or until ``stop_when`` holds); return how it stopped.
+
+        Parameters
+        ----------
+        stop_time : float
+            Time limit [s] (counted from ``start_time`` in whole steps, as in :meth:`Master.run`).
+        inputs : dict, optional
+            ``"unit.input"`` -> a value, or a callable of the time, used instead of the connection.
+        stop_when : str, optional
+            A recorded Boolean output that stops the trunk at the first row where it is true.
+
+        Returns
+        -------
+        str
+            ``"condition"`` or ``"time limit"``.
+        """
         return self._run(stop_time, self.rows, inputs, stop_when)
 
     # ------------------------------------------------------------ save points
     def save(self):
-        """A :class:`SavePoint` of the current communication point."""
+        """A :class:`SavePoint` of the current communication point.
+
+        Returns
+        -------
+        SavePoint
+        """
         m = self.master
         return SavePoint(self._k, self.time, tuple(self._values),
                          {n: m.units[n].get_state() for n in m.order})
 
     def restore(self, point):
-        """Put every unit and the output table back to ``point``."""
+        """Put every unit and the output table back to ``point``.
+
+        Parameters
+        ----------
+        point : SavePoint
+            From :meth:`save` of this run.
+        """
         m = self.master
         for n in m.order:
             m.units[n].set_state(point.states[n])

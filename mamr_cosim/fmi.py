@@ -62,7 +62,22 @@ def _libc_functions():
 
 
 def read_variables(path):
-    """Variables of an FMU's model description, by name (:class:`Variable`)."""
+    """Variables of an FMU's model description, by name (:class:`Variable`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file (read without loading its binary).
+
+    Returns
+    -------
+    dict of str to Variable
+
+    Raises
+    ------
+    ConfigError
+        When the file does not exist or is not a readable FMU.
+    """
     md = _model_description(path)
     return {v.name: Variable(v.name, v.type, v.causality, v.unit or "", v.description or "")
             for v in md.modelVariables}
@@ -115,6 +130,12 @@ class FmuUnit(Unit):
 
     # ------------------------------------------------------------ interface
     def variables(self):
+        """All variables of the FMU's model description by name.
+
+        Returns
+        -------
+        dict of str to Variable
+        """
         return {n: Variable(n, v.type, v.causality, v.unit or "", v.description or "")
                 for n, v in self._vars.items()}
 
@@ -143,6 +164,25 @@ class FmuUnit(Unit):
             self._fail(exc.function, exc.status)
 
     def start(self, start_time, parameters):
+        """Extract, load and instantiate the FMU, set ``parameters`` and initialise it.
+
+        Any instance from an earlier ``start`` is stopped first.
+
+        Parameters
+        ----------
+        start_time : float
+            Start time passed to fmi2SetupExperiment [s].
+        parameters : dict
+            Variable name -> value, set in initialisation mode; each must be a
+            parameter or an input of the FMU.
+
+        Raises
+        ------
+        ConfigError
+            For a name that is not a parameter or input, or a value of the wrong type.
+        FmiError
+            When the FMU cannot be loaded, instantiated or initialised.
+        """
         md = self.model_description
         for k in parameters:
             v = self._vars.get(k)
@@ -187,7 +227,16 @@ class FmuUnit(Unit):
                            + errors[-1].strip().splitlines()[-1])
 
     def reset(self, start_time, parameters):
-        """fmi2Reset, then initialise again with new ``parameters``."""
+        """fmi2Reset, then initialise again with new ``parameters``.
+
+        Parameters
+        ----------
+        start_time : float
+            Start time passed to fmi2SetupExperiment [s].
+        parameters : dict
+            Variable name -> value, set in initialisation mode (names are not checked
+            here as they are in :meth:`start`).
+        """
         self._call(self._fmu.reset)
         self._initialise(start_time, parameters)
 
@@ -209,6 +258,20 @@ class FmuUnit(Unit):
             raise ConfigError(f"unit '{self.name}': {name} needs a {v.type} value (got {value!r})") from None
 
     def bind(self, inputs, outputs):
+        """Fix the inputs and outputs the master exchanges, in order, and prepare their buffers.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names of FMU inputs ``set_inputs`` takes, in order.
+        outputs : sequence of str
+            Names of FMU outputs ``get_outputs`` returns, in order.
+
+        Raises
+        ------
+        ConfigError
+            When a name is not an input (or output) of the FMU.
+        """
         for names, causality in ((inputs, ("input",)), (outputs, ("output",))):
             for n in names:
                 v = self._vars.get(n)
@@ -239,6 +302,18 @@ class FmuUnit(Unit):
         return groups
 
     def set_inputs(self, values):
+        """Set the bound inputs (one fmi2Set<Type> call per variable type).
+
+        Parameters
+        ----------
+        values : sequence
+            One value per bound input, in the order given to :meth:`bind`.
+
+        Raises
+        ------
+        FmiError
+            When the FMU returns fmi2Error or worse.
+        """
         comp = self._fmu.component
         for (fn, fname, vr, vals, sel), idx in zip(self._in_groups, self._in_map, strict=True):
             for j, i in enumerate(idx):
@@ -248,11 +323,37 @@ class FmuUnit(Unit):
                 self._fail(fname, status)
 
     def do_step(self, t, h):
+        """fmi2DoStep from ``t`` to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+
+        Raises
+        ------
+        FmiError
+            When the FMU returns fmi2Error or worse.
+        """
         status = self._fmu._functions["fmi2DoStep"](self._fmu.component, t, h, self._no_set_prior)
         if status > 1:
             self._fail(f"fmi2DoStep(t={t:g})", status)
 
     def get_outputs(self):
+        """Values of the bound outputs (one fmi2Get<Type> call per variable type).
+
+        Returns
+        -------
+        list
+            One value per bound output, in the order given to :meth:`bind`.
+
+        Raises
+        ------
+        FmiError
+            When the FMU returns fmi2Error or worse.
+        """
         comp = self._fmu.component
         for fn, fname, vr, vals, sel in self._out_groups:
             status = fn(comp, vr, len(sel), vals)
@@ -277,7 +378,20 @@ class FmuUnit(Unit):
             self._call(self._fmu.freeFMUstate, state)
 
     def set_state(self, data):
-        """Restore bytes from :meth:`get_state` (fmi2DeSerializeFMUstate + fmi2SetFMUstate)."""
+        """Restore bytes from :meth:`get_state` (fmi2DeSerializeFMUstate + fmi2SetFMUstate).
+
+        Parameters
+        ----------
+        data : bytes
+            A state serialised by :meth:`get_state` of the same FMU.
+
+        Raises
+        ------
+        ConfigError
+            When the FMU does not declare ``canSerializeFMUstate``.
+        FmiError
+            When the FMU fails or logs an error while restoring.
+        """
         self._can("canSerializeFMUstate")
         logged = len(self.messages)
         state = self._call(self._fmu.deSerializeFMUstate, bytes(data))
@@ -290,7 +404,18 @@ class FmuUnit(Unit):
             raise FmiError(f"{self.name}: fmi2SetFMUstate logged an error: {errors[-1].strip()}")
 
     def set_parameters(self, parameters):
-        """Set tunable parameters between steps (name -> value)."""
+        """Set tunable parameters between steps (name -> value).
+
+        Parameters
+        ----------
+        parameters : dict
+            Variable name -> value; each must be a parameter with variability ``tunable``.
+
+        Raises
+        ------
+        ConfigError
+            For a name that is not a tunable parameter, or a value of the wrong type.
+        """
         for k in parameters:
             v = self._vars.get(k)
             if v is None or v.causality != "parameter" or v.variability != "tunable":
@@ -300,6 +425,7 @@ class FmuUnit(Unit):
             self._set_by_name(k, value)
 
     def stop(self):
+        """fmi2Terminate and fmi2FreeInstance, then delete the extracted files; safe to call twice."""
         f, self._fmu = self._fmu, None
         if f is not None and f.component is None:
             f.freeLibrary()
@@ -317,6 +443,14 @@ class FmuUnit(Unit):
             self._dir = None
 
     def metadata(self):
+        """What produced this unit's results, from the model description.
+
+        Returns
+        -------
+        dict
+            ``kind`` (``"FMU"``), ``path``, ``model``, ``version``, ``model_hash`` (the part
+            of the version after ``+``, or ``""``), ``guid`` and ``generation_tool``.
+        """
         md = self.model_description
         version = md.version or ""
         model_hash = version.split("+", 1)[1] if "+" in version else ""

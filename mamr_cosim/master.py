@@ -36,7 +36,22 @@ class Connection:
 
     @staticmethod
     def parse(text):
-        """Parse ``"plant.x -> controller.x"`` (or a 2-sequence)."""
+        """Parse ``"plant.x -> controller.x"`` (or a 2-sequence).
+
+        Parameters
+        ----------
+        text : str or sequence of str
+            ``"unit.output -> unit.input"``, or the two references as a pair.
+
+        Returns
+        -------
+        Connection
+
+        Raises
+        ------
+        ConfigError
+            When ``text`` is not two ``unit.variable`` references.
+        """
         if isinstance(text, str):
             parts = [p.strip() for p in text.split("->")]
         else:
@@ -79,14 +94,35 @@ class RunResult:
     metadata: dict = field(default_factory=dict)
 
     def column(self, name):
-        """One recorded column as a numpy array."""
+        """One recorded column as a numpy array.
+
+        Parameters
+        ----------
+        name : str
+            ``"time"`` or ``"unit.variable"``, one of :attr:`columns`.
+
+        Returns
+        -------
+        numpy.ndarray
+            The column as floats, one value per row.
+
+        Raises
+        ------
+        ValueError
+            When ``name`` is not a recorded column.
+        """
         import numpy as np
 
         i = self.columns.index(name)
         return np.array([r[i] for r in self.rows], dtype=float)
 
     def as_arrays(self):
-        """All columns as numpy arrays, by name."""
+        """All columns as numpy arrays, by name.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        """
         import numpy as np
 
         data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(self.columns))
@@ -94,7 +130,17 @@ class RunResult:
 
 
 class CsvRecorder:
-    """Writes rows to a CSV file as they come, flushing every ``flush_rows`` rows."""
+    """Writes rows to a CSV file as they come, flushing every ``flush_rows`` rows.
+
+    Parameters
+    ----------
+    path : str or Path
+        File to write (its folder is created; an existing file is replaced).
+    columns : list of str
+        The header row.
+    flush_rows : int, optional
+        Flush the file after this many rows (and on :meth:`close`).
+    """
 
     def __init__(self, path, columns, flush_rows=100):
         self.path = Path(path)
@@ -106,6 +152,13 @@ class CsvRecorder:
         self._pending = 0
 
     def write(self, row):
+        """Append one row (floats written with ``repr``, so they read back exactly).
+
+        Parameters
+        ----------
+        row : sequence
+            One value per column.
+        """
         self._writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
         self._pending += 1
         if self._pending >= self._flush_rows:
@@ -113,6 +166,7 @@ class CsvRecorder:
             self._pending = 0
 
     def close(self):
+        """Flush and close the file; safe to call twice."""
         if not self._file.closed:
             self._file.flush()
             self._file.close()
@@ -204,6 +258,9 @@ class Master:
             Where to write the record as the run goes.
         progress : bool
             Show a progress bar on stderr for runs that take more than half a second.
+        flush_rows : int
+            With ``csv_path``: flush the CSV file at least every this many rows (and at
+            the end of the run); without ``csv_path`` it has no effect.
         keep_started : bool
             Leave the units started when the run ends without an error, and reset
             (``unit.reset(start_time, parameters)``) rather than start the units a
@@ -290,6 +347,10 @@ class Master:
         ----------
         overrides : dict, optional
             Unit name -> {input position: value or callable of t}, used instead of the connection.
+
+        Returns
+        -------
+        list of tuple
         """
         overrides = overrides or {}
         return [(self.units[n], self._sources[n], self._slices[n], overrides.get(n))

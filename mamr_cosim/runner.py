@@ -65,7 +65,13 @@ class SystemDescription:
     stop_when: str = STOP_WHEN
 
     def to_json(self):
-        """A JSON-able dict (unit objects are named by their kind)."""
+        """A JSON-able dict (unit objects are named by their kind).
+
+        Returns
+        -------
+        dict
+            Every field; a slot holding a unit object becomes its class name.
+        """
         d = asdict(self)
         for slot in ("plant", "controller"):
             v = getattr(self, slot)
@@ -76,7 +82,23 @@ class SystemDescription:
 
     @classmethod
     def from_json(cls, data):
-        """Inverse of :meth:`to_json` (slots must be paths or ``"model"``)."""
+        """Inverse of :meth:`to_json` (slots must be paths or ``"model"``).
+
+        Parameters
+        ----------
+        data : dict
+            Field name -> value, as :meth:`to_json` writes it; missing fields take
+            their defaults.
+
+        Returns
+        -------
+        SystemDescription
+
+        Raises
+        ------
+        ConfigError
+            When ``data`` has a key that is not a field.
+        """
         known = set(cls.__dataclass_fields__)
         unknown = set(data) - known
         if unknown:
@@ -118,7 +140,22 @@ def make_unit(slot, spec):
 
 
 def run_parameters(run, system):
-    """FMU parameters of both slots for one ScenarioRun (radians for angles)."""
+    """FMU parameters of both slots for one ScenarioRun (radians for angles).
+
+    Parameters
+    ----------
+    run : ScenarioRun
+        Gives the plant's start pose (``x0``, ``y0``, ``theta0``) and the controller's
+        ``waypoints``.
+    system : SystemDescription
+        Its ``plant_parameters`` and ``controller_parameters`` are set on top (and win
+        over the run's for the same name).
+
+    Returns
+    -------
+    dict
+        ``{"plant": {...}, "controller": {...}}``.
+    """
     x0, y0, deg0 = run.start
     plant = {"x0": x0, "y0": y0, "theta0": math.radians(deg0)}
     plant.update(system.plant_parameters)
@@ -191,7 +228,24 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
 
 
 def summarize(result, run, wall_time):
-    """The run summary the CLI prints with ``--json``."""
+    """The run summary the CLI prints with ``--json``.
+
+    Parameters
+    ----------
+    result : RunResult
+        The record; needs ``plant.x``, ``plant.y``, ``plant.theta`` and the controller's
+        ``parked``, ``phase``, ``brake_1`` and ``brake_2`` columns.
+    run : ScenarioRun
+        The run it came from (its name, start and target).
+    wall_time : float
+        Seconds the run took, copied into the summary.
+
+    Returns
+    -------
+    dict
+        Final pose, position and heading error, time to park, phases, brake switches,
+        unit metadata and model hash.
+    """
     cols = result.columns
     last = result.rows[-1]
     get = {name: last[i] for i, name in enumerate(cols)}

@@ -1,4 +1,9 @@
-"""Every public function and class (``mamr_cosim.__all__``) has a numpydoc docstring naming its parameters."""
+"""Every public function and class (``mamr_cosim.__all__``) has a numpydoc docstring naming its parameters.
+
+For a class that includes every public method defined on it or on its project base
+classes (not ``object`` or other built-ins): each needs a docstring of its own (an
+inherited one does not count) whose Parameters section names every parameter.
+"""
 
 import dataclasses
 import inspect
@@ -11,12 +16,16 @@ import mamr_cosim
 _SECTION = re.compile(r"^(\w[\w ]*)\n-{3,}$", re.M)
 
 
-def documented_parameters(doc):
-    """Names in the Parameters (or, for data classes, Attributes) sections of a numpydoc docstring."""
+_CLASS_SECTIONS = ("Parameters", "Attributes", "Other Parameters")
+_METHOD_SECTIONS = ("Parameters", "Other Parameters")
+
+
+def documented_parameters(doc, sections=_CLASS_SECTIONS):
+    """Names in the given sections (default: Parameters, or for data classes Attributes) of a docstring."""
     names = set()
     parts = _SECTION.split(doc)
     for title, body in zip(parts[1::2], parts[2::2], strict=True):
-        if title.strip() not in ("Parameters", "Attributes", "Other Parameters"):
+        if title.strip() not in sections:
             continue
         for line in body.splitlines():
             if line and not line[0].isspace():
@@ -54,6 +63,45 @@ def problems(obj, name):
     return [f"{name}: parameter {p!r} not documented" for p in missing]
 
 
+def _project_bases(cls):
+    """``cls`` and its base classes that belong to this project (not ``object`` or other built-ins)."""
+    return [b for b in cls.__mro__ if b.__module__.split(".")[0] == "mamr_cosim"]
+
+
+def public_members(cls):
+    """Public methods and properties of ``cls`` defined on it or its project bases: name -> member.
+
+    Each name maps to the definition that applies to ``cls`` (the most derived one);
+    static and class methods are unwrapped to their functions.
+    """
+    names = {a for b in _project_bases(cls) for a in vars(b) if not a.startswith("_")}
+    members = {}
+    for attr in sorted(names):
+        member = inspect.getattr_static(cls, attr)
+        if isinstance(member, (staticmethod, classmethod)):
+            member = member.__func__
+        if inspect.isfunction(member) or isinstance(member, property):
+            members[attr] = member
+    return members
+
+
+def method_problems(cls, name):
+    """What is missing from the docstrings of ``cls``'s public methods and properties (own ones only)."""
+    out = []
+    for attr, member in public_members(cls).items():
+        label = f"{name}.{attr}"
+        doc = member.__doc__                   # its own: an inherited docstring does not count
+        if not doc or not doc.strip():
+            out.append(f"{label}: no docstring")
+            continue
+        if isinstance(member, property):
+            continue                           # read like attributes: no parameters
+        documented = documented_parameters(inspect.cleandoc(doc), _METHOD_SECTIONS)
+        missing = [p for p in signature_parameters(member) if p not in documented]
+        out.extend(f"{label}: parameter {p!r} not documented" for p in missing)
+    return out
+
+
 PUBLIC = [n for n in mamr_cosim.__all__
           if inspect.isclass(getattr(mamr_cosim, n)) or inspect.isfunction(getattr(mamr_cosim, n))]
 
@@ -66,13 +114,18 @@ def test_the_public_surface_is_covered():
 @pytest.mark.parametrize("name", PUBLIC)
 def test_public_docstring(name):
     obj = getattr(mamr_cosim, name)
-    assert not problems(obj, name)
+    found = problems(obj, name)
     if inspect.isclass(obj):
-        for attr, member in vars(obj).items():
-            if attr.startswith("_") or not (inspect.isfunction(member) or isinstance(member, property)):
-                continue
-            doc = inspect.getdoc(getattr(obj, attr)) or inspect.getdoc(member)
-            assert doc, f"{name}.{attr}: no docstring"
+        found += method_problems(obj, name)
+    assert not found, "\n".join(found)
+
+
+def test_methods_of_project_base_classes_are_checked():
+    members = public_members(mamr_cosim.FmuUnit)
+    interface = {"start", "bind", "set_inputs", "do_step", "get_outputs", "stop", "metadata", "variables"}
+    assert interface <= set(members)
+    assert "__init__" not in members and "_call" not in members
+    assert public_members(mamr_cosim.ConfigError) == {}        # nothing from ValueError or object
 
 
 def test_the_checker_catches_what_is_missing():
@@ -109,6 +162,79 @@ def test_the_checker_catches_what_is_missing():
                                       "half: parameter 'rest' not documented"]
     assert problems(Data, "Data") == ["Data: parameter 'z' not documented"]
     assert problems(mamr_cosim.ConfigError, "ConfigError") == []
+
+
+def test_the_checker_catches_what_is_missing_from_a_method():
+    class Base:
+        def run(self, stop_time, parameters=None):
+            """Run.
+
+            Parameters
+            ----------
+            stop_time : float
+                When to stop.
+            parameters : dict, optional
+                What to set.
+            """
+
+        def inherited(self, x):
+            """Documented once, here.
+
+            Parameters
+            ----------
+            x : int
+                The x.
+            """
+
+    class Derived(Base):
+        def run(self, stop_time, parameters=None, *extra, **options):   # overrides and adds
+            """Run, with more.
+
+            Parameters
+            ----------
+            stop_time : float
+                When to stop.
+
+            Attributes
+            ----------
+            parameters : dict
+                Does not count for a method.
+            """
+
+        def inherited(self, x):                     # overrides without a docstring of its own
+            pass
+
+        @staticmethod
+        def make(text):
+            """Parse ``text``."""
+
+        @classmethod
+        def build(cls, data):
+            """Build from ``data``.
+
+            Parameters
+            ----------
+            data : dict
+                The fields.
+            """
+
+        @property
+        def size(self):
+            pass
+
+        def _private(self, y):
+            pass
+
+    Base.__module__ = Derived.__module__ = "mamr_cosim.example"
+    assert method_problems(Base, "Base") == []
+    assert method_problems(Derived, "Derived") == [
+        "Derived.inherited: no docstring",
+        "Derived.make: parameter 'text' not documented",
+        "Derived.run: parameter 'parameters' not documented",
+        "Derived.run: parameter 'extra' not documented",
+        "Derived.run: parameter 'options' not documented",
+        "Derived.size: no docstring",
+    ]
 
 
 def test_the_api_page_names_every_public_name():
