@@ -55,34 +55,86 @@ class Unit(ABC):
 
     @abstractmethod
     def variables(self):
-        """All variables by name (:class:`Variable`)."""
+        """All variables by name (:class:`Variable`).
+
+        Returns
+        -------
+        dict of str to Variable
+            Every input, output and parameter the unit has.
+        """
 
     @abstractmethod
     def start(self, start_time, parameters):
-        """Instantiate, apply ``parameters`` (name -> value) and initialise."""
+        """Instantiate, apply ``parameters`` and initialise; called once before the first step.
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s].
+        parameters : dict
+            Parameter name -> value to set before initialisation; names the unit does
+            not have should raise :class:`ConfigError`.
+        """
 
     def bind(self, inputs, outputs):
-        """Fix the inputs ``set_inputs`` takes and the outputs ``get_outputs`` returns, in order."""
+        """Fix the inputs ``set_inputs`` takes and the outputs ``get_outputs`` returns, in order.
+
+        Called once after :meth:`start` and before the first step.  The base class
+        stores the names; a subclass that overrides it should call ``super().bind``.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names of the inputs the master sets, in the order of ``set_inputs``'s values.
+        outputs : sequence of str
+            Names of the outputs the master reads, in the order ``get_outputs`` returns them.
+        """
         self._bound_inputs = list(inputs)
         self._bound_outputs = list(outputs)
 
     @abstractmethod
     def set_inputs(self, values):
-        """Set the bound inputs to ``values`` (same order as in :meth:`bind`)."""
+        """Set the bound inputs to ``values`` (same order as in :meth:`bind`).
+
+        Parameters
+        ----------
+        values : sequence
+            One value per bound input, in the order of ``inputs`` in :meth:`bind`.
+        """
 
     @abstractmethod
     def do_step(self, t, h):
-        """Advance from ``t`` to ``t + h``."""
+        """Advance from ``t`` to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+        """
 
     @abstractmethod
     def get_outputs(self):
-        """Values of the bound outputs (same order as in :meth:`bind`)."""
+        """Values of the bound outputs (same order as in :meth:`bind`).
+
+        Returns
+        -------
+        list
+            One value per bound output, in the order of ``outputs`` in :meth:`bind`.
+        """
 
     def stop(self):  # noqa: B027 - optional hook
         """Terminate and release everything; safe to call twice."""
 
     def metadata(self):
-        """What produced this unit's results (kind, version, model hash)."""
+        """What produced this unit's results (kind, version, model hash).
+
+        Returns
+        -------
+        dict
+            At least ``"kind"``; the base class returns the class name.
+        """
         return {"kind": type(self).__name__}
 
 
@@ -99,9 +151,30 @@ class _ModelUnit(Unit):
     _VARIABLES = ()
 
     def variables(self):
+        """All variables by name (:class:`Variable`), the same as the matching FMU's.
+
+        Returns
+        -------
+        dict of str to Variable
+            Every input, output and parameter of the unit.
+        """
         return {v.name: v for v in self._VARIABLES}
 
     def bind(self, inputs, outputs):
+        """Fix the inputs and outputs the master exchanges, in order.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names of the inputs ``set_inputs`` takes, in order.
+        outputs : sequence of str
+            Names of the outputs ``get_outputs`` returns, in order.
+
+        Raises
+        ------
+        ConfigError
+            When a name is not an input (or output) of this unit.
+        """
         _check_names(self, inputs, "input")
         _check_names(self, outputs, "output")
         super().bind(inputs, outputs)
@@ -160,27 +233,87 @@ class ModelPlantUnit(_ModelUnit):
         self._inputs = (0.0, False, False)
 
     def start(self, start_time, parameters):
+        """Create the plant at its initial pose with the given parameters.
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s]; not used (the plant has no
+            time-dependent state).
+        parameters : dict
+            Fields of :class:`~mamr_cosim.model.PlantParams` and the initial pose
+            ``x0``, ``y0``, ``theta0`` (default 0); others are left at their defaults.
+
+        Raises
+        ------
+        ConfigError
+            For a name that is not a parameter of the plant.
+        """
         p = self._apply(parameters, self._PARAMS)
         pose = [float(p.pop(k, 0.0)) for k in ("x0", "y0", "theta0")]
         self.plant = Plant(PlantParams(**{k: float(v) for k, v in p.items()}), *pose)
 
     def bind(self, inputs, outputs):
+        """Fix the inputs and outputs the master exchanges, in order.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names among ``F_d``, ``brake_1``, ``brake_2``; an input not bound stays 0.
+        outputs : sequence of str
+            Names among ``x``, ``y``, ``theta``, ``u``, ``omega``, ``wheel_speed_1``,
+            ``wheel_speed_2``.
+
+        Raises
+        ------
+        ConfigError
+            When a name is not an input (or output) of the plant.
+        """
         super().bind(inputs, outputs)
         self._slots = _input_slots(inputs, ("F_d", "brake_1", "brake_2"))
         self._getters = [_PLANT_OUTPUTS[n] for n in outputs]
 
     def set_inputs(self, values):
+        """Set the force and brake commands the next step applies.
+
+        Parameters
+        ----------
+        values : sequence
+            One value per bound input, in the order given to :meth:`bind`.
+        """
         self._inputs = [values[i] if i is not None else 0 for i in self._slots]
 
     def do_step(self, t, h):
+        """Integrate the plant over one communication step.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s]; not used (the plant is time-invariant).
+        h : float
+            Communication step size [s].
+        """
         F, b1, b2 = self._inputs
         self.plant.step(F, bool(b1), bool(b2), h)
 
     def get_outputs(self):
+        """Values of the bound outputs, in the order given to :meth:`bind`.
+
+        Returns
+        -------
+        list of float
+        """
         p = self.plant
         return [g(p) for g in self._getters]
 
     def metadata(self):
+        """What produced the results: the in-process model and the hash of its code.
+
+        Returns
+        -------
+        dict
+            ``{"kind": "in-process model", "model_hash": ...}``.
+        """
         from .fmu_build import model_hash
         return {"kind": "in-process model", "model_hash": model_hash()}
 
@@ -210,6 +343,23 @@ class ModelControllerUnit(_ModelUnit):
         self._pose = (0.0, 0.0, 0.0)
 
     def start(self, start_time, parameters):
+        """Create the controller with the given gains and target.
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s]; not used here (the controller
+            sees the time in :meth:`do_step`).
+        parameters : dict
+            Fields of :class:`~mamr_cosim.model.ControllerParams`, the target ``x_f``,
+            ``y_f``, ``theta_f`` (default 2, 0, 0) and ``waypoints`` (a waypoint string;
+            when given and not blank it is used instead of the target).
+
+        Raises
+        ------
+        ConfigError
+            For a name that is not a parameter of the controller.
+        """
         p = self._apply(parameters, self._PARAMS)
         text = str(p.pop("waypoints", "") or "")
         target = (float(p.pop("x_f", 2.0)), float(p.pop("y_f", 0.0)), float(p.pop("theta_f", 0.0)), 0)
@@ -217,21 +367,66 @@ class ModelControllerUnit(_ModelUnit):
         self.ctrl = SmcController(ControllerParams(**{k: float(v) for k, v in p.items()}), points)
 
     def bind(self, inputs, outputs):
+        """Fix the inputs and outputs the master exchanges, in order.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names among ``x``, ``y``, ``theta``; an input not bound stays 0.
+        outputs : sequence of str
+            Names among ``F_d``, ``brake_1``, ``brake_2``, ``phase``, ``S``, ``theta_d``,
+            ``waypoint``, ``parked``.
+
+        Raises
+        ------
+        ConfigError
+            When a name is not an input (or output) of the controller.
+        """
         super().bind(inputs, outputs)
         self._slots = _input_slots(inputs, ("x", "y", "theta"))
         self._getters = [_CONTROLLER_OUTPUTS[n] for n in outputs]
 
     def set_inputs(self, values):
+        """Set the measured pose the next step reacts to.
+
+        Parameters
+        ----------
+        values : sequence of float
+            One value per bound input, in the order given to :meth:`bind`.
+        """
         self._pose = [values[i] if i is not None else 0.0 for i in self._slots]
 
     def do_step(self, t, h):
+        """Update the controller's commands from the pose set last.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+        """
         x, y, th = self._pose
         self.ctrl.update(t, x, y, th, h)
 
     def get_outputs(self):
+        """Values of the bound outputs, in the order given to :meth:`bind`.
+
+        Returns
+        -------
+        list
+            Floats for ``F_d``, ``S``, ``theta_d``; integers for the others.
+        """
         c = self.ctrl
         return [g(c) for g in self._getters]
 
     def metadata(self):
+        """What produced the results: the in-process model and the hash of its code.
+
+        Returns
+        -------
+        dict
+            ``{"kind": "in-process model", "model_hash": ...}``.
+        """
         from .fmu_build import model_hash
         return {"kind": "in-process model", "model_hash": model_hash()}
