@@ -3,14 +3,27 @@
 A reference folder holds one small CSV per run (``time``, ``plant.x``, ``plant.y``,
 ``plant.theta`` at every ``EVERY``-th communication point, and the last one) and a
 ``manifest.json`` with the step, coupling, parameters and model hash the references
-were made with, and each run's final pose and time to park.  A run passes when,
-at every reference sample and every sample of the new run (each trajectory held
-at its last pose after it ends),
+were made with, and each run's final pose and time to park.
+
+The deviations are taken (by :func:`compare`) at the reference's sample times,
+that is at every ``EVERY``-th communication point of the reference run and its
+last one, and, when the new run goes on after the reference's last sample, at
+each of the new run's communication points after it.  At the reference times the
+new run is interpolated linearly (exact when it has the same step); a trajectory
+that has already ended is held at its last pose.  New-run points that fall
+between two reference samples are not compared.  A run passes when, at those
+times,
 
 * the position deviates by at most :data:`POSITION_TOL` [m],
 * the heading deviates by at most :data:`HEADING_TOL_DEG` [deg],
 
 and it parks exactly when the reference parks, within :data:`PARK_TIME_TOL` [s].
+
+Without a ``system``, the runs use the FMUs with the step and coupling recorded
+in the manifest, but *not* its parameters: they run with the FMUs' defaults plus
+the ``parameters`` given to :func:`verify_scenarios` (``--set``).  When those
+differ from the manifest's, the report carries a note (not a failure), and the
+runs fail wherever those parameters change the trajectories.
 """
 
 import json
@@ -183,6 +196,33 @@ def _runs():
 
 
 def _system(manifest, system, fmu_dir, parameters):
+    """The system the runs use: ``system``, or the FMUs with the manifest's step and coupling.
+
+    Only ``step`` and ``coupling`` are taken from the manifest (and only when
+    ``system`` is None); its ``parameters`` are never applied.  The runs set the
+    parameters of ``system`` (none for the default system) plus ``parameters``;
+    :func:`verify_scenarios` notes a difference from the manifest's parameters.
+
+    Parameters
+    ----------
+    manifest : dict or None
+        The reference folder's manifest (None when there is none yet).
+    system : SystemDescription or None
+        The system under test, used as it is apart from ``parameters``.
+    fmu_dir : str or Path
+        Where the FMUs are built (when ``system`` is None).
+    parameters : dict or None
+        ``{"plant": {...}, "controller": {...}}`` added to the system's parameters.
+
+    Returns
+    -------
+    SystemDescription
+
+    Raises
+    ------
+    ConfigError
+        When ``parameters`` names a unit other than plant or controller.
+    """
     if system is None:
         fields = {}
         if manifest is not None:
@@ -286,7 +326,8 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
         Folder of the reference CSVs and ``manifest.json`` (default ``tests/reference``).
     system : SystemDescription, optional
         The system under test (default: the FMUs in ``fmu_dir`` with the step and
-        coupling recorded in the manifest).
+        coupling recorded in the manifest; the manifest's parameters are not
+        applied, see ``parameters``).
     update : bool, optional
         Rewrite the references from these runs instead of checking them, and
         describe what changed in :attr:`VerifyReport.changes`.
@@ -294,7 +335,11 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
         Where the FMUs are built (when ``system`` is not given).
     parameters : dict, optional
         ``{"plant": {...}, "controller": {...}}`` FMU parameters to set on top of
-        the system's, e.g. ``{"controller": {"Kp": 30.0}}``.
+        the system's, e.g. ``{"controller": {"Kp": 30.0}}``.  These (with the
+        system's) are the only parameters the runs use: references written with
+        parameters are checked against the same parameters only when they are
+        given again.  A difference from the manifest's parameters is reported in
+        :attr:`VerifyReport.notes`.
 
     Returns
     -------
