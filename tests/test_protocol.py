@@ -194,11 +194,96 @@ def test_device_rejects_bad_version_and_stale_commands():
     assert hw.out == (2.0, True, True) and dev.counters["rejected_commands"] == 1
 
 
+def _hello(seq, period, watchdog, lead, version=1):
+    return P.encode(P.message(P.HELLO, seq, 0, version=version, period_us=period, watchdog_us=watchdog,
+                              lead_us=lead))
+
+
+def test_hello_period_and_watchdog_limits_are_refused_not_wrapped():
+    hw = _Robot()
+    dev = DeviceCore(hw, 0)
+    # the reviewer's frame: 3 x 2e9 us does not fit a uint32 (C wrapped it, Python raised struct.error)
+    ack = _frames(dev.receive(_hello(1, 2_000_000_000, 0, 2000), 100))
+    assert [m.type for m in ack] == [P.HELLO_ACK] and ack[0]["result"] == P.ACK_BAD_PERIOD
+    assert not dev.armed and hw.out == (0.0, True, True) and ack[0]["watchdog_us"] == 0
+    for period, watchdog, lead, result in ((P.MAX_PERIOD_US + 1, 0, 0, P.ACK_BAD_PERIOD),
+                                           ((1 << 32) - 1, (1 << 32) - 1, 0, P.ACK_BAD_PERIOD),
+                                           (10_000, P.MAX_WATCHDOG_US + 1, 0, P.ACK_BAD_WATCHDOG),
+                                           (10_000, (1 << 32) - 1, 2_000, P.ACK_BAD_WATCHDOG)):
+        assert _frames(dev.receive(_hello(2, period, watchdog, lead), 200))[0]["result"] == result
+        assert not dev.armed
+    # at the limits: accepted; the default watchdog of the longest period is 3 s
+    ack = _frames(dev.receive(_hello(3, P.MAX_PERIOD_US, 0, 0), 300))[0]
+    assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == 3 * P.MAX_PERIOD_US
+    ack = _frames(dev.receive(_hello(4, 10_000, P.MAX_WATCHDOG_US, 2_000), 400))[0]
+    assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == P.MAX_WATCHDOG_US
+    dev.receive(P.encode(P.message(P.COMMAND, 5, 0, F_d=2.0, brakes=0)), 500)
+    # a refused HELLO while armed changes nothing: same outputs, same watchdog
+    ack = _frames(dev.receive(_hello(6, 2_000_000_000, 0, 2000), 600))
+    assert [m.type for m in ack] == [P.HELLO_ACK] and ack[0]["result"] == P.ACK_BAD_PERIOD
+    assert ack[0]["watchdog_us"] == P.MAX_WATCHDOG_US and hw.out == (2.0, False, False) and dev.armed
+    dev.poll(500 + P.MAX_WATCHDOG_US)
+    assert hw.out == (2.0, False, False)
+    dev.poll(500 + P.MAX_WATCHDOG_US + 1)
+    assert hw.out == (0.0, True, True) and dev.watchdog_tripped
+
+
+_EXTREME_U32 = st.one_of(u32, st.sampled_from(
+    [0, 1, 2, 999, 1000, 10_000, P.MAX_PERIOD_US - 1, P.MAX_PERIOD_US, P.MAX_PERIOD_US + 1,
+     P.MAX_WATCHDOG_US - 1, P.MAX_WATCHDOG_US, P.MAX_WATCHDOG_US + 1, 1_431_655_765, 1_431_655_766,
+     2_000_000_000, (1 << 31) - 1, 1 << 31, (1 << 32) - 2, (1 << 32) - 1]))
+
+
+@st.composite
+def device_events(draw):
+    """A device session: HELLOs at the extremes, other frames, garbage, corruption, polls."""
+    kind = draw(st.sampled_from(["hello", "hello", "command", "frame", "garbage", "poll", "poll"]))
+    if kind == "hello":
+        version = draw(st.sampled_from([1, 1, 1, 0, 2, 255]))
+        data = _hello(draw(u16), draw(_EXTREME_U32), draw(_EXTREME_U32), draw(_EXTREME_U32), version)
+    elif kind == "command":
+        data = P.encode(P.message(P.COMMAND, draw(u16), draw(u32), F_d=draw(st.floats(width=32)),
+                                  brakes=draw(u8)))
+    elif kind == "frame":
+        data = P.encode(draw(messages()))
+    elif kind == "garbage":
+        data = draw(st.binary(max_size=80))
+    else:
+        data = None
+    if data and draw(st.booleans()):
+        raw = bytearray(data)
+        raw[draw(st.integers(0, len(raw) - 1))] ^= draw(st.integers(1, 255))
+        data = bytes(raw)
+    return data, draw(st.sampled_from([0, 1, 1000, 10_000, P.MAX_PERIOD_US, P.MAX_WATCHDOG_US, 1 << 31]))
+
+
+@given(st.integers(0, (1 << 32) - 1), st.lists(device_events(), max_size=30))
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_device_raises_nothing_on_any_stream_and_hello_extremes(start, events):
+    hw = _Robot()
+    dev = DeviceCore(hw, start)
+    t = start
+    for data, dt in events:
+        t = (t + dt) & 0xFFFFFFFF
+        out = dev.receive(data, t) if data is not None else dev.poll(t)    # never raises
+        wait = dev.next_event_us(t)
+        assert wait is None or 0 <= wait < 1 << 31
+        dec = P.FrameDecoder()
+        for m in dec.feed(out):
+            if m.type == P.HELLO_ACK and m["result"] == P.ACK_OK:
+                assert m["watchdog_us"] <= P.MAX_WATCHDOG_US
+        assert dec.counters["rx_ok"] >= 1 if out else True
+        assert sum(dec.counters[k] for k in ("crc_errors", "framing_errors", "invalid", "overruns")) == 0
+        if dev.armed:
+            assert 0 < dev.period_us <= P.MAX_PERIOD_US and dev.lead_us < dev.period_us
+            assert 0 < dev.watchdog_us <= P.MAX_WATCHDOG_US
+
+
 def test_shared_vectors_are_what_the_python_side_produces():
     assert VECTORS.read_text() == vectors.generate(), f"run: python -m mamr_cosim.hil.vectors > {VECTORS}"
     kinds = [line.split()[0] for line in VECTORS.read_text().splitlines() if not line.startswith("#")]
     assert {k: kinds.count(k) for k in set(kinds)} == {"crc": 5, "cobs": 18, "frame": 52, "stream": 6,
-                                                       "dev": 64}
+                                                       "dev": 100}
     # every message type is in the frame vectors
     types = {int(line.split()[2]) for line in VECTORS.read_text().splitlines() if line.startswith("frame")}
     assert types == set(P.MESSAGES)
@@ -221,7 +306,51 @@ def c_harness(tmp_path_factory):
 def test_c_core_agrees_with_python_on_shared_vectors(c_harness):
     r = subprocess.run([str(c_harness), str(VECTORS)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0, r.stdout
-    assert r.stdout.strip() == "145 vectors, 0 failures"
+    assert r.stdout.strip() == "181 vectors, 0 failures"
+
+
+def test_c_core_agrees_with_python_on_random_hello_extremes(c_harness, tmp_path):
+    """Random sessions of HELLOs at the period/watchdog extremes, commands and polls, across the wrap."""
+    import random
+
+    rng = random.Random(11)
+    U32 = (1 << 32) - 1
+    edge = [0, 1, 999, 10_000, P.MAX_PERIOD_US, P.MAX_PERIOD_US + 1, P.MAX_WATCHDOG_US,
+            P.MAX_WATCHDOG_US + 1, 1_431_655_766, 2_000_000_000, 1 << 31, U32]
+
+    def value():
+        if rng.random() < 0.8:
+            return rng.choice(edge) + rng.choice([-1, 0, 0, 1]) & U32
+        return rng.getrandbits(32)
+
+    lines, results = [], []
+    for _ in range(60):
+        start = rng.choice([0, U32 - 2_000_000, rng.getrandbits(32)])
+        session = vectors.DeviceSession(start, rng.choice([0, P.CAP_POSE]))
+        dt = 0
+        for _ in range(rng.randrange(5, 25)):
+            dt += rng.choice([0, 1, 500, 10_000, 1_000_000, P.MAX_WATCHDOG_US, rng.getrandbits(31)])
+            r = rng.random()
+            if r < 0.4:
+                period, watchdog = rng.choice([10_000, value()]), rng.choice([0, 30_000, value()])
+                lead = rng.choice([0, 2_000, value()])
+                version = rng.choice([1, 1, 1, 2])
+                out = session.rx(dt, _hello(rng.getrandbits(16), period, watchdog, lead, version))
+                results += [m["result"] for m in _frames(out) if m.type == P.HELLO_ACK]
+            elif r < 0.65:
+                session.rx(dt, P.encode(P.message(P.COMMAND, rng.getrandbits(16), 0,
+                                                  F_d=P.f32(rng.uniform(-50, 50)), brakes=rng.randrange(4))))
+            else:
+                session.poll(dt)
+        lines += session.lines
+    path = tmp_path / "hello_extremes.txt"
+    path.write_text("\n".join(lines) + "\n")
+    r = subprocess.run([str(c_harness), str(path)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stdout[-2000:]
+    assert r.stdout.strip() == f"{len(lines)} vectors, 0 failures"
+    # every answer occurs: accepted, wrong version, bad period, bad watchdog
+    answers = (P.ACK_OK, P.ACK_BAD_VERSION, P.ACK_BAD_PERIOD, P.ACK_BAD_WATCHDOG)
+    assert min(results.count(k) for k in answers) > 10
 
 
 def test_c_harness_fails_on_a_wrong_vector(c_harness, tmp_path):
@@ -236,4 +365,4 @@ def test_c_harness_fails_on_a_wrong_vector(c_harness, tmp_path):
     bad.write_text("\n".join(lines) + "\n")
     r = subprocess.run([str(c_harness), str(bad)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 1
-    assert r.stdout.strip().endswith("145 vectors, 2 failures")
+    assert r.stdout.strip().endswith("181 vectors, 2 failures")

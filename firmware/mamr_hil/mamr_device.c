@@ -131,8 +131,11 @@ static void handle(mamr_device *d, const mamr_msg *in, uint32_t now_us)
         uint8_t result;
         if (in->u.hello.version != MAMR_PROTOCOL_VERSION) {
             result = MAMR_ACK_BAD_VERSION;
-        } else if (in->u.hello.period_us == 0 || in->u.hello.lead_us >= in->u.hello.period_us) {
+        } else if (in->u.hello.period_us == 0 || in->u.hello.period_us > MAMR_MAX_PERIOD_US
+                   || in->u.hello.lead_us >= in->u.hello.period_us) {
             result = MAMR_ACK_BAD_PERIOD;
+        } else if (in->u.hello.watchdog_us > MAMR_MAX_WATCHDOG_US) {
+            result = MAMR_ACK_BAD_WATCHDOG;
         } else {
             result = MAMR_ACK_OK;
             d->armed = 1;

@@ -36,7 +36,12 @@ enum mamr_type {
 #define MAMR_ST_COMMANDED 0x80
 #define MAMR_ACK_OK 0
 #define MAMR_ACK_BAD_VERSION 1
-#define MAMR_ACK_BAD_PERIOD 2
+#define MAMR_ACK_BAD_PERIOD 2    /* period 0 or above MAMR_MAX_PERIOD_US, or lead >= period */
+#define MAMR_ACK_BAD_WATCHDOG 3  /* watchdog above MAMR_MAX_WATCHDOG_US */
+/* longest communication period a HELLO may announce [us] (1 s) */
+#define MAMR_MAX_PERIOD_US 1000000UL
+/* longest watchdog timeout a HELLO may ask for [us] (10 s); the default, three periods, is at most 3 s */
+#define MAMR_MAX_WATCHDOG_US 10000000UL
 #define MAMR_CAP_WHEEL_SPEEDS 0x01
 #define MAMR_CAP_POSE 0x02
 

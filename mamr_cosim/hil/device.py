@@ -175,8 +175,10 @@ class DeviceCore:
             f = msg.fields
             if f["version"] != P.PROTOCOL_VERSION:
                 result = P.ACK_BAD_VERSION
-            elif f["period_us"] == 0 or f["lead_us"] >= f["period_us"]:
+            elif not 0 < f["period_us"] <= P.MAX_PERIOD_US or f["lead_us"] >= f["period_us"]:
                 result = P.ACK_BAD_PERIOD
+            elif f["watchdog_us"] > P.MAX_WATCHDOG_US:
+                result = P.ACK_BAD_WATCHDOG
             else:
                 result = P.ACK_OK
                 self.armed = True
@@ -218,7 +220,7 @@ class DeviceCore:
             self._latch(False)
             self._telemetry(now_us)
         elif t == P.GET_COUNTERS:
-            self._send(P.COUNTERS, now_us, **self.counters)
+            self._send(P.COUNTERS, now_us, **{k: v & U32 for k, v in self.counters.items()})  # C wraps
         # frames of the device's own types are ignored
 
     def poll(self, now_us):

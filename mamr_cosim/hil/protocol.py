@@ -78,7 +78,12 @@ ST_COMMANDED = 0x80       # a command has been applied since arming
 # HELLO_ACK.result
 ACK_OK = 0
 ACK_BAD_VERSION = 1
-ACK_BAD_PERIOD = 2
+ACK_BAD_PERIOD = 2       # period 0 or above MAX_PERIOD_US, or lead >= period
+ACK_BAD_WATCHDOG = 3     # watchdog above MAX_WATCHDOG_US
+#: longest communication period a HELLO may announce [us] (1 s)
+MAX_PERIOD_US = 1_000_000
+#: longest watchdog timeout a HELLO may ask for [us] (10 s); the default, three periods, is at most 3 s
+MAX_WATCHDOG_US = 10_000_000
 # capabilities bits (BOOT, HELLO_ACK)
 CAP_WHEEL_SPEEDS = 0x01
 CAP_POSE = 0x02
