@@ -247,6 +247,107 @@ def test_no_device_on_the_port_fails_fast(tmp_path):
         SerialPlantUnit("loop://").start(0.0, {"Kp": 1.0})
 
 
+def test_a_port_that_does_not_open_leaves_no_open_or_empty_frame_log(tmp_path):
+    log = tmp_path / "frames.log"
+    unit = SerialPlantUnit("/dev/nonexistent-mamr", log_path=log)
+    with pytest.raises(ConfigError, match="cannot open serial port"):
+        unit.start(0.0, {})
+    assert unit.log is None and not log.exists()
+    unit.stop()                                       # what the master does after a failed start
+    # the port opens, the handshake fails: the log is kept and closed by stop()
+    unit = SerialPlantUnit("loop://", log_path=log)
+    with pytest.raises(CosimError, match="no answer to the handshake"):
+        unit.start(0.0, {"connect_timeout": 0.1})
+    file = unit.log._file
+    unit.stop()
+    assert file.closed and unit.log is None and " tx " in log.read_text()
+
+
+@pytest.mark.parametrize("settings, match", [
+    ({"period": 2000.0}, "communication period 2000 s is outside"),
+    ({"period": 2.0}, "communication period 2 s is outside"),
+    ({"watchdog_periods": 1e6}, "watchdog of 1e.06 periods"),
+    ({"period": 0.5, "watchdog_periods": 30}, "watchdog of 30 periods .15 s."),
+    ({"watchdog_periods": 1e-6}, "watchdog of 1e-06 periods"),
+    ({"telemetry_lead": -0.001}, "telemetry_lead must be a number >= 0"),
+    ({"resend_interval": 0}, "resend_interval must be a positive number"),
+])
+def test_link_settings_the_device_would_refuse_fail_before_the_port_opens(tmp_path, settings, match):
+    log = tmp_path / "frames.log"
+    unit = SerialPlantUnit("/dev/nonexistent-mamr", log_path=log)
+    with pytest.raises(ConfigError, match=match):       # not "cannot open serial port": checked first
+        unit.start(0.0, settings)
+    unit.stop()
+    assert not log.exists()
+
+
+def test_virtual_robot_refuses_a_huge_period_and_keeps_serving():
+    link = Link("vrobot://")
+    try:
+        def answer(msg, want, timeout=0.5):
+            link.send(msg)
+            until = time.perf_counter() + timeout
+            with link.cond:
+                while time.perf_counter() < until:
+                    for _, m in link.take():
+                        if want(m):
+                            return m
+                    link.wait(until)
+            raise AssertionError(f"no answer to {msg.name}")
+
+        def hello(seq, period, watchdog):
+            return P.message(P.HELLO, seq, 0, version=1, period_us=period, watchdog_us=watchdog,
+                             lead_us=2_000)
+
+        is_ack = lambda m: m.type == P.HELLO_ACK                                        # noqa: E731
+        assert answer(hello(1, 2_000_000_000, 0), is_ack)["result"] == P.ACK_BAD_PERIOD   # was struct.error
+        assert answer(hello(2, 10_000, (1 << 32) - 1), is_ack)["result"] == P.ACK_BAD_WATCHDOG
+        ack = answer(hello(3, 10_000, 0), is_ack)                                       # the loop still runs
+        assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == 30_000
+        robot = link.port.robot
+        assert robot.core.armed and robot.core.period_us == 10_000
+    finally:
+        link.close()
+
+
+def test_virtual_robot_keeps_what_a_short_write_leaves_and_counts_what_it_drops():
+    """A non-blocking pty takes part of a write when nearly full; the rest must follow, in order."""
+    from mamr_cosim.hil import virtual
+
+    master, slave, _ = virtual.open_pty()
+    try:
+        robot = VirtualRobot(master)
+        frames = [P.encode(P.message(P.TELEMETRY, i, i, x=0.0, y=0.0, theta=0.0, wheel_speed_1=0.0,
+                                     wheel_speed_2=0.0, status=0, last_seq=0)) for i in range(1800)]
+        chunks = [b"".join(frames[i:i + 90]) for i in range(0, len(frames), 90)]    # ~3 kB each
+        kept, dropped = [], 0
+        for chunk in chunks:                      # nobody reads: the pty fills, then the robot's buffer
+            before = robot.tx_overflow
+            robot._write(chunk)
+            if robot.tx_overflow == before:
+                kept.append(chunk)
+            else:
+                assert robot.tx_overflow - before == len(chunk)
+                dropped += 1
+        assert robot._unwritten and dropped > 0 and robot.tx_overflow == dropped * len(chunks[0])
+        assert len(robot._unwritten) <= virtual.TX_BUFFER
+        os.set_blocking(slave, False)
+        got = bytearray()
+        for _ in range(1000):                     # the host reads; the robot writes out the rest
+            try:
+                got += os.read(slave, 65536)
+            except BlockingIOError:
+                if not robot._unwritten:
+                    break
+            robot._write(b"")
+        assert bytes(got) == b"".join(kept)       # every byte accepted arrived, in order: no lost tails
+        dec = P.FrameDecoder()
+        assert len(dec.feed(bytes(got))) == 90 * len(kept) and dec.counters["framing_errors"] == 0
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
 def test_loop_url_echo_is_not_a_robot():
     unit = SerialPlantUnit("loop://")
     with pytest.raises(CosimError, match="no answer to the handshake"):

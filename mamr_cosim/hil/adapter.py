@@ -12,6 +12,7 @@ import math
 import time
 from abc import ABC, abstractmethod
 from dataclasses import fields
+from pathlib import Path
 
 from ..model import PlantParams
 from ..units import ConfigError, CosimError, Unit, Variable, _check_names, _input_slots
@@ -150,8 +151,6 @@ class SerialPlantUnit(Unit):
 
     def attach_run_dir(self, run_dir):
         """Write the frame log into the run folder."""
-        from pathlib import Path
-
         self.log_path = Path(run_dir) / "frames.log"
 
     def variables(self):
@@ -172,15 +171,24 @@ class SerialPlantUnit(Unit):
                 pose[("x0", "y0", "theta0").index(k)] = float(v)
             else:
                 self.ignored_parameters[k] = v     # physics of the real robot is not ours to set
-        for k in ("link_timeout", "connect_timeout", "period", "watchdog_periods", "baudrate"):
+        for k in ("link_timeout", "connect_timeout", "period", "watchdog_periods", "baudrate",
+                  "resend_interval"):
             if not (math.isfinite(opts[k]) and opts[k] > 0):
                 raise ConfigError(f"{self.name}.{k} must be a positive number (got {opts[k]})")
+        if not (math.isfinite(opts["telemetry_lead"]) and opts["telemetry_lead"] >= 0):
+            raise ConfigError(f"{self.name}.telemetry_lead must be a number >= 0 "
+                              f"(got {opts['telemetry_lead']})")
         self.opts = opts
+        self._hello_fields(opts["period"])          # out-of-range link settings fail before the port opens
         self._b = float(parameters.get("b", PlantParams.b))
         self._reset_stats()
         if self.log_path is not None:
             self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"])
-        self.link = Link(self.url, opts["baudrate"], self.log)
+        try:
+            self.link = Link(self.url, opts["baudrate"], self.log)
+        except BaseException:
+            self._discard_log()        # the port did not open: no frame crossed it, leave no empty log
+            raise
         self._period = opts["period"]
         self._handshake(self._period)
         self.pose_source.start(self)
@@ -194,12 +202,29 @@ class SerialPlantUnit(Unit):
     def _now_us(self):
         return int(time.perf_counter() * 1e6) & 0xFFFFFFFF
 
+    def _hello_fields(self, period):
+        """HELLO's (period_us, watchdog_us, lead_us) for ``period`` [s].
+
+        Raises ConfigError for values the device would refuse (docs/protocol.md, Session).
+        """
+        o = self.opts
+        period_us = round(period * 1e6)
+        watchdog_us = round(o["watchdog_periods"] * period * 1e6)
+        if not 0 < period_us <= P.MAX_PERIOD_US:
+            raise ConfigError(f"{self.name}: communication period {period:g} s is outside what the protocol "
+                              f"carries (1 us to {P.MAX_PERIOD_US / 1e6:g} s)")
+        if not 0 < watchdog_us <= P.MAX_WATCHDOG_US:
+            raise ConfigError(f"{self.name}: device watchdog of {o['watchdog_periods']:g} periods "
+                              f"({watchdog_us / 1e6:g} s) is outside what the protocol carries "
+                              f"(1 us to {P.MAX_WATCHDOG_US / 1e6:g} s)")
+        lead_us = min(round(o["telemetry_lead"] * 1e6), period_us // 2)
+        return period_us, watchdog_us, lead_us
+
     def _handshake(self, period):
         o = self.opts
+        period_us, watchdog_us, lead_us = self._hello_fields(period)
         hello = P.message(P.HELLO, self._next_seq(), self._now_us(), version=P.PROTOCOL_VERSION,
-                          period_us=round(period * 1e6),
-                          watchdog_us=round(o["watchdog_periods"] * period * 1e6),
-                          lead_us=round(min(o["telemetry_lead"], 0.5 * period) * 1e6))
+                          period_us=period_us, watchdog_us=watchdog_us, lead_us=lead_us)
         give_up = time.perf_counter() + o["connect_timeout"]
         link = self.link
         while True:
@@ -223,7 +248,9 @@ class SerialPlantUnit(Unit):
             raise CosimError(f"device on '{self.url}' speaks protocol version {f['version']}, "
                              f"this host {P.PROTOCOL_VERSION}; update the firmware")
         if f["result"] != P.ACK_OK:
-            raise CosimError(f"device on '{self.url}' refused the link settings (result {f['result']})")
+            why = {P.ACK_BAD_PERIOD: "communication period or telemetry lead",
+                   P.ACK_BAD_WATCHDOG: "watchdog timeout"}.get(f["result"], "link settings")
+            raise CosimError(f"device on '{self.url}' refused the {why} (HELLO_ACK result {f['result']})")
         self.capabilities = f["capabilities"]
         self.watchdog_ms = f["watchdog_us"] / 1000
         self._armed_at = time.perf_counter()
@@ -384,10 +411,22 @@ class SerialPlantUnit(Unit):
         return [o[i] for i in self._out_index]
 
     # -- stopping ---------------------------------------------------------------------
+    def _discard_log(self):
+        log, self.log = self.log, None
+        if log is not None:
+            log.close()
+            try:
+                Path(log.path).unlink()
+            except OSError:
+                pass
+
     def stop(self):
         """Command the safe state (if the device can still hear), read its counters, close."""
         link = self.link
         if link is None:
+            if self.log is not None:        # started no link (or stopped already): only the log to close
+                self.log.close()
+                self.log = None
             return
         self.link = None
         self._last_link = link
@@ -402,6 +441,7 @@ class SerialPlantUnit(Unit):
             if self.log is not None:
                 self.log.write("note", f"closed; host counters {self.link_stats()}")
                 self.log.close()
+                self.log = None
 
     def _command_safe(self, link):
         self._safe_commanded = True

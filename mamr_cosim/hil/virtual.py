@@ -22,6 +22,9 @@ from .device import U32, DeviceCore, Hardware
 
 #: longest the loop sleeps without looking at the clock [s]
 IDLE_WAIT = 0.02
+#: bytes the robot holds for a host that does not read (the stream's own buffer comes first); more is
+#: dropped whole, frame by frame as the device wrote them, and counted in ``tx_overflow``
+TX_BUFFER = 4096
 
 
 class ModelHardware(Hardware):
@@ -165,7 +168,8 @@ class VirtualRobot:
         self.t_start = clock()
         self.t_boot = self.t_start
         self.core = None
-        self.tx_overflow = 0
+        self.tx_overflow = 0          # bytes dropped because the host did not read them
+        self._unwritten = bytearray()  # accepted for sending, not yet taken by the stream
 
     def now_us(self, now):
         return int((now - self.t_boot) * 1e6) & U32
@@ -220,7 +224,7 @@ class VirtualRobot:
                     if r is not None:
                         waits.append(r - now)
                 timeout = max(0.0, min(waits))
-                select.select([self.fd], [], [], timeout)
+                select.select([self.fd], [self.fd] if self._unwritten else [], [], timeout)
                 # drain everything that came in, then look at the clock: a late wake-up must not
                 # trip the watchdog while a command waits unread (the firmware loop does the same)
                 data = self._read_all()
@@ -236,11 +240,11 @@ class VirtualRobot:
                 self._send(self.core.poll(self.now_us(self.clock())), now, silent)
                 self._watch(state)
                 out = self.tx.due(self.clock())
-                if out:
+                if out or self._unwritten:
                     self._write(out)
         finally:
             self.report("exit", t=self.clock() - self.t_start, counters=dict(self.core.counters),
-                        faults={"tx": self.tx.counts, "rx": self.rx.counts})
+                        faults={"tx": self.tx.counts, "rx": self.rx.counts}, tx_overflow=self.tx_overflow)
         return dict(self.core.counters)
 
     def _read_all(self):
@@ -268,15 +272,34 @@ class VirtualRobot:
             self.tx.push(data, now)
 
     def _write(self, data):
-        try:
-            os.write(self.fd, data)
-        except BlockingIOError:
-            self.tx_overflow += len(data)
-        except ConnectionError:
-            self._stop.set()
-        except OSError as exc:
-            if exc.errno != errno.EIO:
-                raise
+        """Queue ``data`` behind what the stream has not taken yet, and write as much as it takes.
+
+        A non-blocking write may take only part of what it is given; the rest stays queued,
+        in order.  What does not fit in :data:`TX_BUFFER` is dropped whole and counted.
+        """
+        buf = self._unwritten
+        if data:
+            if len(buf) + len(data) > TX_BUFFER:
+                self.tx_overflow += len(data)
+            else:
+                buf += data
+        while buf:
+            try:
+                n = os.write(self.fd, buf)
+            except BlockingIOError:
+                return
+            except ConnectionError:
+                self._stop.set()
+                buf.clear()
+                return
+            except OSError as exc:
+                if exc.errno != errno.EIO:
+                    raise
+                buf.clear()                   # pty whose other side is not open: nobody to send to
+                return
+            if n <= 0:
+                return
+            del buf[:n]
 
 
 def open_pty():
