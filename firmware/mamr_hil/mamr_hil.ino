@@ -16,9 +16,14 @@ extern "C" {
 // Cytron SHIELD-MD10 defaults (jumper-selectable): PWM on D10, DIR on D12.
 const uint8_t PIN_MOTOR_PWM = 10;
 const uint8_t PIN_MOTOR_DIR = 12;
-// Solenoid brakes through logic-level MOSFETs; HIGH = brake on.
+// Solenoid brakes through logic-level MOSFETs.
 const uint8_t PIN_BRAKE_1 = 7;   // left wheel
 const uint8_t PIN_BRAKE_2 = 8;   // right wheel
+// Pin level that puts a brake on: HIGH for the paper's solenoids (energised = braking).  For fail-safe
+// normally-on brakes (spring-applied, released by current) set LOW, with a pull-down on each MOSFET gate:
+// then an undriven pin (reset, bootloader, no power) means brake on.  See firmware/README.md.
+const uint8_t BRAKE_ON = HIGH;
+const uint8_t BRAKE_OFF = BRAKE_ON == HIGH ? LOW : HIGH;
 const long BAUD = 250000;        // exact on a 16 MHz AVR
 // Drive force at full PWM [N] (calibrate on the robot: stall force of the drive wheel).
 const float F_FULL_PWM = 15.0f;
@@ -30,8 +35,8 @@ static void actuate(void *, float force, int brake_1, int brake_2)
     if (duty < -1.0f) duty = -1.0f;
     digitalWrite(PIN_MOTOR_DIR, duty >= 0.0f ? HIGH : LOW);
     analogWrite(PIN_MOTOR_PWM, (int)(fabs(duty) * 255.0f + 0.5f));
-    digitalWrite(PIN_BRAKE_1, brake_1 ? HIGH : LOW);
-    digitalWrite(PIN_BRAKE_2, brake_2 ? HIGH : LOW);
+    digitalWrite(PIN_BRAKE_1, brake_1 ? BRAKE_ON : BRAKE_OFF);
+    digitalWrite(PIN_BRAKE_2, brake_2 ? BRAKE_ON : BRAKE_OFF);
 }
 
 static void sense(void *, float out[5])
@@ -52,10 +57,19 @@ static mamr_device dev;
 
 void setup()
 {
-    pinMode(PIN_MOTOR_PWM, OUTPUT);
-    pinMode(PIN_MOTOR_DIR, OUTPUT);
+    // Set the output levels before the pins become outputs: pinMode(OUTPUT) alone drives them LOW,
+    // which with BRAKE_ON = HIGH is brake off.  On AVR, digitalWrite(HIGH) on an input latches HIGH (and
+    // enables the pull-up), so pinMode(OUTPUT) then brings the brake pins up at BRAKE_ON with no glitch.
+    // Before this (reset and bootloader, ~1-2 s after every port open) all pins are inputs: the wiring
+    // decides what the brakes do then (firmware/README.md).
+    digitalWrite(PIN_BRAKE_1, BRAKE_ON);
+    digitalWrite(PIN_BRAKE_2, BRAKE_ON);
+    digitalWrite(PIN_MOTOR_PWM, LOW);       // motor off
+    digitalWrite(PIN_MOTOR_DIR, LOW);
     pinMode(PIN_BRAKE_1, OUTPUT);
     pinMode(PIN_BRAKE_2, OUTPUT);
+    pinMode(PIN_MOTOR_PWM, OUTPUT);
+    pinMode(PIN_MOTOR_DIR, OUTPUT);
     Serial.begin(BAUD);
     mamr_dev_boot(&dev, &hw, micros());   // safe outputs, then BOOT
 }
