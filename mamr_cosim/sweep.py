@@ -7,25 +7,31 @@ manoeuvres are the Cartesian product of the grid axes, with ``samples`` random
 draws at every grid point, drawn from ``numpy.random.default_rng(seed)`` in
 manoeuvre order, so the same file always gives the same manoeuvres.
 
-Every manoeuvre is one Dask task.  A worker process builds its two FMU units
-once and then resets them (fmi2Reset and a new initialisation) between
-manoeuvres; pythonfmu's fmi2Reset creates a new slave object, so nothing of
-the previous manoeuvre survives.  The client writes one CSV row per finished
-manoeuvre and flushes it at once; ``resume`` reads the rows back and runs only
-the manoeuvres that have none.  A manoeuvre that fails (an FMU error, the
-wall-clock limit, a worker that died on it repeatedly) is a row with ``error``
-set, not a failed sweep.
+Every manoeuvre is one Dask task.  Each thread of a worker process builds its
+own two FMU units once and then resets them (fmi2Reset and a new
+initialisation) between manoeuvres; pythonfmu's fmi2Reset creates a new slave
+object, so nothing of the previous manoeuvre survives.  The client writes one
+CSV row per finished manoeuvre and flushes it at once; ``resume`` reads the
+rows back and runs only the manoeuvres that have none.  A manoeuvre that fails
+(an FMU error, the wall-clock limit, a worker that died on it repeatedly) is a
+row with ``error`` set, not a failed sweep.  A task that did not run to an
+outcome (cancelled, or the connection to the scheduler lost) is no row: the
+sweep stops with :class:`SweepAborted` and ``resume`` runs those manoeuvres.
 """
 
+import asyncio
+import contextlib
 import csv
 import hashlib
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import socket
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field, fields
@@ -291,7 +297,7 @@ class _WallClockLimit(Unit):
 
 
 class _Loop:
-    """One worker process's closed loop: the FMU units, built once, reset per manoeuvre."""
+    """One worker thread's closed loop: the FMU units, built once, reset per manoeuvre."""
 
     def __init__(self, job):
         from .fmi import FmuUnit
@@ -305,18 +311,20 @@ class _Loop:
         self.live = False  # units started and kept by the master: the next run resets them
 
     def run(self, m, job):
-        from .runner import STOP_WHEN, summarize
+        from .runner import STOP_WHEN, SystemDescription, run_parameters, summarize
         from .scenarios import ScenarioRun
 
         run = ScenarioRun(f"m{m['id']}", tuple(m[f"start_{k}"] for k in POSE_KEYS),
                           (tuple(m[f"target_{k}"] for k in POSE_KEYS) + (0,),))
-        x0, y0, deg0 = run.start
-        params = {"plant": {"x0": x0, "y0": y0, "theta0": math.radians(deg0)},
-                  "controller": {"waypoints": run.waypoint_string()}}
+        swept = {"plant": {}, "controller": {}}
         for col, value in m.items():
             unit, dot, name = col.partition(".")
             if dot:
-                params[unit][name] = value
+                swept[unit][name] = value
+        system = SystemDescription(plant=job["plant"], controller=job["controller"], step=job["step"],
+                                   coupling=job["coupling"], stop_time=job["stop_time"],
+                                   plant_parameters=swept["plant"], controller_parameters=swept["controller"])
+        params = run_parameters(run, system)
         setup = "reset" if self.live else "start"
         self.live = False
         for u in (self.plant, self.controller.inner):
@@ -330,7 +338,17 @@ class _Loop:
         return summary, setup, total - result.wall_time, result.wall_time, cpu
 
 
-_LOOPS = {}
+# The loaded FMUs, per thread: a worker with several threads runs manoeuvres at the
+# same time, and one Master (its units, their FMU instances) steps one run at a time.
+_LOCAL = threading.local()
+
+
+def _loops():
+    """This thread's loops, by FMU paths and stepping."""
+    loops = getattr(_LOCAL, "loops", None)
+    if loops is None:
+        loops = _LOCAL.loops = {}
+    return loops
 
 
 def _worker_name():
@@ -338,16 +356,17 @@ def _worker_name():
 
 
 def run_manoeuvre(m, job):
-    """Run one manoeuvre on this process's loop; return its CSV row (never raises for a failed run)."""
+    """Run one manoeuvre on this thread's loop; return its CSV row (never raises for a failed run)."""
     row = dict(m)
     row.update({k: "" for k in OUTCOME_COLUMNS})
     row["worker"] = _worker_name()
     key = (job["plant"], job["controller"], job["step"], job["coupling"])
     t0 = time.perf_counter()
     try:
-        loop = _LOOPS.get(key)
+        loops = _loops()
+        loop = loops.get(key)
         if loop is None:
-            loop = _LOOPS[key] = _Loop(job)
+            loop = loops[key] = _Loop(job)
         summary, setup, setup_time, run_time, cpu_time = loop.run(m, job)
     except Exception as exc:  # an FMU error, the wall-clock limit, bad parameters: a row, not a crash
         text = " ".join(str(exc).split()) or type(exc).__name__
@@ -477,6 +496,38 @@ def _fingerprint(sweep, model_hash):
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+# The worker processes of our LocalCluster share the terminal's process group, so Ctrl-C
+# reaches them too; it is for the client, which stops the sweep and closes the cluster.
+# Without this every worker process prints a KeyboardInterrupt traceback of its own.  The
+# workers started with the cluster inherit SIGINT ignored (see _sigint_ignored); one that
+# the nanny starts again later (after it died) runs this preload first thing.
+IGNORE_SIGINT = "import signal; signal.signal(signal.SIGINT, signal.SIG_IGN)"
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Ignore SIGINT in this process meanwhile: processes started now inherit it ignored.
+
+    Python keeps an inherited SIG_IGN for SIGINT (and asyncio then installs no handler),
+    so the worker processes never turn Ctrl-C into a traceback.  Ctrl-C while the cluster
+    starts (a second or two) is ignored; once it runs, Ctrl-C stops the sweep.
+    """
+    import signal
+
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is None:
+        yield  # signal.signal works in the main thread only; a handler not set from Python stays
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+class SweepAborted(CosimError):
+    """The sweep stopped before every manoeuvre had an outcome (not a manoeuvre's own error)."""
+
+
 def _client(client, workers, scheduler):
     """The Dask client to use and what to close afterwards."""
     from dask.distributed import Client, LocalCluster
@@ -493,8 +544,17 @@ def _client(client, workers, scheduler):
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise ConfigError(f"--workers must be >= 1 (got {n})")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
-    c = Client(cluster)
+    # the scheduler's HTTP server on a free port (":0"; with None it still binds 8787 and warns
+    # "Port 8787 is already in use" next to another cluster); the workers log errors only: a
+    # task cancelled on Ctrl-C is no news
+    with _sigint_ignored():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               preload=[IGNORE_SIGINT], silence_logs=logging.ERROR)
+        try:
+            c = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
     return c, [c, cluster]
 
 
@@ -594,12 +654,7 @@ def _run_on_dask(todo, job, results, report, client, workers, scheduler, progres
             bar = tqdm(total=report.total, initial=report.already_done, unit="manoeuvre", file=sys.stderr,
                        dynamic_ncols=True, smoothing=0.1)
         for future in as_completed(futures):
-            try:
-                row = future.result()
-            except Exception as exc:  # KilledWorker after repeated worker deaths, a lost connection
-                row = dict(by_key[future.key])
-                text = " ".join(str(exc).split()) or type(exc).__name__
-                row["error"] = f"{type(exc).__name__}: {text}"
+            row = _row_of(future, by_key[future.key], report)
             future.release()
             results.write(row)
             report.ran += 1
@@ -611,11 +666,64 @@ def _run_on_dask(todo, job, results, report, client, workers, scheduler, progres
                 bar.set_postfix(parked=report.parked, errors=report.errors, refresh=False)
             if on_row is not None:
                 on_row(row)
+    except BaseException:
+        stopped = True
+        raise
+    else:
+        stopped = False
     finally:
         if bar is not None:
             bar.close()
-        for f in futures:
-            if not f.done():
-                f.cancel()
-        for obj in owned:
-            obj.close()
+        pending = [f for f in futures if not f.done()]
+        if pending and client.status == "running":
+            client.cancel(pending)
+        # a client closed while it tries to reach a lost scheduler logs the cancelled
+        # attempt as an error with a traceback; the one-line SweepAborted says it all
+        with _quiet("distributed.client") if stopped else contextlib.nullcontext():
+            for obj in owned:
+                obj.close()
+
+
+@contextlib.contextmanager
+def _quiet(*loggers):
+    levels = {name: logging.getLogger(name).level for name in loggers}
+    for name in loggers:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+
+
+def _describe(exc):
+    return f"{type(exc).__name__}: {' '.join(str(exc).split()) or 'no message'}"
+
+
+def _row_of(future, m, report):
+    """The row of a completed future, or :class:`SweepAborted` when the task has no outcome.
+
+    Only what running the manoeuvre gave is a row: the worker's row (it carries an
+    FMU error itself), or an exception of the task (``status == "error"``: raised by
+    :func:`run_manoeuvre`, or ``KilledWorker`` after the workers running it died
+    repeatedly).  A cancelled task, a result lost with the connection to the
+    scheduler, or a failure to fetch it leaves the manoeuvre without a row, for
+    ``--resume`` to run.
+    """
+    if future.status == "error":
+        row = dict(m)
+        row["error"] = _describe(future.exception())
+        return row
+    try:
+        if future.status != "finished":
+            future.result()  # raises why: e.g. FutureCancelledError (scheduler-connection-lost)
+            raise RuntimeError(f"task status {future.status!r}")
+        return future.result()
+    except (Exception, asyncio.CancelledError) as exc:
+        reason = getattr(exc, "reason", None)  # FutureCancelledError: e.g. scheduler-connection-lost
+        why = (f"Dask cancelled manoeuvre {m['id']} ({reason})" if reason
+               else f"manoeuvre {m['id']} got no outcome from Dask ({_describe(exc)})")
+        left = report.total - report.already_done - report.ran
+        done = report.already_done + report.ran
+        raise SweepAborted(f"the sweep stopped after {done} of {report.total} manoeuvres: {why}; "
+                           f"the {left} manoeuvres without a row run with --resume") from exc

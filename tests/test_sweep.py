@@ -3,9 +3,11 @@
 import csv
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -152,7 +154,7 @@ def _manoeuvre(i, start, **params):
 
 
 def test_run_manoeuvre_rows_match_the_runner_and_carry_errors(fmus, monkeypatch):
-    monkeypatch.setattr(sw, "_LOOPS", {})
+    monkeypatch.setattr(sw, "_LOCAL", threading.local())
     job = _job(fmus)
     row = sw.run_manoeuvre(_manoeuvre(0, (0.0, 1.0, 30.0)), job)
     summary, _ = run_scenario(SCENARIOS["exp1"].runs[0],
@@ -232,7 +234,7 @@ def test_small_sweep_on_two_workers(client, fmu_dir, tmp_path, fmus, monkeypatch
     runs = [r["run_time"] for r in rows]
     assert sum(resets) / len(resets) < 0.1 * sum(runs) / len(runs)
     # a row from the cluster is the same manoeuvre run here
-    monkeypatch.setattr(sw, "_LOOPS", {})
+    monkeypatch.setattr(sw, "_LOCAL", threading.local())
     m = s.manoeuvres()[17]
     here = sw.run_manoeuvre(m, sw_job(s, fmus))
     there = next(r for r in rows if r["id"] == 17)
@@ -315,7 +317,7 @@ def test_a_worker_killed_mid_sweep(fmu_dir, tmp_path):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as c:
         def on_row(row):
-            if killed or sum(1 for _ in open(tmp_path / "results.csv")) < 8:
+            if killed or len((tmp_path / "results.csv").read_text().splitlines()) < 8:
                 return
             processing = c.processing()
             addr = next(a for a, keys in processing.items() if keys)
@@ -340,11 +342,109 @@ def test_a_worker_killed_mid_sweep(fmu_dir, tmp_path):
     assert all(math.isclose(r["plant.mu_k"], reference[r["id"]]["plant.mu_k"]) for r in rows)
 
 
+THREADED = """
+[sweep]
+seed = 5
+samples = 2
+stop_time = 30.0
+[start]
+x = [-1.0, 0.0, 0.5]
+y = [-1.0, 1.0]
+deg = [0.0, 60.0]
+[plant]
+mu_k = {uniform = [0.5, 0.8]}
+mu_s = 0.9
+"""
+
+
+def test_a_worker_with_two_threads_gives_the_one_thread_results(client, fmu_dir, tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    s = sw.parse_sweep(THREADED)
+    assert len(s) == 24
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as c:
+        report = sw.run_sweep(s, tmp_path / "threads", fmu_dir=fmu_dir, client=c, progress=False)
+    assert (report.ran, report.errors) == (24, 0)
+    rows = sw.read_results(tmp_path / "threads" / "results.csv")
+    assert sorted(r["id"] for r in rows) == list(range(24))          # complete and unique
+    assert all(r["error"] == "" for r in rows)
+    setups = [r["setup"] for r in rows]
+    assert setups.count("start") == 2                                 # loaded once per thread, then reset
+    sw.run_sweep(s, tmp_path / "one", fmu_dir=fmu_dir, client=client, progress=False)
+    one = {r["id"]: r for r in sw.read_results(tmp_path / "one" / "results.csv")}
+    for r in rows:
+        for key in ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
+                    "final_deg", "brake_switches", "phases"):
+            assert r[key] == one[r["id"]][key], (r["id"], key)
+
+
+def test_a_lost_scheduler_connection_stops_the_sweep_and_resume_runs_the_rest(client, fmu_dir, tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    s = sw.load_sweep(SMALL)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as c:
+        def on_row(row):
+            if len(_rows(tmp_path / "results.csv")) == 5:             # the connection breaks
+                c.sync(c.scheduler_comm.comm.close)
+
+        with pytest.raises(sw.SweepAborted) as err:
+            sw.run_sweep(s, tmp_path, fmu_dir=fmu_dir, client=c, progress=False, on_row=on_row)
+    text = str(err.value)
+    assert "scheduler-connection-lost" in text and "--resume" in text and "\n" not in text
+    first = _rows(tmp_path / "results.csv")
+    assert 5 <= len(first) < 48 and all(r["error"] == "" for r in first)   # no error rows for the lost ones
+    assert f"after {len(first)} of 48" in text and f"the {48 - len(first)} manoeuvres" in text
+    report = sw.run_sweep(s, tmp_path, fmu_dir=fmu_dir, client=client, progress=False, resume=True)
+    assert (report.already_done, report.ran, report.errors) == (len(first), 48 - len(first), 0)
+    ids = [int(r["id"]) for r in _rows(tmp_path / "results.csv")]
+    assert sorted(ids) == list(range(48))
+
+
+class _Done:
+    """A completed future in a given final state."""
+
+    def __init__(self, status, exc=None, row=None):
+        self.status, self._exc, self._row = status, exc, row
+
+    def exception(self):
+        return self._exc
+
+    def result(self):
+        if self._exc is not None:
+            raise self._exc
+        return self._row
+
+
+def test_only_what_a_task_gave_is_a_row():
+    from concurrent.futures import CancelledError
+
+    report = sw.SweepReport(total=10, already_done=2, ran=3, errors=0, parked=0, wall_time=1.0,
+                            results=Path("r.csv"), workers=1)
+    m = _manoeuvre(7, (0.0, 1.0, 30.0))
+    killed = sw._row_of(_Done("error", RuntimeError("worker died\nthree times")), m, report)
+    assert killed["id"] == 7 and killed["error"] == "RuntimeError: worker died three times"
+    assert sw._row_of(_Done("finished", row={"id": 7, "error": ""}), m, report) == {"id": 7, "error": ""}
+    for exc in (CancelledError("manoeuvre-x-7"), OSError("in <TCP>: Stream is closed")):
+        with pytest.raises(sw.SweepAborted, match=r"after 5 of 10 manoeuvres: manoeuvre 7 .*the 5 "):
+            sw._row_of(_Done("cancelled", exc), m, report)
+        with pytest.raises(sw.SweepAborted):
+            sw._row_of(_Done("finished", exc), m, report)             # the result was lost on the way
+
+
 # ------------------------------------------------------------------ the command line
 def _cli(args, **kw):
+    # its own process group, SIGINT as in a terminal: Ctrl-C there signals the whole group
     return subprocess.Popen([sys.executable, "-m", "mamr_cosim.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kw)
+
+
+def _messages(err):
+    """stderr without the progress bar."""
+    parts = err.replace("\r", "\n").splitlines()
+    return [p for p in parts if p.strip() and not re.search(r"\d+/\d+ \[", p)]
 
 
 def test_cli_ctrl_c_keeps_rows_and_resume_finishes(fmu_dir, tmp_path):
@@ -357,10 +457,11 @@ def test_cli_ctrl_c_keeps_rows_and_resume_finishes(fmu_dir, tmp_path):
         if path.exists() and len(path.read_text().splitlines()) > 6:
             break
         time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
+    os.killpg(p.pid, signal.SIGINT)                     # Ctrl-C: the client and its worker processes
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
-    assert "continue with --resume" in err
+    assert _messages(err) == [f"mamr-cosim: interrupted; every finished manoeuvre is in "
+                              f"{out / 'results.csv'}; continue with --resume"], err
     first = _rows(out / "results.csv")
     assert 6 <= len(first) < 48
     p = _cli(args)
