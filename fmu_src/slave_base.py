@@ -5,7 +5,9 @@ releases the slave object while the C++ instance still points at it, so a host
 that calls on (fmi2Terminate, fmi2FreeInstance) touches freed memory.  Here no
 exception leaves a callback: a failure is logged with status error, the slave
 refuses every later step (``do_step`` returns False, which pythonfmu reports as
-fmi2Discard), and the host sees the message through its logger.
+fmi2Discard), and the host sees the message through its logger.  On Linux the FMU's
+binary is a shim (``fmi2_error_shim.c``, compiled by fmu_build.py when gcc is there)
+that turns any call during which the slave logged an error into fmi2Error.
 
 The FMU state is every registered variable plus the model object's own state
 (``get_state()``), so restoring it and stepping again repeats a run bit for bit.

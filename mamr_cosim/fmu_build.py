@@ -6,11 +6,20 @@ the same way, so FMUs built from different model versions can share a process.
 pythonfmu's model description is then completed (units, display units, output
 dependencies, initial unknowns, default experiment, version) and checked with
 fmpy's ``validate_fmu``.
+
+On Linux with gcc, ``binaries/linux64/<modelIdentifier>.so`` is a small C shim
+(``fmu_src/fmi2_error_shim.c``) in front of pythonfmu's library, which ships beside it as
+``<modelIdentifier>_pythonfmu.so``: a call during which the slave logged an error returns
+fmi2Error (pythonfmu alone returns fmi2Discard or fmi2OK).  Without gcc, and always for
+the Windows binary, the FMU carries pythonfmu's library alone.
 """
 
 import hashlib
 import shutil
+import subprocess
+import sys
 import tempfile
+import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 from importlib import metadata, resources
@@ -45,6 +54,11 @@ def source_dir():
     return Path(str(resources.files("mamr_cosim._fmu_src")))
 
 
+def shim_source():
+    """C source of the shim that turns a logged error into fmi2Error (Linux binaries)."""
+    return source_dir() / "fmi2_error_shim.c"
+
+
 def model_dir():
     """Folder of the model package that the FMUs bundle."""
     return Path(__file__).resolve().parent / "model"
@@ -53,7 +67,7 @@ def model_dir():
 def source_files(model_root=None):
     """Every file an FMU is built from (for staleness checks and the hash)."""
     root = Path(model_root) if model_root is not None else model_dir()
-    files = sorted(root.glob("*.py")) + sorted(source_dir().glob("*.py"))
+    files = sorted(root.glob("*.py")) + sorted(source_dir().glob("*.py")) + sorted(source_dir().glob("*.c"))
     return files + [Path(__file__).resolve()]
 
 
@@ -174,13 +188,90 @@ def complete_model_description(xml_text, units, initial_dependencies, version, s
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def _rewrite_model_description(fmu, new_xml):
+def _rewrite_fmu(fmu, replace):
+    """Rewrite the FMU zip with ``replace`` (archive name -> bytes; new names are added)."""
     tmp = fmu.with_suffix(".tmp")
+    replace = dict(replace)
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
-            data = new_xml if item.filename == "modelDescription.xml" else src.read(item.filename)
-            dst.writestr(item.filename, data)
+            data = replace.pop(item.filename) if item.filename in replace else src.read(item.filename)
+            dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
+        for name, data in replace.items():
+            info = zipfile.ZipInfo(name, date_time=src.infolist()[0].date_time)
+            info.external_attr = 0o755 << 16
+            dst.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
     tmp.replace(fmu)
+
+
+# ---------------------------------------------------------------- fmi2Error shim (Linux)
+SHIM_PLATFORM = "linux64"
+PYTHONFMU_SUFFIX = "_pythonfmu.so"  # pythonfmu's own library, beside the shim
+FMI2_CS_FUNCTIONS = (
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
+    "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
+    "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
+    "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+)
+
+
+class FmuBuildWarning(UserWarning):
+    """An FMU was built without the fmi2Error shim."""
+
+
+def shim_compiler():
+    """gcc when the shim can be compiled for ``binaries/linux64`` here (Linux x86-64), else None."""
+    import platform
+
+    if not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"):
+        return None
+    return shutil.which("gcc")
+
+
+def has_error_shim(fmu):
+    """True when the FMU's Linux binary is the fmi2Error shim (pythonfmu's library beside it)."""
+    with zipfile.ZipFile(fmu) as z:
+        return any(n.startswith(f"binaries/{SHIM_PLATFORM}/") and n.endswith(PYTHONFMU_SUFFIX)
+                   for n in z.namelist())
+
+
+def compile_shim(model_identifier, dest, gcc="gcc"):
+    """Compile ``fmi2_error_shim.c`` for ``model_identifier`` into ``dest``; check its exports."""
+    import ctypes
+
+    cmd = [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
+           "-fvisibility=hidden", f'-DPYTHONFMU_LIBRARY="{model_identifier}{PYTHONFMU_SUFFIX}"',
+           "-o", str(dest), str(shim_source()), "-ldl", "-lpthread"]
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        raise FmuBuildError(f"cannot compile {shim_source().name}: {run.stderr.strip()}")
+    lib = ctypes.CDLL(str(dest))  # loads no Python: pythonfmu's library is opened on first use
+    missing = [f for f in FMI2_CS_FUNCTIONS if not hasattr(lib, f)]
+    if missing:
+        raise FmuBuildError(f"{shim_source().name} does not export {', '.join(missing)}")
+    return Path(dest)
+
+
+def _shim_entries(fmu, model_identifier, workdir):
+    """Zip entries that put the shim in front of pythonfmu's Linux library (none without gcc)."""
+    gcc = shim_compiler()
+    why = ("no gcc for Linux x86-64 here" if gcc is None
+           else None if shim_source().is_file() else f"{shim_source()} is missing")
+    if why:
+        warnings.warn(f"{fmu.name}: {why}, so binaries/{SHIM_PLATFORM} keeps pythonfmu's library alone: "
+                      "a failed step returns fmi2Discard (a failed initialisation fmi2OK) with the "
+                      "error logged, not fmi2Error", FmuBuildWarning, stacklevel=3)
+        return {}
+    folder = f"binaries/{SHIM_PLATFORM}/"
+    with zipfile.ZipFile(fmu) as z:
+        original = z.read(f"{folder}{model_identifier}.so")
+    shim = compile_shim(model_identifier, workdir / f"{model_identifier}_shim.so", gcc)
+    return {f"{folder}{model_identifier}.so": shim.read_bytes(),
+            f"{folder}{model_identifier}{PYTHONFMU_SUFFIX}": original}
 
 
 def validate(fmu):
@@ -216,7 +307,9 @@ def build_fmu(name, out_dir=DEFAULT_OUT, model_root=None):
         new_xml = complete_model_description(
             xml_text, slave_cls.units, getattr(slave_cls, "initial_dependencies", {}),
             f"{package_version()}+{digest}")
-        _rewrite_model_description(Path(built), new_xml)
+        identifier = ET.fromstring(xml_text).find("CoSimulation").get("modelIdentifier")
+        entries = _shim_entries(Path(built), identifier, workdir)
+        _rewrite_fmu(Path(built), {"modelDescription.xml": new_xml, **entries})
         target = out_dir / f"{name}.fmu"
         shutil.move(str(built), target)
     problems = validate(target)

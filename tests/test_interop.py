@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mamr_cosim.fmu_build import model_hash, package_version
+from mamr_cosim.fmu_build import has_error_shim, model_hash, package_version
 from mamr_cosim.model import Plant
 from mamr_cosim.runner import SystemDescription, run_scenario
 from mamr_cosim.scenarios import get_scenario
@@ -180,8 +180,10 @@ def test_c_host_steps_the_plant_through_the_fmi2_c_api(fmus, tmp_path):
         expected.append((plant.x, plant.y, plant.theta))
     assert np.array_equal(got[:, 1:], np.array(expected))  # bit for bit: same code, printed with %.17g
     assert any(line.startswith("state ") and line.endswith("repeat identical") for line in lines)
-    # NaN input: the FMU logs an error and refuses the step; the host carries on and frees it
-    assert "nan doStep discard then discard, errors logged 2" in lines
+    # NaN input: the FMU logs an error and refuses the step with fmi2Error (the shim; pythonfmu
+    # alone returns fmi2Discard and, with loggingOn false, logs nothing); the host carries on and frees it
+    assert has_error_shim(fmus["plant"])  # gcc is here, so the build compiled the shim
+    assert "nan doStep error then error, errors logged 2" in lines
     assert any("F_d must be finite (got nan)" in line for line in lines if line.startswith("log plant error"))
     assert lines[-1] == "terminate ok, freed"
 

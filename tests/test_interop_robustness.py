@@ -2,12 +2,31 @@
 
 import math
 import shutil
+import sys
 
 import numpy as np
 import pytest
 
 from mamr_cosim.fmi import FmiError, FmuUnit
-from mamr_cosim.fmu_build import build_fmu, model_dir, model_hash
+from mamr_cosim.fmu_build import build_fmu, has_error_shim, model_dir, model_hash, shim_compiler
+
+
+def _failed(fmu):
+    """Status of a failed call: fmi2Error through the shim (Linux with gcc), else pythonfmu's."""
+    return "error" if has_error_shim(fmu) else "discard"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or shim_compiler() is None,
+                    reason="the shim is compiled with gcc on Linux x86-64")
+def test_linux_binaries_are_the_fmi2_error_shim(fmus):
+    import zipfile
+
+    for name, path in (("MamrPlant", fmus["plant"]), ("SmcController", fmus["controller"])):
+        assert has_error_shim(path)
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+        assert {f"binaries/linux64/{name}.so", f"binaries/linux64/{name}_pythonfmu.so",
+                f"binaries/win64/{name}.dll"} <= names
 
 
 def _plant(fmus, params=None):
@@ -24,12 +43,14 @@ def test_non_finite_drive_force_is_refused_with_a_logged_error(fmus, bad):
         u.set_inputs([4.0, False, False])
         u.do_step(0.0, 0.01)
         u.set_inputs([bad, False, False])
-        with pytest.raises(FmiError, match=r"fmi2DoStep\(t=0.01\) returned discard: .*F_d must be finite"):
+        failed = _failed(fmus["plant"])
+        with pytest.raises(FmiError, match=rf"fmi2DoStep\(t=0.01\) returned {failed}: t=0.01: F_d must be "
+                                           rf"finite \(got {bad!r}\)$"):
             u.do_step(0.01, 0.01)
         assert ("error", f"t=0.01: F_d must be finite (got {bad!r})") in u.messages
         # no further step after an error, and the instance still answers
         u.set_inputs([4.0, False, False])
-        with pytest.raises(FmiError, match="not stepping after an earlier error"):
+        with pytest.raises(FmiError, match=f"returned {failed}: .*not stepping after an earlier error"):
             u.do_step(0.02, 0.01)
         assert u.get_outputs()[0] > 0.0
         assert not any(status == "fatal" for status, _ in u.messages)
@@ -43,7 +64,8 @@ def test_non_finite_pose_into_the_controller(fmus):
     u.bind(["x", "y", "theta"], ["F_d"])
     try:
         u.set_inputs([0.0, math.nan, 0.0])
-        with pytest.raises(FmiError, match="y must be finite"):
+        with pytest.raises(FmiError, match=rf"fmi2DoStep\(t=0\) returned {_failed(fmus['controller'])}: "
+                                           r".*y must be finite"):
             u.do_step(0.0, 0.01)
         assert not any(status == "fatal" for status, _ in u.messages)
     finally:
@@ -57,25 +79,32 @@ def test_non_finite_pose_into_the_controller(fmus):
 ])
 def test_invalid_plant_parameters_are_an_error_not_a_crash(fmus, params, text):
     u = FmuUnit(fmus["plant"], "plant")
-    with pytest.raises(FmiError, match=f"fmi2ExitInitializationMode logged an error: invalid parameters: "
-                                       f".*{text}"):
+    # through the shim, fmi2ExitInitializationMode returns fmi2Error; pythonfmu alone returns
+    # fmi2OK and FmuUnit finds the logged error
+    said = "returned error" if has_error_shim(fmus["plant"]) else "logged an error"
+    with pytest.raises(FmiError, match=f"fmi2ExitInitializationMode {said}: invalid parameters: .*{text}"):
         u.start(0.0, params)
+    assert not any(status == "fatal" for status, _ in u.messages)
     u.stop()
 
 
 def test_invalid_controller_waypoints(fmus):
     u = FmuUnit(fmus["controller"], "controller")
-    with pytest.raises(FmiError, match="waypoint 1 '2,0' must be x,y,deg"):
+    said = "returned error" if has_error_shim(fmus["controller"]) else "logged an error"
+    with pytest.raises(FmiError, match=f"fmi2ExitInitializationMode {said}: "
+                                       f".*waypoint 1 '2,0' must be x,y,deg"):
         u.start(0.0, {"waypoints": "2,0"})
     u.stop()
 
 
 def test_what_fmpy_simulate_fmu_sees(fmus):
-    """fmpy's simulate_fmu gets fmi2Discard from doStep (pythonfmu cannot return fmi2Error from
-    Python), asks fmi2GetBooleanStatus(fmi2Terminated) and ends the run at the last good time;
-    the error reaches its logger only with debug logging on (pythonfmu drops every message when
-    the host instantiates with loggingOn=false)."""
+    """Through the shim, fmpy's simulate_fmu gets fmi2Error from doStep at the first non-finite
+    input and raises; the error reaches its logger with debug logging on or off (the shim keeps
+    pythonfmu's logging on and always forwards errors).  pythonfmu alone returns fmi2Discard:
+    simulate_fmu then ends the run at the last good time, and pythonfmu drops every message
+    when the host instantiates with loggingOn=false."""
     from fmpy import simulate_fmu
+    from fmpy.fmi1 import FMICallException
 
     messages = []
 
@@ -84,15 +113,20 @@ def test_what_fmpy_simulate_fmu_sees(fmus):
 
     inp = np.array([(0.0, 4.0), (0.02, 4.0), (0.02, math.nan), (1.0, math.nan)],
                    dtype=[("time", float), ("F_d", float)])
-    result = simulate_fmu(str(fmus["plant"]), input=inp, stop_time=0.1, step_size=0.01, logger=logger,
-                          debug_logging=True, output=["x", "u"], validate=False)
-    assert result["time"][-1] == pytest.approx(0.02)  # stopped at the first non-finite input
-    assert result["u"][-1] > 0.0 and np.all(np.isfinite(result["u"]))
-    assert (3, "t=0.02: F_d must be finite (got nan)") in messages  # logged with status fmi2Error
-    messages.clear()
-    simulate_fmu(str(fmus["plant"]), input=inp, stop_time=0.1, step_size=0.01, logger=logger,
-                 debug_logging=False, validate=False)
-    assert messages == []
+    error = (3, "t=0.02: F_d must be finite (got nan)")  # logged with status fmi2Error
+    for debug_logging in (True, False):
+        messages.clear()
+        kwargs = dict(input=inp, stop_time=0.1, step_size=0.01, logger=logger, debug_logging=debug_logging,
+                      output=["x", "u"], validate=False)
+        if has_error_shim(fmus["plant"]):
+            with pytest.raises(FMICallException, match=r"fmi2DoStep failed with status 3 \(error\)"):
+                simulate_fmu(str(fmus["plant"]), **kwargs)
+            assert messages == [error]
+        else:
+            result = simulate_fmu(str(fmus["plant"]), **kwargs)
+            assert result["time"][-1] == pytest.approx(0.02)  # stopped at the first non-finite input
+            assert result["u"][-1] > 0.0 and np.all(np.isfinite(result["u"]))
+            assert messages == ([error] if debug_logging else [])
 
 
 # ---------------------------------------------------------------- two model versions

@@ -7,8 +7,9 @@
  * "step t x y theta" per step (%.17g).  Then it saves the FMU state, steps on, restores
  * it (also through serialise/deserialise) and steps again, and prints whether the
  * repeated steps are bit-identical.  Last it sends F_d = NaN and prints the doStep
- * status, then terminates and frees the instance.  Exit status 0 when all calls
- * behaved, 1 otherwise.
+ * status (fmi2Error through the FMU's shim), then terminates and frees the instance.
+ * It instantiates with loggingOn = false: errors reach the logger all the same.
+ * Exit status 0 when all calls behaved, 1 otherwise.
  */
 #include <dlfcn.h>
 #include <math.h>
@@ -39,12 +40,18 @@ typedef struct {
 static const char *STATUS[] = {"ok", "warning", "discard", "error", "fatal", "pending"};
 static int n_errors_logged = 0;
 
+/* the message is a printf format, as in every FMI 2.0 logger */
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
+    char text[4096];
+    va_list args;
     (void)env;
     (void)category;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message, args);
+    va_end(args);
     if (status >= fmi2Error) n_errors_logged++;
-    printf("log %s %s: %s\n", name, STATUS[status], message);
+    printf("log %s %s: %s\n", name, STATUS[status], text);
 }
 
 static void *lib;
@@ -125,7 +132,7 @@ int main(int argc, char **argv) {
     doStep = (DoStep)sym("fmi2DoStep");
 
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = instantiate("plant", fmi2CoSimulation, argv[3], resources, &cb, 0, 1);  /* loggingOn: pythonfmu drops even errors without it */
+    fmi2Component c = instantiate("plant", fmi2CoSimulation, argv[3], resources, &cb, 0, 0);
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 1;
