@@ -5,8 +5,7 @@ from dataclasses import fields
 from mamr_cosim._fmu_src.slave_base import RobustSlave
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
 
-from mamr_cosim.model import PHASE_DESCRIPTION, ControllerParams, parse_waypoints
-from mamr_cosim.model import SmcController as SmcModel
+from mamr_cosim.model import DEFAULT_TARGET, PHASE_DESCRIPTION, ControllerParams, controller_from_settings
 
 _GAIN_UNITS = {
     "lambda1": "1/s", "lambda2": "1/s", "Kp": "N/rad", "Kd": "N.s/rad", "K1": "N/m",
@@ -42,7 +41,7 @@ class SmcController(RobustSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.x_f, self.y_f, self.theta_f = 2.0, 0.0, 0.0
+        self.x_f, self.y_f, self.theta_f = DEFAULT_TARGET
         self.waypoints = ""
         for name, text in (("x_f", "target x"), ("y_f", "target y"), ("theta_f", "target heading")):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
@@ -89,12 +88,8 @@ class SmcController(RobustSlave):
                                        description="true once the last waypoint is reached"))
 
     def _make_model(self):
-        params = ControllerParams(**{f.name: float(getattr(self, f.name)) for f in fields(ControllerParams)})
-        if self.waypoints.strip():
-            points = parse_waypoints(self.waypoints)
-        else:
-            points = [(float(self.x_f), float(self.y_f), float(self.theta_f), 0)]
-        return SmcModel(params, points)
+        return controller_from_settings({f.name: getattr(self, f.name) for f in fields(ControllerParams)},
+                                        self.waypoints, (self.x_f, self.y_f, self.theta_f))
 
     def _step(self, current_time, step_size):
         self._model.update(current_time, self.x, self.y, self.theta, step_size)

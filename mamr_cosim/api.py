@@ -12,11 +12,11 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .fmu_build import DEFAULT_OUT as DEFAULT_FMU_DIR
 from .runner import SystemDescription, run_scenario
 from .scenarios import SCENARIOS, Scenario, ScenarioRun, get_scenario
 from .units import ConfigError
 
-DEFAULT_FMU_DIR = Path("build") / "fmus"
 _SLOT_FILES = {"plant": "MamrPlant", "controller": "SmcController"}
 
 

@@ -26,7 +26,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from .units import ConfigError, CosimError, Unit, Variable
+from .units import ConfigError, CosimError, Unit, Variable, _check_names
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}
@@ -272,12 +272,8 @@ class FmuUnit(Unit):
         ConfigError
             When a name is not an input (or output) of the FMU.
         """
-        for names, causality in ((inputs, ("input",)), (outputs, ("output",))):
-            for n in names:
-                v = self._vars.get(n)
-                if v is None or v.causality not in causality:
-                    raise ConfigError(f"unit '{self.name}' ({self.path.name}) has no "
-                                      f"{causality[0]} named '{n}'")
+        _check_names(self, inputs, "input", f" ({self.path.name})")
+        _check_names(self, outputs, "output", f" ({self.path.name})")
         super().bind(inputs, outputs)
         self._in_groups = self._groups(inputs, "Set")
         self._out_groups = self._groups(outputs, "Get")

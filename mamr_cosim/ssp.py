@@ -20,7 +20,7 @@ import zipfile
 from pathlib import Path
 
 from .fmi import read_variables
-from .model import parse_waypoints
+from .model import DEFAULT_TARGET, parse_waypoints
 from .runner import SystemDescription, run_parameters
 from .scenarios import ScenarioRun
 from .units import ConfigError
@@ -192,7 +192,8 @@ def _read_ssp(path, extract_dir):
     start = (plant.get("x0", 0.0), plant.get("y0", 0.0), math.degrees(plant.get("theta0", 0.0)))
     text = controller.get("waypoints", "")
     points = parse_waypoints(text) if text.strip() else [
-        (controller.get("x_f", 2.0), controller.get("y_f", 0.0), controller.get("theta_f", 0.0), 0)]
+        tuple(controller.get(k, d) for k, d in zip(("x_f", "y_f", "theta_f"), DEFAULT_TARGET, strict=True))
+        + (0,)]
     run = ScenarioRun(root.get("name") or path.stem, start,
                       tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
     description = SystemDescription(

@@ -12,7 +12,7 @@ FMI; the serial hardware adapter is a third.  The master only calls:
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
 
-from .model import ControllerParams, Plant, PlantParams, SmcController, parse_waypoints
+from .model import DEFAULT_TARGET, ControllerParams, Plant, PlantParams, controller_from_settings
 
 
 class CosimError(RuntimeError):
@@ -138,11 +138,12 @@ class Unit(ABC):
         return {"kind": type(self).__name__}
 
 
-def _check_names(unit, names, causality):
+def _check_names(unit, names, causality, where=""):
+    """ConfigError naming the first of ``names`` that is not a ``causality`` variable of ``unit``."""
     known = unit.variables()
     for n in names:
         if n not in known or known[n].causality != causality:
-            raise ConfigError(f"unit '{unit.name}' has no {causality} named '{n}'")
+            raise ConfigError(f"unit '{unit.name}'{where} has no {causality} named '{n}'")
 
 
 class _ModelUnit(Unit):
@@ -361,10 +362,9 @@ class ModelControllerUnit(_ModelUnit):
             For a name that is not a parameter of the controller.
         """
         p = self._apply(parameters, self._PARAMS)
-        text = str(p.pop("waypoints", "") or "")
-        target = (float(p.pop("x_f", 2.0)), float(p.pop("y_f", 0.0)), float(p.pop("theta_f", 0.0)), 0)
-        points = parse_waypoints(text) if text.strip() else [target]
-        self.ctrl = SmcController(ControllerParams(**{k: float(v) for k, v in p.items()}), points)
+        text = p.pop("waypoints", "")
+        target = tuple(p.pop(k, d) for k, d in zip(("x_f", "y_f", "theta_f"), DEFAULT_TARGET, strict=True))
+        self.ctrl = controller_from_settings(p, text, target)
 
     def bind(self, inputs, outputs):
         """Fix the inputs and outputs the master exchanges, in order.

@@ -3,11 +3,21 @@
 This package is bundled into the FMUs; it must import in a bare interpreter.
 """
 
-from .controller import PHASE_DESCRIPTION, Phase, SmcController, format_waypoints, parse_waypoints, wrap_angle
+from .controller import (
+    DEFAULT_TARGET,
+    PHASE_DESCRIPTION,
+    Phase,
+    SmcController,
+    controller_from_settings,
+    format_waypoints,
+    parse_waypoints,
+    wrap_angle,
+)
 from .params import ControllerParams, ParameterError, PlantParams
 from .plant import Plant, motor_force
 
 __all__ = [
+    "DEFAULT_TARGET", "controller_from_settings",
     "ControllerParams", "ParameterError", "PHASE_DESCRIPTION", "Phase", "Plant",
     "PlantParams", "SmcController", "format_waypoints", "motor_force",
     "parse_waypoints", "wrap_angle",

@@ -57,6 +57,10 @@ _DIRECTIONS = {"": 0, "auto": 0, "f": 1, "fwd": 1, "forward": 1, "+1": 1, "1": 1
                "b": -1, "back": -1, "backward": -1, "-1": -1}
 
 
+#: x_f, y_f, theta_f when no waypoints are given: the target of the paper's first experiment
+DEFAULT_TARGET = (2.0, 0.0, 0.0)
+
+
 def parse_waypoints(text):
     """Parse ``"x,y,deg[,dir];..."`` (metres, degrees) into waypoints.
 
@@ -99,7 +103,7 @@ class SmcController:
         Targets in order (metres, radians); see :func:`parse_waypoints`.
     """
 
-    def __init__(self, params=None, waypoints=((2.0, 0.0, 0.0, 0),)):
+    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),)):
         self.params = params if params is not None else ControllerParams()
         if not waypoints:
             raise ValueError("the controller needs at least one waypoint")
@@ -358,6 +362,23 @@ class SmcController:
             self._begin_leg(x, y, th)
             return False
         return True
+
+
+def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET):
+    """The controller as the FMU parameters describe it (shared by the FMU and the in-process unit).
+
+    Parameters
+    ----------
+    gains : dict
+        Fields of :class:`ControllerParams` by name.
+    waypoints : str
+        A waypoint string (:func:`parse_waypoints`); when not blank it replaces ``target``.
+    target : tuple
+        ``(x_f, y_f, theta_f)`` in metres and radians.
+    """
+    text = str(waypoints or "")
+    points = parse_waypoints(text) if text.strip() else [tuple(float(v) for v in target) + (0,)]
+    return SmcController(ControllerParams(**{k: float(v) for k, v in gains.items()}), points)
 
 
 _HANDLERS = {
