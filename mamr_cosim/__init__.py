@@ -33,7 +33,7 @@ _EXPORTS = {
     # regression check
     "verify_scenarios": "verify", "VerifyReport": "verify", "VerifyCase": "verify",
     # errors
-    "ConfigError": "units", "CosimError": "units",
+    "ConfigError": "errors", "CosimError": "errors",
 }
 
 __all__ = sorted(_EXPORTS)

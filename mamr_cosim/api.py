@@ -12,10 +12,10 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .errors import ConfigError
 from .fmu_build import DEFAULT_OUT as DEFAULT_FMU_DIR
 from .runner import SystemDescription, run_scenario
 from .scenarios import SCENARIOS, Scenario, ScenarioRun, get_scenario
-from .units import ConfigError
 
 _SLOT_FILES = {"plant": "MamrPlant", "controller": "SmcController"}
 

@@ -19,8 +19,8 @@ Restoring the same point and running the same inputs gives bit-identical rows.
 import math
 from dataclasses import dataclass
 
+from .errors import ConfigError
 from .master import RunResult
-from .units import ConfigError
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ import os
 import sys
 from pathlib import Path
 
-from .units import ConfigError, CosimError
+from .errors import ConfigError, CosimError
 
 EXIT_USAGE = 2
 

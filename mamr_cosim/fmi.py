@@ -26,7 +26,8 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from .units import ConfigError, CosimError, Unit, Variable, _check_names
+from .errors import ConfigError, CosimError
+from .units import Unit, Variable, _check_names
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}

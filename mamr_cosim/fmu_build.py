@@ -25,7 +25,7 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
-from .units import CosimError
+from .errors import CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
 SLAVE_BASE = "mamr_cosim._fmu_src.slave_base"

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .units import ConfigError
+from .errors import ConfigError
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 

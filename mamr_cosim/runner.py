@@ -6,9 +6,10 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from .errors import ConfigError
 from .master import Master
 from .model import Phase, wrap_angle
-from .units import ConfigError, ModelControllerUnit, ModelPlantUnit
+from .units import ModelControllerUnit, ModelPlantUnit
 
 CONNECTIONS = (
     "plant.x -> controller.x",

@@ -3,7 +3,7 @@
 import math
 from dataclasses import dataclass
 
-from .units import ConfigError
+from .errors import ConfigError
 
 
 @dataclass(frozen=True)

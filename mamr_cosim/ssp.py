@@ -19,11 +19,11 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from .errors import ConfigError
 from .fmi import read_variables
 from .model import DEFAULT_TARGET, parse_waypoints
 from .runner import SystemDescription, run_parameters
 from .scenarios import ScenarioRun
-from .units import ConfigError
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",

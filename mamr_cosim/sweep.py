@@ -37,8 +37,9 @@ import uuid
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+from .errors import ConfigError, CosimError
 from .model import ControllerParams, PlantParams
-from .units import ConfigError, CosimError, Unit
+from .units import Unit
 
 RESULTS = "results.csv"
 MANIFEST = "sweep.json"

@@ -12,15 +12,8 @@ FMI; the serial hardware adapter is a third.  The master only calls:
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
 
+from .errors import ConfigError
 from .model import DEFAULT_TARGET, ControllerParams, Plant, PlantParams, controller_from_settings
-
-
-class CosimError(RuntimeError):
-    """A co-simulation could not be set up or a unit failed while it ran."""
-
-
-class ConfigError(ValueError):
-    """A system description, a scenario or a command-line value is not usable."""
 
 
 @dataclass(frozen=True)

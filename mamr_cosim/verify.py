@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .api import DEFAULT_FMU_DIR, default_system, read_trajectory, simulate, with_changes, write_csv
+from .errors import ConfigError, CosimError
 from .scenarios import SCENARIOS
-from .units import ConfigError, CosimError
 
 REFERENCE_DIR = Path("tests") / "reference"
 MANIFEST = "manifest.json"

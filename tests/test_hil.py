@@ -21,6 +21,7 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
+from mamr_cosim.errors import ConfigError, CosimError
 from mamr_cosim.hil import PoseSource, SerialPlantUnit
 from mamr_cosim.hil import protocol as P
 from mamr_cosim.hil.link import Link
@@ -28,7 +29,6 @@ from mamr_cosim.hil.replay import read_log
 from mamr_cosim.hil.virtual import VirtualRobot
 from mamr_cosim.runner import SystemDescription, run_scenario
 from mamr_cosim.scenarios import SCENARIOS
-from mamr_cosim.units import ConfigError, CosimError
 
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
 TOLERANT = {"watchdog_periods": 20, "link_timeout": 0.4}

@@ -4,10 +4,11 @@ import csv
 
 import pytest
 
+from mamr_cosim.errors import ConfigError, CosimError
 from mamr_cosim.master import Master
 from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters, run_scenario
 from mamr_cosim.scenarios import SCENARIOS
-from mamr_cosim.units import ConfigError, CosimError, ModelControllerUnit, ModelPlantUnit
+from mamr_cosim.units import ModelControllerUnit, ModelPlantUnit
 
 RUN = SCENARIOS["exp1"].runs[0]
 

@@ -9,10 +9,10 @@ import zipfile
 import numpy as np
 import pytest
 
+from mamr_cosim.errors import ConfigError
 from mamr_cosim.runner import SystemDescription, run_scenario
 from mamr_cosim.scenarios import get_scenario
 from mamr_cosim.ssp import read_ssp, write_ssp
-from mamr_cosim.units import ConfigError
 
 EXP5 = get_scenario("exp5").runs[0]
 

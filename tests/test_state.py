@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from mamr_cosim.branch import BranchingRun
+from mamr_cosim.errors import ConfigError
 from mamr_cosim.fmi import FmiError, FmuUnit, read_variables
 from mamr_cosim.master import Master
 from mamr_cosim.runner import CONNECTIONS, ORDER, run_parameters
 from mamr_cosim.scenarios import get_scenario
-from mamr_cosim.units import ConfigError
 
 EXP1 = get_scenario("exp1").runs[0]
 

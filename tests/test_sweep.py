@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 
 from mamr_cosim import sweep as sw
+from mamr_cosim.errors import ConfigError
 from mamr_cosim.fmi import FmuUnit
 from mamr_cosim.master import Master
 from mamr_cosim.runner import CONNECTIONS, ORDER, STOP_WHEN, SystemDescription, run_parameters, run_scenario
 from mamr_cosim.scenarios import SCENARIOS, ScenarioRun
-from mamr_cosim.units import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "sweep_small.toml"

@@ -14,8 +14,9 @@ from abc import ABC, abstractmethod
 from dataclasses import fields
 from pathlib import Path
 
+from ..errors import ConfigError, CosimError
 from ..model import PlantParams
-from ..units import ConfigError, CosimError, Unit, Variable, _check_names, _input_slots
+from ..units import Unit, Variable, _check_names, _input_slots
 from . import protocol as P
 from .link import FrameLog, Link
 

@@ -4,7 +4,7 @@ import json
 import sys
 import time
 
-from ..units import ConfigError
+from ..errors import ConfigError
 
 
 def add_virtual_robot_parser(sub):

@@ -3,7 +3,7 @@
 import threading
 import time
 
-from ..units import ConfigError, CosimError
+from ..errors import ConfigError, CosimError
 from . import protocol as P
 
 #: pyserial read timeout of the reader thread [s]; bounds how long close() waits

@@ -9,7 +9,8 @@ so a log that does not hold what the run saw is refused.
 
 import math
 
-from ..units import ConfigError, CosimError, Unit
+from ..errors import ConfigError, CosimError
+from ..units import Unit
 from . import protocol as P
 from .adapter import _OUTPUTS, SerialPlantUnit
 

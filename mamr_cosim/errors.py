@@ -1,0 +1,16 @@
+"""The exceptions a user of mamr-cosim can meet, in one place.
+
+- :class:`ConfigError` (a ``ValueError``): a system description, a scenario, a parameter
+  file or a command-line value is not usable.  The command line prints it as one line
+  and exits with status 2.
+- :class:`CosimError` (a ``RuntimeError``): a co-simulation could not be set up, or a unit
+  failed while it ran (an FMU call, a serial link, a pose stream).
+"""
+
+
+class CosimError(RuntimeError):
+    """A co-simulation could not be set up or a unit failed while it ran."""
+
+
+class ConfigError(ValueError):
+    """A system description, a scenario or a command-line value is not usable."""
