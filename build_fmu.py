@@ -3,7 +3,7 @@
 import argparse
 import sys
 
-from mamr_cosim.fmu_build import DEFAULT_OUT, FmuBuildError, build_all
+from mamr_cosim.fmu.build import DEFAULT_OUT, FmuBuildError, build_all
 
 
 def main(argv=None):

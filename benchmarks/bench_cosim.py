@@ -16,10 +16,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from mamr_cosim.fmu_build import build_all
+from mamr_cosim.fmu.build import build_all
 from mamr_cosim.model import Plant, PlantParams
-from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import SCENARIOS
+from mamr_cosim.system import SystemDescription
 
 
 def substep_cost(n=20000):

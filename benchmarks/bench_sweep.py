@@ -60,7 +60,7 @@ def trial(n_workers, sweep, fmu_dir, out):
 
 
 def main(argv=None):
-    from mamr_cosim.fmu_build import ensure_fmus
+    from mamr_cosim.fmu.build import ensure_fmus
     from mamr_cosim.sweep import parse_sweep
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -1,33 +1,11 @@
 """MamrPlant: FMI 2.0 co-simulation wrapper of mamr_cosim.model.Plant."""
 
-from mamr_cosim._fmu_src.slave_base import RobustSlave
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Real
-
+from fmu_src.slave_base import RobustSlave, register
 from mamr_cosim.model import Plant, PlantParams
+from mamr_cosim.model.interface import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, read_plant
 
-_PARAMETERS = {
-    "m": ("kg", "total mass"),
-    "I": ("kg.m2", "yaw inertia about the centre of mass"),
-    "alpha": ("m", "body x of the braked-wheel axle (negative: behind the CoM)"),
-    "b": ("m", "half track; Brake 1 (left) at y_r=+b, Brake 2 (right) at y_r=-b"),
-    "mu_k": ("", "kinetic friction coefficient of a braked wheel"),
-    "mu_s": ("", "static friction coefficient of a braked wheel (>= mu_k)"),
-    "g": ("m/s2", "gravity"),
-    "F_max": ("N", "drive force saturation"),
-    "F_deadzone": ("N", "drive commands of smaller magnitude give no force"),
-    "substep": ("s", "largest integration substep"),
-}
-# may change between steps (floor and drive conditions), e.g. in a branched run
-_TUNABLE = ("mu_k", "mu_s", "F_max", "F_deadzone")
-_OUTPUTS = {
-    "x": ("m", "x of the centre of mass, global frame"),
-    "y": ("m", "y of the centre of mass, global frame"),
-    "theta": ("rad", "heading from the global x axis, counter-clockwise"),
-    "u": ("m/s", "forward speed of the centre of mass along x_r"),
-    "omega": ("rad/s", "yaw rate"),
-    "wheel_speed_1": ("m/s", "speed of the left (Brake 1) wheel contact along x_r"),
-    "wheel_speed_2": ("m/s", "speed of the right (Brake 2) wheel contact along x_r"),
-}
+_POSE = ("x0", "y0", "theta0")
+_PHYSICAL = tuple(v.name for v in PLANT_PARAMETERS if v.name not in _POSE)
 
 
 class MamrPlant(RobustSlave):
@@ -36,50 +14,30 @@ class MamrPlant(RobustSlave):
     author = "mamr-cosim"
     description = ("MAMR plant: omni drive wheel and two ON/OFF-braked wheels, Coulomb "
                    "friction by velocity-level time stepping")
-    units = {**{k: u for k, (u, _) in _PARAMETERS.items()},
-             **{k: u for k, (u, _) in _OUTPUTS.items()},
-             "F_d": "N", "x0": "m", "y0": "m", "theta0": "rad"}
+    units = {v.name: v.unit for v in (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS) if v.unit}
     initial_dependencies = {"x": ("x0",), "y": ("y0",), "theta": ("theta0",)}
-    finite_reals = (*_PARAMETERS, "x0", "y0", "theta0", "F_d")
+    finite_reals = (*(v.name for v in PLANT_PARAMETERS), "F_d")
     finite_inputs = ("F_d",)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = PlantParams()
-        for name, (_, text) in _PARAMETERS.items():
+        for name in _PHYSICAL:
             setattr(self, name, getattr(defaults, name))
-            tunable = name in _TUNABLE
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.parameter, description=text,
-                variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
-                setter=self._tunable_setter(name) if tunable else None))
-        self.x0, self.y0, self.theta0 = 0.0, 0.0, 0.0
-        for name, text in (("x0", "initial x"), ("y0", "initial y"), ("theta0", "initial heading")):
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
-        self.F_d = 0.0
-        self.brake_1 = False
-        self.brake_2 = False
-        self.register_variable(Real("F_d", causality=Fmi2Causality.input,
-                                    description="drive force command along x_r"))
-        self.register_variable(Boolean("brake_1", causality=Fmi2Causality.input,
-                                       variability=Fmi2Variability.discrete,
-                                       description="Brake 1 (left wheel) on"))
-        self.register_variable(Boolean("brake_2", causality=Fmi2Causality.input,
-                                       variability=Fmi2Variability.discrete,
-                                       description="Brake 2 (right wheel) on"))
-        for name, (_, text) in _OUTPUTS.items():
+        for name in _POSE:
             setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.output, description=text))
+        self.F_d, self.brake_1, self.brake_2 = 0.0, False, False
+        for v in PLANT_OUTPUTS:
+            setattr(self, v.name, 0.0)
+        register(self, (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS))
 
     def _make_model(self):
-        params = PlantParams(**{name: float(getattr(self, name)) for name in _PARAMETERS})
-        return Plant(params, float(self.x0), float(self.y0), float(self.theta0))
+        params = PlantParams(**{name: float(getattr(self, name)) for name in _PHYSICAL})
+        return Plant(params, *(float(getattr(self, name)) for name in _POSE))
 
     def _step(self, current_time, step_size):
         self._model.step(self.F_d, bool(self.brake_1), bool(self.brake_2), step_size)
 
     def _publish(self):
-        p = self._model
-        self.x, self.y, self.theta, self.u, self.omega = p.x, p.y, p.theta, p.u, p.omega
-        self.wheel_speed_1, self.wheel_speed_2 = p.wheel_speeds
+        for v, value in zip(PLANT_OUTPUTS, read_plant(self._model), strict=True):
+            setattr(self, v.name, value)

@@ -15,8 +15,28 @@ The FMU state is every registered variable plus the model object's own state
 
 import math
 
-from pythonfmu import Fmi2Slave
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+
+
+def register(slave, table):
+    """Register every variable of ``table`` (``mamr_cosim.model.interface`` entries) on ``slave``.
+
+    Parameters are tunable or fixed as the table says; inputs and outputs that are not
+    Reals are discrete.
+    """
+    for v in table:
+        kind = _TYPES[v.type]
+        options = {"causality": getattr(Fmi2Causality, v.causality), "description": v.description}
+        if v.causality == "parameter":
+            options["variability"] = Fmi2Variability.tunable if v.tunable else Fmi2Variability.fixed
+            if v.tunable:
+                options["setter"] = slave._tunable_setter(v.name)
+        elif v.type != "Real":
+            options["variability"] = Fmi2Variability.discrete
+        slave.register_variable(kind(v.name, **options))
 
 
 class RobustSlave(Fmi2Slave):

@@ -20,14 +20,15 @@ _EXPORTS = {
     # FMUs
     "DEFAULT_FMU_DIR": "api", "fmu_paths": "api", "build_fmus": "api", "ensure_fmus": "api",
     # systems and units
-    "SystemDescription": "runner", "CONNECTIONS": "runner", "default_system": "api",
-    "with_changes": "api", "make_unit": "runner",
-    "Unit": "units", "Variable": "units", "ModelPlantUnit": "units", "ModelControllerUnit": "units",
-    "FmuUnit": "fmi",
+    "SystemDescription": "system", "CONNECTIONS": "system", "default_system": "api",
+    "with_changes": "api", "make_unit": "system",
+    "Unit": "cosim.units", "Variable": "cosim.units", "ModelPlantUnit": "cosim.units",
+    "ModelControllerUnit": "cosim.units", "FmuUnit": "cosim.fmi",
     # scenarios and runs
     "SCENARIOS": "scenarios", "manoeuvre": "api", "scenario_runs": "api",
     "simulate": "api", "iter_simulate": "api", "run_scenario": "runner", "Simulation": "api",
-    "Master": "master", "Connection": "master", "RunResult": "master",
+    "Execution": "cosim.execution", "Connection": "cosim.execution", "RunResult": "cosim.execution",
+    "Observer": "cosim.execution", "CsvRecorder": "cosim.execution", "BranchingRun": "cosim.branch",
     # results
     "read_trajectory": "api", "write_csv": "api", "plot": "api",
     # regression check

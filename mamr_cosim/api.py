@@ -7,17 +7,15 @@ their parameters, the communication step and the coupling); a run is a
 :class:`~mamr_cosim.scenarios.ScenarioRun` (start pose and waypoints).
 """
 
-import csv
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError
-from .fmu_build import DEFAULT_OUT as DEFAULT_FMU_DIR
-from .runner import SystemDescription, run_scenario
+from .fmu.build import DEFAULT_OUT as DEFAULT_FMU_DIR
+from .record import CsvWriter
+from .runner import run_scenario
 from .scenarios import SCENARIOS, Scenario, ScenarioRun, get_scenario
-
-_SLOT_FILES = {"plant": "MamrPlant", "controller": "SmcController"}
+from .system import SystemDescription, default_units
 
 
 def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
@@ -33,7 +31,7 @@ def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
     dict
         ``{"plant": Path, "controller": Path}``; the files need not exist.
     """
-    return {slot: Path(fmu_dir) / f"{name}.fmu" for slot, name in _SLOT_FILES.items()}
+    return default_units(fmu_dir)
 
 
 def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
@@ -49,7 +47,7 @@ def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
     dict
         ``{"plant": Path, "controller": Path}`` of the built FMUs.
     """
-    from .fmu_build import build_all
+    from .fmu.build import build_all
 
     build_all(fmu_dir)
     return fmu_paths(fmu_dir)
@@ -68,7 +66,7 @@ def ensure_fmus(fmu_dir=DEFAULT_FMU_DIR):
     dict
         ``{"plant": Path, "controller": Path}`` of FMUs that exist and are up to date.
     """
-    from .fmu_build import ensure_fmus as _ensure
+    from .fmu.build import ensure_fmus as _ensure
 
     _ensure(fmu_dir)
     return fmu_paths(fmu_dir)
@@ -92,11 +90,7 @@ def default_system(fmu_dir=DEFAULT_FMU_DIR, build=True, **fields):
     SystemDescription
     """
     paths = ensure_fmus(fmu_dir) if build else fmu_paths(fmu_dir)
-    fields = {**paths, **fields}
-    unknown = set(fields) - set(SystemDescription.__dataclass_fields__)
-    if unknown:
-        raise ConfigError(f"a system has no field named {', '.join(sorted(unknown))}")
-    return SystemDescription(**fields)
+    return SystemDescription(units=paths).replace(**fields)
 
 
 def with_changes(system, plant_parameters=None, controller_parameters=None, **fields):
@@ -111,21 +105,28 @@ def with_changes(system, plant_parameters=None, controller_parameters=None, **fi
         given here wins), e.g. ``controller_parameters={"Kp": 20.0}``.
     **fields
         Fields to replace, e.g. ``plant=my_unit`` to swap the plant for another
-        FMU path, ``"model"`` or any :class:`~mamr_cosim.units.Unit` object (such
-        as the serial hardware adapter), or ``step=0.02``, ``coupling="jacobi"``.
+        FMU path, ``"model"`` or any :class:`~mamr_cosim.cosim.units.Unit` object (such
+        as the serial hardware adapter), ``units={"sensor": path}`` to add or replace
+        units, ``parameters={"sensor": {...}}`` to add parameters of any unit, or
+        ``step=0.02``, ``coupling="jacobi"``.
 
     Returns
     -------
     SystemDescription
     """
-    unknown = set(fields) - set(SystemDescription.__dataclass_fields__)
-    if unknown:
-        raise ConfigError(f"a system has no field named {', '.join(sorted(unknown))}")
-    if plant_parameters:
-        fields["plant_parameters"] = {**system.plant_parameters, **plant_parameters}
-    if controller_parameters:
-        fields["controller_parameters"] = {**system.controller_parameters, **controller_parameters}
-    return dataclasses.replace(system, **fields)
+    parameters = {n: dict(p) for n, p in system.parameters.items()}
+    for role, values in (("plant", plant_parameters), ("controller", controller_parameters),
+                         *fields.pop("parameters", {}).items()):
+        if values:
+            parameters[role] = {**parameters.get(role, {}), **values}
+    units = dict(system.units)
+    for role in ("plant", "controller"):
+        if role in fields:
+            units[role] = fields.pop(role)
+    for name, spec in fields.pop("units", {}).items():
+        units[name] = spec
+    order = fields.pop("order", system.order if set(units) == set(system.units) else None)
+    return system.replace(units=units, parameters=parameters, order=order, **fields)
 
 
 def manoeuvre(start, *waypoints, name="custom"):
@@ -292,12 +293,9 @@ def write_csv(path, columns, rows, keep=None, every=1):
     if rows and picked[-1] != len(rows) - 1:
         picked.append(len(rows) - 1)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(keep)
+    with CsvWriter(path, keep, flush_rows=len(picked) + 1) as w:
         for k in picked:
-            w.writerow([repr(v) if isinstance(v, float) else v for v in (rows[k][i] for i in idx)])
+            w.write([rows[k][i] for i in idx])
     return path
 
 

@@ -1,7 +1,10 @@
-"""Command line: ``mamr-cosim run | scenarios | plot | verify``.
+"""Command line: ``mamr-cosim run | scenarios | sweep | plot | verify | ...``.
 
-Errors a user can cause end in one line on stderr and exit status 2; set
-``MAMR_COSIM_DEBUG=1`` to see the traceback instead.
+Exit statuses: 0 done (``run``: every run parked; ``verify``: every case passed);
+1 ``run``: a run did not park, ``verify``: a case failed; 2 bad input or a failed run,
+said in one line on stderr (``MAMR_COSIM_DEBUG=1`` shows the traceback instead);
+130 interrupted (Ctrl-C).  Only errors a user can cause become one line: a bug in
+this package still ends in a traceback.
 """
 
 import argparse
@@ -10,9 +13,14 @@ import os
 import sys
 from pathlib import Path
 
+# little at import (errors.py is two classes): a Ctrl-C during start-up must land in main()
 from .errors import ConfigError, CosimError
 
+EXIT_NOT_PARKED = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+#: options whose value is a pose, which may start with a minus sign
+POSE_OPTIONS = ("--start", "--target", "--via")
 
 
 class CliError(Exception):
@@ -32,9 +40,6 @@ def _parse_set(items):
         except ValueError:
             parsed = value
         out.setdefault(unit, {})[name] = parsed
-    for unit in out:
-        if unit not in ("plant", "controller"):
-            raise ConfigError(f"--set names unknown unit '{unit}' (use plant or controller)")
     return out
 
 
@@ -45,45 +50,87 @@ def _slot(value, fmu_dir, name):
     return Path(value) if value.endswith(".fmu") else value  # else 'model', a serial port or URL
 
 
-def cmd_run(args):
-    if args.system:
-        return _run_system(args)
-    from .api import iter_simulate
-    from .fmu_build import ensure_fmus
-    from .runner import SystemDescription
-    from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
+def _stepping(args, system=None):
+    """The stepping options given on the command line over ``system``'s (or the defaults)."""
+    from .system import SystemDescription
 
-    name = args.scenario or DEFAULT_SCENARIO
-    scenario = get_scenario(name)
-    runs = list(scenario.runs)
+    base = system if system is not None else SystemDescription(units={})
+    return {"step": base.step if args.step is None else args.step,
+            "coupling": base.coupling if args.coupling is None else args.coupling,
+            "stop_time": base.stop_time if args.t_stop is None else args.t_stop}
+
+
+def _summary_line(run, summary, run_dir):
+    state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
+             else f"NOT parked within {summary['sim_time']:.1f} s")
+    line = (f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
+            f"heading error {summary['heading_error_deg']:+.2f} deg, "
+            f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
+    if "replay_mismatches" in summary:
+        line += f", {summary['replay_mismatches']} command mismatches with the log"
+    return line + f"; record in {run_dir}"
+
+
+def cmd_run(args):
+    """Run the manoeuvres; exit status 1 when any did not park."""
+    from .api import iter_simulate
+    from .fmu.build import ensure_fmus
+    from .runner import tuning_warnings
+    from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
+    from .system import SystemDescription
+
+    settings = _parse_set(args.set)
+    if args.system:
+        system, runs, name = _ssp_system(args, settings)
+    else:
+        name = args.scenario or DEFAULT_SCENARIO
+        runs = list(get_scenario(name).runs)
+        fmu_dir = Path(args.fmu_dir)
+        plant = _slot(args.plant, fmu_dir, "MamrPlant")
+        controller = _slot(args.controller, fmu_dir, "SmcController")
+        if args.plant is None or args.controller is None:
+            ensure_fmus(fmu_dir)
+        system = SystemDescription(plant=plant, controller=controller, parameters=settings, **_stepping(args))
     if args.start or args.target or args.via:
         runs = [custom_run(runs[0], args.start, args.target, args.via)]
-        name = "custom" if not args.scenario else name
-    settings = _parse_set(args.set)
-    fmu_dir = Path(args.fmu_dir)
-    plant = _slot(args.plant, fmu_dir, "MamrPlant")
-    controller = _slot(args.controller, fmu_dir, "SmcController")
-    if args.plant is None or args.controller is None:
-        ensure_fmus(fmu_dir)
-    plant_params = dict(settings.get("plant", {}))
+        name = "custom" if not args.scenario and not args.system else name
     if args.substep is not None:
-        plant_params["substep"] = args.substep
-    system = SystemDescription(plant=plant, controller=controller, plant_parameters=plant_params,
-                               controller_parameters=settings.get("controller", {}),
-                               step=args.step, coupling=args.coupling, stop_time=args.t_stop)
+        system = system.replace(plant_parameters={**system.plant_parameters, "substep": args.substep})
+    for line in tuning_warnings(system):
+        print(f"mamr-cosim: warning: {line}", file=sys.stderr)
     out_root = Path(args.out) if args.out else Path("runs") / name
+    all_parked = True
     for sim in iter_simulate(runs, system, out_root, progress=not args.json):
-        run, run_dir, summary = sim.run, sim.out_dir, sim.summary
+        all_parked &= bool(sim.summary["parked"])
         if args.json:
-            print(json.dumps(summary), flush=True)
+            print(json.dumps(sim.summary), flush=True)
         else:
-            state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
-                     else f"NOT parked within {summary['sim_time']:.1f} s")
-            print(f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
-                  f"heading error {summary['heading_error_deg']:+.2f} deg, "
-                  f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s; "
-                  f"record in {run_dir}", flush=True)
-    return 0
+            print(_summary_line(sim.run, sim.summary, sim.out_dir), flush=True)
+    return 0 if all_parked else EXIT_NOT_PARKED
+
+
+def _ssp_system(args, settings):
+    """The system and run of an SSP package, with the command line's options on top.
+
+    The package is unpacked into the run folder (``OUT/RUN/fmus``), so the record names
+    FMUs that stay.  Options the SSP run cannot honour are refused.
+    """
+    from .ssp import read_ssp
+
+    for option, value in (("--plant", args.plant), ("--controller", args.controller)):
+        if value is not None:
+            raise ConfigError(f"{option} cannot be combined with --system (the SSP package names its units)")
+    system, run = read_ssp(args.system, None)
+    name = args.scenario or run.name
+    out_root = Path(args.out) if args.out else Path("runs") / name
+    target = out_root / run.name / "fmus"
+    system, run = read_ssp(args.system, target)
+    unknown = set(settings) - set(system.units)
+    if unknown:
+        raise ConfigError(f"--set names unit {', '.join(sorted(unknown))}, which {args.system} does not have "
+                          f"(units: {', '.join(system.units)})")
+    parameters = {n: {**system.parameters.get(n, {}), **settings.get(n, {})} for n in system.units}
+    return system.replace(parameters=parameters, **_stepping(args, system)), [run], name
 
 
 def cmd_scenarios(args):
@@ -103,14 +150,19 @@ def cmd_sweep(args):
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be 1 or more (got {args.workers})")
     sweep = load_sweep(args.sweep_file)
+    if args.units:
+        sweep.units = args.units
     out = Path(args.out)
     try:
         report = run_sweep(sweep, out, fmu_dir=args.fmu_dir, workers=args.workers, scheduler=args.scheduler,
-                           resume=args.resume, plots=not args.no_plots)
+                           resume=args.resume)
     except KeyboardInterrupt:
         print(f"mamr-cosim: interrupted; every finished manoeuvre is in {out / RESULTS}; "
               f"continue with --resume", file=sys.stderr)
         return 130
+    if not args.no_plots and report.complete:
+        from .sweep_plots import plot_sweep
+        plot_sweep(out)
     rows = read_results(report.results)
     parked = sum(1 for r in rows if r["parked"])
     errors = sum(1 for r in rows if r["error"])
@@ -136,55 +188,43 @@ def cmd_verify(args):
     return verify(args, _parse_set(args.set))
 
 
-def _run_system(args):
-    import tempfile
-
-    from .runner import run_scenario
-    from .ssp import read_ssp
-
-    with tempfile.TemporaryDirectory(prefix="mamr_ssp_") as tmp:
-        system, run = read_ssp(args.system, tmp)
-        run_dir = Path(args.out) if args.out else Path("runs") / run.name
-        summary, _ = run_scenario(run, system, run_dir, progress=not args.json)
-    if args.json:
-        print(json.dumps(summary), flush=True)
-    else:
-        state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
-                 else f"NOT parked within {summary['sim_time']:.1f} s")
-        print(f"{run.name} ({args.system}, {system.coupling}): {state}; position error "
-              f"{1000 * summary['position_error']:.1f} mm; record in {run_dir}", flush=True)
-    return 0
-
-
 def cmd_export_ssp(args):
-    from .fmu_build import ensure_fmus
-    from .runner import SystemDescription
+    from .fmu.build import ensure_fmus
     from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
     from .ssp import write_ssp
+    from .system import SystemDescription
 
     scenario = get_scenario(args.scenario or DEFAULT_SCENARIO)
     run = scenario.runs[0]
     if args.start or args.target or args.via:
         run = custom_run(run, args.start, args.target, args.via)
     fmus = ensure_fmus(Path(args.fmu_dir))
-    settings = _parse_set(args.set)
     system = SystemDescription(plant=fmus["MamrPlant"], controller=fmus["SmcController"],
-                               plant_parameters=settings.get("plant", {}),
-                               controller_parameters=settings.get("controller", {}),
-                               step=args.step, coupling=args.coupling, stop_time=args.t_stop)
+                               parameters=_parse_set(args.set), **_stepping(args))
     out = Path(args.out) if args.out else Path(f"{run.name}.ssp")
     print(write_ssp(out, run, system))
     return 0
 
 
 def cmd_fmu_env(args):
-    from .fmu_env import export_lines
+    from .fmu.env import export_lines
 
     print("\n".join(export_lines()))
     return 0
 
 
+def _stepping_options(parser):
+    from .system import SystemDescription
+
+    d = SystemDescription(units={})
+    parser.add_argument("--step", type=float, help=f"communication step [s] (default {d.step:g})")
+    parser.add_argument("--t-stop", type=float, help=f"time limit [s] (default {d.stop_time:g})")
+    parser.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help=f"(default {d.coupling})")
+
+
 def build_parser():
+    from .fmu.build import DEFAULT_OUT
+
     parser = argparse.ArgumentParser(prog="mamr-cosim", description=(
         "Co-simulate sliding mode parking control of the MAMR through FMI 2.0 FMUs."))
     sub = parser.add_subparsers(dest="command", required=True)
@@ -192,24 +232,24 @@ def build_parser():
     run = sub.add_parser("run", help="run a parking scenario through the FMUs")
     run.add_argument("scenario", nargs="?", help="scenario name (default exp1; see 'mamr-cosim scenarios')")
     run.add_argument("--start", help="start pose x,y,deg (metres, degrees)")
-    run.add_argument("--target", help="final pose x,y,deg")
-    run.add_argument("--via", action="append", default=[], help="intermediate pose x,y,deg (repeatable)")
+    run.add_argument("--target", help="final pose x,y,deg[,fwd|back] (negative numbers as they are)")
+    run.add_argument("--via", action="append", default=[],
+                     help="intermediate pose x,y,deg[,fwd|back] (repeatable)")
     run.add_argument("--out", help="output folder (default runs/SCENARIO)")
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
-    run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
+    run.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
+                     help="where the FMUs are built (default %(default)s)")
     run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or "
                      "pyserial URL (the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
                      "(default: the built MamrPlant.fmu)")
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
-    run.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
+    _stepping_options(run)
     run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
-    run.add_argument("--t-stop", type=float, default=60.0, help="time limit [s] (default %(default)s)")
-    run.add_argument("--coupling", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
     run.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                      help="set an FMU parameter, e.g. plant.mu_k=0.5 (repeatable)")
     run.add_argument("--system", metavar="FILE.ssp",
                      help="run an SSP package (see export-ssp) instead of a scenario")
-    run.set_defaults(func=cmd_run)
+    run.set_defaults(func=cmd_run, defer_ctrl_c=True)
 
     sc = sub.add_parser("scenarios", help="list the named scenarios")
     sc.set_defaults(func=cmd_scenarios)
@@ -221,21 +261,23 @@ def build_parser():
     where.add_argument("--workers", type=int, help="local worker processes (default: one per CPU)")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running Dask scheduler")
     sw.add_argument("--resume", action="store_true", help="continue the sweep in --out")
-    sw.add_argument("--fmu-dir", default="build/fmus",
+    sw.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
                     help="where the FMUs are built; every worker must read it (default %(default)s)")
     sw.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    sw.add_argument("--units", choices=["fmu", "model"],
+                    help="the FMUs, or the same model code in-process (default: the file's sweep.units)")
     sw.set_defaults(func=cmd_sweep)
 
     ex = sub.add_parser("export-ssp", help="write the closed loop of a scenario as an SSP package (.ssp)")
     ex.add_argument("scenario", nargs="?", help="scenario name (default exp1; its first run)")
     ex.add_argument("--out", help="the .ssp file to write (default RUN.ssp)")
     ex.add_argument("--start", help="start pose x,y,deg")
-    ex.add_argument("--target", help="final pose x,y,deg")
-    ex.add_argument("--via", action="append", default=[], help="intermediate pose x,y,deg (repeatable)")
-    ex.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
-    ex.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
-    ex.add_argument("--t-stop", type=float, default=60.0, help="time limit [s] (default %(default)s)")
-    ex.add_argument("--coupling", default="gauss-seidel", choices=["gauss-seidel", "jacobi"])
+    ex.add_argument("--target", help="final pose x,y,deg[,fwd|back]")
+    ex.add_argument("--via", action="append", default=[],
+                    help="intermediate pose x,y,deg[,fwd|back] (repeatable)")
+    ex.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
+                    help="where the FMUs are built (default %(default)s)")
+    _stepping_options(ex)
     ex.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                     help="set an FMU parameter in the parameter set (repeatable)")
     ex.set_defaults(func=cmd_export_ssp)
@@ -256,27 +298,63 @@ def build_parser():
                     help="folder of the reference CSVs and manifest.json (default %(default)s)")
     ve.add_argument("--update", action="store_true", help="rewrite the references and say what changed")
     ve.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
-    ve.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default %(default)s)")
+    ve.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
+                    help="where the FMUs are built (default %(default)s)")
     ve.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                     help="set an FMU parameter for every run, e.g. controller.Kp=20 (repeatable)")
-    ve.set_defaults(func=cmd_verify)
+    ve.set_defaults(func=cmd_verify, defer_ctrl_c=True)
     return parser
 
 
+def _join_pose_values(argv):
+    """``--target -1,0.5,0`` -> ``--target=-1,0.5,0`` (argparse takes a leading minus for an option)."""
+    out = []
+    it = iter(argv)
+    for item in it:
+        if item in POSE_OPTIONS:
+            value = next(it, None)
+            out.append(item if value is None else f"{item}={value}")
+        else:
+            out.append(item)
+    return out
+
+
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    debug = bool(os.environ.get("MAMR_COSIM_DEBUG"))
     try:
-        return args.func(args)
+        return _main(argv, debug)
     except KeyboardInterrupt:
-        print("mamr-cosim: interrupted; what was computed is on disk", file=sys.stderr)
-        return 130
-    except (ConfigError, CosimError, CliError, OSError, ValueError) as exc:
-        if os.environ.get("MAMR_COSIM_DEBUG"):
+        if debug:
+            raise
+        print(f"mamr-cosim: interrupted{_where_records_are()}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv, debug):
+    from .cosim import interrupt
+    from .model import ParameterError
+
+    try:
+        args = build_parser().parse_args(_join_pose_values(sys.argv[1:] if argv is None else argv))
+        if getattr(args, "defer_ctrl_c", False):
+            with interrupt.deferred():
+                return args.func(args)
+        return args.func(args)
+    except (ConfigError, CosimError, CliError, ParameterError, OSError) as exc:
+        if debug:
             raise
         text = " ".join(str(exc).split()) or type(exc).__name__
         print(f"mamr-cosim: error: {text}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def _where_records_are():
+    from .runner import last_run_dir
+
+    run_dir = last_run_dir()
+    if run_dir is not None and (run_dir / "trajectory.csv").exists():
+        return f"; what was computed is in {run_dir}"
+    return ""
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ def _geometry(run_dir):
 
     params = {}
     try:
-        params = json.loads((run_dir / "system.json").read_text())["system"]["plant_parameters"]
+        params = json.loads((run_dir / "system.json").read_text())["system"]["parameters"].get("plant", {})
     except (OSError, KeyError, ValueError, TypeError):
         pass
     defaults = PlantParams()

@@ -1,147 +1,102 @@
-"""The closed parking loop: system description, running a scenario, the run summary."""
+"""The one run function: a manoeuvre on a system, its record and its summary.
+
+Every run goes through :func:`run_scenario`: the command line, the Python API,
+``verify``, the SSP run, the sweep worker and HIL runs (the serial adapter is a unit
+of the system).  It writes ``trajectory.csv`` (as the run goes), ``system.json`` and
+``summary.json`` into the run folder, which no other run may write at the same time.
+"""
 
 import json
 import math
+import os
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from .cosim.execution import CsvRecorder, Execution, ProgressBar
 from .errors import ConfigError
-from .master import Master
 from .model import Phase, wrap_angle
-from .units import ModelControllerUnit, ModelPlantUnit
+from .system import SystemDescription
 
-CONNECTIONS = (
-    "plant.x -> controller.x",
-    "plant.y -> controller.y",
-    "plant.theta -> controller.theta",
-    "controller.F_d -> plant.F_d",
-    "controller.brake_1 -> plant.brake_1",
-    "controller.brake_2 -> plant.brake_2",
-)
-ORDER = ("controller", "plant")
-STOP_WHEN = "controller.parked"
+#: communication steps [s] and plant substeps [s] the controller is tuned for
+TUNED_STEP = (0.005, 0.05)
+TUNED_SUBSTEP_MAX = 0.002
 
 
-@dataclass
-class SystemDescription:
-    """The closed loop: which unit fills each slot, how they connect, how to step them.
-
-    A slot is a path to an ``.fmu``, ``"model"`` for the in-process model code, or
-    an already built unit object.
+def tuning_warnings(system):
+    """Lines warning about a step or substep outside what the controller is tuned for.
 
     Parameters
     ----------
-    plant, controller : str, Path or Unit
-        What fills each slot: an ``.fmu`` file with the variables of MamrPlant
-        (SmcController), ``"model"``, or any :class:`~mamr_cosim.units.Unit`
-        (e.g. the serial hardware adapter, or a user's own unit).
-    plant_parameters, controller_parameters : dict
-        FMU parameters by name, set in every run on top of the run's own
-        (start pose on the plant, waypoints on the controller).
-    connections : tuple of str
-        ``"unit.output -> unit.input"`` couplings (default: pose to the
-        controller, drive force and brakes to the plant).
-    order : tuple of str
-        Gauss-Seidel stepping order (default: controller, then plant).
-    step : float
-        Communication step h [s].
-    coupling : str
-        ``"gauss-seidel"`` or ``"jacobi"``.
-    stop_time : float
-        Time limit of a run [s].
-    stop_when : str
-        Recorded Boolean output that ends a run when true (default ``controller.parked``).
-    """
-
-    plant: object = "build/fmus/MamrPlant.fmu"
-    controller: object = "build/fmus/SmcController.fmu"
-    plant_parameters: dict = field(default_factory=dict)
-    controller_parameters: dict = field(default_factory=dict)
-    connections: tuple = CONNECTIONS
-    order: tuple = ORDER
-    step: float = 0.01
-    coupling: str = "gauss-seidel"
-    stop_time: float = 60.0
-    stop_when: str = STOP_WHEN
-
-    def to_json(self):
-        """A JSON-able dict (unit objects are named by their kind).
-
-        Returns
-        -------
-        dict
-            Every field; a slot holding a unit object becomes its class name.
-        """
-        d = asdict(self)
-        for slot in ("plant", "controller"):
-            v = getattr(self, slot)
-            d[slot] = str(v) if isinstance(v, (str, Path)) else type(v).__name__
-        d["connections"] = list(self.connections)
-        d["order"] = list(self.order)
-        return d
-
-    @classmethod
-    def from_json(cls, data):
-        """Inverse of :meth:`to_json` (slots must be paths or ``"model"``).
-
-        Parameters
-        ----------
-        data : dict
-            Field name -> value, as :meth:`to_json` writes it; missing fields take
-            their defaults.
-
-        Returns
-        -------
-        SystemDescription
-
-        Raises
-        ------
-        ConfigError
-            When ``data`` has a key that is not a field.
-        """
-        known = set(cls.__dataclass_fields__)
-        unknown = set(data) - known
-        if unknown:
-            raise ConfigError(f"system description has unknown keys: {', '.join(sorted(unknown))}")
-        return cls(**data)
-
-
-def make_unit(slot, spec):
-    """Build the unit for one slot of the system.
-
-    Parameters
-    ----------
-    slot : str
-        ``"plant"`` or ``"controller"`` (also the unit's instance name).
-    spec : str, Path or Unit
-        An ``.fmu`` path, ``"model"``, a unit object (returned as it is), or for
-        the plant what the hardware adapter accepts (see :mod:`mamr_cosim.hil`).
+    system : SystemDescription
+        The system to run.
 
     Returns
     -------
-    Unit
+    list of str
     """
-    from .units import Unit
+    lines = []
+    lo, hi = TUNED_STEP
+    if not lo <= system.step <= hi:
+        lines.append(f"communication step {system.step:g} s is outside {lo:g}-{hi:g} s, the range the "
+                     "controller is tuned for; it may not park")
+    substep = system.plant_parameters.get("substep")
+    if isinstance(substep, (int, float)) and substep > TUNED_SUBSTEP_MAX:
+        lines.append(f"plant substep {substep:g} s is above {TUNED_SUBSTEP_MAX:g} s; friction and pivots "
+                     "are resolved coarsely")
+    return lines
 
-    if isinstance(spec, Unit):
-        return spec
-    if spec == "model":
-        return ModelPlantUnit(slot) if slot == "plant" else ModelControllerUnit(slot)
-    text = str(spec)
-    if text.endswith(".fmu"):
-        from .fmi import FmuUnit
-        return FmuUnit(text, slot)
-    if slot == "plant":
-        from .hil import ReplayPlantUnit, SerialPlantUnit
-        if text.startswith("replay:"):
-            return ReplayPlantUnit(text[len("replay:"):], slot)
-        return SerialPlantUnit(text, slot)
-    raise ConfigError(f"{slot}: '{text}' is neither an .fmu file nor 'model'")
+
+class RunFolderLock:
+    """Holds ``RUN_DIR/.lock`` (an advisory lock) while a run writes the folder.
+
+    Parameters
+    ----------
+    run_dir : Path
+        The run folder (created).
+
+    Raises
+    ------
+    ConfigError
+        When another run holds the folder.
+    """
+
+    def __init__(self, run_dir):
+        self.path = Path(run_dir) / ".lock"
+        self._fd = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise ConfigError(f"run folder {self.path.parent} is being written by another run; "
+                              "wait for it or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+            self.path.unlink(missing_ok=True)
+
+
+_LAST_RUN_DIR = [None]
+
+
+def last_run_dir():
+    """The run folder of the newest run of this process that had one (None before any)."""
+    return _LAST_RUN_DIR[0]
 
 
 def run_parameters(run, system):
-    """FMU parameters of both slots for one ScenarioRun (radians for angles).
+    """Parameters of every unit for one ScenarioRun (radians for angles).
 
     Parameters
     ----------
@@ -149,27 +104,39 @@ def run_parameters(run, system):
         Gives the plant's start pose (``x0``, ``y0``, ``theta0``) and the controller's
         ``waypoints``.
     system : SystemDescription
-        Its ``plant_parameters`` and ``controller_parameters`` are set on top (and win
-        over the run's for the same name).
+        Its ``parameters`` are set on top (and win over the run's for the same name).
 
     Returns
     -------
     dict
-        ``{"plant": {...}, "controller": {...}}``.
+        Unit name -> {parameter: value}.
     """
     x0, y0, deg0 = run.start
-    plant = {"x0": x0, "y0": y0, "theta0": math.radians(deg0)}
-    plant.update(system.plant_parameters)
-    controller = {"waypoints": run.waypoint_string()}
-    controller.update(system.controller_parameters)
-    return {"plant": plant, "controller": controller}
+    params = {n: {} for n in system.units}
+    params["plant"] = {"x0": x0, "y0": y0, "theta0": math.radians(deg0)}
+    params["controller"] = {"waypoints": run.waypoint_string()}
+    for n, values in system.parameters.items():
+        params.setdefault(n, {}).update(values)
+    return params
 
 
-def run_scenario(run, system=None, out_dir=None, progress=False):
-    """Co-simulate one :class:`~mamr_cosim.scenarios.ScenarioRun`; return its summary dict.
+def build_execution(system):
+    """An :class:`~mamr_cosim.cosim.execution.Execution` over the system's units.
 
-    Writes ``trajectory.csv``, ``system.json`` and ``summary.json`` into ``out_dir``
-    when given (the CSV as the run goes).
+    Parameters
+    ----------
+    system : SystemDescription
+        Units, connections, order, step and coupling.
+
+    Returns
+    -------
+    Execution
+    """
+    return Execution(system.build_units(), system.connections, system.order, system.step, system.coupling)
+
+
+def run_scenario(run, system=None, out_dir=None, progress=False, execution=None, observers=()):
+    """Co-simulate one :class:`~mamr_cosim.scenarios.ScenarioRun` on a system: the one run function.
 
     Parameters
     ----------
@@ -178,32 +145,53 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
     system : SystemDescription, optional
         The closed loop (default: the FMUs in ``build/fmus``).
     out_dir : str or Path, optional
-        Folder for the run's files.
+        Run folder: ``trajectory.csv`` (written as the run goes), ``system.json``,
+        ``summary.json`` (also after a failure), and what units keep there (a HIL frame log).
     progress : bool, optional
         Show a progress bar on stderr.
+    execution : Execution, optional
+        An execution of ``system`` to reuse (its units are reset, not loaded again, and
+        stay started for the next run; the caller stops it).  Default: a new one, stopped
+        at the end.
+    observers : sequence of Observer, optional
+        More observers of the run (after the recorders and the progress bar).
 
     Returns
     -------
     tuple
-        ``(summary, result)``: the :func:`summarize` dict and the :class:`~mamr_cosim.master.RunResult`.
+        ``(summary, result)``: the :func:`summarize` dict and the
+        :class:`~mamr_cosim.cosim.execution.RunResult`.
     """
     system = system or SystemDescription()
-    units = {slot: make_unit(slot, getattr(system, slot)) for slot in ("plant", "controller")}
-    master = Master(units, system.connections, system.order, system.step, system.coupling)
     out = Path(out_dir) if out_dir is not None else None
+    if out is None:
+        return _run(run, system, None, progress, execution, observers)
+    with RunFolderLock(out):
+        _LAST_RUN_DIR[0] = out
+        return _run(run, system, out, progress, execution, observers)
+
+
+def _run(run, system, out, progress, execution, observers):
+    keep = execution is not None
+    if execution is None:
+        execution = build_execution(system)
+    units = execution.units
+    extra = list(observers)
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
         for unit in units.values():
-            if hasattr(unit, "attach_run_dir"):
+            if unit.uses_run_dir:
                 unit.attach_run_dir(out)
+        (out / "summary.json").unlink(missing_ok=True)
         (out / "system.json").write_text(json.dumps(
             {"run": {"name": run.name, "start": run.start, "waypoints": run.waypoints},
              "system": system.to_json()}, indent=2))
+        extra.insert(0, CsvRecorder(out / "trajectory.csv"))
+    if progress:
+        extra.append(ProgressBar(system.stop_time))
     wall = time.perf_counter()
     try:
-        result = master.run(system.stop_time, run_parameters(run, system), stop_when=system.stop_when,
-                            csv_path=out / "trajectory.csv" if out is not None else None,
-                            progress=progress)
+        result = execution.run(system.stop_time, run_parameters(run, system), observers=extra,
+                               stop_when=system.stop_when, keep_started=keep)
     except BaseException as exc:
         partial = getattr(exc, "partial_result", None)
         if out is not None and partial is not None and partial.rows:
@@ -216,13 +204,15 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
             (out / "summary.json").write_text(json.dumps(failed, indent=2))
         raise
     summary = summarize(result, run, time.perf_counter() - wall)
-    link = getattr(units["plant"], "link_stats", None)
-    if link is not None:
-        stats = link()
-        summary["link"] = stats
-        if "deadline_misses" in stats:
-            summary["deadline_misses"] = stats["deadline_misses"]
-            summary["jitter_p99_ms"] = stats["jitter_p99_ms"]
+    summary["system"] = {"step": system.step, "coupling": system.coupling, "stop_time": system.stop_time,
+                         "parameters": {n: dict(p) for n, p in system.parameters.items()}}
+    for unit in units.values():
+        if unit.has_link_stats:
+            stats = unit.link_stats()
+            summary["link"] = stats
+            for key in ("deadline_misses", "jitter_p99_ms", "replay_mismatches"):
+                if key in stats:
+                    summary[key] = stats[key]
     if out is not None:
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary, result

@@ -69,6 +69,26 @@ def parse_pose(text, option="pose"):
     return values
 
 
+#: the direction word of a waypoint -> the controller's direction (+1 forward, -1 backward)
+DIRECTIONS = {"fwd": 1, "back": -1}
+
+
+def parse_waypoint(text, option="waypoint"):
+    """Parse ``"x,y,deg[,fwd|back]"`` into ``(x, y, deg, direction)`` (0: the controller chooses)."""
+    parts = str(text).replace(" ", "").split(",")
+    direction = 0
+    if len(parts) == 4 and parts[3] in DIRECTIONS:
+        direction = DIRECTIONS[parts.pop()]
+    elif len(parts) == 4:
+        raise ConfigError(f"{option} '{text}': the fourth entry must be {' or '.join(DIRECTIONS)} "
+                          f"(got '{parts[3]}')")
+    try:
+        return parse_pose(",".join(parts), option) + (direction,)
+    except ConfigError:
+        raise ConfigError(f"{option} '{text}' must be x,y,deg[,fwd|back] (metres, metres, degrees), "
+                          "e.g. 2,0,0,fwd") from None
+
+
 def get_scenario(name):
     """A scenario by name, or a ConfigError listing the known ones."""
     try:
@@ -80,6 +100,6 @@ def get_scenario(name):
 def custom_run(base, start=None, target=None, via=()):
     """A run from ``base`` (a ScenarioRun) with the start, target or via points replaced."""
     start = parse_pose(start, "--start") if start is not None else base.start
-    final = parse_pose(target, "--target") + (0,) if target is not None else base.waypoints[-1]
-    middle = tuple(parse_pose(v, "--via") + (0,) for v in via) if via else base.waypoints[:-1]
+    final = parse_waypoint(target, "--target") if target is not None else base.waypoints[-1]
+    middle = tuple(parse_waypoint(v, "--via") for v in via) if via else base.waypoints[:-1]
     return ScenarioRun("custom", start, middle + (final,))

@@ -19,11 +19,12 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from .cosim.fmi import read_variables
 from .errors import ConfigError
-from .fmi import read_variables
 from .model import DEFAULT_TARGET, parse_waypoints
-from .runner import SystemDescription, run_parameters
+from .runner import run_parameters
 from .scenarios import ScenarioRun
+from .system import SystemDescription
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -33,7 +34,7 @@ NS = {
 }
 MASTER_ANNOTATION = "org.mamr-cosim.master"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
-_SLOTS = {"plant": "MamrPlant", "controller": "SmcController"}
+_NEEDED = ("plant", "controller")
 
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
@@ -79,7 +80,7 @@ def write_ssp(path, run, system=None):
     """Write the closed loop of ``run`` (a ScenarioRun) with ``system``'s FMUs and settings as ``path``."""
     system = system or SystemDescription()
     path = Path(path)
-    fmus = {slot: Path(getattr(system, slot)) for slot in _SLOTS}
+    fmus = {name: Path(str(spec)) for name, spec in system.units.items()}
     for slot, fmu in fmus.items():
         if fmu.suffix != ".fmu" or not fmu.is_file():
             raise ConfigError(f"{slot}: an SSP needs an FMU file (got '{fmu}')")
@@ -89,9 +90,9 @@ def write_ssp(path, run, system=None):
     sysnode = ET.SubElement(root, _q("ssd", "System"), name="mamr_parking",
                             description="MAMR plant and SMC parking controller in closed loop")
     elements = ET.SubElement(sysnode, _q("ssd", "Elements"))
-    for slot in fmus:
+    for slot, fmu in fmus.items():
         comp = ET.SubElement(elements, _q("ssd", "Component"), name=slot, type=FMU_TYPE,
-                             source=f"resources/{_SLOTS[slot]}.fmu")
+                             source=f"resources/{fmu.name}")
         connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
         for v in variables[slot].values():
             if v.causality in ("input", "output", "parameter"):
@@ -116,7 +117,7 @@ def write_ssp(path, run, system=None):
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
         for slot, fmu in fmus.items():
-            z.write(fmu, f"resources/{_SLOTS[slot]}.fmu")
+            z.write(fmu, f"resources/{fmu.name}")
             z.writestr(f"resources/{slot}.ssv", _parameter_set(slot, parameters[slot], variables[slot]))
     return path
 
@@ -135,6 +136,8 @@ def _parse_value(node):
 
 def read_ssp(path, extract_dir):
     """Read an ``.ssp`` written by :func:`write_ssp`; unpack its FMUs into ``extract_dir``.
+
+    With ``extract_dir`` None nothing is unpacked (the units name the FMUs inside the package).
 
     Returns
     -------
@@ -165,18 +168,19 @@ def _read_ssp(path, extract_dir):
         slots, params = {}, {}
         for comp in system.findall("ssd:Elements/ssd:Component", NS):
             name, source = comp.get("name"), comp.get("source")
-            if name not in _SLOTS:
-                raise ConfigError(f"{path}: component '{name}' is neither plant nor controller")
-            target = Path(extract_dir) / name / Path(source).name
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(z.read(source))
-            slots[name] = target
+            if extract_dir is None:
+                slots[name] = Path(source)          # only read: where it would be unpacked
+            else:
+                target = Path(extract_dir) / name / Path(source).name
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(z.read(source))
+                slots[name] = target
             params[name] = {}
             for b in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
                 ssv = ET.fromstring(z.read(b.get("source")))
                 for p in ssv.findall("ssv:Parameters/ssv:Parameter", NS):
                     params[name][p.get("name")] = _parse_value(list(p)[0])
-        missing = set(_SLOTS) - set(slots)
+        missing = set(_NEEDED) - set(slots)
         if missing:
             raise ConfigError(f"{path}: no component named {', '.join(sorted(missing))}")
         connections = tuple(f"{c.get('startElement')}.{c.get('startConnector')} -> "
@@ -197,8 +201,7 @@ def _read_ssp(path, extract_dir):
     run = ScenarioRun(root.get("name") or path.stem, start,
                       tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
     description = SystemDescription(
-        plant=slots["plant"], controller=slots["controller"], plant_parameters=plant,
-        controller_parameters=controller, connections=connections,
+        units=slots, parameters=params, connections=connections,
         order=tuple(settings.get("order", "controller plant").split()),
         step=float(settings.get("stepSize", 0.01)), coupling=settings.get("coupling", "gauss-seidel"),
         stop_time=stop_time, stop_when=settings.get("stopWhen") or None)

@@ -37,9 +37,11 @@ import uuid
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+from .cosim.execution import WallClockLimit
 from .errors import ConfigError, CosimError
+from .fmu.build import DEFAULT_OUT
 from .model import ControllerParams, PlantParams
-from .units import Unit
+from .record import CsvWriter
 
 RESULTS = "results.csv"
 MANIFEST = "sweep.json"
@@ -49,7 +51,9 @@ PLANT_KEYS = tuple(f.name for f in fields(PlantParams))
 CONTROLLER_KEYS = tuple(f.name for f in fields(ControllerParams))
 SECTIONS = {"start": POSE_KEYS, "target": POSE_KEYS, "plant": PLANT_KEYS, "controller": CONTROLLER_KEYS}
 SWEEP_KEYS = {"name": str, "seed": int, "samples": int, "stop_time": float, "step": float,
-              "coupling": str, "wall_limit": float}
+              "coupling": str, "wall_limit": float, "units": str}
+#: what runs the manoeuvres: the FMUs, or the same model code in-process (bit-identical, faster)
+UNIT_KINDS = ("fmu", "model")
 DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y": 0.0, "deg": 0.0}}
 
 OUTCOME_COLUMNS = ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
@@ -132,6 +136,7 @@ class Sweep:
     step: float = 0.01
     coupling: str = "gauss-seidel"
     wall_limit: float = 120.0
+    units: str = "fmu"
     axes: list = field(default_factory=list)
     source: str = ""
 
@@ -184,6 +189,7 @@ class Sweep:
         """Everything that decides the results (for the manifest and the fingerprint)."""
         return {"name": self.name, "seed": self.seed, "samples": self.samples, "stop_time": self.stop_time,
                 "step": self.step, "coupling": self.coupling, "wall_limit": self.wall_limit,
+                "units": self.units,
                 "axes": {a.column: a.describe() for a in self.axes}}
 
 
@@ -225,6 +231,8 @@ def parse_sweep(text, source="<sweep>"):
             raise ConfigError(f"{source}: sweep.{key} must be positive (got {getattr(sweep, key)})")
     if sweep.coupling not in ("gauss-seidel", "jacobi"):
         raise ConfigError(f"{source}: sweep.coupling must be gauss-seidel or jacobi (got {sweep.coupling!r})")
+    if sweep.units not in UNIT_KINDS:
+        raise ConfigError(f"{source}: sweep.units must be {' or '.join(UNIT_KINDS)} (got {sweep.units!r})")
     for section, keys in SECTIONS.items():
         given = data.get(section, {})
         if not isinstance(given, dict):
@@ -254,89 +262,39 @@ def load_sweep(path):
 
 
 # ------------------------------------------------------------------ on a worker
-class _WallClockLimit(Unit):
-    """Wraps a unit; ``do_step`` fails once the manoeuvre has used its wall-clock budget."""
-
-    def __init__(self, inner):
-        self.inner = inner
-        self.name = inner.name
-        self.deadline = math.inf
-        self.limit = math.inf
-
-    def arm(self, limit):
-        self.limit = limit
-        self.deadline = time.perf_counter() + limit
-
-    def variables(self):
-        return self.inner.variables()
-
-    def start(self, start_time, parameters):
-        self.inner.start(start_time, parameters)
-
-    def reset(self, start_time, parameters):
-        self.inner.reset(start_time, parameters)
-
-    def bind(self, inputs, outputs):
-        self.inner.bind(inputs, outputs)
-
-    def set_inputs(self, values):
-        self.inner.set_inputs(values)
-
-    def do_step(self, t, h):
-        if time.perf_counter() > self.deadline:
-            raise CosimError(f"wall-clock limit of {self.limit:g} s exceeded at t={t:g} s")
-        self.inner.do_step(t, h)
-
-    def get_outputs(self):
-        return self.inner.get_outputs()
-
-    def stop(self):
-        self.inner.stop()
-
-    def metadata(self):
-        return self.inner.metadata()
-
-
 class _Loop:
-    """One worker thread's closed loop: the FMU units, built once, reset per manoeuvre."""
+    """One worker thread's closed loop: its units built once, reset for every manoeuvre."""
 
     def __init__(self, job):
-        from .fmi import FmuUnit
-        from .master import Master
-        from .runner import CONNECTIONS, ORDER
+        from .runner import build_execution
 
-        self.plant = FmuUnit(job["plant"], "plant")
-        self.controller = _WallClockLimit(FmuUnit(job["controller"], "controller"))
-        self.master = Master({"plant": self.plant, "controller": self.controller}, CONNECTIONS, ORDER,
-                             job["step"], job["coupling"])
-        self.live = False  # units started and kept by the master: the next run resets them
+        self.system = _system(job, {})
+        self.execution = build_execution(self.system)
 
     def run(self, m, job):
-        from .runner import STOP_WHEN, SystemDescription, run_parameters, summarize
+        from .runner import run_scenario
         from .scenarios import ScenarioRun
 
         run = ScenarioRun(f"m{m['id']}", tuple(m[f"start_{k}"] for k in POSE_KEYS),
                           (tuple(m[f"target_{k}"] for k in POSE_KEYS) + (0,),))
-        swept = {"plant": {}, "controller": {}}
+        swept = {}
         for col, value in m.items():
             unit, dot, name = col.partition(".")
             if dot:
-                swept[unit][name] = value
-        system = SystemDescription(plant=job["plant"], controller=job["controller"], step=job["step"],
-                                   coupling=job["coupling"], stop_time=job["stop_time"],
-                                   plant_parameters=swept["plant"], controller_parameters=swept["controller"])
-        params = run_parameters(run, system)
-        setup = "reset" if self.live else "start"
-        self.live = False
-        for u in (self.plant, self.controller.inner):
-            u.messages.clear()
-        self.controller.arm(job["wall_limit"])
+                swept.setdefault(unit, {})[name] = value
+        setup = "reset" if self.execution.started else "start"
         t0, cpu = time.perf_counter(), time.process_time()
-        result = self.master.run(job["stop_time"], params, stop_when=STOP_WHEN, keep_started=True)
+        summary, result = run_scenario(run, _system(job, swept), execution=self.execution,
+                                       observers=[WallClockLimit(job["wall_limit"])])
         total, cpu = time.perf_counter() - t0, time.process_time() - cpu
-        self.live = True
-        summary = summarize(result, run, total)
         return summary, setup, total - result.wall_time, result.wall_time, cpu
+
+
+def _system(job, parameters):
+    from .system import SystemDescription
+
+    return SystemDescription(units=job["units"], parameters=parameters, step=job["step"],
+                             coupling=job["coupling"], stop_time=job["stop_time"])
 
 
 # The loaded FMUs, per thread: a worker with several threads runs manoeuvres at the
@@ -361,7 +319,7 @@ def run_manoeuvre(m, job):
     row = dict(m)
     row.update({k: "" for k in OUTCOME_COLUMNS})
     row["worker"] = _worker_name()
-    key = (job["plant"], job["controller"], job["step"], job["coupling"])
+    key = (tuple(job["units"].items()), job["step"], job["coupling"])
     t0 = time.perf_counter()
     try:
         loops = _loops()
@@ -391,19 +349,12 @@ def _check_worker(paths):
 
 
 # ------------------------------------------------------------------ the results file
-def _format(value):
-    if isinstance(value, float):
-        return repr(value)
-    return value
-
-
 class ResultsFile:
     """``results.csv``: read the finished rows back, append new ones (each flushed at once)."""
 
     def __init__(self, path, columns):
         self.path = Path(path)
         self.columns = list(columns)
-        self._file = None
         self._writer = None
 
     def finished(self):
@@ -433,21 +384,14 @@ class ResultsFile:
 
     def open(self):
         new = not self.path.exists() or self.path.stat().st_size == 0
-        self._file = open(self.path, "a", newline="")
-        self._writer = csv.writer(self._file, lineterminator="\n")
-        if new:
-            self._writer.writerow(self.columns)
-            self._file.flush()
+        self._writer = CsvWriter(self.path, self.columns, flush_rows=1, append=not new)
 
     def write(self, row):
-        self._writer.writerow([_format(row.get(c, "")) for c in self.columns])
-        self._file.flush()
+        self._writer.write([row.get(c, "") for c in self.columns])
 
     def close(self):
-        if self._file is not None and not self._file.closed:
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
+        if self._writer is not None:
+            self._writer.close()
 
 
 def read_results(path):
@@ -485,6 +429,11 @@ class SweepReport:
     wall_time: float
     results: Path
     workers: int
+
+    @property
+    def complete(self):
+        """Every manoeuvre of the sweep has a row."""
+        return self.already_done + self.ran == self.total
 
     @property
     def rate(self):
@@ -559,8 +508,8 @@ def _client(client, workers, scheduler):
     return c, [c, cluster]
 
 
-def run_sweep(sweep, out_dir, fmu_dir="build/fmus", client=None, workers=None, scheduler=None, resume=False,
-              progress=True, on_row=None, plots=False):
+def run_sweep(sweep, out_dir, fmu_dir=DEFAULT_OUT, client=None, workers=None, scheduler=None, resume=False,
+              progress=True, on_row=None):
     """Run every manoeuvre of ``sweep`` not yet in ``out_dir/results.csv``.
 
     Parameters
@@ -580,15 +529,13 @@ def run_sweep(sweep, out_dir, fmu_dir="build/fmus", client=None, workers=None, s
         Continue a sweep in ``out_dir``; without it an existing results file is an error.
     on_row : callable, optional
         Called with each row dict after it is on disk.
-    plots : bool
-        Write the figures into ``out_dir/figures`` when the sweep is complete.
 
     Returns
     -------
     SweepReport
     """
-    from .fmi import FmuUnit
-    from .fmu_build import ensure_fmus
+    from .cosim.fmi import FmuUnit
+    from .fmu.build import ensure_fmus
 
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
@@ -618,16 +565,15 @@ def run_sweep(sweep, out_dir, fmu_dir="build/fmus", client=None, workers=None, s
     report = SweepReport(total=len(sweep), already_done=len(done), ran=0, errors=0, parked=0, wall_time=0.0,
                          results=results.path, workers=0)
     if todo:
-        job = {"plant": paths["MamrPlant"], "controller": paths["SmcController"], "step": sweep.step,
-               "coupling": sweep.coupling, "stop_time": sweep.stop_time, "wall_limit": sweep.wall_limit}
+        units = ({"controller": paths["SmcController"], "plant": paths["MamrPlant"]} if sweep.units == "fmu"
+                 else {"controller": "model", "plant": "model"})
+        job = {"units": units, "step": sweep.step, "coupling": sweep.coupling, "stop_time": sweep.stop_time,
+               "wall_limit": sweep.wall_limit}
         results.open()
         try:
             _run_on_dask(todo, job, results, report, client, workers, scheduler, progress, on_row)
         finally:
             results.close()
-    if plots and report.already_done + report.ran == report.total:
-        from .sweep_plots import plot_sweep
-        plot_sweep(out)
     return report
 
 
@@ -640,7 +586,7 @@ def _run_on_dask(todo, job, results, report, client, workers, scheduler, progres
     bar = None
     try:
         client.wait_for_workers(1, timeout=60)
-        checks = client.run(_check_worker, [job["plant"], job["controller"]])
+        checks = client.run(_check_worker, [p for p in job["units"].values() if str(p).endswith(".fmu")])
         report.workers = len(checks)
         for addr, check in checks.items():
             if check["missing"]:

@@ -229,12 +229,11 @@ def _system(manifest, system, fmu_dir, parameters):
             fields = {"step": manifest["step"], "coupling": manifest["coupling"]}
         system = default_system(fmu_dir, **fields)
     parameters = parameters or {}
-    unknown = set(parameters) - {"plant", "controller"}
+    unknown = set(parameters) - set(system.units)
     if unknown:
         raise ConfigError(f"parameters given for unknown unit {', '.join(sorted(unknown))} "
-                          "(use plant or controller)")
-    return with_changes(system, plant_parameters=parameters.get("plant"),
-                        controller_parameters=parameters.get("controller"))
+                          f"(units: {', '.join(system.units)})")
+    return with_changes(system, parameters=parameters)
 
 
 def _fmt_time(t):
@@ -407,7 +406,8 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
 
 
 def _parameters(system):
-    return {"plant": dict(system.plant_parameters), "controller": dict(system.controller_parameters)}
+    return {n: dict(system.parameters.get(n, {})) for n in ("plant", "controller")} | {
+        n: dict(p) for n, p in system.parameters.items() if n not in ("plant", "controller")}
 
 
 def _load(ref, entry):

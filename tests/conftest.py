@@ -2,7 +2,7 @@
 
 import pytest
 
-from mamr_cosim.fmu_build import build_all
+from mamr_cosim.fmu.build import build_all
 
 
 @pytest.fixture(scope="session")

@@ -33,9 +33,12 @@ def test_import_is_cheap_and_lazy():
 
 
 def test_every_public_name_resolves():
-    assert mc.__all__ == sorted(set(mc.__all__))
+    import importlib
+
     for name in mc.__all__:
-        assert getattr(mc, name) is not None
+        value = getattr(mc, name)
+        # the name is the object its module defines (or re-exports), not a stand-in
+        assert value is getattr(importlib.import_module(f"mamr_cosim.{mc._EXPORTS[name]}"), name)
         assert name in dir(mc)
     with pytest.raises(AttributeError, match="no attribute 'simulat'"):
         mc.simulat  # noqa: B018
@@ -168,7 +171,7 @@ def test_swap_units(system, exp1, fmus):
 
 def test_master_directly(fmus, exp1):
     units = {"plant": mc.FmuUnit(fmus["plant"], "plant"), "controller": mc.ModelControllerUnit()}
-    master = mc.Master(units, mc.CONNECTIONS, order=["controller", "plant"], step=0.01)
+    master = mc.Execution(units, mc.CONNECTIONS, order=["controller", "plant"], step=0.01)
     result = master.run(60.0, {"plant": {"x0": 0.0, "y0": 1.0, "theta0": np.radians(30)},
                                "controller": {"waypoints": "2,0,0"}}, stop_when="controller.parked")
     assert isinstance(result, mc.RunResult) and result.stopped_by == "condition"

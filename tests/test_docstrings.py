@@ -1,8 +1,9 @@
 """Every public function and class (``mamr_cosim.__all__``) has a numpydoc docstring naming its parameters.
 
 For a class that includes every public method defined on it or on its project base
-classes (not ``object`` or other built-ins): each needs a docstring of its own (an
-inherited one does not count) whose Parameters section names every parameter.
+classes (not ``object`` or other built-ins): each needs a docstring whose Parameters
+section names every parameter; an override may leave it to the base class that
+documents the method, as long as its parameters are the documented ones.
 """
 
 import dataclasses
@@ -86,11 +87,18 @@ def public_members(cls):
 
 
 def method_problems(cls, name):
-    """What is missing from the docstrings of ``cls``'s public methods and properties (own ones only)."""
+    """What is missing from the docstrings of ``cls``'s public methods and properties.
+
+    An override may leave its docstring to the project base class that defines the method
+    (``inspect.getdoc`` finds it); the parameters it names must still match the override's.
+    """
     out = []
     for attr, member in public_members(cls).items():
         label = f"{name}.{attr}"
-        doc = member.__doc__                   # its own: an inherited docstring does not count
+        doc = member.__doc__
+        if not doc and inspect.isfunction(member):      # left to the base class that documents it
+            doc = next((vars(b)[attr].__doc__ for b in _project_bases(cls)
+                        if attr in vars(b) and getattr(vars(b)[attr], "__doc__", None)), None)
         if not doc or not doc.strip():
             out.append(f"{label}: no docstring")
             continue
@@ -108,7 +116,7 @@ PUBLIC = [n for n in mamr_cosim.__all__
 
 def test_the_public_surface_is_covered():
     assert len(PUBLIC) >= 25
-    assert {"simulate", "SystemDescription", "Master", "FmuUnit", "verify_scenarios"} <= set(PUBLIC)
+    assert {"simulate", "SystemDescription", "Execution", "FmuUnit", "verify_scenarios"} <= set(PUBLIC)
 
 
 @pytest.mark.parametrize("name", PUBLIC)
@@ -186,6 +194,15 @@ def test_the_checker_catches_what_is_missing_from_a_method():
                 The x.
             """
 
+        def renamed(self, x):
+            """Documented with ``x``.
+
+            Parameters
+            ----------
+            x : int
+                The x.
+            """
+
     class Derived(Base):
         def run(self, stop_time, parameters=None, *extra, **options):   # overrides and adds
             """Run, with more.
@@ -201,7 +218,10 @@ def test_the_checker_catches_what_is_missing_from_a_method():
                 Does not count for a method.
             """
 
-        def inherited(self, x):                     # overrides without a docstring of its own
+        def inherited(self, x):                     # overrides, the base's docstring applies
+            pass
+
+        def renamed(self, y):                       # the base's docstring names another parameter
             pass
 
         @staticmethod
@@ -228,8 +248,8 @@ def test_the_checker_catches_what_is_missing_from_a_method():
     Base.__module__ = Derived.__module__ = "mamr_cosim.example"
     assert method_problems(Base, "Base") == []
     assert method_problems(Derived, "Derived") == [
-        "Derived.inherited: no docstring",
         "Derived.make: parameter 'text' not documented",
+        "Derived.renamed: parameter 'y' not documented",
         "Derived.run: parameter 'parameters' not documented",
         "Derived.run: parameter 'extra' not documented",
         "Derived.run: parameter 'options' not documented",

@@ -8,7 +8,7 @@ import zipfile
 
 import pytest
 
-from mamr_cosim.fmu_build import model_hash, validate
+from mamr_cosim.fmu.build import model_hash, validate
 
 PLANT_VARS = {
     "F_d": ("input", "Real", "N"), "brake_1": ("input", "Boolean", None),
@@ -123,6 +123,10 @@ STANDALONE = textwrap.dedent("""
                 done[i] = plant.getReal([pv["x"], pv["y"], pv["theta"]])
         if all(d is not None for d in done):
             break
+    for plant, _, ctrl, _ in loops:          # a host ends what it instantiated
+        for f in (ctrl, plant):
+            f.terminate()
+            f.freeInstance()
     print(repr(done))
 """)
 
@@ -142,7 +146,7 @@ def test_fmus_run_without_the_project_two_instances_each(fmus, tmp_path):
 def test_fmus_are_rebuilt_when_older_than_their_sources(tmp_path):
     import os
 
-    from mamr_cosim.fmu_build import ensure_fmus, fmu_paths, fmus_stale
+    from mamr_cosim.fmu.build import ensure_fmus, fmu_paths, fmus_stale
 
     assert fmus_stale(tmp_path)
     paths = ensure_fmus(tmp_path)

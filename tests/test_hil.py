@@ -27,8 +27,9 @@ from mamr_cosim.hil import protocol as P
 from mamr_cosim.hil.link import Link
 from mamr_cosim.hil.replay import read_log
 from mamr_cosim.hil.virtual import VirtualRobot
-from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import SCENARIOS
+from mamr_cosim.system import SystemDescription
 
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
 TOLERANT = {"watchdog_periods": 20, "link_timeout": 0.4}

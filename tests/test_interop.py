@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mamr_cosim.fmu_build import has_error_shim, model_hash, package_version
+from mamr_cosim.fmu.build import has_error_shim, model_hash, package_version
 from mamr_cosim.model import Plant
-from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import get_scenario
+from mamr_cosim.system import SystemDescription
 
 EXP1 = get_scenario("exp1").runs[0]
 H = 0.01

@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from mamr_cosim.fmi import FmiError, FmuUnit
-from mamr_cosim.fmu_build import build_fmu, has_error_shim, model_dir, model_hash, shim_compiler
+from mamr_cosim.cosim.fmi import FmiError, FmuUnit
+from mamr_cosim.fmu.build import build_fmu, has_error_shim, model_dir, model_hash, shim_compiler
 
 
 def _failed(fmu):

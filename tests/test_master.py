@@ -4,18 +4,19 @@ import csv
 
 import pytest
 
+from mamr_cosim.cosim.execution import CsvRecorder, Execution
+from mamr_cosim.cosim.units import ModelControllerUnit, ModelPlantUnit
 from mamr_cosim.errors import ConfigError, CosimError
-from mamr_cosim.master import Master
-from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters, run_scenario
+from mamr_cosim.runner import run_parameters, run_scenario
 from mamr_cosim.scenarios import SCENARIOS
-from mamr_cosim.units import ModelControllerUnit, ModelPlantUnit
+from mamr_cosim.system import CONNECTIONS, ORDER, SystemDescription
 
 RUN = SCENARIOS["exp1"].runs[0]
 
 
 def _master(plant=None, coupling="gauss-seidel", step=0.01):
     units = {"controller": ModelControllerUnit(), "plant": plant or ModelPlantUnit()}
-    return Master(units, CONNECTIONS, ORDER, step, coupling)
+    return Execution(units, CONNECTIONS, ORDER, step, coupling)
 
 
 def test_time_is_t0_plus_k_h_exactly():
@@ -39,7 +40,7 @@ def test_csv_keeps_every_computed_row_when_a_unit_fails(tmp_path):
     m = _master(plant=FailingPlant())
     path = tmp_path / "trajectory.csv"
     with pytest.raises(CosimError, match="link lost"):
-        m.run(10.0, run_parameters(RUN, SystemDescription()), csv_path=path, flush_rows=1000)
+        m.run(10.0, run_parameters(RUN, SystemDescription()), observers=[CsvRecorder(path, flush_rows=1000)])
     with open(path) as f:
         rows = list(csv.reader(f))
     assert rows[0][0] == "time" and "plant.x" in rows[0] and "controller.phase" in rows[0]
@@ -50,11 +51,11 @@ def test_csv_keeps_every_computed_row_when_a_unit_fails(tmp_path):
 def test_unknown_variable_in_a_connection_is_named():
     units = {"controller": ModelControllerUnit(), "plant": ModelPlantUnit()}
     with pytest.raises(ConfigError, match="unit 'plant' has no output named 'xx'"):
-        Master(units, ["plant.xx -> controller.x"], ORDER)
+        Execution(units, ["plant.xx -> controller.x"], ORDER)
     with pytest.raises(ConfigError, match="no unit named 'robot'"):
-        Master(units, ["robot.x -> controller.x"], ORDER)
+        Execution(units, ["robot.x -> controller.x"], ORDER)
     with pytest.raises(ConfigError, match="must look like"):
-        Master(units, ["plant.x controller.x"], ORDER)
+        Execution(units, ["plant.x controller.x"], ORDER)
 
 
 @pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
@@ -96,6 +97,6 @@ def test_a_failed_run_leaves_a_summary_saying_why(tmp_path):
 def test_stepping_order_must_name_every_unit_once():
     units = {"controller": ModelControllerUnit(), "plant": ModelPlantUnit()}
     with pytest.raises(ConfigError, match="must name every unit"):
-        Master(units, CONNECTIONS, ["plant"])
+        Execution(units, CONNECTIONS, ["plant"])
     with pytest.raises(ConfigError, match="must name every unit"):
-        Master(units, CONNECTIONS, ["plant", "plant", "controller"])
+        Execution(units, CONNECTIONS, ["plant", "plant", "controller"])

@@ -5,8 +5,9 @@ import math
 import pytest
 
 from mamr_cosim.model import Phase
-from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import SCENARIOS
+from mamr_cosim.system import SystemDescription
 
 ALL_RUNS = [r for s in SCENARIOS.values() for r in s.runs]
 

@@ -5,14 +5,16 @@ import math
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mamr_cosim.errors import ConfigError
-from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import get_scenario
 from mamr_cosim.ssp import read_ssp, write_ssp
+from mamr_cosim.system import SystemDescription
 
 EXP5 = get_scenario("exp5").runs[0]
 
@@ -102,8 +104,30 @@ def test_cli_export_and_run_system(fmu_dir, tmp_path):
                          check=True, capture_output=True, text=True)
     summary = json.loads(res.stdout)
     assert summary["parked"] and summary["position_error"] < 0.02
-    system = json.loads((tmp_path / "run" / "system.json").read_text())["system"]
-    assert system["coupling"] == "jacobi" and system["plant_parameters"]["mu_k"] == 0.65
+    # the record is in OUT/RUN and names FMUs that are still there (unpacked into the run folder)
+    system = json.loads((tmp_path / "run" / "exp1" / "system.json").read_text())["system"]
+    assert system["coupling"] == "jacobi" and system["parameters"]["plant"]["mu_k"] == 0.65
+    assert all(Path(p).is_file() and Path(p).is_relative_to(tmp_path / "run" / "exp1")
+               for p in system["units"].values())
+
+
+def test_cli_run_system_honours_every_option(fmu_dir, tmp_path):
+    out = tmp_path / "x.ssp"
+    cli = [sys.executable, "-m", "mamr_cosim.cli"]
+    subprocess.run(cli + ["export-ssp", "--fmu-dir", str(fmu_dir), "--out", str(out)], check=True,
+                   capture_output=True)
+    res = subprocess.run(cli + ["run", "--system", str(out), "--coupling", "jacobi", "--step", "0.005",
+                                "--t-stop", "5", "--set", "plant.m=6", "--json",
+                                "--out", str(tmp_path / "r")], capture_output=True, text=True)
+    summary = json.loads(res.stdout)
+    assert summary["system"]["coupling"] == "jacobi" and summary["system"]["step"] == 0.005
+    assert summary["system"]["stop_time"] == 5.0 and summary["system"]["parameters"]["plant"]["m"] == 6.0
+    assert summary["sim_time"] == pytest.approx(5.0)
+    rows = (tmp_path / "r" / "exp1" / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 1 + 1001 and rows[2].startswith("0.005,")
+    bad = subprocess.run(cli + ["run", "--system", str(out), "--plant", "model"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--plant" in bad.stderr
     missing = tmp_path / "missing.ssp"
     bad = subprocess.run(cli + ["run", "--system", str(missing)], capture_output=True, text=True)
     assert bad.returncode == 2

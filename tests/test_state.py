@@ -5,19 +5,20 @@ import json
 import numpy as np
 import pytest
 
-from mamr_cosim.branch import BranchingRun
+from mamr_cosim.cosim.branch import BranchingRun
+from mamr_cosim.cosim.execution import Execution
+from mamr_cosim.cosim.fmi import FmiError, FmuUnit, read_variables
 from mamr_cosim.errors import ConfigError
-from mamr_cosim.fmi import FmiError, FmuUnit, read_variables
-from mamr_cosim.master import Master
-from mamr_cosim.runner import CONNECTIONS, ORDER, run_parameters
+from mamr_cosim.runner import run_parameters
 from mamr_cosim.scenarios import get_scenario
+from mamr_cosim.system import CONNECTIONS, ORDER
 
 EXP1 = get_scenario("exp1").runs[0]
 
 
 def _master(fmus, coupling="gauss-seidel"):
     units = {slot: FmuUnit(fmus[slot], slot) for slot in ("plant", "controller")}
-    return Master(units, CONNECTIONS, ORDER, 0.01, coupling)
+    return Execution(units, CONNECTIONS, ORDER, 0.01, coupling)
 
 
 def _params():

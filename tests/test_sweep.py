@@ -14,11 +14,13 @@ from pathlib import Path
 import pytest
 
 from mamr_cosim import sweep as sw
+from mamr_cosim.cosim.execution import Execution
+from mamr_cosim.cosim.fmi import FmuUnit
 from mamr_cosim.errors import ConfigError
-from mamr_cosim.fmi import FmuUnit
-from mamr_cosim.master import Master
-from mamr_cosim.runner import CONNECTIONS, ORDER, STOP_WHEN, SystemDescription, run_parameters, run_scenario
+from mamr_cosim.runner import run_parameters, run_scenario
 from mamr_cosim.scenarios import SCENARIOS, ScenarioRun
+from mamr_cosim.sweep_plots import plot_sweep
+from mamr_cosim.system import CONNECTIONS, ORDER, STOP_WHEN, SystemDescription
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "sweep_small.toml"
@@ -96,7 +98,7 @@ def test_sweep_file_errors_name_the_problem(text, words):
 
 # ------------------------------------------------------------------ reset against fresh
 def _master(fmus):
-    return Master({k: FmuUnit(fmus[k], k) for k in ("plant", "controller")}, CONNECTIONS, ORDER, 0.01)
+    return Execution({k: FmuUnit(fmus[k], k) for k in ("plant", "controller")}, CONNECTIONS, ORDER, 0.01)
 
 
 def test_reset_unit_reproduces_a_fresh_run_exactly(fmus):
@@ -140,7 +142,7 @@ def test_a_failed_run_stops_the_kept_units(fmus):
 
 # ------------------------------------------------------------------ one manoeuvre, in this process
 def _job(fmus, **kw):
-    job = {"plant": str(fmus["plant"]), "controller": str(fmus["controller"]), "step": 0.01,
+    job = {"units": {"controller": str(fmus["controller"]), "plant": str(fmus["plant"])}, "step": 0.01,
            "coupling": "gauss-seidel", "stop_time": 60.0, "wall_limit": 60.0}
     job.update(kw)
     return job
@@ -215,7 +217,9 @@ def _rows(path):
 
 def test_small_sweep_on_two_workers(client, fmu_dir, tmp_path, fmus, monkeypatch):
     s = sw.load_sweep(SMALL)
-    report = sw.run_sweep(s, tmp_path, fmu_dir=fmu_dir, client=client, progress=False, plots=True)
+    report = sw.run_sweep(s, tmp_path, fmu_dir=fmu_dir, client=client, progress=False)
+    assert report.complete
+    plot_sweep(tmp_path)
     assert (report.total, report.ran, report.already_done, report.errors) == (48, 48, 0, 0)
     rows = sw.read_results(tmp_path / "results.csv")
     assert sorted(r["id"] for r in rows) == list(range(48))

@@ -11,12 +11,12 @@ point.  See docs/protocol.md.
 import math
 import time
 from abc import ABC, abstractmethod
-from dataclasses import fields
 from pathlib import Path
 
+from ..cosim.units import Unit, Variable, input_positions
 from ..errors import ConfigError, CosimError
 from ..model import PlantParams
-from ..units import Unit, Variable, _check_names, _input_slots
+from ..model.interface import PLANT_INPUTS, PLANT_OUTPUT_NAMES, PLANT_OUTPUTS, PLANT_PARAMETERS
 from . import protocol as P
 from .link import FrameLog, Link
 
@@ -37,8 +37,6 @@ LINK_PARAMETERS = {
     "period": 0.01,             # communication period announced at connect (re-armed if do_step differs) [s]
 }
 
-_PLANT_PARAMS = [f.name for f in fields(PlantParams)]
-_OUTPUTS = ("x", "y", "theta", "u", "omega", "wheel_speed_1", "wheel_speed_2")
 
 
 class PoseSource(ABC):
@@ -112,11 +110,11 @@ class SerialPlantUnit(Unit):
         Frame log file (``attach_run_dir`` sets ``RUN_DIR/frames.log``).
     """
 
-    _VARIABLES = tuple(
-        [Variable(n, "Real", "parameter") for n in [*_PLANT_PARAMS, "x0", "y0", "theta0", *LINK_PARAMETERS]]
-        + [Variable("F_d", "Real", "input", "N"), Variable("brake_1", "Boolean", "input"),
-           Variable("brake_2", "Boolean", "input")]
-        + [Variable(n, "Real", "output") for n in _OUTPUTS])
+    # MamrPlant.fmu's variables, plus the link settings as parameters
+    VARIABLES = {v.name: v for v in (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS)} | {
+        n: Variable(n, "Real", "parameter", "", "serial link setting") for n in LINK_PARAMETERS}
+    uses_run_dir = True
+    has_link_stats = True
 
     def __init__(self, url, name="plant", pose_source=None, log_path=None):
         self.url = str(url)
@@ -155,7 +153,7 @@ class SerialPlantUnit(Unit):
         self.log_path = Path(run_dir) / "frames.log"
 
     def variables(self):
-        return {v.name: v for v in self._VARIABLES}
+        return dict(self.VARIABLES)
 
     # -- lifecycle -----------------------------------------------------------------
     def start(self, start_time, parameters):
@@ -292,11 +290,11 @@ class SerialPlantUnit(Unit):
         raise CosimError(f"device on '{self.url}' did not take the start pose ({x:g}, {y:g}, {theta:g})")
 
     def bind(self, inputs, outputs):
-        _check_names(self, inputs, "input")
-        _check_names(self, outputs, "output")
+        self.check_names(inputs, "input")
+        self.check_names(outputs, "output")
         super().bind(inputs, outputs)
-        self._slots = _input_slots(inputs, ("F_d", "brake_1", "brake_2"))
-        self._out_index = [_OUTPUTS.index(n) for n in outputs]
+        self._slots = input_positions(inputs, ("F_d", "brake_1", "brake_2"))
+        self._out_index = [PLANT_OUTPUT_NAMES.index(n) for n in outputs]
 
     def set_inputs(self, values):
         self._inputs = [values[i] if i is not None else 0 for i in self._slots]

@@ -9,10 +9,11 @@ so a log that does not hold what the run saw is refused.
 
 import math
 
+from ..cosim.units import Unit, input_positions
 from ..errors import ConfigError, CosimError
-from ..units import Unit
+from ..model.interface import PLANT_OUTPUT_NAMES
 from . import protocol as P
-from .adapter import _OUTPUTS, SerialPlantUnit
+from .adapter import SerialPlantUnit
 
 
 def read_log(path):
@@ -45,8 +46,8 @@ def read_log(path):
                     commands.append(m)
             elif kind == "sample":
                 k = int(parts[2])
-                values = [float(v) for v in parts[3:3 + len(_OUTPUTS)]]
-                if k != len(samples) or len(values) != len(_OUTPUTS):
+                values = [float(v) for v in parts[3:3 + len(PLANT_OUTPUT_NAMES)]]
+                if k != len(samples) or len(values) != len(PLANT_OUTPUT_NAMES):
                     raise ValueError("samples out of order")
                 samples.append((values, latest))
                 while len(commands) < len(samples) - 1:
@@ -65,6 +66,8 @@ def read_log(path):
 class ReplayPlantUnit(Unit):
     """A logged robot run as the plant unit (``--plant replay:PATH``)."""
 
+    has_link_stats = True
+
     def __init__(self, path, name="plant", strict=False):
         self.path = str(path)
         self.name = name
@@ -72,7 +75,7 @@ class ReplayPlantUnit(Unit):
         self.mismatches = []
 
     def variables(self):
-        return {v.name: v for v in SerialPlantUnit._VARIABLES}
+        return dict(SerialPlantUnit.VARIABLES)
 
     def start(self, start_time, parameters):
         self.samples, self.commands, self.decoded, self.notes = read_log(self.path)
@@ -89,8 +92,8 @@ class ReplayPlantUnit(Unit):
 
     def bind(self, inputs, outputs):
         super().bind(inputs, outputs)
-        self._slots = [inputs.index(n) if n in inputs else None for n in ("F_d", "brake_1", "brake_2")]
-        self._out_index = [_OUTPUTS.index(n) for n in outputs]
+        self._slots = input_positions(inputs, ("F_d", "brake_1", "brake_2"))
+        self._out_index = [PLANT_OUTPUT_NAMES.index(n) for n in outputs]
 
     def set_inputs(self, values):
         self._inputs = [values[i] if i is not None else 0 for i in self._slots]

@@ -21,7 +21,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 def libpython():

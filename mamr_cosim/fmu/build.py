@@ -25,14 +25,16 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
-from .errors import CosimError
+from ..errors import CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
-SLAVE_BASE = "mamr_cosim._fmu_src.slave_base"
+SLAVE_BASE = "fmu_src.slave_base"
 DEFAULT_OUT = Path("build") / "fmus"
 
 # FMU name -> wrapper module in fmu_src
 FMUS = {"MamrPlant": "mamr_plant", "SmcController": "smc_controller"}
+# unit name in a system -> the FMU that fills it by default
+ROLES = {"plant": "MamrPlant", "controller": "SmcController"}
 
 _BASE_UNITS = {
     "m": {"m": 1}, "rad": {"rad": 1}, "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1},
@@ -51,7 +53,7 @@ class FmuBuildError(CosimError):
 
 def source_dir():
     """Folder of the pythonfmu wrappers (``fmu_src/``)."""
-    return Path(str(resources.files("mamr_cosim._fmu_src")))
+    return Path(str(resources.files("fmu_src")))
 
 
 def shim_source():
@@ -61,7 +63,7 @@ def shim_source():
 
 def model_dir():
     """Folder of the model package that the FMUs bundle."""
-    return Path(__file__).resolve().parent / "model"
+    return Path(__file__).resolve().parent.parent / "model"
 
 
 def source_files(model_root=None):

@@ -26,8 +26,8 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from .errors import ConfigError, CosimError
-from .units import Unit, Variable, _check_names
+from ..errors import ConfigError, CosimError
+from .units import Unit, Variable
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}
@@ -80,14 +80,15 @@ def read_variables(path):
         When the file does not exist or is not a readable FMU.
     """
     md = _model_description(path)
-    return {v.name: Variable(v.name, v.type, v.causality, v.unit or "", v.description or "")
+    return {v.name: Variable(v.name, v.type, v.causality, v.unit or "", v.description or "",
+                             v.variability == "tunable")
             for v in md.modelVariables}
 
 
 def _model_description(path):
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"FMU not found: {path} (build it with 'python build_fmu.py')")
+        raise ConfigError(f"FMU not found: {path}")
     try:
         return read_model_description(str(path))
     except Exception as exc:  # fmpy raises plain Exceptions for unreadable files
@@ -105,12 +106,16 @@ class FmuUnit(Unit):
         Instance name (unique in the system).
     """
 
+    can_reset = True
+
     def __init__(self, path, name):
         self.path = Path(path)
         self.name = name
         self.model_description = _model_description(self.path)
         if self.model_description.coSimulation is None:
             raise ConfigError(f"FMU {self.path} does not support co-simulation")
+        cs = self.model_description.coSimulation
+        self.can_save_state = bool(getattr(cs, "canSerializeFMUstate", False))
         self._vars = {v.name: v for v in self.model_description.modelVariables}
         self.messages = []
         self._fmu = None
@@ -137,7 +142,8 @@ class FmuUnit(Unit):
         -------
         dict of str to Variable
         """
-        return {n: Variable(n, v.type, v.causality, v.unit or "", v.description or "")
+        return {n: Variable(n, v.type, v.causality, v.unit or "", v.description or "",
+                            v.variability == "tunable")
                 for n, v in self._vars.items()}
 
     def _log(self, status, message):
@@ -238,6 +244,7 @@ class FmuUnit(Unit):
             Variable name -> value, set in initialisation mode (names are not checked
             here as they are in :meth:`start`).
         """
+        self.messages.clear()
         self._call(self._fmu.reset)
         self._initialise(start_time, parameters)
 
@@ -273,8 +280,8 @@ class FmuUnit(Unit):
         ConfigError
             When a name is not an input (or output) of the FMU.
         """
-        _check_names(self, inputs, "input", f" ({self.path.name})")
-        _check_names(self, outputs, "output", f" ({self.path.name})")
+        self.check_names(inputs, "input", f" ({self.path.name})")
+        self.check_names(outputs, "output", f" ({self.path.name})")
         super().bind(inputs, outputs)
         self._in_groups = self._groups(inputs, "Set")
         self._out_groups = self._groups(outputs, "Get")

@@ -1,0 +1,467 @@
+"""The small interface every unit of a co-simulation offers the master.
+
+An FMU loaded through fmpy is one kind of unit (:class:`mamr_cosim.cosim.fmi.FmuUnit`);
+the in-process model units below are another, used as the reference run without
+FMI; the serial hardware adapter is a third.  The master only calls:
+
+``variables()``, ``start(start_time, parameters)``, ``bind(inputs, outputs)``,
+``set_inputs(values)``, ``do_step(t, h)``, ``get_outputs()``, ``stop()`` and
+``metadata()``.
+"""
+
+from abc import ABC, abstractmethod
+
+from ..errors import ConfigError, CosimError
+from ..model import Plant, PlantParams, controller_from_settings
+from ..model.interface import (
+    CONTROLLER_INPUTS,
+    CONTROLLER_OUTPUTS,
+    CONTROLLER_PARAMETERS,
+    DEFAULT_TARGET_VALUES,
+    PLANT_INPUTS,
+    PLANT_OUTPUTS,
+    PLANT_PARAMETERS,
+    Variable,
+    read_controller,
+    read_plant,
+    variables,
+)
+
+__all__ = ["ModelControllerUnit", "ModelPlantUnit", "Unit", "Variable", "input_positions"]
+
+
+class Unit(ABC):
+    """Base class of the units an :class:`~mamr_cosim.execution.Execution` steps.
+
+    What a unit can do beyond stepping is declared by class (or instance) attributes,
+    never discovered: ``can_reset`` (:meth:`reset` instead of stop and start),
+    ``can_save_state`` (:meth:`get_state`, :meth:`set_state` and tunable
+    :meth:`set_parameters`), ``uses_run_dir`` (:meth:`attach_run_dir` keeps its own
+    files, such as a HIL frame log, in the run folder) and ``has_link_stats``
+    (:meth:`link_stats` adds a link's figures to the run summary).
+    """
+
+    name = "unit"
+    can_reset = False
+    can_save_state = False
+    uses_run_dir = False
+    has_link_stats = False
+
+    @abstractmethod
+    def variables(self):
+        """All variables by name (:class:`Variable`).
+
+        Returns
+        -------
+        dict of str to Variable
+            Every input, output and parameter the unit has.
+        """
+
+    @abstractmethod
+    def start(self, start_time, parameters):
+        """Instantiate, apply ``parameters`` and initialise; called once before the first step.
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s].
+        parameters : dict
+            Parameter name -> value to set before initialisation; names the unit does
+            not have should raise :class:`ConfigError`.
+        """
+
+    def bind(self, inputs, outputs):
+        """Fix the inputs ``set_inputs`` takes and the outputs ``get_outputs`` returns, in order.
+
+        Called once after :meth:`start` and before the first step.  The base class
+        stores the names; a subclass that overrides it should call ``super().bind``.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names of the inputs the master sets, in the order of ``set_inputs``'s values.
+        outputs : sequence of str
+            Names of the outputs the master reads, in the order ``get_outputs`` returns them.
+        """
+        self._bound_inputs = list(inputs)
+        self._bound_outputs = list(outputs)
+
+    @abstractmethod
+    def set_inputs(self, values):
+        """Set the bound inputs to ``values`` (same order as in :meth:`bind`).
+
+        Parameters
+        ----------
+        values : sequence
+            One value per bound input, in the order of ``inputs`` in :meth:`bind`.
+        """
+
+    @abstractmethod
+    def do_step(self, t, h):
+        """Advance from ``t`` to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+        """
+
+    @abstractmethod
+    def get_outputs(self):
+        """Values of the bound outputs (same order as in :meth:`bind`).
+
+        Returns
+        -------
+        list
+            One value per bound output, in the order of ``outputs`` in :meth:`bind`.
+        """
+
+    def stop(self):  # noqa: B027 - optional hook
+        """Terminate and release everything; safe to call twice."""
+
+    def reset(self, start_time, parameters):
+        """Back to the start with new ``parameters``, without releasing (``can_reset``).
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s].
+        parameters : dict
+            As in :meth:`start`.
+        """
+        raise CosimError(f"unit '{self.name}' cannot be reset")
+
+    def get_state(self):
+        """The whole state as bytes (``can_save_state``).
+
+        Returns
+        -------
+        bytes
+        """
+        raise ConfigError(f"unit '{self.name}' cannot save its state")
+
+    def set_state(self, data):
+        """Restore a state from :meth:`get_state` (``can_save_state``).
+
+        Parameters
+        ----------
+        data : bytes
+            From :meth:`get_state` of the same unit.
+        """
+        raise ConfigError(f"unit '{self.name}' cannot restore a state")
+
+    def set_parameters(self, parameters):
+        """Set tunable parameters between steps (``can_save_state``).
+
+        Parameters
+        ----------
+        parameters : dict
+            Tunable parameter name -> value.
+        """
+        raise ConfigError(f"unit '{self.name}' has no tunable parameters")
+
+    def attach_run_dir(self, run_dir):  # noqa: B027 - optional hook
+        """Keep the unit's own files in ``run_dir`` (``uses_run_dir``).
+
+        Parameters
+        ----------
+        run_dir : Path
+            The run folder.
+        """
+
+    def link_stats(self):
+        """Figures of the unit's link for the run summary (``has_link_stats``).
+
+        Returns
+        -------
+        dict or None
+        """
+        return None
+
+    def check_names(self, names, causality, where=""):
+        """Raise :class:`ConfigError` naming the first of ``names`` that is not a ``causality`` variable.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variable names to check.
+        causality : str
+            ``"input"``, ``"output"`` or ``"parameter"``.
+        where : str, optional
+            Added after the unit's name in the message (e.g. the FMU file).
+        """
+        known = self.variables()
+        for n in names:
+            if n not in known or known[n].causality != causality:
+                raise ConfigError(f"unit '{self.name}'{where} has no {causality} named '{n}'")
+
+    def metadata(self):
+        """What produced this unit's results (kind, version, model hash).
+
+        Returns
+        -------
+        dict
+            At least ``"kind"``; the base class returns the class name.
+        """
+        return {"kind": type(self).__name__}
+
+
+def input_positions(inputs, names):
+    """Position of each of ``names`` among the bound ``inputs`` (None when unbound).
+
+    Parameters
+    ----------
+    inputs : sequence of str
+        The bound input names.
+    names : sequence of str
+        The names a unit reads, in its own order.
+
+    Returns
+    -------
+    list of int or None
+    """
+    return [inputs.index(n) if n in inputs else None for n in names]
+
+
+class _ModelUnit(Unit):
+    """Common part of the in-process units: the model object of ``mamr_cosim.model`` behind the
+    variables of the matching FMU (one table, :mod:`mamr_cosim.model.interface`)."""
+
+    can_reset = True
+    can_save_state = True
+    _VARIABLES = {}
+    _READS = ()           # input names the model reads, in its own order
+    _RESTING = ()         # value of each such input while it is not connected
+
+    def __init__(self, name):
+        self.name = name
+        self.model = None
+        self._parameters = {}
+        self._inputs = list(self._RESTING)
+
+    def variables(self):
+        """All variables by name (:class:`Variable`), the same as the matching FMU's.
+
+        Returns
+        -------
+        dict of str to Variable
+            Every input, output and parameter of the unit.
+        """
+        return dict(self._VARIABLES)
+
+    def start(self, start_time, parameters):
+        """Create the model with the given parameters.
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s]; not used.
+        parameters : dict
+            Parameter name -> value; others keep their defaults.
+
+        Raises
+        ------
+        ConfigError
+            For a name that is not a parameter of the unit.
+        """
+        for k in parameters:
+            v = self._VARIABLES.get(k)
+            if v is None or v.causality != "parameter":
+                raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
+        self._parameters = dict(parameters)
+        self.model = self._make(self._parameters)
+        self._inputs = list(self._RESTING)
+
+    def reset(self, start_time, parameters):
+        """Start again with new ``parameters`` (the in-process model has nothing to release).
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s].
+        parameters : dict
+            As in :meth:`start`.
+        """
+        self.start(start_time, parameters)
+
+    def bind(self, inputs, outputs):
+        """Fix the inputs and outputs the master exchanges, in order.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names of the inputs ``set_inputs`` takes, in order; an input not bound keeps
+            its resting value (no force, brakes off; a pose of zeros).
+        outputs : sequence of str
+            Names of the outputs ``get_outputs`` returns, in order.
+
+        Raises
+        ------
+        ConfigError
+            When a name is not an input (or output) of this unit.
+        """
+        self.check_names(inputs, "input")
+        self.check_names(outputs, "output")
+        super().bind(inputs, outputs)
+        self._slots = input_positions(inputs, self._READS)
+        order = [v.name for v in self._VARIABLES.values() if v.causality == "output"]
+        self._picks = [order.index(n) for n in outputs]
+
+    def set_inputs(self, values):
+        """Set the inputs the next step reads.
+
+        Parameters
+        ----------
+        values : sequence
+            One value per bound input, in the order given to :meth:`bind`.
+        """
+        self._inputs = [values[i] if i is not None else r for i, r in zip(self._slots, self._RESTING,
+                                                                          strict=True)]
+
+    def get_outputs(self):
+        """Values of the bound outputs, in the order given to :meth:`bind`.
+
+        Returns
+        -------
+        list
+            Floats for Reals, 0/1 for Booleans (as through FMI).
+        """
+        values = self._read(self.model)
+        return [values[i] for i in self._picks]
+
+    def get_state(self):
+        """The model's whole state and the inputs last set, as bytes.
+
+        Returns
+        -------
+        bytes
+        """
+        import pickle
+
+        return pickle.dumps((self.model.get_state(), list(self._inputs), dict(self._parameters)))
+
+    def set_state(self, data):
+        """Restore bytes from :meth:`get_state` of this unit.
+
+        Parameters
+        ----------
+        data : bytes
+            From :meth:`get_state`.
+        """
+        import pickle
+
+        state, inputs, parameters = pickle.loads(data)
+        self._parameters = parameters
+        self.model = self._make(parameters)
+        self.model.set_state(state)
+        self._inputs = inputs
+
+    def set_parameters(self, parameters):
+        """Set tunable parameters between steps (the model is made again and keeps its state).
+
+        Parameters
+        ----------
+        parameters : dict
+            Tunable parameter name -> value.
+
+        Raises
+        ------
+        ConfigError
+            For a name that is not a tunable parameter.
+        """
+        for k in parameters:
+            v = self._VARIABLES.get(k)
+            if v is None or v.causality != "parameter" or not v.tunable:
+                raise ConfigError(f"unit '{self.name}' has no tunable parameter named '{k}'")
+        state = self.model.get_state()
+        self._parameters = {**self._parameters, **parameters}
+        self.model = self._make(self._parameters)
+        self.model.set_state(state)
+
+    def metadata(self):
+        """What produced the results: the in-process model and the hash of its code.
+
+        Returns
+        -------
+        dict
+            ``{"kind": "in-process model", "model_hash": ...}``.
+        """
+        from ..fmu.build import model_hash
+        return {"kind": "in-process model", "model_hash": model_hash()}
+
+
+class ModelPlantUnit(_ModelUnit):
+    """The plant model run in-process (no FMI): same variables as MamrPlant.fmu.
+
+    Parameters
+    ----------
+    name : str, optional
+        Instance name (default ``"plant"``).
+    """
+
+    _VARIABLES = variables(PLANT_PARAMETERS, PLANT_INPUTS, PLANT_OUTPUTS)
+    _READS = ("F_d", "brake_1", "brake_2")
+    _RESTING = (0.0, False, False)
+    _read = staticmethod(read_plant)
+
+    def __init__(self, name="plant"):
+        super().__init__(name)
+
+    @staticmethod
+    def _make(parameters):
+        p = dict(parameters)
+        pose = [float(p.pop(k, 0.0)) for k in ("x0", "y0", "theta0")]
+        return Plant(PlantParams(**{k: float(v) for k, v in p.items()}), *pose)
+
+    def do_step(self, t, h):
+        """Integrate the plant over one communication step.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s]; not used (the plant is time-invariant).
+        h : float
+            Communication step size [s].
+        """
+        F, b1, b2 = self._inputs
+        self.model.step(F, bool(b1), bool(b2), h)
+
+
+class ModelControllerUnit(_ModelUnit):
+    """The controller model run in-process (no FMI): same variables as SmcController.fmu.
+
+    Parameters
+    ----------
+    name : str, optional
+        Instance name (default ``"controller"``).
+    """
+
+    _VARIABLES = variables(CONTROLLER_PARAMETERS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
+    _READS = ("x", "y", "theta")
+    _RESTING = (0.0, 0.0, 0.0)
+    _read = staticmethod(read_controller)
+
+    def __init__(self, name="controller"):
+        super().__init__(name)
+
+    @staticmethod
+    def _make(parameters):
+        p = dict(parameters)
+        text = p.pop("waypoints", "")
+        target = tuple(p.pop(k, d) for k, d in DEFAULT_TARGET_VALUES.items())
+        return controller_from_settings(p, text, target)
+
+    def do_step(self, t, h):
+        """Update the controller's commands from the pose set last.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+        """
+        x, y, th = self._inputs
+        self.model.update(t, x, y, th, h)
