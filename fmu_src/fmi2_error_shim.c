@@ -28,6 +28,9 @@
 #ifndef PYTHONFMU_LIBRARY
 #error "compile with -DPYTHONFMU_LIBRARY='\"<modelIdentifier>_pythonfmu.so\"'"
 #endif
+#ifndef PYTHON_VERSION
+#error "compile with -DPYTHON_VERSION='\"3.11\"' (the Python pythonfmu's library embeds)"
+#endif
 
 #define EXPORT __attribute__((visibility("default")))
 
@@ -192,6 +195,34 @@ static void host_log(const fmi2CallbackFunctions *f, fmi2String name, fmi2Status
     if (f && f->logger) f->logger(f->componentEnvironment, name, status, "logStatusFatal", "%s", text);
 }
 
+/* A wrong PYTHONHOME kills the host inside Py_Initialize ("init_fs_encoding: No module named
+ * 'encodings'") before any FMI status can be returned.  When no interpreter runs yet in this
+ * process and PYTHONHOME is set, it must hold lib/pythonX.Y/encodings of the Python that
+ * pythonfmu's library embeds; otherwise fmi2Instantiate fails with one logged line. */
+static int python_home_ok(char *why, size_t size) {
+    int (*is_initialized)(void);
+    *(void **)(&is_initialized) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    if (is_initialized && is_initialized()) return 1;
+    const char *home = getenv("PYTHONHOME");
+    if (!home || !*home) return 1;
+    const char *colon = strchr(home, ':'); /* "prefix:exec_prefix": the library is under prefix */
+    int len = colon ? (int)(colon - home) : (int)strlen(home);
+    char path[4096];
+    if (snprintf(path, sizeof path, "%.*s/lib/python%s/encodings/__init__.py", len, home, PYTHON_VERSION) <
+            (int)sizeof path) {
+        FILE *f = fopen(path, "r");
+        if (f) {
+            fclose(f);
+            return 1;
+        }
+    }
+    snprintf(why, size,
+             "PYTHONHOME=%s is not a Python %s home (no %.*s/lib/python%s/encodings); unset PYTHONHOME or "
+             "set it to the prefix of the Python %s installation (see 'mamr-cosim fmu-env')",
+             home, PYTHON_VERSION, len, home, PYTHON_VERSION, PYTHON_VERSION);
+    return 0;
+}
+
 static fmi2Status result(Instance *s, fmi2Status status) {
     if (s->error_logged && status < fmi2Error) return fmi2Error;
     return status;
@@ -210,6 +241,11 @@ EXPORT const char *fmi2GetVersion(void) { return loaded() ? lib.fmi2GetVersion()
 EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
+    char why[8192];
+    if (!python_home_ok(why, sizeof why)) {
+        host_log(functions, instanceName, fmi2Fatal, why);
+        return NULL;
+    }
     if (!loaded()) {
         host_log(functions, instanceName, fmi2Fatal, load_error);
         return NULL;

@@ -189,6 +189,36 @@ def test_c_host_steps_the_plant_through_the_fmi2_c_api(fmus, tmp_path):
     assert lines[-1] == "terminate ok, freed"
 
 
+@pytest.mark.skipif(shutil.which("gcc") is None or not sys.platform.startswith("linux"),
+                    reason="needs gcc on Linux")
+def test_a_c_host_with_a_wrong_pythonhome_gets_null_and_the_reason(fmus, tmp_path):
+    """Without the shim's check the host dies in Py_Initialize ('No module named encodings')."""
+    from fmpy import read_model_description
+
+    host = tmp_path / "fmi2_host"
+    src = Path(__file__).parent / "c_host" / "fmi2_host.c"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-O1", "-o", str(host), str(src), "-ldl"],
+                   check=True)
+    unpacked = tmp_path / "MamrPlant"
+    with zipfile.ZipFile(fmus["plant"]) as z:
+        z.extractall(unpacked)
+    md = read_model_description(str(fmus["plant"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    args = [str(host), str(unpacked), "MamrPlant", md.guid,
+            *(str(vr[n]) for n in ("F_d", "brake_1", "brake_2", "x", "y", "theta")), "5"]
+    wrong = tmp_path / "not-a-python"
+    wrong.mkdir()
+    lines = [line for line in _fmu_env() if not line.startswith("export PYTHONHOME=")]
+    script = "\n".join(lines + [f"export PYTHONHOME={wrong}", 'exec "$@"'])
+    run = subprocess.run(["env", "-i", "/bin/sh", "-c", script, "sh", *args], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 1 and run.stderr.strip() == "fmi2Instantiate failed"   # the host's own exit
+    assert "Fatal Python error" not in run.stderr
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    [log] = [line for line in run.stdout.splitlines() if line.startswith("log plant fatal")]
+    assert f"PYTHONHOME={wrong} is not a Python {version} home" in log and "encodings" in log
+
+
 # ---------------------------------------------------------------- model description and metadata
 def test_model_descriptions_are_honest(fmus):
     from fmpy import read_model_description

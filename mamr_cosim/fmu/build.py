@@ -247,6 +247,7 @@ def compile_shim(model_identifier, dest, gcc="gcc"):
 
     cmd = [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
            "-fvisibility=hidden", f'-DPYTHONFMU_LIBRARY="{model_identifier}{PYTHONFMU_SUFFIX}"',
+           f'-DPYTHON_VERSION="{sys.version_info.major}.{sys.version_info.minor}"',
            "-o", str(dest), str(shim_source()), "-ldl", "-lpthread"]
     run = subprocess.run(cmd, capture_output=True, text=True)
     if run.returncode != 0:
