@@ -11,6 +11,9 @@ share of its wall time not spent stepping (reset, Dask scheduling, transfer).
     python benchmarks/bench_sweep.py [--manoeuvres 96] [--repeats 3]
 
 Targets (issue 5): 2 workers >= 1.8 x one; overhead <= 10 % of the run time.
+
+Then the same sweep on 2 workers with ``units = "model"`` (the model code in-process, no
+FMI) alternating with the FMUs, and both throughputs side by side (issue 9).
 """
 
 import argparse
@@ -39,11 +42,12 @@ mu_s = 0.9
 """
 
 
-def trial(n_workers, sweep, fmu_dir, out):
+def trial(n_workers, sweep, fmu_dir, out, units="fmu"):
     from dask.distributed import Client, LocalCluster
 
     from mamr_cosim.sweep import read_results, run_sweep
 
+    sweep.units = units
     load = os.getloadavg()[0]
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster, Client(cluster) as client:
@@ -112,6 +116,14 @@ def main(argv=None):
     worst = max((1 - b) / b for b in busy.values())
     print(f"overhead target <= 10 %: reset alone {'met' if reset / run <= 0.1 else 'NOT met'}, "
           f"all-in {'met' if worst <= 0.1 else 'NOT met'}")
+    kinds = {"fmu": [], "model": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeats):
+            for units in (("fmu", "model") if i % 2 == 0 else ("model", "fmu")):
+                kinds[units].append(trial(2, sweep, args.fmu_dir, Path(tmp) / f"u{i}{units}", units)["rate"])
+    fmu, model = statistics.median(kinds["fmu"]), statistics.median(kinds["model"])
+    print(f"2 workers, units = fmu  : {fmu:6.2f} manoeuvres/s; units = model: {model:6.2f} manoeuvres/s "
+          f"({model / fmu:.2f} x; median of {args.repeats} alternating trials each)")
     return 0
 
 
