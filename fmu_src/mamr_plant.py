@@ -10,15 +10,25 @@ _PARAMETERS = {
     "I": ("kg.m2", "yaw inertia about the centre of mass"),
     "alpha": ("m", "body x of the braked-wheel axle (negative: behind the CoM)"),
     "b": ("m", "half track; Brake 1 (left) at y_r=+b, Brake 2 (right) at y_r=-b"),
-    "mu_k": ("", "kinetic friction coefficient of a braked wheel"),
-    "mu_s": ("", "static friction coefficient of a braked wheel (>= mu_k)"),
+    "mu_k": ("", "kinetic friction coefficient of a braked wheel (both, unless mu_k_1, mu_k_2 set)"),
+    "mu_s": ("", "static friction coefficient of a braked wheel (>= mu_k; both, unless mu_s_1, mu_s_2 set)"),
     "g": ("m/s2", "gravity"),
     "F_max": ("N", "drive force saturation"),
     "F_deadzone": ("N", "drive commands of smaller magnitude give no force"),
     "substep": ("s", "largest integration substep"),
+    "v_noload": ("m/s", "drive no-load speed: force available along the motion falls linearly "
+                        "to 0 at this speed; 0: no limit"),
+    "tau_motor": ("s", "time constant of the first-order lag of the drive force; 0: instant"),
+    "brake_delay_on": ("s", "delay from a brake-on command to the brake gripping"),
+    "brake_delay_off": ("s", "delay from a brake-off command to the brake letting go"),
+    "mu_k_1": ("", "kinetic friction of the Brake 1 (left) wheel; -1: use mu_k"),
+    "mu_s_1": ("", "static friction of the Brake 1 (left) wheel; -1: use mu_s"),
+    "mu_k_2": ("", "kinetic friction of the Brake 2 (right) wheel; -1: use mu_k"),
+    "mu_s_2": ("", "static friction of the Brake 2 (right) wheel; -1: use mu_s"),
+    "c_roll": ("", "rolling resistance of a wheel whose brake is off (force c_roll m g / 3)"),
 }
 # may change between steps (floor and drive conditions), e.g. in a branched run
-_TUNABLE = ("mu_k", "mu_s", "F_max", "F_deadzone")
+_TUNABLE = ("mu_k", "mu_s", "mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll", "F_max", "F_deadzone")
 _OUTPUTS = {
     "x": ("m", "x of the centre of mass, global frame"),
     "y": ("m", "y of the centre of mass, global frame"),

@@ -18,6 +18,9 @@ PLANT_VARS = {
     "wheel_speed_2": ("output", "Real", "m/s"),
     **{p: ("parameter", "Real", None) for p in ("m", "I", "alpha", "b", "mu_k", "mu_s", "g", "F_max",
                                                 "F_deadzone", "x0", "y0", "theta0", "substep")},
+    "v_noload": ("parameter", "Real", "m/s"), "tau_motor": ("parameter", "Real", "s"),
+    "brake_delay_on": ("parameter", "Real", "s"), "brake_delay_off": ("parameter", "Real", "s"),
+    **{p: ("parameter", "Real", None) for p in ("mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll")},
 }
 CONTROLLER_VARS = {
     "x": ("input", "Real", "m"), "y": ("input", "Real", "m"), "theta": ("input", "Real", "rad"),

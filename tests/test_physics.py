@@ -162,3 +162,232 @@ def test_braked_wheel_at_rest_holds_with_static_friction():
     slip = Plant(P)
     slip.step(f_static * 1.05, True, False, 0.2)
     assert not slip.stuck_left and slip.wheel_speeds[0] > 0.0
+
+
+# ---------------------------------------------------------------- actuators and contacts
+def test_per_wheel_friction_defaults_to_the_common_values():
+    both = PlantParams(mu_k=0.5, mu_s=0.6)
+    assert both.wheel_friction(1) == both.wheel_friction(2) == (0.5, 0.6)
+    mixed = PlantParams(mu_k=0.5, mu_s=0.6, mu_k_1=0.3, mu_s_2=0.8)
+    assert mixed.wheel_friction(1) == (0.3, 0.6) and mixed.wheel_friction(2) == (0.5, 0.8)
+    # per-wheel values equal to the common ones give the same run, bit for bit
+    a = Plant(PlantParams())
+    b = Plant(PlantParams(mu_k_1=0.7, mu_s_1=0.9, mu_k_2=0.7, mu_s_2=0.9))
+    for F, left, right in ((11.0, True, False), (14.0, False, True), (0.0, True, True)):
+        a.step(F, left, right, 0.2)
+        b.step(F, left, right, 0.2)
+    assert a.get_state() == b.get_state()
+
+
+@pytest.mark.parametrize("name,value,fragment", [
+    ("mu_k_1", -0.5, "parameter mu_k_1 must be zero or positive, or -1 to use mu_k"),
+    ("mu_s_2", -2.0, "parameter mu_s_2 must be zero or positive, or -1 to use mu_s"),
+    ("mu_k_2", 0.95, "parameter mu_s must be >= mu_k_2 on the Brake 2 wheel"),
+    ("v_noload", -1.0, "parameter v_noload must be zero or positive"),
+    ("tau_motor", float("inf"), "parameter tau_motor must be a finite number"),
+    ("brake_delay_on", -0.01, "parameter brake_delay_on must be zero or positive"),
+    ("c_roll", -0.01, "parameter c_roll must be zero or positive"),
+])
+def test_new_parameters_are_validated(name, value, fragment):
+    with pytest.raises(ParameterError, match=fragment):
+        PlantParams(**{name: value})
+
+
+def _static_threshold(mu_s):
+    """Drive force at which a braked wheel at rest starts to slip (one brake)."""
+    return mu_s * P.normal_load * (1.0 + P.m * P.b ** 2 / P.yaw_inertia_axle)
+
+
+@pytest.mark.parametrize("left", [True, False])
+def test_pivot_slips_on_the_wheel_with_the_lower_static_friction(left):
+    params = PlantParams(mu_k_1=0.4, mu_s_1=0.5)         # Brake 1 wheel worn; Brake 2 as before
+    F = 10.0
+    assert _static_threshold(0.5) < F < _static_threshold(P.mu_s)
+    plant = Plant(params)
+    plant.step(F, left, not left, 0.2)
+    if left:                                              # the worn wheel slips
+        assert not plant.stuck_left and plant.wheel_speeds[0] > 0.0
+    else:                                                 # the other one holds
+        assert plant.stuck_right and abs(plant.wheel_speeds[1]) < 1e-12
+
+
+def test_asymmetric_friction_yaws_a_two_brake_coast_down_towards_the_grippier_wheel():
+    # axle through the CoM (alpha = 0): no gyroscopic coupling, so the rates are constant
+    params = PlantParams(alpha=0.0, mu_k_1=0.5, mu_s_1=0.6)     # less friction on the left
+    plant = Plant(params)
+    plant.u = 1.0
+    plant.step(0.0, True, True, 0.05)
+    # both slide for 50 ms: the right wheel brakes harder, the robot turns right (omega < 0)
+    assert not plant.stuck_left and not plant.stuck_right
+    N = P.normal_load
+    # u' = -(mu1 + mu2) N / m and omega' = b (mu1 - mu2) N / I while both slide forward
+    assert plant.u == pytest.approx(1.0 - (0.5 + 0.7) * N / P.m * 0.05, rel=1e-12)
+    assert plant.omega == pytest.approx(P.b * (0.5 - 0.7) * N / P.I * 0.05, rel=1e-12)
+
+
+def test_motor_speed_limit_and_rolling_resistance_give_the_closed_form_terminal_speed():
+    v0, c_roll = 1.5, 0.02
+    plant = Plant(PlantParams(v_noload=v0, c_roll=c_roll))
+    for _ in range(200):
+        plant.step(P.F_max, False, False, 0.05)            # 10 s, time constant m v0 / F_max = 0.3 s
+    # F_max (1 - v / v0) = 2 c_roll N: the two free wheels roll, the drive wheel pushes
+    v_t = v0 * (1.0 - 2.0 * c_roll * P.normal_load / P.F_max)
+    assert plant.u == pytest.approx(v_t, rel=1e-9)
+    assert plant.drive_force == pytest.approx(2.0 * c_roll * P.normal_load, rel=1e-6)
+    assert plant.omega == 0.0 and plant.y == 0.0
+    # a smaller command is limited the same way once the speed asks for less than it
+    slow = Plant(PlantParams(v_noload=v0))
+    for _ in range(200):
+        slow.step(6.0, False, False, 0.05)
+    assert slow.u == pytest.approx(v0, rel=1e-6)       # no resistance: the no-load speed
+    back = Plant(PlantParams(v_noload=v0, c_roll=c_roll))
+    for _ in range(200):
+        back.step(-P.F_max, False, False, 0.05)
+    assert back.u == pytest.approx(-v_t, rel=1e-9)
+
+
+def test_motor_speed_limit_does_not_cap_a_force_against_the_motion():
+    plant = Plant(PlantParams(v_noload=1.5))
+    plant.u = 1.2                                        # forward, near the no-load speed
+    plant.step(-P.F_max, False, False, 0.001)           # braking with the drive: full force
+    assert plant.drive_force == -P.F_max
+    fwd = Plant(PlantParams(v_noload=1.5))
+    fwd.u = 1.2
+    fwd.step(P.F_max, False, False, 0.001)
+    assert fwd.drive_force == pytest.approx(P.F_max * (1 - 1.2 / 1.5), rel=1e-12)
+
+
+def test_force_lag_step_response_reaches_63_percent_at_tau():
+    tau, F0 = 0.05, 10.0
+    plant = Plant(PlantParams(tau_motor=tau))
+    plant.step(F0, False, False, tau)
+    assert plant.drive_force == pytest.approx(F0 * (1.0 - math.exp(-1.0)), rel=1e-12)
+    plant.step(F0, False, False, 4 * tau)
+    T = 5 * tau
+    assert plant.drive_force == pytest.approx(F0 * (1.0 - math.exp(-5.0)), rel=1e-12)
+    # u(T) = F0 / m (T - tau (1 - e^(-T / tau)))
+    assert plant.u == pytest.approx(F0 / P.m * (T - tau * (1.0 - math.exp(-5.0))), rel=5e-3)
+    # the dead zone acts on the command: the force decays to zero after a small one
+    plant.step(1.0, False, False, 10 * tau)
+    assert abs(plant.drive_force) < F0 * math.exp(-9.9)
+
+
+def _coast(params, u0, brakes, t_max=20.0):
+    plant = Plant(params)
+    plant.u = u0
+    t = 0.0
+    while plant.u != 0.0 and t < t_max:
+        plant.step(0.0, *brakes, params.substep)
+        t += params.substep
+    return plant, t
+
+
+def test_brake_engage_delay_adds_the_distance_travelled_during_the_delay():
+    u0, delay = 1.0, 0.02
+    ideal, t_ideal = _coast(PlantParams(), u0, (True, True))
+    late = Plant(PlantParams(brake_delay_on=delay))
+    late.step(0.0, False, False, 0.01)                  # brakes released, rolling at u0
+    late.u = u0
+    late.x = 0.0
+    t = 0.0
+    while late.u != 0.0:
+        late.step(0.0, True, True, P.substep)           # command both brakes at t = 0
+        t += P.substep
+    # distance = u0 delay + u0^2 / (2 a) with a = 2 mu_k g / 3
+    a = 2 * P.mu_k * P.g / 3
+    assert late.x == pytest.approx(u0 * delay + u0 ** 2 / (2 * a), rel=0.01)
+    assert late.x - ideal.x == pytest.approx(u0 * delay, abs=1e-12)
+    assert t - t_ideal == pytest.approx(delay, abs=1e-9)
+
+
+def test_brake_release_delay_holds_the_robot_for_the_delay():
+    delay, F, T = 0.03, 6.0, 0.2
+    plant = Plant(PlantParams(brake_delay_off=delay))
+    plant.step(F, True, True, 0.05)                     # both brakes hold against 6 N
+    assert plant.u == 0.0 and plant.x == 0.0
+    plant.step(F, False, False, T)                      # released at t = 0; grip ends at delay
+    # then free: u = F / m (T - delay)
+    assert plant.u == pytest.approx(F / P.m * (T - delay), rel=1e-12)
+
+
+def test_a_brake_command_withdrawn_within_the_delay_never_grips():
+    plant = Plant(PlantParams(brake_delay_on=0.02))
+    plant.step(0.0, False, False, 0.01)
+    plant.u = 1.0
+    plant.step(0.0, True, False, 0.01)                  # on for 10 ms, less than the delay
+    plant.step(0.0, False, False, 0.05)
+    assert plant.u == 1.0 and plant.omega == 0.0
+    assert plant.brake_state == [False, False]
+
+
+def test_a_zero_delay_on_one_transition_acts_at_once():
+    plant = Plant(PlantParams(brake_delay_off=0.05))    # engage delay 0
+    plant.step(0.0, False, False, 0.01)
+    plant.u = 1.0
+    plant.step(0.0, True, True, 0.001)
+    ideal = Plant(PlantParams())
+    ideal.u = 1.0
+    ideal.step(0.0, True, True, 0.001)
+    assert (plant.u, plant.x) == (ideal.u, ideal.x)
+
+
+def test_rolling_resistance_coast_down_matches_closed_form_and_never_reverses():
+    u0, c_roll = 1.0, 0.02
+    params = PlantParams(c_roll=c_roll)
+    plant, t = _coast(params, u0, (False, False))
+    a = 2 * c_roll * P.g / 3                            # two free wheels, N = m g / 3 each
+    assert plant.u == 0.0 and plant.omega == 0.0
+    assert t == pytest.approx(u0 / a, rel=1e-3)
+    assert plant.x == pytest.approx(u0 ** 2 / (2 * a), rel=1e-3)
+    plant.step(0.0, False, False, 1.0)                  # at rest it stays at rest
+    assert plant.u == 0.0 and plant.x == pytest.approx(u0 ** 2 / (2 * a), rel=1e-3)
+    # a spin about the axle through the CoM decays at omega' = -2 b c_roll N / I and stops
+    # without turning back
+    spin = Plant(PlantParams(alpha=0.0, c_roll=c_roll))
+    spin.omega = 2.0
+    t = 0.0
+    while spin.omega != 0.0:
+        spin.step(0.0, False, False, P.substep)
+        t += P.substep
+        assert spin.omega >= 0.0
+    assert t == pytest.approx(2.0 * P.I / (2 * P.b * c_roll * P.normal_load), rel=1e-3)
+    # with one brake on, the free wheel's rolling resistance adds to the sliding friction
+    slide = Plant(params)
+    slide.u = 1.0
+    slide.step(0.0, True, False, 0.01)
+    plain = Plant(P)
+    plain.u = 1.0
+    plain.step(0.0, True, False, 0.01)
+    assert slide.u < plain.u
+
+
+@settings(max_examples=40, deadline=None)
+@given(u=st.floats(-2, 2), omega=st.floats(-6, 6),
+       brakes=st.lists(st.tuples(st.booleans(), st.booleans()), min_size=5, max_size=30))
+def test_energy_never_increases_with_rolling_resistance_and_delays(u, omega, brakes):
+    plant = Plant(PlantParams(c_roll=0.02, brake_delay_on=0.015, brake_delay_off=0.007,
+                              mu_k_1=0.5, mu_s_1=0.6))
+    plant.u, plant.omega = u, omega
+    energy = plant.kinetic_energy
+    for left, right in brakes:
+        plant.step(0.0, left, right, 0.01)
+        e = plant.kinetic_energy
+        assert e <= energy * (1 + 1e-12) + 1e-15
+        energy = e
+
+
+def test_state_round_trip_mid_delay_and_mid_lag_is_bit_exact():
+    import json
+
+    params = PlantParams(tau_motor=0.02, v_noload=1.5, brake_delay_on=0.025,
+                         brake_delay_off=0.015, c_roll=0.015, mu_k_2=0.6, mu_s_2=0.8)
+    inputs = [(12.0, False, False), (12.0, True, False), (3.0, True, True), (8.0, False, True),
+              (-9.0, False, False), (0.0, True, True)] * 3
+    a = Plant(params, 0.1, 0.2, 0.3)
+    for F, left, right in inputs[:5]:
+        a.step(F, left, right, 0.01)                    # a brake change is pending now
+    saved = json.loads(json.dumps(a.get_state()))       # as the FMU serialises it
+    rest = [a.step(*i, 0.01) or a.get_state() for i in inputs[5:]]
+    b = Plant(params)
+    b.set_state(saved)
+    assert [b.step(*i, 0.01) or b.get_state() for i in inputs[5:]] == rest

@@ -45,10 +45,44 @@ def test_plant_state_covers_model_state(fmus):
         u.do_step(k * 0.01, 0.01)
     state = json.loads(u.get_state())
     u.stop()
-    x, y, theta, speed, omega, stuck_l, stuck_r = state["model"]
+    x, y, theta, speed, omega, stuck_l, stuck_r, force, *brakes = state["model"]
     assert state["variables"]["u"] == speed and state["variables"]["omega"] == omega
     assert speed > 0.05 and theta != 0.3
     assert isinstance(stuck_l, bool) and stuck_r is False
+    assert force == 8.0 and brakes == [False, False, False, False, None, None]
+
+
+RIG = {"tau_motor": 0.02, "v_noload": 1.5, "brake_delay_on": 0.025, "brake_delay_off": 0.015,
+       "c_roll": 0.015, "mu_k_2": 0.6, "mu_s_2": 0.8}
+
+
+def _drive(unit, steps, k0=0):
+    out = []
+    for k in range(k0, k0 + steps):
+        unit.set_inputs([12.0 if k % 7 else -4.0, k % 5 < 2, k % 3 == 0])
+        unit.do_step(k * 0.01, 0.01)
+        out.append(unit.get_outputs())
+    return out
+
+
+def test_plant_state_restores_pending_brakes_and_motor_force_bit_exactly(fmus):
+    """Saved mid brake delay and mid force lag, a fresh instance continues bit for bit."""
+    a = FmuUnit(fmus["plant"], "plant")
+    a.start(0.0, dict(RIG))
+    a.bind(["F_d", "brake_1", "brake_2"], ["x", "y", "theta", "u", "omega"])
+    _drive(a, 16)
+    saved = a.get_state()
+    model = json.loads(saved)["model"]
+    assert model[12] is not None and 0.0 < model[12] < 0.025     # Brake 1 change pending
+    assert 0.0 < abs(model[7]) < 12.0                             # force still lagging
+    expected = _drive(a, 40, 16)
+    a.stop()
+    b = FmuUnit(fmus["plant"], "plant")
+    b.start(0.0, {})                                  # defaults: the state brings the parameters
+    b.bind(["F_d", "brake_1", "brake_2"], ["x", "y", "theta", "u", "omega"])
+    b.set_state(saved)
+    assert _drive(b, 40, 16) == expected
+    b.stop()
 
 
 @pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
@@ -123,6 +157,9 @@ def test_tunable_parameters_are_declared(fmus):
     md = {v.name: v for v in read_model_description(str(fmus["plant"])).modelVariables}
     assert md["mu_k"].variability == "tunable" and md["m"].variability == "fixed"
     assert md["x0"].variability == "fixed"
+    assert all(md[n].variability == "tunable" for n in ("mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll"))
+    assert all(md[n].variability == "fixed" for n in ("tau_motor", "v_noload", "brake_delay_on"))
+    assert float(md["mu_k_1"].start) == -1.0 and float(md["v_noload"].start) == 0.0
     ctrl = {v.name: v for v in read_model_description(str(fmus["controller"])).modelVariables}
     assert ctrl["Kp"].variability == "tunable" and ctrl["waypoints"].variability == "fixed"
 

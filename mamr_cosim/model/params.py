@@ -3,6 +3,9 @@
 import math
 from dataclasses import dataclass, fields
 
+# a per-wheel friction coefficient with this value takes the common mu_k or mu_s
+UNSET = -1.0
+
 
 class ParameterError(ValueError):
     """A model or controller parameter has a value the model cannot use."""
@@ -30,7 +33,7 @@ class PlantParams:
     b : float
         Half track [m]; Brake 1 (left) at y_r = +b, Brake 2 (right) at y_r = -b.
     mu_k, mu_s : float
-        Kinetic and static friction coefficients of a braked wheel.
+        Kinetic and static friction coefficients of a braked wheel (both wheels).
     g : float
         Gravity [m/s^2].
     F_max : float
@@ -39,6 +42,18 @@ class PlantParams:
         Commands with smaller magnitude give no force [N].
     substep : float
         Largest integration substep [s].
+    v_noload : float
+        No-load speed of the drive: the force available in the direction of motion falls
+        linearly from F_max at rest to zero at this wheel speed [m/s]; 0: no limit.
+    tau_motor : float
+        Time constant of the first-order lag of the drive force [s]; 0: instant.
+    brake_delay_on, brake_delay_off : float
+        Delay from a brake command to the brake gripping, and to it letting go [s].
+    mu_k_1, mu_s_1, mu_k_2, mu_s_2 : float
+        Kinetic and static friction of the Brake 1 (left) and Brake 2 (right) wheel;
+        -1: use mu_k, mu_s.
+    c_roll : float
+        Rolling resistance of a wheel whose brake is off: force c_roll N against its rolling.
     """
 
     m: float = 3.0
@@ -51,6 +66,15 @@ class PlantParams:
     F_max: float = 15.0
     F_deadzone: float = 1.5
     substep: float = 1e-3
+    v_noload: float = 0.0
+    tau_motor: float = 0.0
+    brake_delay_on: float = 0.0
+    brake_delay_off: float = 0.0
+    mu_k_1: float = UNSET
+    mu_s_1: float = UNSET
+    mu_k_2: float = UNSET
+    mu_s_2: float = UNSET
+    c_roll: float = 0.0
 
     def __post_init__(self):
         positive = (lambda v: v > 0, "positive")
@@ -60,16 +84,31 @@ class PlantParams:
             "F_max": positive, "substep": positive,
             "mu_k": nonneg, "mu_s": nonneg, "F_deadzone": nonneg,
             "alpha": (lambda v: True, "a number"),
+            "v_noload": nonneg, "tau_motor": nonneg, "brake_delay_on": nonneg,
+            "brake_delay_off": nonneg, "c_roll": nonneg,
         }
         for f in fields(self):
-            ok, what = rules[f.name]
+            ok, what = rules.get(f.name) or (lambda v: v >= 0 or v == UNSET,
+                                             f"zero or positive, or {UNSET:g} to use {f.name[:4]}")
             _check(f.name, getattr(self, f.name), ok, what)
-        if self.mu_s < self.mu_k:
-            raise ParameterError(
-                f"parameter mu_s must be >= mu_k (got mu_s={self.mu_s}, mu_k={self.mu_k})")
+        for wheel in (1, 2):
+            (mu_k, k_name), (mu_s, s_name) = (self._wheel_value(base, wheel) for base in ("mu_k", "mu_s"))
+            if mu_s < mu_k:
+                which = "" if k_name == "mu_k" and s_name == "mu_s" else f" on the Brake {wheel} wheel"
+                raise ParameterError(f"parameter {s_name} must be >= {k_name}{which} "
+                                     f"(got {s_name}={mu_s}, {k_name}={mu_k})")
         if self.F_deadzone >= self.F_max:
             raise ParameterError(
                 f"parameter F_deadzone must be below F_max (got {self.F_deadzone} >= {self.F_max})")
+
+    def _wheel_value(self, base, wheel):
+        own = f"{base}_{wheel}"
+        value = getattr(self, own)
+        return (getattr(self, base), base) if value == UNSET else (value, own)
+
+    def wheel_friction(self, wheel):
+        """(mu_k, mu_s) of the Brake ``wheel`` wheel (1 = left, 2 = right), common values filled in."""
+        return self._wheel_value("mu_k", wheel)[0], self._wheel_value("mu_s", wheel)[0]
 
     @property
     def normal_load(self):

@@ -90,7 +90,9 @@ class Plant:
     """
 
     __slots__ = ("params", "x", "y", "theta", "u", "omega", "stuck_left", "stuck_right",
-                 "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B")
+                 "drive_force", "brake_state", "_brake_command", "_brake_wait",
+                 "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B",
+                 "_ideal_motor", "_ideal_brakes", "_mu1", "_mu2")
 
     def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
         self.params = params if params is not None else PlantParams()
@@ -104,10 +106,17 @@ class Plant:
         self._gyro = p.alpha * math.sqrt(p.m / self._Ia)
         self._A = 1.0 / p.m + p.b * p.b / self._Ia
         self._B = 1.0 / p.m - p.b * p.b / self._Ia
+        self._ideal_motor = p.tau_motor == 0.0 and p.v_noload == 0.0
+        self._ideal_brakes = p.brake_delay_on == 0.0 and p.brake_delay_off == 0.0
+        self._mu1, self._mu2 = p.wheel_friction(1), p.wheel_friction(2)
         self.reset(x0, y0, theta0)
 
     def reset(self, x0=0.0, y0=0.0, theta0=0.0):
-        """Put the robot at rest at the given pose, no wheel stuck."""
+        """Put the robot at rest at the given pose, no wheel stuck, no force.
+
+        The brakes take the first command :meth:`step` gets without delay (the robot was
+        standing with its brakes as first commanded).
+        """
         for name, v in (("x0", x0), ("y0", y0), ("theta0", theta0)):
             if not math.isfinite(v):
                 raise ValueError(f"initial pose {name} must be finite (got {v!r})")
@@ -116,6 +125,12 @@ class Plant:
         self.omega = 0.0
         self.stuck_left = False
         self.stuck_right = False
+        self.drive_force = 0.0
+        # per brake (left, right): whether it grips, the last command, the time until a
+        # pending change of state takes effect (None: none pending)
+        self.brake_state = [None, None]
+        self._brake_command = [None, None]
+        self._brake_wait = [None, None]
 
     @property
     def wheel_speeds(self):
@@ -130,18 +145,34 @@ class Plant:
     def get_state(self):
         """All internal state as a tuple (for save and restore)."""
         return (self.x, self.y, self.theta, self.u, self.omega,
-                self.stuck_left, self.stuck_right)
+                self.stuck_left, self.stuck_right, self.drive_force,
+                *self.brake_state, *self._brake_command, *self._brake_wait)
 
     def set_state(self, state):
-        """Restore a tuple from :meth:`get_state`."""
+        """Restore a tuple (or list, as after JSON) from :meth:`get_state`."""
         (self.x, self.y, self.theta, self.u, self.omega,
-         self.stuck_left, self.stuck_right) = state
+         self.stuck_left, self.stuck_right, self.drive_force,
+         bl, br, cl, cr, wl, wr) = state
+        self.brake_state = [bl, br]
+        self._brake_command = [cl, cr]
+        self._brake_wait = [wl, wr]
+
+    def _command_brakes(self, left, right):
+        """Register the brake commands of a step: a change starts its delay."""
+        p = self.params
+        for i, cmd in enumerate((left, right)):
+            if self._brake_command[i] is None:          # first command: already in effect
+                self.brake_state[i] = cmd
+            elif cmd != self._brake_command[i]:
+                self._brake_wait[i] = (None if cmd == self.brake_state[i]
+                                       else p.brake_delay_on if cmd else p.brake_delay_off)
+            self._brake_command[i] = cmd
 
     def step(self, force_command, brake_left, brake_right, duration):
         """Advance by ``duration`` seconds with constant inputs.
 
         The interval is cut into the fewest equal substeps no longer than
-        ``params.substep``.
+        ``params.substep``.  Brake changes and the drive force resolve per substep.
         """
         if not math.isfinite(force_command):
             raise ValueError(f"drive force command must be finite (got {force_command!r})")
@@ -150,17 +181,65 @@ class Plant:
         p = self.params
         n = max(1, math.ceil(duration / p.substep - 1e-9))
         h = duration / n
-        F = motor_force(force_command, p.F_max, p.F_deadzone)
+        F_max = p.F_max
+        F = motor_force(force_command, F_max, p.F_deadzone)
         m, Ia, b, alpha = self._m, self._Ia, self._b, self._alpha
         sm, sI = math.sqrt(m), math.sqrt(Ia)
         half_gyro = 0.5 * h * self._gyro
-        du_drive = h * F / m
+        ideal_motor = self._ideal_motor
+        if ideal_motor:
+            du_drive = h * F / m
+            Fm = F
+        else:
+            Fm = self.drive_force
+            lag = 1.0 - math.exp(-h / p.tau_motor) if p.tau_motor > 0.0 else 1.0
+            inv_v0 = 1.0 / p.v_noload if p.v_noload > 0.0 else 0.0
         muN_h = self._N * h
-        ck, cs = p.mu_k * muN_h, p.mu_s * muN_h
+        (mu_k1, mu_s1), (mu_k2, mu_s2) = self._mu1, self._mu2
+        ck1, cs1, ck2, cs2 = mu_k1 * muN_h, mu_s1 * muN_h, mu_k2 * muN_h, mu_s2 * muN_h
+        roll = p.c_roll > 0.0
+        cr = p.c_roll * muN_h
         A, B = self._A, self._B
+        ideal_brakes = self._ideal_brakes
+        if ideal_brakes:
+            self.brake_state = [brake_left, brake_right]
+            self._brake_command = [brake_left, brake_right]
+        else:
+            self._command_brakes(brake_left, brake_right)
+            brake_left, brake_right = self.brake_state
+            wait_l, wait_r = self._brake_wait
+            cmd_l, cmd_r = self._brake_command
+            # a change takes effect at the first substep that starts at least its delay
+            # after the command (to rounding)
+            eps = 1e-6 * h
         x, y, th, u, om = self.x, self.y, self.theta, self.u, self.omega
         stuck_l, stuck_r = self.stuck_left, self.stuck_right
         for _ in range(n):
+            if not ideal_brakes:
+                if wait_l is not None:
+                    if wait_l <= eps:
+                        brake_left, wait_l = cmd_l, None
+                    else:
+                        wait_l -= h
+                if wait_r is not None:
+                    if wait_r <= eps:
+                        brake_right, wait_r = cmd_r, None
+                    else:
+                        wait_r -= h
+            if not ideal_motor:
+                # DC motor: the force available in the direction of motion falls with speed
+                target = F
+                if inv_v0:
+                    if target > 0.0:
+                        limit = F_max * (1.0 - u * inv_v0)
+                        if limit < target:
+                            target = limit if limit > 0.0 else 0.0
+                    elif target < 0.0:
+                        limit = F_max * (1.0 + u * inv_v0)
+                        if limit < -target:
+                            target = -limit if limit > 0.0 else 0.0
+                Fm += (target - Fm) * lag
+                du_drive = h * Fm / m
             # a braked wheel at rest at the start of the substep holds with mu_s (Karnopp)
             if brake_left and not stuck_l:
                 stuck_l = abs(u - b * om) < _REST
@@ -173,11 +252,22 @@ class Plant:
             pu, po = sm * u, sI * om
             u = (c * pu - s * po) / sm + du_drive
             om = (s * pu + c * po) / sI
-            # friction impulses of the braked wheels
-            if brake_left and brake_right:
+            # friction impulses of the braked wheels (and rolling resistance of free ones)
+            if roll or (brake_left and brake_right):
                 v1, v2 = u - b * om, u + b * om
-                p1, p2, stuck_l, stuck_r = solve_two_contacts(
-                    v1, v2, A, B, cs if stuck_l else ck, cs if stuck_r else ck)
+                c1 = (cs1 if stuck_l else ck1) if brake_left else cr
+                c2 = (cs2 if stuck_r else ck2) if brake_right else cr
+                if roll:
+                    # the common case first: both wheels keep rolling (sliding) the same way
+                    p1 = -c1 if v1 > 0.0 else c1
+                    p2 = -c2 if v2 > 0.0 else c2
+                    w1, w2 = v1 + A * p1 + B * p2, v2 + B * p1 + A * p2
+                    if v1 * w1 > 0.0 and v2 * w2 > 0.0:
+                        stuck_l = stuck_r = False
+                    else:
+                        p1, p2, stuck_l, stuck_r = solve_two_contacts(v1, v2, A, B, c1, c2)
+                else:
+                    p1, p2, stuck_l, stuck_r = solve_two_contacts(v1, v2, A, B, c1, c2)
                 if stuck_l and stuck_r:
                     u = om = 0.0        # both contacts at rest: J is invertible
                 else:
@@ -188,12 +278,12 @@ class Plant:
                     elif stuck_r:
                         u = -b * om
             elif brake_left:
-                p1, stuck_l = solve_one_contact(u - b * om, A, cs if stuck_l else ck)
+                p1, stuck_l = solve_one_contact(u - b * om, A, cs1 if stuck_l else ck1)
                 stuck_r = False
                 om -= b * p1 / Ia
                 u = b * om if stuck_l else u + p1 / m
             elif brake_right:
-                p2, stuck_r = solve_one_contact(u + b * om, A, cs if stuck_r else ck)
+                p2, stuck_r = solve_one_contact(u + b * om, A, cs2 if stuck_r else ck2)
                 stuck_l = False
                 om += b * p2 / Ia
                 u = -b * om if stuck_r else u + p2 / m
@@ -220,4 +310,7 @@ class Plant:
             th = math.atan2(_sin(th), _cos(th))
         self.x, self.y, self.theta, self.u, self.omega = x, y, th, u, om
         self.stuck_left, self.stuck_right = stuck_l, stuck_r
-
+        self.drive_force = Fm
+        if not ideal_brakes:
+            self.brake_state = [brake_left, brake_right]
+            self._brake_wait = [wait_l, wait_r]
