@@ -32,14 +32,14 @@ SLAVE_BASE = "mamr_cosim._fmu_src.slave_base"
 DEFAULT_OUT = Path("build") / "fmus"
 
 # FMU name -> wrapper module in fmu_src
-FMUS = {"MamrPlant": "mamr_plant", "SmcController": "smc_controller"}
+FMUS = {"MamrPlant": "mamr_plant", "SmcController": "smc_controller", "MocapSensor": "mocap_sensor"}
 
 _BASE_UNITS = {
     "m": {"m": 1}, "rad": {"rad": 1}, "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2}, "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2},
     "m/s2": {"m": 1, "s": -2}, "s": {"s": 1}, "1/s": {"s": -1}, "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1}, "N/rad": {"kg": 1, "m": 1, "s": -2, "rad": -1},
-    "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1},
+    "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1}, "Hz": {"s": -1},
 }
 _DEG_PER_RAD = 57.29577951308232
 _DISPLAY_UNITS = {"rad": "deg", "rad/s": "deg/s"}

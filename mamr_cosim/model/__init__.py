@@ -15,9 +15,10 @@ from .controller import (
 )
 from .params import ControllerParams, ParameterError, PlantParams
 from .plant import Plant, motor_force
+from .sensor import MocapSensor, SensorParams
 
 __all__ = [
-    "DEFAULT_TARGET", "controller_from_settings",
+    "DEFAULT_TARGET", "MocapSensor", "SensorParams", "controller_from_settings",
     "ControllerParams", "ParameterError", "PHASE_DESCRIPTION", "Phase", "Plant",
     "PlantParams", "SmcController", "format_waypoints", "motor_force",
     "parse_waypoints", "wrap_angle",

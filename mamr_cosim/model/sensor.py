@@ -1,0 +1,180 @@
+"""Motion-capture sensor: frames at k / rate, latency, seeded noise, dropped frames.
+
+The sensor is given the true pose at each communication point (``update(t, ...)``) and
+keeps the last few of them.  Frame k is taken at ``t_k = k / frame_rate`` and shows the
+pose of ``t_k - latency``, linearly interpolated between the two stored poses around it
+(step resolution; the heading along the shorter arc), plus Gaussian noise.  A frame is
+dropped with probability ``drop_probability``: the sensor then keeps the previous frame's
+value.  Between frames the value is held.  Every frame draws the same random numbers
+whatever the communication step and drop probability, so a seed gives the same noise
+sequence frame by frame.
+"""
+
+import math
+import random
+from dataclasses import dataclass, fields
+
+from .params import ParameterError, _check
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+# a frame instant within this of a communication point counts as reached [frames]
+_FRAME_TOL = 1e-9
+
+
+def _wrap(a):
+    """Angle in (-pi, pi]."""
+    if a > _PI or a <= -_PI:
+        a = math.atan2(math.sin(a), math.cos(a))
+    return a
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Parameters of the motion-capture sensor.
+
+    Parameters
+    ----------
+    frame_rate : float
+        Frames per second; frame k is taken at t = k / frame_rate [Hz].
+    latency : float
+        Age of the pose a frame shows when it is taken [s].
+    noise_xy : float
+        Standard deviation of the position noise, each axis [m].
+    noise_theta : float
+        Standard deviation of the heading noise [rad].
+    drop_probability : float
+        Probability that a frame is lost (the previous value is kept) [-].
+    seed : int
+        Seed of the noise and drop sequence.
+    """
+
+    frame_rate: float = 120.0
+    latency: float = 0.0
+    noise_xy: float = 0.0
+    noise_theta: float = 0.0
+    drop_probability: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "seed":
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+                    raise ParameterError(f"parameter seed must be an integer (got {value!r})")
+            elif f.name == "frame_rate":
+                _check(f.name, value, lambda v: v > 0, "positive")
+            elif f.name == "drop_probability":
+                _check(f.name, value, lambda v: 0 <= v < 1, "in [0, 1)")
+            else:
+                _check(f.name, value, lambda v: v >= 0, "zero or positive")
+
+
+class MocapSensor:
+    """State and update of the motion-capture sensor.
+
+    Parameters
+    ----------
+    params : SensorParams
+        Sensor parameters.
+    x0, y0, theta0 : float
+        Value shown before the first frame [m, m, rad].
+    """
+
+    __slots__ = ("params", "x", "y", "theta", "frame", "frame_time", "frames_dropped",
+                 "_history", "_rng")
+
+    def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
+        self.params = params if params is not None else SensorParams()
+        self._rng = random.Random(int(self.params.seed))
+        self.x, self.y, self.theta = float(x0), float(y0), float(theta0)
+        self.frame = None           # index of the last frame taken (None: none yet)
+        self.frame_time = None      # instant of the frame whose value is held [s]
+        self.frames_dropped = 0
+        self._history = []          # (t, x, y, theta) of the recent communication points
+
+    def frame_age(self, t):
+        """Age at ``t`` of the pose the held value shows, latency included [s]."""
+        if self.frame_time is None:
+            return 0.0
+        return t - self.frame_time + self.params.latency
+
+    def pose_at(self, t):
+        """True pose at ``t`` from the stored points (held before the first and after the last)."""
+        h = self._history
+        if t <= h[0][0]:
+            return h[0][1:]
+        for i in range(len(h) - 1, 0, -1):
+            t0 = h[i - 1][0]
+            if t0 <= t:
+                t1, x1, y1, th1 = h[i]
+                if t >= t1:
+                    return x1, y1, th1
+                _, x0, y0, th0 = h[i - 1]
+                s = (t - t0) / (t1 - t0)
+                dth = _wrap(th1 - th0)
+                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), _wrap(th0 + s * dth)
+        return h[-1][1:]
+
+    def update(self, t, x, y, theta):
+        """Record the true pose at ``t``; take the frames due by ``t``; return the held value.
+
+        Parameters
+        ----------
+        t : float
+            Time of this pose [s]; not earlier than the previous call's.
+        x, y, theta : float
+            True pose at ``t`` [m, m, rad].
+
+        Returns
+        -------
+        tuple of float
+            Measured (x, y, theta) held at ``t``.
+        """
+        p = self.params
+        h = self._history
+        if h and t < h[-1][0]:
+            raise ValueError(f"sensor time went back from {h[-1][0]!r} to {t!r}")
+        if h and t == h[-1][0]:
+            h[-1] = (t, x, y, theta)
+        else:
+            h.append((t, x, y, theta))
+        rate = p.frame_rate
+        last = math.floor(t * rate + _FRAME_TOL)
+        first = last if self.frame is None else self.frame + 1
+        for k in range(first, last + 1):
+            self._take(k, k / rate)
+        if self.frame is None or last > self.frame:
+            self.frame = last
+        # keep the newest point at or before t - latency (later frames need nothing older)
+        keep_from = t - p.latency
+        while len(h) >= 2 and h[1][0] <= keep_from:
+            del h[0]
+        return self.x, self.y, self.theta
+
+    def _take(self, k, t_frame):
+        p = self.params
+        rng = self._rng
+        lost = rng.random() < p.drop_probability
+        nx, ny, nth = rng.gauss(0.0, 1.0), rng.gauss(0.0, 1.0), rng.gauss(0.0, 1.0)
+        if lost and self.frame_time is not None:     # the first frame always arrives
+            self.frames_dropped += 1
+            return
+        x, y, th = self.pose_at(t_frame - p.latency)
+        self.x = x + p.noise_xy * nx
+        self.y = y + p.noise_xy * ny
+        self.theta = _wrap(th + p.noise_theta * nth)
+        self.frame_time = t_frame
+
+    def get_state(self):
+        """All internal state as a tuple (for save and restore)."""
+        return (self.x, self.y, self.theta, self.frame, self.frame_time, self.frames_dropped,
+                tuple(self._history), self._rng.getstate())
+
+    def set_state(self, state):
+        """Restore a tuple (or list, as after JSON) from :meth:`get_state`."""
+        (self.x, self.y, self.theta, self.frame, self.frame_time, self.frames_dropped,
+         history, rng) = state
+        self._history = [tuple(p) for p in history]
+        version, internal, gauss_next = rng
+        self._rng.setstate((version, tuple(internal), gauss_next))

@@ -1,0 +1,205 @@
+"""Motion-capture sensor: frame instants, latency, noise statistics, drops, state, FMU."""
+
+import json
+import math
+import statistics
+
+import pytest
+
+from mamr_cosim.model import MocapSensor, ParameterError, SensorParams
+
+
+def _ramp(t):
+    """A pose moving at constant rates (linear interpolation between samples is exact)."""
+    return 0.5 * t + 1.0, -0.25 * t, 0.2 * t - 0.1
+
+
+def _run(sensor, step, t_end, pose=_ramp):
+    out = []
+    for k in range(round(t_end / step) + 1):
+        t = k * step
+        out.append((t, sensor.update(t, *pose(t)), sensor.frame_time, sensor.frame_age(t)))
+    return out
+
+
+@pytest.mark.parametrize("step", [0.01, 0.001, 0.025])
+def test_sample_and_hold_at_frame_instants(step):
+    rate = 120.0
+    for t, measured, t_frame, age in _run(MocapSensor(SensorParams(frame_rate=rate)), step, 2.0):
+        k = math.floor(t * rate + 1e-9)
+        assert t_frame == pytest.approx(k / rate, abs=1e-12)   # the latest frame at or before t
+        assert measured == pytest.approx(_ramp(k / rate), abs=1e-12)
+        assert age == pytest.approx(t - k / rate, abs=1e-12)
+        assert 0.0 <= age < 1.0 / rate + 1e-12
+
+
+def test_a_frame_rate_equal_to_the_step_passes_the_pose_through_exactly():
+    s = MocapSensor(SensorParams(frame_rate=100.0))
+    for t, measured, _, age in _run(s, 0.01, 1.0):
+        assert measured == _ramp(t) or measured == pytest.approx(_ramp(t), abs=1e-15)
+        assert age == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.008, 0.02, 0.0137])
+def test_latency_shows_the_pose_of_latency_seconds_before_the_frame(latency):
+    rate = 120.0
+    s = MocapSensor(SensorParams(frame_rate=rate, latency=latency))
+    for t, measured, t_frame, age in _run(s, 0.01, 1.0):
+        shown = max(t_frame - latency, 0.0)      # before the first pose: the first pose
+        assert measured == pytest.approx(_ramp(shown), abs=1e-12)
+        assert age == pytest.approx(t - t_frame + latency, abs=1e-12)
+    # the history holds only what later frames can need
+    assert len(s._history) <= math.ceil(latency / 0.01) + 2
+
+
+def test_heading_is_interpolated_along_the_shorter_arc():
+    s = MocapSensor(SensorParams(frame_rate=200.0, latency=0.005))
+    s.update(0.0, 0.0, 0.0, math.pi - 0.01)
+    s.update(0.01, 0.0, 0.0, -math.pi + 0.01)   # crossed +-pi
+    assert abs(abs(s.theta) - math.pi) < 1e-12  # halfway: at pi, not at 0
+
+
+def _noise_sample(seed, n=20000, **kw):
+    s = MocapSensor(SensorParams(frame_rate=100.0, seed=seed, **kw))
+    xs, ys, ths = [], [], []
+    for k in range(n):
+        s.update(k * 0.01, 1.0, 2.0, 0.5)
+        xs.append(s.x - 1.0)
+        ys.append(s.y - 2.0)
+        ths.append(s.theta - 0.5)
+    return xs, ys, ths
+
+
+def test_noise_has_the_set_standard_deviations_and_no_bias():
+    n = 20000
+    xs, ys, ths = _noise_sample(7, n, noise_xy=0.0005, noise_theta=0.005)
+    for values, sigma in ((xs, 0.0005), (ys, 0.0005), (ths, 0.005)):
+        assert abs(statistics.fmean(values)) < 4 * sigma / math.sqrt(n)
+        assert statistics.pstdev(values) == pytest.approx(sigma, rel=0.03)
+    assert abs(statistics.correlation(xs, ys)) < 0.03
+
+
+def test_noise_is_reproducible_by_seed_and_independent_of_the_step():
+    a = _noise_sample(3, 500, noise_xy=0.001)
+    assert a == _noise_sample(3, 500, noise_xy=0.001)
+    assert a != _noise_sample(4, 500, noise_xy=0.001)
+    # frame k draws the same numbers whatever the communication step
+    fine = MocapSensor(SensorParams(frame_rate=100.0, seed=3, noise_xy=0.001))
+    coarse = MocapSensor(SensorParams(frame_rate=100.0, seed=3, noise_xy=0.001))
+    for k in range(1000):
+        fine.update(k * 0.001, 1.0, 2.0, 0.5)
+        if k % 20 == 0:
+            coarse.update(k * 0.001, 1.0, 2.0, 0.5)
+            assert (coarse.x, coarse.y) == (fine.x, fine.y)
+            assert coarse.frame_time == fine.frame_time
+
+
+def test_dropped_frames_keep_the_previous_value_at_the_set_rate():
+    p = 0.3
+    s = MocapSensor(SensorParams(frame_rate=100.0, drop_probability=p, seed=11))
+    n, held_old = 5000, 0
+    for k in range(n):
+        t = k * 0.01
+        before = (s.x, s.y, s.theta)
+        s.update(t, *_ramp(t))
+        if s.frame_time < t - 1e-12:            # this frame was lost
+            held_old += 1
+            assert (s.x, s.y, s.theta) == before
+            assert s.frame_age(t) >= 0.01 - 1e-12
+        else:
+            x, y, theta = _ramp(t)
+            assert (s.x, s.y) == pytest.approx((x, y), abs=1e-12)
+            assert math.remainder(s.theta - theta, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert held_old == s.frames_dropped
+    # binomial: mean n p, standard deviation sqrt(n p (1 - p)) = 32
+    assert abs(s.frames_dropped - n * p) < 4 * math.sqrt(n * p * (1 - p))
+
+
+def test_state_round_trip_through_json_continues_bit_for_bit():
+    params = SensorParams(frame_rate=120.0, latency=0.008, noise_xy=3e-4, noise_theta=2e-3,
+                          drop_probability=0.05, seed=5)
+    a = MocapSensor(params)
+    _run(a, 0.01, 0.37)
+    saved = json.loads(json.dumps(a.get_state()))
+    expected = [(t, a.update(t, *_ramp(t)), a.frame_age(t)) for t in (0.38 + 0.01 * k for k in range(60))]
+    b = MocapSensor(params)
+    b.set_state(saved)
+    got = [(t, b.update(t, *_ramp(t)), b.frame_age(t)) for t in (0.38 + 0.01 * k for k in range(60))]
+    assert got == expected
+    assert b.frames_dropped == a.frames_dropped
+
+
+@pytest.mark.parametrize("name,value,fragment", [
+    ("frame_rate", 0.0, "parameter frame_rate must be positive"),
+    ("latency", -0.001, "parameter latency must be zero or positive"),
+    ("noise_xy", float("nan"), "parameter noise_xy must be a finite number"),
+    ("drop_probability", 1.0, r"parameter drop_probability must be in \[0, 1\)"),
+    ("seed", 1.5, "parameter seed must be an integer"),
+])
+def test_parameters_are_validated(name, value, fragment):
+    with pytest.raises(ParameterError, match=fragment):
+        SensorParams(**{name: value})
+
+
+def test_time_must_not_go_back():
+    s = MocapSensor()
+    s.update(0.1, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="went back"):
+        s.update(0.05, 0.0, 0.0, 0.0)
+
+
+# ---------------------------------------------------------------- the FMU
+RIG = {"frame_rate": 120.0, "latency": 0.008, "noise_xy": 3e-4, "noise_theta": 2e-3,
+       "drop_probability": 0.02, "seed": 9}
+
+
+@pytest.fixture(scope="module")
+def sensor_fmu(fmu_dir):
+    return fmu_dir / "MocapSensor.fmu"
+
+
+def test_sensor_fmu_validates_and_declares_its_variables(sensor_fmu):
+    from fmpy import read_model_description
+
+    from mamr_cosim.fmu_build import validate
+
+    assert validate(sensor_fmu) == []
+    md = {v.name: v for v in read_model_description(str(sensor_fmu)).modelVariables}
+    assert {n for n, v in md.items() if v.causality == "input"} == {"x_true", "y_true", "theta_true"}
+    assert {n for n, v in md.items() if v.causality == "output"} == {"x", "y", "theta", "frame_age",
+                                                                     "frames_dropped"}
+    assert md["frame_rate"].unit == "Hz" and float(md["frame_rate"].start) == 120.0
+    assert md["theta"].unit == "rad" and md["seed"].type == "Integer"
+    assert all(v.description for v in md.values())
+
+
+def _fmu_run(path, params, steps, k0=0, state=None):
+    from mamr_cosim.fmi import FmuUnit
+
+    u = FmuUnit(path, "sensor")
+    u.start(0.0, params)
+    u.bind(["x_true", "y_true", "theta_true"], ["x", "y", "theta", "frame_age", "frames_dropped"])
+    if state is not None:
+        u.set_state(state)
+    out = []
+    for k in range(k0, k0 + steps):
+        t = k * 0.01
+        u.set_inputs(list(_ramp(t)))
+        u.do_step(t, 0.01)
+        out.append(u.get_outputs())
+    saved = u.get_state()
+    u.stop()
+    return out, saved
+
+
+def test_sensor_fmu_gives_the_model_values_and_restores_its_state(sensor_fmu):
+    out, _ = _fmu_run(sensor_fmu, dict(RIG), 80)
+    model = MocapSensor(SensorParams(**RIG))
+    for k, row in enumerate(out):
+        t = k * 0.01
+        assert row[:3] == list(model.update(t, *_ramp(t)))
+        assert row[3] == pytest.approx(model.frame_age(t), abs=1e-15)
+        assert row[4] == model.frames_dropped
+    first, saved = _fmu_run(sensor_fmu, dict(RIG), 40)
+    rest, _ = _fmu_run(sensor_fmu, {}, 40, 40, saved)     # a fresh default instance
+    assert first + rest == out
