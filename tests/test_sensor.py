@@ -203,3 +203,50 @@ def test_sensor_fmu_gives_the_model_values_and_restores_its_state(sensor_fmu):
     first, saved = _fmu_run(sensor_fmu, dict(RIG), 40)
     rest, _ = _fmu_run(sensor_fmu, {}, 40, 40, saved)     # a fresh default instance
     assert first + rest == out
+
+
+# ---------------------------------------------------------------- in the closed loop
+SENSED = (
+    "plant.x -> sensor.x_true", "plant.y -> sensor.y_true", "plant.theta -> sensor.theta_true",
+    "sensor.x -> controller.x", "sensor.y -> controller.y", "sensor.theta -> controller.theta",
+    "controller.F_d -> plant.F_d", "controller.brake_1 -> plant.brake_1",
+    "controller.brake_2 -> plant.brake_2",
+)
+
+
+def _loop(fmus, sensor_fmu, sensor_params, t_stop=25.0):
+    from mamr_cosim.fmi import FmuUnit
+    from mamr_cosim.master import Master
+    from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters
+    from mamr_cosim.scenarios import get_scenario
+
+    params = run_parameters(get_scenario("exp1").runs[0], SystemDescription())
+    units = {n: FmuUnit(fmus[n], n) for n in ("plant", "controller")}
+    if sensor_params is None:
+        master = Master(units, CONNECTIONS, ORDER, 0.01)
+    else:
+        units["sensor"] = FmuUnit(sensor_fmu, "sensor")
+        master = Master(units, SENSED, ("sensor", "controller", "plant"), 0.01)
+        params["sensor"] = sensor_params
+    result = master.run(t_stop, params, stop_when="controller.parked")
+    return {c: result.column(c) for c in ("time", "plant.x", "plant.y", "plant.theta", "controller.parked")}
+
+
+def test_a_pass_through_sensor_in_the_loop_changes_nothing_bit_for_bit(fmus, sensor_fmu):
+    """100 Hz frames at the 10 ms step, no latency, no noise: the loop of two FMUs exactly."""
+    direct = _loop(fmus, sensor_fmu, None)
+    sensed = _loop(fmus, sensor_fmu, {"frame_rate": 100.0})
+    assert direct["controller.parked"][-1] == 1
+    for c in direct:
+        assert list(sensed[c]) == list(direct[c]), c
+
+
+def test_sensor_latency_and_noise_change_the_path_reproducibly(fmus, sensor_fmu):
+    rig = _loop(fmus, sensor_fmu, dict(RIG), t_stop=6.0)
+    again = _loop(fmus, sensor_fmu, dict(RIG), t_stop=6.0)
+    direct = _loop(fmus, sensor_fmu, None, t_stop=6.0)
+    assert list(rig["plant.x"]) == list(again["plant.x"])
+    n = min(len(rig["time"]), len(direct["time"]))
+    dpos = max(math.hypot(a - b, c - d) for a, b, c, d in zip(
+        rig["plant.x"][:n], direct["plant.x"][:n], rig["plant.y"][:n], direct["plant.y"][:n], strict=True))
+    assert dpos > 1e-4

@@ -3,7 +3,8 @@
 The sensor is given the true pose at each communication point (``update(t, ...)``) and
 keeps the last few of them.  Frame k is taken at ``t_k = k / frame_rate`` and shows the
 pose of ``t_k - latency``, linearly interpolated between the two stored poses around it
-(step resolution; the heading along the shorter arc), plus Gaussian noise.  A frame is
+(step resolution; the heading along the shorter arc; within 1 ns of a stored point, that
+point's pose), plus Gaussian noise.  A frame is
 dropped with probability ``drop_probability``: the sensor then keeps the previous frame's
 value.  Between frames the value is held.  Every frame draws the same random numbers
 whatever the communication step and drop probability, so a seed gives the same noise
@@ -20,6 +21,8 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 # a frame instant within this of a communication point counts as reached [frames]
 _FRAME_TOL = 1e-9
+# a pose wanted within this of a stored point is that point's pose, not an interpolation [s]
+_TIME_TOL = 1e-9
 
 
 def _wrap(a):
@@ -102,15 +105,17 @@ class MocapSensor:
     def pose_at(self, t):
         """True pose at ``t`` from the stored points (held before the first and after the last)."""
         h = self._history
-        if t <= h[0][0]:
+        if t <= h[0][0] + _TIME_TOL:
             return h[0][1:]
         for i in range(len(h) - 1, 0, -1):
             t0 = h[i - 1][0]
             if t0 <= t:
                 t1, x1, y1, th1 = h[i]
-                if t >= t1:
+                if t >= t1 - _TIME_TOL:
                     return x1, y1, th1
                 _, x0, y0, th0 = h[i - 1]
+                if t <= t0 + _TIME_TOL:
+                    return x0, y0, th0
                 s = (t - t0) / (t1 - t0)
                 dth = _wrap(th1 - th0)
                 return x0 + s * (x1 - x0), y0 + s * (y1 - y0), _wrap(th0 + s * dth)
