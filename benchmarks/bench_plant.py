@@ -1,14 +1,19 @@
-"""Cost of one plant substep, ideal and with each realistic effect, now and at another revision.
+"""Cost of one plant substep, ideal and with each realistic effect; real-time factor of three FMUs.
 
-    python benchmarks/bench_plant.py [--compare-with REV] [--n 20000]
+    python benchmarks/bench_plant.py [--compare-with REV] [--n 20000] [--loop-rounds 5]
 
-Prints microseconds per 1 ms substep (best of 5 calls of ``n`` substeps each) for each
-friction regime, with the ideal parameters (today's defaults) and with the effects of
-issue 12 (motor speed limit and force lag, brake delays, per-wheel friction, rolling
+Prints microseconds per 1 ms substep (best of 7 calls of ``n`` substeps each, the models
+timed in turn) for each friction regime, with the ideal parameters (today's defaults) and
+with the effects of issue 12 (motor speed limit and force lag, brake delays, per-wheel friction, rolling
 resistance), one at a time and all together as in ``params/rig.toml``.  With
 ``--compare-with REV`` the same cases run on the model package of git revision REV
 (extracted to a temporary folder); cases whose parameters that model does not know are
 shown as "-".
+
+Then (``--loop-rounds`` > 0) the paper's first experiment at 10 ms through the FMUs, the
+rounds alternating: two FMUs with the ideal plant, three FMUs (plant, MocapSensor,
+controller) with a pass-through sensor, and three FMUs with ``params/rig.toml``.  Printed:
+median loop wall time, real-time factor and microseconds per communication step.
 """
 
 import argparse
@@ -42,26 +47,31 @@ EFFECTS = {
 # motion is the ideal one.
 
 
-def substep_cost(model, params, n):
-    """Microseconds per substep for each regime, or None when ``model`` lacks a parameter."""
-    try:
-        p = model.PlantParams(**params)
-    except TypeError:
-        return None
-    out = {}
+def substep_cost(models, params, n, repeats=7):
+    """Microseconds per substep, by model label and regime (None: the model lacks a parameter).
+
+    The models are timed in turn within each repeat, so they see the same machine load.
+    """
+    plants = {}
+    for label, model in models.items():
+        try:
+            plants[label] = model.Plant(model.PlantParams(**params))
+        except TypeError:
+            plants[label] = None
+    best = {label: {r: float("inf") for r in REGIMES} for label in models}
     for name, (F, left, right, u0) in REGIMES.items():
-        plant = model.Plant(p)
-        best = float("inf")
-        for _ in range(5):
-            plant.reset()
-            plant.u = u0
-            plant.step(F, left, right, 1e-3)     # the first command (brakes take it at once)
-            plant.u = u0
-            t = time.perf_counter()
-            plant.step(F, left, right, n * 1e-3)
-            best = min(best, (time.perf_counter() - t) / n * 1e6)
-        out[name] = best
-    return out
+        for _ in range(repeats):
+            for label, plant in plants.items():
+                if plant is None:
+                    continue
+                plant.reset()
+                plant.u = u0
+                plant.step(F, left, right, 1e-3)     # the first command (brakes take it at once)
+                plant.u = u0
+                t = time.perf_counter()
+                plant.step(F, left, right, n * 1e-3)
+                best[label][name] = min(best[label][name], (time.perf_counter() - t) / n * 1e6)
+    return {label: (None if plants[label] is None else best[label]) for label in models}
 
 
 def load_model_at(rev, workdir):
@@ -76,10 +86,63 @@ def load_model_at(rev, workdir):
     return importlib.import_module("model_at_rev")
 
 
+SENSED = (
+    "plant.x -> sensor.x_true", "plant.y -> sensor.y_true", "plant.theta -> sensor.theta_true",
+    "sensor.x -> controller.x", "sensor.y -> controller.y", "sensor.theta -> controller.theta",
+    "controller.F_d -> plant.F_d", "controller.brake_1 -> plant.brake_1",
+    "controller.brake_2 -> plant.brake_2",
+)
+
+
+def loop_cost(rounds):
+    """(name, median loop wall [s], simulated time [s]) of exp1 through two and three FMUs."""
+    import statistics
+
+    from mamr_cosim.fmi import FmuUnit
+    from mamr_cosim.fmu_build import build_all
+    from mamr_cosim.master import Master
+    from mamr_cosim.params_file import load_params, merge_params
+    from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters
+    from mamr_cosim.scenarios import SCENARIOS
+
+    run = SCENARIOS["exp1"].runs[0]
+    base = run_parameters(run, SystemDescription())
+    rig = load_params(Path(__file__).resolve().parents[1] / "params" / "rig.toml")
+    with tempfile.TemporaryDirectory() as tmp:
+        fmus = build_all(Path(tmp) / "fmus")
+
+        def two():
+            units = {n: FmuUnit(fmus[f], n)
+                     for n, f in (("plant", "MamrPlant"), ("controller", "SmcController"))}
+            return Master(units, CONNECTIONS, ORDER, 0.01), base
+
+        def three(params):
+            def make():
+                units = {n: FmuUnit(fmus[f], n) for n, f in (
+                    ("sensor", "MocapSensor"), ("controller", "SmcController"), ("plant", "MamrPlant"))}
+                return Master(units, SENSED, ("sensor", "controller", "plant"), 0.01), params
+            return make
+
+        cases = {"2 FMUs, ideal plant": two,
+                 "3 FMUs, pass-through sensor": three(merge_params(base, {"sensor": {"frame_rate": 100.0}})),
+                 "3 FMUs, params/rig.toml": three(merge_params(base, rig))}
+        walls = {k: [] for k in cases}
+        sim = {}
+        for _ in range(rounds):
+            for name, make in cases.items():
+                master, params = make()
+                t = time.perf_counter()
+                result = master.run(60.0, params, stop_when="controller.parked")
+                walls[name].append(time.perf_counter() - t)
+                sim[name] = result.column("time")[-1]
+    return [(name, statistics.median(w), sim[name]) for name, w in walls.items()]
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--compare-with", metavar="REV", help="git revision to measure as well")
     parser.add_argument("--n", type=int, default=20000, help="substeps per timed call")
+    parser.add_argument("--loop-rounds", type=int, default=5, help="rounds of the closed-loop runs (0: none)")
     args = parser.parse_args()
     from mamr_cosim import model
 
@@ -87,14 +150,20 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         if args.compare_with:
             models[args.compare_with] = load_model_at(args.compare_with, tmp)
-        print(f"plant substep cost [us], best of 5 x {args.n} substeps of 1 ms")
+        print(f"plant substep cost [us], best of 7 x {args.n} substeps of 1 ms")
         head = "".join(f"{r[:16]:>18s}" for r in REGIMES)
         print(f"{'effect':22s}{'model':>10s}{head}")
         for effect, params in EFFECTS.items():
-            for label, m in models.items():
-                cost = substep_cost(m, params, args.n)
+            costs = substep_cost(models, params, args.n)
+            for label, cost in costs.items():
                 cells = "".join(f"{'-':>18s}" if cost is None else f"{cost[r]:18.2f}" for r in REGIMES)
                 print(f"{effect:22s}{label:>10s}{cells}")
+    if args.loop_rounds > 0:
+        print(f"\nexp1 at 10 ms, median of {args.loop_rounds} alternating rounds "
+              "(run wall time, FMU start included)")
+        print(f"{'':30s}{'sim [s]':>9s}{'wall [s]':>10s}{'RTF':>8s}{'us/step':>10s}")
+        for name, wall, sim in loop_cost(args.loop_rounds):
+            print(f"{name:30s}{sim:9.2f}{wall:10.3f}{sim / wall:8.1f}{wall / round(sim / 0.01) * 1e6:10.1f}")
 
 
 if __name__ == "__main__":
