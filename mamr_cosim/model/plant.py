@@ -181,8 +181,8 @@ class Plant:
         p = self.params
         n = max(1, math.ceil(duration / p.substep - 1e-9))
         h = duration / n
+        F = motor_force(force_command, p.F_max, p.F_deadzone)
         F_max = p.F_max
-        F = motor_force(force_command, F_max, p.F_deadzone)
         m, Ia, b, alpha = self._m, self._Ia, self._b, self._alpha
         sm, sI = math.sqrt(m), math.sqrt(Ia)
         half_gyro = 0.5 * h * self._gyro
