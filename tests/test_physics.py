@@ -391,3 +391,15 @@ def test_state_round_trip_mid_delay_and_mid_lag_is_bit_exact():
     b = Plant(params)
     b.set_state(saved)
     assert [b.step(*i, 0.01) or b.get_state() for i in inputs[5:]] == rest
+
+
+def test_a_delay_between_substeps_takes_effect_at_the_next_substep():
+    # 12.5 ms at 1 ms substeps: the brakes grip from the substep that starts at 13 ms
+    u0, delay = 1.0, 0.0125
+    ideal, _ = _coast(PlantParams(), u0, (True, True))
+    late = Plant(PlantParams(brake_delay_on=delay))
+    late.step(0.0, False, False, 0.01)
+    late.u, late.x = u0, 0.0
+    while late.u != 0.0:
+        late.step(0.0, True, True, 0.01)
+    assert late.x - ideal.x == pytest.approx(u0 * 0.013, abs=1e-12)
