@@ -250,3 +250,16 @@ def test_sensor_latency_and_noise_change_the_path_reproducibly(fmus, sensor_fmu)
     dpos = max(math.hypot(a - b, c - d) for a, b, c, d in zip(
         rig["plant.x"][:n], direct["plant.x"][:n], rig["plant.y"][:n], direct["plant.y"][:n], strict=True))
     assert dpos > 1e-4
+
+
+def test_sensor_fmu_shows_its_inputs_start_values_before_the_first_step(sensor_fmu):
+    """A Jacobi-coupled controller's first step sees these: set them to the start pose."""
+    from mamr_cosim.fmi import FmuUnit
+
+    u = FmuUnit(sensor_fmu, "sensor")
+    u.start(0.0, {"x_true": 1.0, "y_true": 2.0, "theta_true": 0.5, "latency": 0.01})
+    u.bind(["x_true", "y_true", "theta_true"], ["x", "y", "theta", "frame_age"])
+    try:
+        assert u.get_outputs() == [1.0, 2.0, 0.5, 0.0]
+    finally:
+        u.stop()
