@@ -43,6 +43,25 @@ def _parse_set(items):
     return out
 
 
+def _settings(args):
+    """Parameters by unit: the ``--params`` file (checked), then ``--set`` on top."""
+    from .params_file import load_params, merge_params
+
+    base = load_params(args.params) if getattr(args, "params", None) else {}
+    return merge_params(base, _parse_set(args.set))
+
+
+def _with_sensor(system, settings, args, fmu_dir):
+    """The motion-capture sensor in the loop when asked for (``--sensor``) or configured (``[sensor]``)."""
+    from .system import with_sensor
+
+    spec = getattr(args, "sensor", None)
+    if spec is None and "sensor" not in settings:
+        return system
+    spec = _slot(spec, fmu_dir, "MocapSensor")
+    return with_sensor(system, spec, settings.get("sensor", {}))
+
+
 def _slot(value, fmu_dir, name):
     """An FMU path (default: the built one) or ``model``."""
     if value is None:
@@ -79,7 +98,7 @@ def cmd_run(args):
     from .scenarios import DEFAULT_SCENARIO, custom_run, get_scenario
     from .system import SystemDescription
 
-    settings = _parse_set(args.set)
+    settings = _settings(args)
     if args.system:
         system, runs, name = _ssp_system(args, settings)
     else:
@@ -88,9 +107,12 @@ def cmd_run(args):
         fmu_dir = Path(args.fmu_dir)
         plant = _slot(args.plant, fmu_dir, "MamrPlant")
         controller = _slot(args.controller, fmu_dir, "SmcController")
-        if args.plant is None or args.controller is None:
+        if args.plant is None or args.controller is None or (args.sensor is None and "sensor" in settings):
             ensure_fmus(fmu_dir)
-        system = SystemDescription(plant=plant, controller=controller, parameters=settings, **_stepping(args))
+        system = SystemDescription(plant=plant, controller=controller,
+                                   parameters={k: v for k, v in settings.items() if k != "sensor"},
+                                   **_stepping(args))
+        system = _with_sensor(system, settings, args, fmu_dir)
     if args.start or args.target or args.via:
         runs = [custom_run(runs[0], args.start, args.target, args.via)]
         name = "custom" if not args.scenario and not args.system else name
@@ -152,6 +174,7 @@ def cmd_sweep(args):
     sweep = load_sweep(args.sweep_file)
     if args.units:
         sweep.units = args.units
+    sweep.parameters = _settings(argparse.Namespace(params=args.params, set=[]))
     out = Path(args.out)
     try:
         report = run_sweep(sweep, out, fmu_dir=args.fmu_dir, workers=args.workers, scheduler=args.scheduler,
@@ -185,7 +208,7 @@ def cmd_plot(args):
 def cmd_verify(args):
     from .verify import cmd_verify as verify
 
-    return verify(args, _parse_set(args.set))
+    return verify(args, _settings(args))
 
 
 def cmd_export_ssp(args):
@@ -199,8 +222,11 @@ def cmd_export_ssp(args):
     if args.start or args.target or args.via:
         run = custom_run(run, args.start, args.target, args.via)
     fmus = ensure_fmus(Path(args.fmu_dir))
+    settings = _settings(args)
     system = SystemDescription(plant=fmus["MamrPlant"], controller=fmus["SmcController"],
-                               parameters=_parse_set(args.set), **_stepping(args))
+                               parameters={k: v for k, v in settings.items() if k != "sensor"},
+                               **_stepping(args))
+    system = _with_sensor(system, settings, args, Path(args.fmu_dir))
     out = Path(args.out) if args.out else Path(f"{run.name}.ssp")
     print(write_ssp(out, run, system))
     return 0
@@ -211,6 +237,12 @@ def cmd_fmu_env(args):
 
     print("\n".join(export_lines()))
     return 0
+
+
+def _parameter_options(parser):
+    parser.add_argument("--params", metavar="FILE.toml",
+                        help="parameter file: [plant], [controller], [sensor] sections (e.g. "
+                             "params/rig.toml); --set wins over it; [sensor] puts the sensor in the loop")
 
 
 def _stepping_options(parser):
@@ -245,6 +277,9 @@ def build_parser():
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
     _stepping_options(run)
     run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
+    _parameter_options(run)
+    run.add_argument("--sensor", help="put a motion-capture sensor between the plant and the controller: "
+                     "an .fmu or 'model' (default with a [sensor] section: the built MocapSensor.fmu)")
     run.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                      help="set an FMU parameter, e.g. plant.mu_k=0.5 (repeatable)")
     run.add_argument("--system", metavar="FILE.ssp",
@@ -264,6 +299,7 @@ def build_parser():
     sw.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
                     help="where the FMUs are built; every worker must read it (default %(default)s)")
     sw.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    _parameter_options(sw)
     sw.add_argument("--units", choices=["fmu", "model"],
                     help="the FMUs, or the same model code in-process (default: the file's sweep.units)")
     sw.set_defaults(func=cmd_sweep)
@@ -278,6 +314,8 @@ def build_parser():
     ex.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
                     help="where the FMUs are built (default %(default)s)")
     _stepping_options(ex)
+    _parameter_options(ex)
+    ex.add_argument("--sensor", help="put a motion-capture sensor in the loop (an .fmu)")
     ex.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                     help="set an FMU parameter in the parameter set (repeatable)")
     ex.set_defaults(func=cmd_export_ssp)
@@ -300,6 +338,7 @@ def build_parser():
     ve.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
     ve.add_argument("--fmu-dir", default=str(DEFAULT_OUT),
                     help="where the FMUs are built (default %(default)s)")
+    _parameter_options(ve)
     ve.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
                     help="set an FMU parameter for every run, e.g. controller.Kp=20 (repeatable)")
     ve.set_defaults(func=cmd_verify, defer_ctrl_c=True)

@@ -11,7 +11,7 @@ import dataclasses
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .cosim.units import ModelControllerUnit, ModelPlantUnit, Unit
+from .cosim.units import ModelControllerUnit, ModelPlantUnit, ModelSensorUnit, Unit
 from .errors import ConfigError
 from .fmu.build import DEFAULT_OUT, ROLES
 
@@ -25,9 +25,18 @@ CONNECTIONS = (
 )
 ORDER = ("controller", "plant")
 STOP_WHEN = "controller.parked"
+#: the loop with a motion-capture sensor between the plant's pose and the controller
+SENSED_CONNECTIONS = (
+    "plant.x -> sensor.x_true", "plant.y -> sensor.y_true", "plant.theta -> sensor.theta_true",
+    "sensor.x -> controller.x", "sensor.y -> controller.y", "sensor.theta -> controller.theta",
+    "controller.F_d -> plant.F_d", "controller.brake_1 -> plant.brake_1",
+    "controller.brake_2 -> plant.brake_2",
+)
+#: the sensor samples the pose at t_k, the controller reacts, the plant moves
+SENSED_ORDER = ("sensor", "controller", "plant")
 
 #: role -> the in-process model unit that ``"model"`` stands for
-MODEL_UNITS = {"plant": ModelPlantUnit, "controller": ModelControllerUnit}
+MODEL_UNITS = {"plant": ModelPlantUnit, "controller": ModelControllerUnit, "sensor": ModelSensorUnit}
 
 
 def default_units(fmu_dir=DEFAULT_OUT):
@@ -208,6 +217,29 @@ class SystemDescription:
         dict of str to Unit
         """
         return {name: make_unit(name, spec) for name, spec in self.units.items()}
+
+
+def with_sensor(system, sensor, parameters=None):
+    """``system`` with a motion-capture sensor between the plant's pose and the controller.
+
+    Parameters
+    ----------
+    system : SystemDescription
+        A loop with the standard connections (plant pose to the controller).
+    sensor : str, Path or Unit
+        What builds the sensor: ``MocapSensor.fmu``, ``"model"`` or a unit object.
+    parameters : dict, optional
+        Sensor parameters (frame rate, latency, noise, drops, seed).
+
+    Returns
+    -------
+    SystemDescription
+    """
+    if tuple(system.connections) != CONNECTIONS:
+        raise ConfigError("a sensor can be added to the standard loop only; give the connections yourself")
+    units = {**system.units, "sensor": sensor}
+    params = {**system.parameters, "sensor": {**system.parameters.get("sensor", {}), **(parameters or {})}}
+    return system.replace(units=units, parameters=params, connections=SENSED_CONNECTIONS, order=SENSED_ORDER)
 
 
 def make_unit(name, spec):

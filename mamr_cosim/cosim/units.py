@@ -12,7 +12,7 @@ FMI; the serial hardware adapter is a third.  The master only calls:
 from abc import ABC, abstractmethod
 
 from ..errors import ConfigError, CosimError
-from ..model import Plant, PlantParams, controller_from_settings
+from ..model import MocapSensor, Plant, PlantParams, SensorParams, controller_from_settings
 from ..model.interface import (
     CONTROLLER_INPUTS,
     CONTROLLER_OUTPUTS,
@@ -21,13 +21,17 @@ from ..model.interface import (
     PLANT_INPUTS,
     PLANT_OUTPUTS,
     PLANT_PARAMETERS,
+    SENSOR_INPUTS,
+    SENSOR_OUTPUTS,
+    SENSOR_PARAMETERS,
     Variable,
     read_controller,
     read_plant,
+    read_sensor,
     variables,
 )
 
-__all__ = ["ModelControllerUnit", "ModelPlantUnit", "Unit", "Variable", "input_positions"]
+__all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit", "Unit", "Variable", "input_positions"]
 
 
 class Unit(ABC):
@@ -465,3 +469,55 @@ class ModelControllerUnit(_ModelUnit):
         """
         x, y, th = self._inputs
         self.model.update(t, x, y, th, h)
+
+
+class ModelSensorUnit(_ModelUnit):
+    """The motion-capture sensor model run in-process (no FMI): same variables as MocapSensor.fmu.
+
+    Parameters
+    ----------
+    name : str, optional
+        Instance name (default ``"sensor"``).
+    """
+
+    _VARIABLES = variables(SENSOR_PARAMETERS, SENSOR_INPUTS, SENSOR_OUTPUTS)
+    _READS = ("x_true", "y_true", "theta_true")
+    _RESTING = (0.0, 0.0, 0.0)
+
+    def __init__(self, name="sensor"):
+        super().__init__(name)
+        self._time = 0.0
+
+    @staticmethod
+    def _make(parameters):
+        p = {k: (int(v) if k == "seed" else float(v)) for k, v in parameters.items()}
+        return MocapSensor(SensorParams(**p))
+
+    def start(self, start_time, parameters):
+        """Create the sensor with the given parameters (frame rate, latency, noise, drops, seed).
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s].
+        parameters : dict
+            Fields of :class:`~mamr_cosim.model.SensorParams`.
+        """
+        super().start(start_time, parameters)
+        self._time = float(start_time)
+
+    def _read(self, model):
+        return read_sensor(model, self._time)
+
+    def do_step(self, t, h):
+        """Take the true pose at ``t``: a frame when one is due, else hold.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+        """
+        self._time = t
+        self.model.update(t, *self._inputs)

@@ -10,6 +10,7 @@ from dataclasses import dataclass, fields
 
 from .controller import DEFAULT_TARGET, PHASE_DESCRIPTION
 from .params import ControllerParams, PlantParams
+from .sensor import SensorParams
 
 
 @dataclass(frozen=True)
@@ -50,15 +51,25 @@ _PLANT_PARAMETER_TEXT = {
     "I": ("kg.m2", "yaw inertia about the centre of mass"),
     "alpha": ("m", "body x of the braked-wheel axle (negative: behind the CoM)"),
     "b": ("m", "half track; Brake 1 (left) at y_r=+b, Brake 2 (right) at y_r=-b"),
-    "mu_k": ("", "kinetic friction coefficient of a braked wheel"),
-    "mu_s": ("", "static friction coefficient of a braked wheel (>= mu_k)"),
+    "mu_k": ("", "kinetic friction coefficient of a braked wheel (both, unless mu_k_1, mu_k_2 set)"),
+    "mu_s": ("", "static friction coefficient of a braked wheel (>= mu_k; both, unless mu_s_1, mu_s_2 set)"),
     "g": ("m/s2", "gravity"),
     "F_max": ("N", "drive force saturation"),
     "F_deadzone": ("N", "drive commands of smaller magnitude give no force"),
     "substep": ("s", "largest integration substep"),
+    "v_noload": ("m/s", "drive no-load speed: force available along the motion falls linearly "
+                        "to 0 at this speed; 0: no limit"),
+    "tau_motor": ("s", "time constant of the first-order lag of the drive force; 0: instant"),
+    "brake_delay_on": ("s", "delay from a brake-on command to the brake gripping"),
+    "brake_delay_off": ("s", "delay from a brake-off command to the brake letting go"),
+    "mu_k_1": ("", "kinetic friction of the Brake 1 (left) wheel; -1: use mu_k"),
+    "mu_s_1": ("", "static friction of the Brake 1 (left) wheel; -1: use mu_s"),
+    "mu_k_2": ("", "kinetic friction of the Brake 2 (right) wheel; -1: use mu_k"),
+    "mu_s_2": ("", "static friction of the Brake 2 (right) wheel; -1: use mu_s"),
+    "c_roll": ("", "rolling resistance of a wheel whose brake is off (force c_roll m g / 3)"),
 }
 # may change between steps (floor and drive conditions), e.g. in a branched run
-PLANT_TUNABLE = ("mu_k", "mu_s", "F_max", "F_deadzone")
+PLANT_TUNABLE = ("mu_k", "mu_s", "mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll", "F_max", "F_deadzone")
 PLANT_PARAMETERS = tuple(
     _param(f.name, *_PLANT_PARAMETER_TEXT[f.name], tunable=f.name in PLANT_TUNABLE)
     for f in fields(PlantParams)
@@ -147,6 +158,38 @@ def read_controller(c):
     """The controller's outputs in the order of :data:`CONTROLLER_OUTPUTS` (Booleans as 0/1, as in FMI)."""
     return [c.F_d, int(c.brake_left), int(c.brake_right), int(c.phase), c.S, c.theta_d,
             int(c.waypoint), int(c.parked)]
+
+
+# ------------------------------------------------------------------ motion-capture sensor
+_SENSOR_PARAMETER_TEXT = {
+    "frame_rate": ("Hz", "frames per second; frame k is taken at t = k / frame_rate"),
+    "latency": ("s", "age of the pose a frame shows when it is taken"),
+    "noise_xy": ("m", "standard deviation of the position noise, each axis"),
+    "noise_theta": ("rad", "standard deviation of the heading noise"),
+    "drop_probability": ("", "probability that a frame is lost (the previous value is kept)"),
+    "seed": ("", "seed of the noise and drop sequence"),
+}
+SENSOR_PARAMETERS = tuple(
+    _param(f.name, *_SENSOR_PARAMETER_TEXT[f.name], type_="Integer" if f.name == "seed" else "Real")
+    for f in fields(SensorParams))
+SENSOR_INPUTS = (
+    Variable("x_true", "Real", "input", "m", "true x of the centre of mass (from the plant)"),
+    Variable("y_true", "Real", "input", "m", "true y of the centre of mass (from the plant)"),
+    Variable("theta_true", "Real", "input", "rad", "true heading (from the plant)"),
+)
+SENSOR_OUTPUTS = (
+    Variable("x", "Real", "output", "m", "measured x, held between frames"),
+    Variable("y", "Real", "output", "m", "measured y, held between frames"),
+    Variable("theta", "Real", "output", "rad", "measured heading, held between frames"),
+    Variable("frame_age", "Real", "output", "s",
+             "age of the pose the held value shows (time since its frame plus latency)"),
+    Variable("frames_dropped", "Integer", "output", "", "frames lost so far"),
+)
+
+
+def read_sensor(sensor, t):
+    """The sensor's outputs at time ``t`` in the order of :data:`SENSOR_OUTPUTS`."""
+    return [sensor.x, sensor.y, sensor.theta, sensor.frame_age(t), int(sensor.frames_dropped)]
 
 
 def variables(*groups):
