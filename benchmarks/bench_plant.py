@@ -13,7 +13,8 @@ shown as "-".
 Then (``--loop-rounds`` > 0) the paper's first experiment at 10 ms through the FMUs, the
 rounds alternating: two FMUs with the ideal plant, three FMUs (plant, MocapSensor,
 controller) with a pass-through sensor, and three FMUs with ``params/rig.toml``.  Printed:
-median loop wall time, real-time factor and microseconds per communication step.
+median wall time of the stepping loop, real-time factor and microseconds per communication
+step, and the wall time with the FMUs' start.
 """
 
 import argparse
@@ -95,7 +96,7 @@ SENSED = (
 
 
 def loop_cost(rounds):
-    """(name, median loop wall [s], simulated time [s]) of exp1 through two and three FMUs."""
+    """(name, median loop wall [s], median wall with start [s], simulated time [s]) of exp1."""
     import statistics
 
     from mamr_cosim.fmi import FmuUnit
@@ -127,6 +128,7 @@ def loop_cost(rounds):
                  "3 FMUs, pass-through sensor": three(merge_params(base, {"sensor": {"frame_rate": 100.0}})),
                  "3 FMUs, params/rig.toml": three(merge_params(base, rig))}
         walls = {k: [] for k in cases}
+        loops = {k: [] for k in cases}
         sim = {}
         for _ in range(rounds):
             for name, make in cases.items():
@@ -134,8 +136,10 @@ def loop_cost(rounds):
                 t = time.perf_counter()
                 result = master.run(60.0, params, stop_when="controller.parked")
                 walls[name].append(time.perf_counter() - t)
+                loops[name].append(result.wall_time)
                 sim[name] = result.column("time")[-1]
-    return [(name, statistics.median(w), sim[name]) for name, w in walls.items()]
+    return [(name, statistics.median(loops[name]), statistics.median(walls[name]), sim[name])
+            for name in cases]
 
 
 def main():
@@ -160,10 +164,11 @@ def main():
                 print(f"{effect:22s}{label:>10s}{cells}")
     if args.loop_rounds > 0:
         print(f"\nexp1 at 10 ms, median of {args.loop_rounds} alternating rounds "
-              "(run wall time, FMU start included)")
-        print(f"{'':30s}{'sim [s]':>9s}{'wall [s]':>10s}{'RTF':>8s}{'us/step':>10s}")
-        for name, wall, sim in loop_cost(args.loop_rounds):
-            print(f"{name:30s}{sim:9.2f}{wall:10.3f}{sim / wall:8.1f}{wall / round(sim / 0.01) * 1e6:10.1f}")
+              "(loop: the stepping only; total: FMU start included)")
+        print(f"{'':30s}{'sim [s]':>9s}{'loop [s]':>10s}{'RTF':>8s}{'us/step':>10s}{'total [s]':>11s}")
+        for name, loop, wall, sim in loop_cost(args.loop_rounds):
+            print(f"{name:30s}{sim:9.2f}{loop:10.3f}{sim / loop:8.1f}"
+                  f"{loop / round(sim / 0.01) * 1e6:10.1f}{wall:11.3f}")
 
 
 if __name__ == "__main__":
