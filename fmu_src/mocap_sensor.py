@@ -7,25 +7,11 @@ from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real
 
 from mamr_cosim.model import MocapSensor as SensorModel
 from mamr_cosim.model import SensorParams
+from mamr_cosim.model.sensor import VARIABLES
 
-_PARAMETERS = {
-    "frame_rate": ("Hz", "frames per second; frame k is taken at t = k / frame_rate"),
-    "latency": ("s", "age of the pose a frame shows when it is taken"),
-    "noise_xy": ("m", "standard deviation of the position noise, each axis"),
-    "noise_theta": ("rad", "standard deviation of the heading noise"),
-    "drop_probability": ("", "probability that a frame is lost (the previous value is kept)"),
-}
-_INPUTS = {
-    "x_true": ("m", "true x of the centre of mass (from the plant)"),
-    "y_true": ("m", "true y of the centre of mass (from the plant)"),
-    "theta_true": ("rad", "true heading (from the plant)"),
-}
-_OUTPUTS = {
-    "x": ("m", "measured x, held between frames"),
-    "y": ("m", "measured y, held between frames"),
-    "theta": ("rad", "measured heading, held between frames"),
-    "frame_age": ("s", "age of the pose the held value shows (time since its frame plus latency)"),
-}
+_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
+              "output": Fmi2Causality.output}
+_INPUTS = tuple(n for n, v in VARIABLES.items() if v[0] == "input")
 
 
 class MocapSensor(RobustSlave):
@@ -34,33 +20,22 @@ class MocapSensor(RobustSlave):
     author = "mamr-cosim"
     description = ("Motion-capture sensor: frames at k / frame_rate showing the pose of latency "
                    "seconds earlier, seeded Gaussian noise, dropped frames hold the last value")
-    units = {**{k: u for k, (u, _) in _PARAMETERS.items()}, **{k: u for k, (u, _) in _INPUTS.items()},
-             **{k: u for k, (u, _) in _OUTPUTS.items()}}
+    units = {n: v[2] for n, v in VARIABLES.items() if v[2]}
     initial_dependencies = {"x": ("x_true",), "y": ("y_true",), "theta": ("theta_true",)}
-    finite_reals = (*_PARAMETERS, *_INPUTS)
-    finite_inputs = tuple(_INPUTS)
+    finite_reals = tuple(n for n, v in VARIABLES.items() if v[1] == "Real" and v[0] != "output")
+    finite_inputs = _INPUTS
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = SensorParams()
-        for name, (_, text) in _PARAMETERS.items():
-            setattr(self, name, getattr(defaults, name))
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
-        self.seed = defaults.seed
-        self.register_variable(Integer("seed", causality=Fmi2Causality.parameter,
-                                       variability=Fmi2Variability.fixed,
-                                       description="seed of the noise and drop sequence"))
-        for name, (_, text) in _INPUTS.items():
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.input, description=text))
-        for name, (_, text) in _OUTPUTS.items():
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.output, description=text))
-        self.frames_dropped = 0
-        self.register_variable(Integer("frames_dropped", causality=Fmi2Causality.output,
-                                       variability=Fmi2Variability.discrete,
-                                       description="frames lost so far"))
+        for name, (causality, typ, _, text) in VARIABLES.items():
+            setattr(self, name, getattr(defaults, name) if causality == "parameter"
+                    else 0 if typ == "Integer" else 0.0)
+            kind = Real if typ == "Real" else Integer
+            variability = (Fmi2Variability.fixed if causality == "parameter"
+                           else Fmi2Variability.discrete if typ == "Integer" else None)
+            extra = {"variability": variability} if variability is not None else {}
+            self.register_variable(kind(name, causality=_CAUSALITY[causality], description=text, **extra))
         self._time = 0.0
 
     def _make_model(self):

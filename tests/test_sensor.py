@@ -214,7 +214,7 @@ SENSED = (
 )
 
 
-def _loop(fmus, sensor_fmu, sensor_params, t_stop=25.0):
+def _loop(fmus, sensor_fmu, sensor_params, t_stop=25.0, sensor_unit=None):
     from mamr_cosim.fmi import FmuUnit
     from mamr_cosim.master import Master
     from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters
@@ -225,7 +225,7 @@ def _loop(fmus, sensor_fmu, sensor_params, t_stop=25.0):
     if sensor_params is None:
         master = Master(units, CONNECTIONS, ORDER, 0.01)
     else:
-        units["sensor"] = FmuUnit(sensor_fmu, "sensor")
+        units["sensor"] = sensor_unit or FmuUnit(sensor_fmu, "sensor")
         master = Master(units, SENSED, ("sensor", "controller", "plant"), 0.01)
         params["sensor"] = sensor_params
     result = master.run(t_stop, params, stop_when="controller.parked")
@@ -263,3 +263,32 @@ def test_sensor_fmu_shows_its_inputs_start_values_before_the_first_step(sensor_f
         assert u.get_outputs() == [1.0, 2.0, 0.5, 0.0]
     finally:
         u.stop()
+
+
+def test_in_process_sensor_unit_gives_the_fmu_run_bit_for_bit(fmus, sensor_fmu):
+    from mamr_cosim.sensor_unit import ModelSensorUnit
+
+    fmu = _loop(fmus, sensor_fmu, dict(RIG), t_stop=8.0)
+    model = _loop(fmus, sensor_fmu, dict(RIG), t_stop=8.0, sensor_unit=ModelSensorUnit())
+    for c in fmu:
+        assert list(model[c]) == list(fmu[c]), c
+    from fmpy import read_model_description
+
+    md = {v.name: (v.causality, v.type, v.unit or "") for v in
+          read_model_description(str(sensor_fmu)).modelVariables}
+    unit = {n: (v.causality, v.type, v.unit) for n, v in ModelSensorUnit().variables().items()}
+    assert unit == md
+
+
+def test_in_process_sensor_unit_refuses_unknown_names_and_bad_values():
+    from mamr_cosim.errors import ConfigError
+    from mamr_cosim.sensor_unit import ModelSensorUnit
+
+    u = ModelSensorUnit()
+    with pytest.raises(ConfigError, match="unit 'sensor' has no parameter named 'rate'"):
+        u.start(0.0, {"rate": 100.0})
+    with pytest.raises(ConfigError, match="parameter latency must be zero or positive"):
+        u.start(0.0, {"latency": -1.0})
+    u.start(0.0, {"x_true": 1.0})
+    with pytest.raises(ConfigError, match="has no output named 'x_true'"):
+        u.bind(["x_true"], ["x_true"])

@@ -25,6 +25,28 @@ _FRAME_TOL = 1e-9
 _TIME_TOL = 1e-9
 
 
+# Variables of the sensor unit, name -> (causality, type, unit, description): one table for
+# the FMU (fmu_src/mocap_sensor.py) and the in-process unit (mamr_cosim/sensor_unit.py).
+VARIABLES = {
+    "frame_rate": ("parameter", "Real", "Hz", "frames per second; frame k is taken at t = k / frame_rate"),
+    "latency": ("parameter", "Real", "s", "age of the pose a frame shows when it is taken"),
+    "noise_xy": ("parameter", "Real", "m", "standard deviation of the position noise, each axis"),
+    "noise_theta": ("parameter", "Real", "rad", "standard deviation of the heading noise"),
+    "drop_probability": ("parameter", "Real", "",
+                         "probability that a frame is lost (the previous value is kept)"),
+    "seed": ("parameter", "Integer", "", "seed of the noise and drop sequence"),
+    "x_true": ("input", "Real", "m", "true x of the centre of mass (from the plant)"),
+    "y_true": ("input", "Real", "m", "true y of the centre of mass (from the plant)"),
+    "theta_true": ("input", "Real", "rad", "true heading (from the plant)"),
+    "x": ("output", "Real", "m", "measured x, held between frames"),
+    "y": ("output", "Real", "m", "measured y, held between frames"),
+    "theta": ("output", "Real", "rad", "measured heading, held between frames"),
+    "frame_age": ("output", "Real", "s",
+                  "age of the pose the held value shows (time since its frame plus latency)"),
+    "frames_dropped": ("output", "Integer", "", "frames lost so far"),
+}
+
+
 def _wrap(a):
     """Angle in (-pi, pi]."""
     if a > _PI or a <= -_PI:
