@@ -5,6 +5,8 @@ import math
 import statistics
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mamr_cosim.model import MocapSensor, ParameterError, SensorParams
 
@@ -292,3 +294,21 @@ def test_in_process_sensor_unit_refuses_unknown_names_and_bad_values():
     u.start(0.0, {"x_true": 1.0})
     with pytest.raises(ConfigError, match="has no output named 'x_true'"):
         u.bind(["x_true"], ["x_true"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(rate=st.floats(20.0, 500.0), latency=st.floats(0.0, 0.03), drop=st.floats(0.0, 0.5),
+       steps=st.lists(st.floats(0.001, 0.05), min_size=1, max_size=60), seed=st.integers(0, 2 ** 31))
+def test_frame_age_is_latency_plus_time_since_a_frame_taken_by_now(rate, latency, drop, steps, seed):
+    s = MocapSensor(SensorParams(frame_rate=rate, latency=latency, drop_probability=drop, seed=seed,
+                                 noise_xy=1e-3, noise_theta=1e-2))
+    t = 0.0
+    for h in steps:
+        s.update(t, *_ramp(t))
+        age = s.frame_age(t)
+        assert age >= latency - 1e-9
+        assert s.frame_time <= t + 1e-9 / rate
+        if drop == 0.0:
+            assert age < latency + 1.0 / rate + 1e-9
+        assert all(math.isfinite(v) for v in (s.x, s.y, s.theta)) and -math.pi < s.theta <= math.pi
+        t += h
