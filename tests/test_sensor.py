@@ -5,6 +5,8 @@ import math
 import statistics
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mamr_cosim.model import MocapSensor, ParameterError, SensorParams
 
@@ -206,14 +208,14 @@ def test_sensor_fmu_gives_the_model_values_and_restores_its_state(sensor_fmu):
 
 
 # ---------------------------------------------------------------- in the closed loop
-def _loop(fmus, sensor_fmu, sensor_params, t_stop=25.0):
+def _loop(fmus, sensor_fmu, sensor_params, t_stop=25.0, sensor_unit=None):
     from mamr_cosim.runner import build_execution, run_parameters
     from mamr_cosim.scenarios import get_scenario
     from mamr_cosim.system import SystemDescription, with_sensor
 
     system = SystemDescription(plant=fmus["plant"], controller=fmus["controller"])
     if sensor_params is not None:
-        system = with_sensor(system, sensor_fmu, sensor_params)
+        system = with_sensor(system, sensor_unit or sensor_fmu, sensor_params)
         assert system.order == ("sensor", "controller", "plant")
     params = run_parameters(get_scenario("exp1").runs[0], system)
     result = build_execution(system).run(t_stop, params, stop_when="controller.parked")
@@ -251,3 +253,50 @@ def test_sensor_fmu_shows_its_inputs_start_values_before_the_first_step(sensor_f
         assert u.get_outputs() == [1.0, 2.0, 0.5, 0.0]
     finally:
         u.stop()
+
+
+def test_in_process_sensor_unit_gives_the_fmu_run_bit_for_bit(fmus, sensor_fmu):
+    from mamr_cosim.cosim.units import ModelSensorUnit
+
+    fmu = _loop(fmus, sensor_fmu, dict(RIG), t_stop=8.0)
+    model = _loop(fmus, sensor_fmu, dict(RIG), t_stop=8.0, sensor_unit=ModelSensorUnit())
+    for c in fmu:
+        assert list(model[c]) == list(fmu[c]), c
+    from fmpy import read_model_description
+
+    md = {v.name: (v.causality, v.type, v.unit or "") for v in
+          read_model_description(str(sensor_fmu)).modelVariables}
+    unit = {n: (v.causality, v.type, v.unit) for n, v in ModelSensorUnit().variables().items()}
+    assert unit == md
+
+
+def test_in_process_sensor_unit_refuses_unknown_names_and_bad_values():
+    from mamr_cosim.cosim.units import ModelSensorUnit
+    from mamr_cosim.errors import ConfigError
+
+    u = ModelSensorUnit()
+    with pytest.raises(ConfigError, match="unit 'sensor' has no parameter named 'rate'"):
+        u.start(0.0, {"rate": 100.0})
+    with pytest.raises(ConfigError, match="parameter latency must be zero or positive"):
+        u.start(0.0, {"latency": -1.0})
+    u.start(0.0, {"x_true": 1.0})
+    with pytest.raises(ConfigError, match="has no output named 'x_true'"):
+        u.bind(["x_true"], ["x_true"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(rate=st.floats(20.0, 500.0), latency=st.floats(0.0, 0.03), drop=st.floats(0.0, 0.5),
+       steps=st.lists(st.floats(0.001, 0.05), min_size=1, max_size=60), seed=st.integers(0, 2 ** 31))
+def test_frame_age_is_latency_plus_time_since_a_frame_taken_by_now(rate, latency, drop, steps, seed):
+    s = MocapSensor(SensorParams(frame_rate=rate, latency=latency, drop_probability=drop, seed=seed,
+                                 noise_xy=1e-3, noise_theta=1e-2))
+    t = 0.0
+    for h in steps:
+        s.update(t, *_ramp(t))
+        age = s.frame_age(t)
+        assert age >= latency - 1e-9
+        assert s.frame_time <= t + 1e-9 / rate
+        if drop == 0.0:
+            assert age < latency + 1.0 / rate + 1e-9
+        assert all(math.isfinite(v) for v in (s.x, s.y, s.theta)) and -math.pi < s.theta <= math.pi
+        t += h

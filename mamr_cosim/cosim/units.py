@@ -12,7 +12,7 @@ FMI; the serial hardware adapter is a third.  The master only calls:
 from abc import ABC, abstractmethod
 
 from ..errors import ConfigError, CosimError
-from ..model import MocapSensor, Plant, PlantParams, SensorParams, controller_from_settings
+from ..model import MocapSensor, ParameterError, Plant, PlantParams, SensorParams, controller_from_settings
 from ..model.interface import (
     CONTROLLER_INPUTS,
     CONTROLLER_OUTPUTS,
@@ -275,7 +275,10 @@ class _ModelUnit(Unit):
             if v is None or v.causality != "parameter":
                 raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
         self._parameters = dict(parameters)
-        self.model = self._make(self._parameters)
+        try:
+            self.model = self._make(self._parameters)
+        except ParameterError as exc:
+            raise ConfigError(f"unit '{self.name}': {exc}") from None
         self._inputs = list(self._RESTING)
 
     def reset(self, start_time, parameters):
@@ -491,7 +494,8 @@ class ModelSensorUnit(_ModelUnit):
     @staticmethod
     def _make(parameters):
         p = {k: (int(v) if k == "seed" else float(v)) for k, v in parameters.items()}
-        return MocapSensor(SensorParams(**p))
+        pose = [p.pop(k, 0.0) for k in ("x_true", "y_true", "theta_true")]
+        return MocapSensor(SensorParams(**p), *pose)
 
     def start(self, start_time, parameters):
         """Create the sensor with the given parameters (frame rate, latency, noise, drops, seed).
@@ -501,9 +505,15 @@ class ModelSensorUnit(_ModelUnit):
         start_time : float
             Time of the first communication point [s].
         parameters : dict
-            Fields of :class:`~mamr_cosim.model.SensorParams`.
+            Fields of :class:`~mamr_cosim.model.SensorParams`; the inputs ``x_true``,
+            ``y_true``, ``theta_true`` may be given too: what the sensor shows before its
+            first frame (as the FMU's start values).
         """
-        super().start(start_time, parameters)
+        inputs = {k: parameters[k] for k in self._READS if k in parameters}
+        super().start(start_time, {k: v for k, v in parameters.items() if k not in inputs})
+        if inputs:
+            self._parameters.update(inputs)
+            self.model = self._make(self._parameters)
         self._time = float(start_time)
 
     def _read(self, model):
