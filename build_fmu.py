@@ -1,4 +1,4 @@
-"""Build MamrPlant.fmu and SmcController.fmu: ``python build_fmu.py [--out DIR]``."""
+"""Build MamrPlant.fmu, SmcController.fmu and MocapSensor.fmu: ``python build_fmu.py [--out DIR]``."""
 
 import argparse
 import sys

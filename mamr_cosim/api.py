@@ -19,7 +19,7 @@ from .system import SystemDescription, default_units
 
 
 def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
-    """Where the two FMUs are (or would be) in a folder.
+    """Where the loop's two FMUs (plant and controller) are, or would be, in a folder.
 
     Parameters
     ----------
@@ -35,12 +35,13 @@ def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
 
 
 def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
-    """Build both FMUs from the model code now, and check them with fmpy's validator.
+    """Build every FMU from the model code now, and check them with fmpy's validator.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
-        Folder to write ``MamrPlant.fmu`` and ``SmcController.fmu`` into (created if missing).
+        Folder to write ``MamrPlant.fmu``, ``SmcController.fmu`` and ``MocapSensor.fmu``
+        into (created if missing).
 
     Returns
     -------

@@ -336,7 +336,7 @@ def _slave_class(workdir, script, name):
 
 
 def build_all(out_dir=DEFAULT_OUT, model_root=None):
-    """Build both FMUs; return their paths by name."""
+    """Build every FMU (plant, controller, sensor); return their paths by name."""
     return {name: build_fmu(name, out_dir, model_root) for name in FMUS}
 
 
