@@ -21,7 +21,8 @@ _EXPORTS = {
     "DEFAULT_FMU_DIR": "api", "fmu_paths": "api", "build_fmus": "api", "ensure_fmus": "api",
     # systems and units
     "SystemDescription": "system", "CONNECTIONS": "system", "default_system": "api",
-    "with_changes": "api", "make_unit": "system",
+    "with_changes": "api", "make_unit": "system", "with_params": "api", "with_sensor": "system",
+    "load_params": "params_file", "ModelSensorUnit": "cosim.units",
     "Unit": "cosim.units", "Variable": "cosim.units", "ModelPlantUnit": "cosim.units",
     "ModelControllerUnit": "cosim.units", "FmuUnit": "cosim.fmi",
     # scenarios and runs

@@ -130,6 +130,44 @@ def with_changes(system, plant_parameters=None, controller_parameters=None, **fi
     return system.replace(units=units, parameters=parameters, order=order, **fields)
 
 
+def with_params(system, params, sensor=None):
+    """``system`` with a parameter set on top; a ``sensor`` section puts the sensor in the loop.
+
+    Parameters
+    ----------
+    system : SystemDescription
+        The system to start from; it is not modified.
+    params : str, Path or dict
+        A parameter file (TOML, sections ``[plant]``, ``[controller]``, ``[sensor]``; see
+        ``params/rig.toml``) or the same as ``{unit: {name: value}}``.
+    sensor : str, Path or Unit, optional
+        What builds the sensor when ``params`` has a ``sensor`` section (default: the
+        ``MocapSensor.fmu`` beside the system's plant FMU, else the in-process model).
+
+    Returns
+    -------
+    SystemDescription
+    """
+    from .params_file import load_params
+    from .system import with_sensor
+
+    if isinstance(params, (str, Path)):
+        values = load_params(params)
+    else:
+        values = {n: dict(p) for n, p in params.items()}
+    sensed = values.pop("sensor", None)
+    out = with_changes(system, parameters=values)
+    if sensed is not None and "sensor" not in out.units:
+        if sensor is None:
+            plant = out.units.get("plant")
+            beside = Path(str(plant)).with_name("MocapSensor.fmu") if str(plant).endswith(".fmu") else None
+            sensor = beside if beside is not None and beside.is_file() else "model"
+        out = with_sensor(out, sensor, sensed)
+    elif sensed is not None:
+        out = with_changes(out, parameters={"sensor": sensed})
+    return out
+
+
 def manoeuvre(start, *waypoints, name="custom"):
     """A parking manoeuvre from a start pose through waypoints.
 

@@ -4,6 +4,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -176,3 +177,21 @@ def test_master_directly(fmus, exp1):
                                "controller": {"waypoints": "2,0,0"}}, stop_when="controller.parked")
     assert isinstance(result, mc.RunResult) and result.stopped_by == "condition"
     assert np.array_equal(result.column("plant.y"), exp1.column("plant.y"))
+
+
+def test_with_params_puts_the_rig_and_its_sensor_on_a_system(system):
+    rig = mc.with_params(system, Path(__file__).resolve().parent.parent / "params" / "rig.toml")
+    assert rig.order == ("sensor", "controller", "plant")
+    assert str(rig.units["sensor"]).endswith("MocapSensor.fmu")
+    assert rig.parameters["plant"]["tau_motor"] == 0.01 and rig.parameters["sensor"]["latency"] == 0.008
+    assert system.parameters == {} and "sensor" not in system.units          # not modified
+    [sim] = mc.simulate("exp1", rig)
+    assert sim.summary["parked"] and sim.summary["position_error"] < 0.02
+    assert "sensor.frame_age" in sim.columns
+
+
+def test_a_bad_parameter_file_is_one_line(system, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nmass = 3.0\n")
+    with pytest.raises(mc.ConfigError, match=r"bad.toml: \[plant\] has no parameter 'mass'"):
+        mc.with_params(system, bad)
