@@ -87,55 +87,45 @@ def load_model_at(rev, workdir):
     return importlib.import_module("model_at_rev")
 
 
-SENSED = (
-    "plant.x -> sensor.x_true", "plant.y -> sensor.y_true", "plant.theta -> sensor.theta_true",
-    "sensor.x -> controller.x", "sensor.y -> controller.y", "sensor.theta -> controller.theta",
-    "controller.F_d -> plant.F_d", "controller.brake_1 -> plant.brake_1",
-    "controller.brake_2 -> plant.brake_2",
-)
 
 
 def loop_cost(rounds):
     """(name, median loop wall [s], median wall with start [s], simulated time [s]) of exp1."""
     import statistics
 
-    from mamr_cosim.fmi import FmuUnit
-    from mamr_cosim.fmu_build import build_all
-    from mamr_cosim.master import Master
-
-    from mamr_cosim.params_file import load_params, merge_params
-    from mamr_cosim.runner import CONNECTIONS, ORDER, SystemDescription, run_parameters
+    from mamr_cosim.fmu.build import build_all
+    from mamr_cosim.params_file import load_params
+    from mamr_cosim.runner import build_execution, run_parameters
     from mamr_cosim.scenarios import SCENARIOS
+    from mamr_cosim.system import SystemDescription, with_sensor
 
     run = SCENARIOS["exp1"].runs[0]
-    base = run_parameters(run, SystemDescription())
     rig = load_params(Path(__file__).resolve().parents[1] / "params" / "rig.toml")
     with tempfile.TemporaryDirectory() as tmp:
         fmus = build_all(Path(tmp) / "fmus")
+        loop = SystemDescription(plant=fmus["MamrPlant"], controller=fmus["SmcController"])
 
         def two():
-            units = {n: FmuUnit(fmus[f], n)
-                     for n, f in (("plant", "MamrPlant"), ("controller", "SmcController"))}
-            return Master(units, CONNECTIONS, ORDER, 0.01), base
+            return loop
 
         def three(params):
             def make():
-                units = {n: FmuUnit(fmus[f], n) for n, f in (
-                    ("sensor", "MocapSensor"), ("controller", "SmcController"), ("plant", "MamrPlant"))}
-                return Master(units, SENSED, ("sensor", "controller", "plant"), 0.01), params
+                plain = loop.replace(parameters={n: p for n, p in params.items() if n != "sensor"})
+                return with_sensor(plain, fmus["MocapSensor"], params["sensor"])
             return make
 
         cases = {"2 FMUs, ideal plant": two,
-                 "3 FMUs, pass-through sensor": three(merge_params(base, {"sensor": {"frame_rate": 100.0}})),
-                 "3 FMUs, params/rig.toml": three(merge_params(base, rig))}
+                 "3 FMUs, pass-through sensor": three({"sensor": {"frame_rate": 100.0}}),
+                 "3 FMUs, params/rig.toml": three(rig)}
         walls = {k: [] for k in cases}
         loops = {k: [] for k in cases}
         sim = {}
         for _ in range(rounds):
             for name, make in cases.items():
-                master, params = make()
+                system = make()
                 t = time.perf_counter()
-                result = master.run(60.0, params, stop_when="controller.parked")
+                result = build_execution(system).run(60.0, run_parameters(run, system),
+                                                     stop_when="controller.parked")
                 walls[name].append(time.perf_counter() - t)
                 loops[name].append(result.wall_time)
                 sim[name] = result.column("time")[-1]
