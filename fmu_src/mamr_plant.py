@@ -6,6 +6,7 @@ from mamr_cosim.model.interface import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAME
 
 _POSE = ("x0", "y0", "theta0")
 _PHYSICAL = tuple(v.name for v in PLANT_PARAMETERS if v.name not in _POSE)
+_TEXT = tuple(v.name for v in PLANT_PARAMETERS if v.type == "String")
 
 
 class MamrPlant(RobustSlave):
@@ -16,7 +17,7 @@ class MamrPlant(RobustSlave):
                    "friction by velocity-level time stepping")
     units = {v.name: v.unit for v in (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS) if v.unit}
     initial_dependencies = {"x": ("x0",), "y": ("y0",), "theta": ("theta0",)}
-    finite_reals = (*(v.name for v in PLANT_PARAMETERS), "F_d")
+    finite_reals = (*(v.name for v in PLANT_PARAMETERS if v.type == "Real"), "F_d")
     finite_inputs = ("F_d",)
 
     def __init__(self, **kwargs):
@@ -32,7 +33,8 @@ class MamrPlant(RobustSlave):
         register(self, (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS))
 
     def _make_model(self):
-        params = PlantParams(**{name: float(getattr(self, name)) for name in _PHYSICAL})
+        params = PlantParams(**{name: getattr(self, name) if name in _TEXT else float(getattr(self, name))
+                                for name in _PHYSICAL})
         return Plant(params, *(float(getattr(self, name)) for name in _POSE))
 
     def _step(self, current_time, step_size):

@@ -26,6 +26,8 @@ from .model import ControllerParams, ParameterError, PlantParams, SensorParams
 
 # section -> the parameter set of the standard unit of that name
 UNIT_PARAMETERS = {"plant": PlantParams, "controller": ControllerParams, "sensor": SensorParams}
+# parameters whose value is text, not a number
+TEXT_PARAMETERS = {f.name for cls in UNIT_PARAMETERS.values() for f in fields(cls) if f.type in (str, "str")}
 
 
 def parameter_names(unit):
@@ -88,6 +90,11 @@ def parse_params(text, source="<params>", units=None):
                 close = difflib.get_close_matches(name, names, n=1)
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
                 raise ConfigError(f"{source}: [{section}] has no parameter '{name}'{hint}")
+            if name in TEXT_PARAMETERS:
+                if not isinstance(value, str):
+                    raise ConfigError(f"{source}: [{section}] {name} must be text (got {value!r})")
+                out[section][name] = value
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{source}: [{section}] {name} must be a number (got {value!r})")
             out[section][name] = value if name == "seed" else float(value)

@@ -46,11 +46,12 @@ def test_plant_state_covers_model_state(fmus):
         u.do_step(k * 0.01, 0.01)
     state = json.loads(u.get_state())
     u.stop()
-    x, y, theta, speed, omega, stuck_l, stuck_r, force, *brakes = state["model"]
+    x, y, theta, speed, omega, stuck_l, stuck_r, force, *brakes, elapsed, stuck_force = state["model"]
     assert state["variables"]["u"] == speed and state["variables"]["omega"] == omega
     assert speed > 0.05 and theta != 0.3
     assert isinstance(stuck_l, bool) and stuck_r is False
     assert force == 8.0 and brakes == [False, False, False, False, None, None]
+    assert elapsed == pytest.approx(0.3) and stuck_force is None       # time since the start; no fault
 
 
 RIG = {"tau_motor": 0.02, "v_noload": 1.5, "brake_delay_on": 0.025, "brake_delay_off": 0.015,

@@ -420,7 +420,7 @@ class ModelPlantUnit(_ModelUnit):
     def _make(parameters):
         p = dict(parameters)
         pose = [float(p.pop(k, 0.0)) for k in ("x0", "y0", "theta0")]
-        return Plant(PlantParams(**{k: float(v) for k, v in p.items()}), *pose)
+        return Plant(PlantParams(**{k: v if k == "fault" else float(v) for k, v in p.items()}), *pose)
 
     def do_step(self, t, h):
         """Integrate the plant over one communication step.

@@ -40,12 +40,15 @@ def _params(items):
 
     from ..model import ParameterError, PlantParams
 
-    known = {f.name for f in fields(PlantParams)}
+    known = {f.name: f.type for f in fields(PlantParams)}
     values = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or name not in known:
             raise ConfigError(f"--set '{item}' must be NAME=VALUE, NAME one of {', '.join(sorted(known))}")
+        if known[name] in (str, "str"):
+            values[name] = value
+            continue
         try:
             values[name] = float(value)
         except ValueError:

@@ -67,11 +67,15 @@ _PLANT_PARAMETER_TEXT = {
     "mu_k_2": ("", "kinetic friction of the Brake 2 (right) wheel; -1: use mu_k"),
     "mu_s_2": ("", "static friction of the Brake 2 (right) wheel; -1: use mu_s"),
     "c_roll": ("", "rolling resistance of a wheel whose brake is off (force c_roll m g / 3)"),
+    "fault": ("", "actuator fault: none, brake_1_off, brake_2_off, brake_1_on, brake_2_on, drive_off, "
+                  "drive_stuck (the force of the moment it failed)"),
+    "fault_time": ("s", "when the fault begins, from the start of the run"),
 }
 # may change between steps (floor and drive conditions), e.g. in a branched run
 PLANT_TUNABLE = ("mu_k", "mu_s", "mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll", "F_max", "F_deadzone")
 PLANT_PARAMETERS = tuple(
-    _param(f.name, *_PLANT_PARAMETER_TEXT[f.name], tunable=f.name in PLANT_TUNABLE)
+    _param(f.name, *_PLANT_PARAMETER_TEXT[f.name], tunable=f.name in PLANT_TUNABLE,
+           type_="String" if f.type in (str, "str") else "Real")
     for f in fields(PlantParams)
 ) + (_param("x0", "m", "initial x"), _param("y0", "m", "initial y"),
      _param("theta0", "rad", "initial heading"))

@@ -19,6 +19,10 @@ def check_value(name, value, ok, what):
         raise ParameterError(f"parameter {name} must be {what} (got {value!r})")
 
 
+#: the actuator faults the plant can have (parameter ``fault``)
+FAULTS = ("none", "brake_1_off", "brake_2_off", "brake_1_on", "brake_2_on", "drive_off", "drive_stuck")
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Physical parameters of the robot.
@@ -55,6 +59,13 @@ class PlantParams:
         -1: use mu_k, mu_s.
     c_roll : float
         Rolling resistance of a wheel whose brake is off: force c_roll N against its rolling.
+    fault : str
+        An actuator fault (one of :data:`FAULTS`): ``brake_1_off``/``brake_2_off`` (the
+        brake ignores its command), ``brake_1_on``/``brake_2_on`` (stays engaged),
+        ``drive_off`` (no force), ``drive_stuck`` (holds the force of the moment it
+        failed); ``none`` for a healthy robot.
+    fault_time : float
+        When the fault begins, counted from the start of the run [s].
     """
 
     m: float = 3.0
@@ -76,8 +87,12 @@ class PlantParams:
     mu_k_2: float = UNSET
     mu_s_2: float = UNSET
     c_roll: float = 0.0
+    fault: str = "none"
+    fault_time: float = 0.0
 
     def __post_init__(self):
+        if self.fault not in FAULTS:
+            raise ParameterError(f"parameter fault must be one of {', '.join(FAULTS)} (got {self.fault!r})")
         positive = (lambda v: v > 0, "positive")
         nonneg = (lambda v: v >= 0, "zero or positive")
         rules = {
@@ -86,9 +101,11 @@ class PlantParams:
             "mu_k": nonneg, "mu_s": nonneg, "F_deadzone": nonneg,
             "alpha": (lambda v: True, "a number"),
             "v_noload": nonneg, "tau_motor": nonneg, "brake_delay_on": nonneg,
-            "brake_delay_off": nonneg, "c_roll": nonneg,
+            "brake_delay_off": nonneg, "c_roll": nonneg, "fault_time": nonneg,
         }
         for f in fields(self):
+            if f.name == "fault":
+                continue
             ok, what = rules.get(f.name) or (lambda v: v >= 0 or v == UNSET,
                                              f"zero or positive, or {UNSET:g} to use {f.name[:4]}")
             check_value(f.name, getattr(self, f.name), ok, what)

@@ -92,7 +92,7 @@ class Plant:
     __slots__ = ("params", "x", "y", "theta", "u", "omega", "stuck_left", "stuck_right",
                  "drive_force", "brake_state", "_brake_command", "_brake_wait",
                  "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B",
-                 "_ideal_motor", "_ideal_brakes", "_mu1", "_mu2")
+                 "_ideal_motor", "_ideal_brakes", "_mu1", "_mu2", "time", "_stuck_force")
 
     def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
         self.params = params if params is not None else PlantParams()
@@ -131,6 +131,8 @@ class Plant:
         self.brake_state = [None, None]
         self._brake_command = [None, None]
         self._brake_wait = [None, None]
+        self.time = 0.0             # since the reset: when a fault begins [s]
+        self._stuck_force = None    # force a stuck drive holds (None: not failed yet) [N]
 
     @property
     def wheel_speeds(self):
@@ -146,13 +148,14 @@ class Plant:
         """All internal state as a tuple (for save and restore)."""
         return (self.x, self.y, self.theta, self.u, self.omega,
                 self.stuck_left, self.stuck_right, self.drive_force,
-                *self.brake_state, *self._brake_command, *self._brake_wait)
+                *self.brake_state, *self._brake_command, *self._brake_wait,
+                self.time, self._stuck_force)
 
     def set_state(self, state):
         """Restore a tuple (or list, as after JSON) from :meth:`get_state`."""
         (self.x, self.y, self.theta, self.u, self.omega,
          self.stuck_left, self.stuck_right, self.drive_force,
-         bl, br, cl, cr, wl, wr) = state
+         bl, br, cl, cr, wl, wr, self.time, self._stuck_force) = state
         self.brake_state = [bl, br]
         self._brake_command = [cl, cr]
         self._brake_wait = [wl, wr]
@@ -172,8 +175,45 @@ class Plant:
         """Advance by ``duration`` seconds with constant inputs.
 
         The interval is cut into the fewest equal substeps no longer than
-        ``params.substep``.  Brake changes and the drive force resolve per substep.
+        ``params.substep``.  Brake changes and the drive force resolve per substep.  An
+        actuator fault (``params.fault``) overrides the commands from ``params.fault_time``
+        on; a step in which it begins is integrated in two parts, before and after.
         """
+        t0 = self.time
+        self.time = t0 + duration
+        if self.params.fault == "none":
+            self._integrate(force_command, brake_left, brake_right, duration)
+            return
+        onset = self.params.fault_time
+        if t0 < onset < t0 + duration:
+            self._integrate(force_command, brake_left, brake_right, onset - t0)
+            duration -= onset - t0
+        elif t0 < onset:
+            self._integrate(force_command, brake_left, brake_right, duration)
+            return
+        self._integrate(*self._faulty(force_command, brake_left, brake_right), duration)
+
+    def _faulty(self, force_command, brake_left, brake_right):
+        """The commands the failed actuators carry out."""
+        p = self.params
+        fault = p.fault
+        if fault == "brake_1_off":
+            brake_left = False
+        elif fault == "brake_2_off":
+            brake_right = False
+        elif fault == "brake_1_on":
+            brake_left = True
+        elif fault == "brake_2_on":
+            brake_right = True
+        elif fault == "drive_off":
+            force_command = 0.0
+        elif fault == "drive_stuck":
+            if self._stuck_force is None:      # the force it gave the moment it failed
+                self._stuck_force = self.drive_force
+            force_command = self._stuck_force
+        return force_command, brake_left, brake_right
+
+    def _integrate(self, force_command, brake_left, brake_right, duration):
         if not math.isfinite(force_command):
             raise ValueError(f"drive force command must be finite (got {force_command!r})")
         if not duration > 0.0:

@@ -1,0 +1,120 @@
+"""Actuator faults in the plant (issue 14, part 1): what each fault does, from when, exactly."""
+
+import pytest
+
+from mamr_cosim.model import ParameterError, Plant, PlantParams
+from mamr_cosim.model.params import FAULTS
+
+G = 9.81
+
+
+def _run(params, commands, h=0.01):
+    p = Plant(params)
+    out = []
+    for F, b1, b2 in commands:
+        p.step(F, b1, b2, h)
+        out.append((p.x, p.y, p.theta, p.u, p.omega))
+    return p, out
+
+
+def test_no_fault_and_a_fault_that_never_begins_are_the_healthy_robot():
+    cmds = [(8.0 if k < 60 else 2.0, k % 7 < 3, k % 5 == 0) for k in range(150)]
+    _, healthy = _run(PlantParams(), cmds)
+    for fault in FAULTS[1:]:
+        _, late = _run(PlantParams(fault=fault, fault_time=100.0), cmds)
+        assert late == healthy, fault
+
+
+def test_drive_off_coasts_and_both_brakes_stop_it_in_closed_form():
+    """From the fault on no force: with both brakes on the robot stops in u/(2 mu_k g/3)."""
+    mu_k = 0.7
+    p = Plant(PlantParams(fault="drive_off", fault_time=0.5, mu_k=mu_k))
+    for _ in range(50):
+        p.step(10.0, False, False, 0.01)          # 0.5 s at 10 N, free rolling
+    u0 = 10.0 / 3.0 * 0.5
+    assert p.u == pytest.approx(u0, rel=1e-12)
+    x0 = p.x
+    t = 0.0
+    while p.u > 0.0:
+        p.step(10.0, True, True, 0.001)           # the drive is dead: the command does nothing
+        t += 0.001
+    a = 2 * mu_k * G / 3
+    assert t == pytest.approx(u0 / a, abs=0.0015)
+    assert p.x - x0 == pytest.approx(u0 ** 2 / (2 * a), abs=u0 * 0.001)   # first order in the substep
+
+
+def test_drive_stuck_holds_the_force_of_the_moment_it_failed():
+    p = Plant(PlantParams(fault="drive_stuck", fault_time=0.3))
+    for k in range(100):
+        p.step(6.0 if k < 30 else (-12.0 if k % 2 else 0.0), False, False, 0.01)
+    assert p.u == pytest.approx(6.0 / 3.0 * 1.0, rel=1e-12)    # 6 N for the whole second
+
+
+def test_a_fault_inside_a_step_begins_at_its_time_not_at_the_step():
+    """Onset at 0.505 s within a 10 ms step: the same as stepping 5 ms up to it and on."""
+    a = Plant(PlantParams(fault="drive_off", fault_time=0.505))
+    b = Plant(PlantParams(fault="drive_off", fault_time=0.505))
+    for _ in range(60):
+        a.step(9.0, False, False, 0.01)
+    for _ in range(120):
+        b.step(9.0, False, False, 0.005)
+    assert a.u == pytest.approx(9.0 / 3.0 * 0.505, rel=1e-12) and a.u == pytest.approx(b.u, rel=1e-12)
+    assert a.x == pytest.approx(b.x, rel=1e-9)
+
+
+@pytest.mark.parametrize("fault,brakes,expect", [
+    ("brake_1_off", (True, False), "straight"),      # the left brake does nothing: no pivot
+    ("brake_2_off", (False, True), "straight"),
+    ("brake_1_on", (False, False), "left"),          # stays engaged: pivots on the left wheel (turns left)
+    ("brake_2_on", (False, False), "right"),
+])
+def test_a_brake_that_is_off_ignores_its_command_and_one_that_is_on_stays_engaged(fault, brakes, expect):
+    _, path = _run(PlantParams(fault=fault, fault_time=0.0), [(6.0, *brakes)] * 100)
+    theta = path[-1][2]
+    if expect == "straight":
+        # 6 N on 3 kg for 1 s, no brake: x = a t^2 / 2 to first order in the 1 ms substep
+        assert theta == 0.0 and path[-1][0] == pytest.approx(0.5 * 2.0 * 1.0 ** 2, abs=2.0 * 0.001)
+    else:
+        assert (theta > 0.3) if expect == "left" else (theta < -0.3)
+
+
+def test_fault_state_saves_and_restores():
+    """Saved before the onset, restored into a fresh plant: the stuck force is taken alike."""
+    cmds = [(7.0 if k < 25 else 2.0, False, k > 40) for k in range(80)]
+    params = PlantParams(fault="drive_stuck", fault_time=0.2)
+    p, _ = _run(params, cmds[:15])
+    state = p.get_state()
+    rest = list(_continue(p, cmds[15:]))
+    q = Plant(params)
+    q.set_state(state)
+    assert list(_continue(q, cmds[15:])) == rest
+    assert q._stuck_force == p._stuck_force == 7.0
+
+
+def _continue(p, cmds):
+    for F, b1, b2 in cmds:
+        p.step(F, b1, b2, 0.01)
+        yield (p.x, p.y, p.theta, p.u, p.omega)
+
+
+def test_an_unknown_fault_is_refused():
+    with pytest.raises(ParameterError, match="parameter fault must be one of none, brake_1_off"):
+        PlantParams(fault="brake_3_off")
+    with pytest.raises(ParameterError, match="fault_time must be zero or positive"):
+        PlantParams(fault="drive_off", fault_time=-1.0)
+
+
+def test_the_plant_fmu_takes_the_fault_as_a_string_parameter(fmus):
+    from mamr_cosim.cosim.fmi import FmuUnit
+
+    u = FmuUnit(fmus["plant"], "plant")
+    assert u.variables()["fault"].type == "String" and u.variables()["fault_time"].unit == "s"
+    u.start(0.0, {"fault": "drive_off", "fault_time": 0.25})
+    u.bind(["F_d", "brake_1", "brake_2"], ["u"])
+    try:
+        for k in range(50):
+            u.set_inputs([9.0, False, False])
+            u.do_step(k * 0.01, 0.01)
+        assert u.get_outputs()[0] == pytest.approx(9.0 / 3.0 * 0.25, rel=1e-12)
+    finally:
+        u.stop()
