@@ -130,7 +130,9 @@ class NatNetServer:
 
     # -- running --------------------------------------------------------------------------
     def start(self):
-        """Serve in a thread; returns self."""
+        """Serve in a thread (once; a second call does nothing); returns self."""
+        if self._thread is not None:
+            return self
         self._thread = threading.Thread(target=self.serve, name="natnet-server", daemon=True)
         self._thread.start()
         return self
