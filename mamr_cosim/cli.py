@@ -62,6 +62,9 @@ def cmd_run(args):
     settings = _parse_set(args.set)
     fmu_dir = Path(args.fmu_dir)
     plant = _slot(args.plant, fmu_dir, "MamrPlant")
+    if args.pose:                  # the rig: commands over serial, pose from motion capture
+        from .hil import plant_with_pose
+        plant = plant_with_pose(args.plant or plant, args.pose)
     controller = _slot(args.controller, fmu_dir, "SmcController")
     if args.plant is None or args.controller is None:
         ensure_fmus(fmu_dir)
@@ -200,6 +203,8 @@ def build_parser():
     run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or "
                      "pyserial URL (the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
                      "(default: the built MamrPlant.fmu)")
+    run.add_argument("--pose", metavar="URL", help="pose from motion capture for a --plant robot: "
+                     "natnet://HOST[:PORT]?body=NAME_OR_ID[&...] (see docs/rig.md)")
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
     run.add_argument("--step", type=float, default=0.01, help="communication step [s] (default %(default)s)")
     run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")

@@ -5,9 +5,14 @@
 - :mod:`.virtual`: the device emulator on a pseudo-terminal
 - :mod:`.link`, :mod:`.adapter`: the host side, a master unit paced to the wall clock
 - :mod:`.replay`: a logged run as a plant unit
+- :mod:`.natnet`, :mod:`.natnet_pose`, :mod:`.natnet_server`: the pose from OptiTrack
+  Motive over NatNet, and a Motive emulator (docs/rig.md)
 """
 
 from .adapter import PoseSource, SerialPlantUnit, TelemetryPose
+from .natnet_pose import NatNetPose, plant_with_pose, pose_source_from_url
+from .natnet_server import NatNetServer
 from .replay import ReplayPlantUnit
 
-__all__ = ["PoseSource", "ReplayPlantUnit", "SerialPlantUnit", "TelemetryPose"]
+__all__ = ["NatNetPose", "NatNetServer", "PoseSource", "ReplayPlantUnit", "SerialPlantUnit", "TelemetryPose",
+           "plant_with_pose", "pose_source_from_url"]

@@ -481,6 +481,9 @@ class SerialPlantUnit(Unit):
                         "device_seq_gaps": lk.device_seq_gaps, "decoder": dict(lk.decoder.counters)})
         out.update({"stale_samples": self.stale_samples, "resends": self.resends,
                     "safe_confirmed": self.safe_confirmed, "device_counters": self.device_counters})
+        pose_stats = getattr(self.pose_source, "stats", None)
+        if pose_stats is not None:          # motion capture: rate, latency, lost frames, rejected packets
+            out["pose_source"] = pose_stats()
         return out
 
     def metadata(self):

@@ -31,8 +31,54 @@ def add_virtual_robot_parser(sub):
                     help="also write every event (each actuation too) as JSON lines")
     vr.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a plant model parameter of the emulated robot, e.g. mu_k=0.5 (repeatable)")
+    mc = vr.add_argument_group("motion capture (the robot then reports no pose, as the paper's firmware)")
+    mc.add_argument("--natnet", metavar="HOST:PORT",
+                    help="also act as Motive: answer NatNet on this command port and stream rigid body "
+                         "'MAMR' (ID 1); e.g. 127.0.0.1:1510")
+    mc.add_argument("--mocap-rate", type=float, default=120.0, metavar="HZ",
+                    help="NatNet frames per second (default %(default)s)")
+    mc.add_argument("--mocap-latency", type=float, default=0.004, metavar="S",
+                    help="mid-exposure to transmit time of every frame [s] (default %(default)s)")
+    mc.add_argument("--mocap-noise", type=float, default=0.0, metavar="M",
+                    help="position noise, standard deviation per axis [m] (default 0)")
+    mc.add_argument("--mocap-heading-noise", type=float, default=0.0, metavar="DEG",
+                    help="heading noise, standard deviation [deg] (default 0)")
+    mc.add_argument("--mocap-dropout", type=float, default=0.0, metavar="RATE",
+                    help="probability that a frame is not sent (0..1)")
+    mc.add_argument("--mocap-stop-after", type=float, metavar="S",
+                    help="stop streaming frames this many seconds after the first NatNet client connects")
+    mc.add_argument("--mocap-multicast", metavar="GROUP",
+                    help="stream to this multicast group instead of unicast")
+    mc.add_argument("--natnet-version", default="4.1", choices=["3.0", "3.1", "4.0", "4.1"],
+                    help="NatNet bitstream version of the frames (default %(default)s)")
     vr.set_defaults(func=cmd_virtual_robot)
     return vr
+
+
+def _natnet_options(args, report):
+    """NatNetServer keyword arguments from ``--natnet`` and the ``--mocap-*`` options (None without)."""
+    import math
+
+    if args.natnet is None:
+        return None
+    host, sep, port = args.natnet.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(f"--natnet '{args.natnet}' must be HOST:PORT, e.g. 127.0.0.1:1510")
+    if not (math.isfinite(args.mocap_rate) and args.mocap_rate > 0):
+        raise ConfigError(f"--mocap-rate must be positive (got {args.mocap_rate})")
+    for name in ("mocap_latency", "mocap_noise", "mocap_heading_noise"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0):
+            raise ConfigError(f"--{name.replace('_', '-')} must be zero or positive (got {v})")
+    if not 0.0 <= args.mocap_dropout <= 1.0:
+        raise ConfigError(f"--mocap-dropout must be between 0 and 1 (got {args.mocap_dropout})")
+    if args.mocap_stop_after is not None and not args.mocap_stop_after >= 0:
+        raise ConfigError(f"--mocap-stop-after must be zero or positive (got {args.mocap_stop_after})")
+    return {"host": host, "port": int(port), "rate": args.mocap_rate, "latency": args.mocap_latency,
+            "noise": args.mocap_noise, "heading_noise": math.radians(args.mocap_heading_noise),
+            "dropout": args.mocap_dropout, "seed": args.seed, "multicast": args.mocap_multicast,
+            "version": args.natnet_version, "stop_after": args.mocap_stop_after,
+            "on_stop": lambda t: report("mocap-stopped", t=t)}
 
 
 def _params(items):
@@ -86,12 +132,20 @@ def cmd_virtual_robot(args):
         elif event in ("silent", "reset"):
             what = "stopped answering" if event == "silent" else "device reset"
             print(f"virtual-robot: t={data['t']:.3f} s: fault injected: {what}", file=sys.stderr, flush=True)
+        elif event == "mocap-stopped":
+            print(f"virtual-robot: t={data['t']:.3f} s: fault injected: NatNet stream stopped",
+                  file=sys.stderr, flush=True)
         elif event == "exit":
             print(f"virtual-robot: exit after {data['t']:.1f} s; device counters {data['counters']}; "
                   f"faults {data['faults']}", file=sys.stderr, flush=True)
 
+    natnet = _natnet_options(args, report)
     try:
-        serve_pty(params, faults, report)
+        serve_pty(params, faults, report, natnet=natnet)
+    except OSError as exc:
+        if natnet is None:
+            raise
+        raise ConfigError(f"--natnet {args.natnet}: cannot serve NatNet there: {exc.strerror}") from None
     finally:
         if events is not None:
             events.close()

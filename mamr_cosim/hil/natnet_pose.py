@@ -583,3 +583,20 @@ class NatNetPose(PoseSource):
         if client is not None:
             self._last_client = client
             client.close()
+
+
+def pose_source_from_url(url):
+    """The :class:`PoseSource` a ``--pose`` URL names (``natnet://...``)."""
+    if str(url).startswith("natnet:"):
+        return NatNetPose(url)
+    raise ConfigError(f"--pose '{url}': unknown pose source (use natnet://HOST[:PORT]?body=NAME_OR_ID)")
+
+
+def plant_with_pose(spec, url, name="plant"):
+    """The serial plant unit on ``spec`` (a port or pyserial URL) with the pose from ``url``."""
+    from .adapter import SerialPlantUnit
+
+    text = str(spec)
+    if text.endswith(".fmu") or text == "model" or text.startswith("replay:"):
+        raise ConfigError(f"--pose needs a robot as the plant (--plant PORT), not '{text}'")
+    return SerialPlantUnit(text, name, pose_source=pose_source_from_url(url))

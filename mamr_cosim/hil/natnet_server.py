@@ -58,6 +58,11 @@ class NatNetServer:
         ``"y"`` (Motive's default) or ``"z"``.
     height : float
         Height of the rigid body's pivot above the floor [m].
+    stop_after : float, optional
+        Stop streaming frames this many seconds after the first client's NAT_CONNECT (a
+        fault to test against); requests are still answered.
+    on_stop : callable, optional
+        ``on_stop(t)`` when the stream stops for ``stop_after``.
     source : callable, optional
         ``source()`` -> (x, y, theta) or None (not tracked), called at every exposure;
         without it the pose comes from :meth:`publish`.
@@ -68,7 +73,7 @@ class NatNetServer:
     def __init__(self, host="127.0.0.1", port=N.COMMAND_PORT, rate=120.0, latency=0.004, noise=0.0,
                  heading_noise=0.0, dropout=0.0, seed=0, multicast=None, data_port=N.DATA_PORT,
                  version=(4, 1), body_name="MAMR", body_id=1, up="y", height=0.1, source=None,
-                 clock=time.monotonic):
+                 stop_after=None, on_stop=None, clock=time.monotonic):
         if not rate > 0:
             raise ValueError(f"frame rate must be positive (got {rate})")
         if not 0.0 <= dropout <= 1.0:
@@ -83,6 +88,9 @@ class NatNetServer:
         self.version = N.version_tuple(version)
         self.body_name, self.body_id, self.up, self.height = body_name, int(body_id), up, float(height)
         self.source, self.clock = source, clock
+        self.stop_after, self.on_stop = stop_after, on_stop
+        self.streaming_stopped = False
+        self._t_connect = None
         self.info = N.ServerInfo(name="Motive (mamr-cosim emulator)", version=(3, 1, 0, 0),
                                  natnet_version=(*self.version, 0, 0), data_port=self.data_port,
                                  multicast=multicast is not None,
@@ -184,6 +192,14 @@ class NatNetServer:
                 self._send(N.encode_frame(frame, self.version))
 
     def _expose(self, k, t_exp, pending):
+        if self.streaming_stopped:
+            return
+        if (self.stop_after is not None and self._t_connect is not None
+                and t_exp - self._t_connect >= self.stop_after):
+            self.streaming_stopped = True
+            if self.on_stop is not None:
+                self.on_stop(t_exp - self._t0)
+            return
         self.counters["frames"] += 1
         pose = self._sample()
         if self._rng.random() < self.dropout:
@@ -239,6 +255,8 @@ class NatNetServer:
             return
         self.counters["requests"] += 1
         if msg_id == N.NAT_CONNECT:
+            if self._t_connect is None:
+                self._t_connect = self.clock()
             if self.multicast is None:
                 self._clients.add(addr)
             reply = N.encode_server_info(self.info)

@@ -28,39 +28,57 @@ TX_BUFFER = 4096
 
 
 class ModelHardware(Hardware):
-    """The plant model as the device's motor, brakes and pose sensor."""
+    """The plant model as the device's motor, brakes and pose sensor.
 
-    capabilities = P.CAP_WHEEL_SPEEDS | P.CAP_POSE
+    With ``report_pose=False`` the device reports no pose (no CAP_POSE, zeros in the
+    telemetry, as the paper's firmware): the pose then comes from motion capture, e.g. the
+    NatNet emulator reading :meth:`pose_now` from its own thread (hence the lock).
+    """
 
-    def __init__(self, plant, clock, on_actuate=None):
+    def __init__(self, plant, clock, on_actuate=None, report_pose=True):
         self.plant = plant
         self.clock = clock
         self.t_model = clock()
         self.inputs = (0.0, True, True)
         self.on_actuate = on_actuate
+        self.report_pose = report_pose
+        self.capabilities = P.CAP_WHEEL_SPEEDS | (P.CAP_POSE if report_pose else 0)
+        self.lock = threading.Lock()
 
     def advance(self):
-        now = self.clock()
-        dt = now - self.t_model
-        if dt > 0.0:
-            self.plant.step(self.inputs[0], self.inputs[1], self.inputs[2], dt)
-            self.t_model = now
+        with self.lock:
+            now = self.clock()
+            dt = now - self.t_model
+            if dt > 0.0:
+                self.plant.step(self.inputs[0], self.inputs[1], self.inputs[2], dt)
+                self.t_model = now
 
     def actuate(self, force, brake_1, brake_2):
         self.advance()
-        self.inputs = (float(force), bool(brake_1), bool(brake_2))
+        with self.lock:
+            self.inputs = (float(force), bool(brake_1), bool(brake_2))
         if self.on_actuate is not None:
             self.on_actuate(*self.inputs)
 
     def sense(self):
         self.advance()
-        p = self.plant
-        w1, w2 = p.wheel_speeds
-        return (p.x, p.y, p.theta, w1, w2)
+        with self.lock:
+            p = self.plant
+            w1, w2 = p.wheel_speeds
+            if not self.report_pose:
+                return (0.0, 0.0, 0.0, w1, w2)
+            return (p.x, p.y, p.theta, w1, w2)
+
+    def pose_now(self):
+        """(x, y, theta) of the model at the wall clock's now (any thread)."""
+        self.advance()
+        with self.lock:
+            return (self.plant.x, self.plant.y, self.plant.theta)
 
     def set_pose(self, x, y, theta):
         self.advance()
-        self.plant.reset(x, y, theta)
+        with self.lock:
+            self.plant.reset(x, y, theta)
 
 
 @dataclass
@@ -153,13 +171,14 @@ class VirtualRobot:
         ``reason``), ``actuate``, ``silent``, ``reset``, ``exit``.
     """
 
-    def __init__(self, fd, params=None, faults=None, report=None, clock=time.monotonic, pose=(0.0, 0.0, 0.0)):
+    def __init__(self, fd, params=None, faults=None, report=None, clock=time.monotonic, pose=(0.0, 0.0, 0.0),
+                 report_pose=True):
         self.fd = fd
         self.faults = faults or Faults()
         self.report = report or (lambda event, **data: None)
         self.clock = clock
         self.plant = Plant(params or PlantParams(), *pose)
-        self.hw = ModelHardware(self.plant, clock, self._actuated)
+        self.hw = ModelHardware(self.plant, clock, self._actuated, report_pose)
         self._stop = threading.Event()
         rng = random.Random(self.faults.seed)
         d = self.faults.direction
@@ -312,12 +331,22 @@ def open_pty():
     return master, slave, os.ttyname(slave)
 
 
-def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0)):
-    """Run a virtual robot on a new pty, printing its path as the first line of ``out``."""
+def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0), natnet=None):
+    """Run a virtual robot on a new pty, printing its path as the first line of ``out``.
+
+    ``natnet``: keyword arguments of :class:`~mamr_cosim.hil.natnet_server.NatNetServer`;
+    the robot then also streams its model's pose as Motive would, and its telemetry
+    carries no pose.
+    """
     import signal
 
     master, slave, path = open_pty()
-    robot = VirtualRobot(master, params, faults, report, pose=pose)
+    robot = VirtualRobot(master, params, faults, report, pose=pose, report_pose=natnet is None)
+    server = None
+    if natnet is not None:
+        from .natnet_server import NatNetServer
+
+        server = NatNetServer(source=robot.hw.pose_now, **natnet).start()
     print(path, file=out, flush=True)
 
     def _term(signum, frame):
@@ -327,6 +356,8 @@ def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 
     try:
         return robot.run()
     finally:
+        if server is not None:
+            server.stop()
         for s, h in old.items():
             signal.signal(s, h)
         os.close(master)
