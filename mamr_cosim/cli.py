@@ -248,8 +248,9 @@ def build_parser():
     fe = sub.add_parser("fmu-env", help="print the shell lines a non-Python FMI host needs to run the FMUs")
     fe.set_defaults(func=cmd_fmu_env)
 
-    from .hil.cli import add_virtual_robot_parser
+    from .hil.cli import add_mocap_parsers, add_virtual_robot_parser
     add_virtual_robot_parser(sub)
+    add_mocap_parsers(sub)
 
     pl = sub.add_parser("plot", help="write PNG figures of a run folder")
     pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")

@@ -150,3 +150,77 @@ def cmd_virtual_robot(args):
         if events is not None:
             events.close()
     return 0
+
+
+def add_mocap_parsers(sub):
+    """``mocap-check`` and ``calibrate-pose``: what a user runs on the rig before a session."""
+    mc = sub.add_parser("mocap-check", help="what Motive streams over NatNet: bodies, rate, latency, pose",
+                        description="Connect to Motive (or virtual-robot --natnet), listen for --seconds and "
+                                    "report the rigid bodies, the frame rate, the latency, lost frames and "
+                                    "the named body's pose in the plane (see docs/rig.md).")
+    mc.add_argument("url", help="natnet://HOST[:PORT][?body=NAME_OR_ID&up=y|z&multicast=GROUP&local=IP"
+                                "&offset=DX,DY&heading=DEG]")
+    mc.add_argument("--seconds", type=float, default=2.0, help="how long to listen (default %(default)s)")
+    mc.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    mc.set_defaults(func=cmd_mocap_check)
+    cp = sub.add_parser("calibrate-pose", help="rigid body pivot and heading offsets from a known robot pose",
+                        description="Place the robot at a known pose (e.g. its centre of mass on a floor "
+                                    "mark, facing +x), then run this: it averages the rigid body's pose for "
+                                    "--seconds and prints the offset and heading that make the pose source "
+                                    "report the known pose, as a ready --pose URL.")
+    cp.add_argument("url", help="natnet://HOST[:PORT]?body=NAME_OR_ID[&up=y|z...]")
+    cp.add_argument("--at", required=True, metavar="X,Y,DEG", help="the robot's known pose (metres, degrees)")
+    cp.add_argument("--seconds", type=float, default=1.0, help="how long to average (default %(default)s)")
+    cp.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    cp.set_defaults(func=cmd_calibrate_pose)
+
+
+def _seconds(v):
+    import math
+
+    if not (math.isfinite(v) and 0 < v <= 3600):
+        raise ConfigError(f"--seconds must be between 0 and 3600 (got {v})")
+    return v
+
+
+def cmd_mocap_check(args):
+    from .natnet_pose import mocap_check
+
+    r = mocap_check(args.url, _seconds(args.seconds))
+    if args.json:
+        print(json.dumps(r))
+    else:
+        bodies = ", ".join(f"'{b['name']}' (ID {b['id']}{'' if b['seen'] else ', not in the frames'})"
+                           for b in r["bodies"]) or "none"
+        print(f"{r['server']}, NatNet {r['natnet_version']}: rigid bodies {bodies}")
+        lat = (f"latency p50 {r['latency_p50_ms']} ms, p99 {r['latency_p99_ms']} ms"
+               if r["latency_p50_ms"] is not None else "no latency stamps")
+        print(f"{r['frames']} frames in {r['seconds']:g} s ({r['rate_hz']} Hz), {lat}, "
+              f"{r['lost_frames']} lost, {r['rejected_packets']} rejected (other senders), "
+              f"{r['bad_packets']} unreadable")
+        if "body" in r:
+            if r["x"] is None:
+                print(f"'{r['body']}': NOT tracked")
+            else:
+                print(f"'{r['body']}': x {r['x']:.4f} m, y {r['y']:.4f} m, theta {r['theta_deg']:.2f} deg"
+                      f"{'' if r['tracked'] else ' (last tracked pose; tracking lost now)'}")
+    return 0 if r.get("tracked", True) else 1
+
+
+def cmd_calibrate_pose(args):
+    import math
+
+    from .natnet_pose import calibrate_pose
+
+    try:
+        x, y, deg = (float(v) for v in args.at.split(","))
+    except ValueError:
+        raise ConfigError(f"--at '{args.at}' must be X,Y,DEG") from None
+    cal, n, url = calibrate_pose(args.url, (x, y, math.radians(deg)), _seconds(args.seconds))
+    if args.json:
+        print(json.dumps({"offset": [cal.dx, cal.dy], "heading_deg": math.degrees(cal.heading), "samples": n,
+                          "url": url}))
+    else:
+        print(f"from {n} frames: offset {cal.dx:+.4f}, {cal.dy:+.4f} m (body frame), heading "
+              f"{math.degrees(cal.heading):+.3f} deg\n--pose '{url}'")
+    return 0
