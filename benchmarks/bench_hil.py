@@ -34,7 +34,7 @@ def main(argv=None):
         port = proc.stdout.readline().strip()
         with tempfile.TemporaryDirectory() as tmp:
             unit = SerialPlantUnit(port, log_path=os.path.join(tmp, "frames.log"))
-            unit.start(0.0, {"period": h, "watchdog_periods": 20})
+            unit.start(0.0, {"period": h})
             unit.bind(["F_d", "brake_1", "brake_2"], ["x", "y", "theta"])
             n = round(args.seconds / h)
             t0 = time.perf_counter()

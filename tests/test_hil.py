@@ -1,9 +1,9 @@
 """Hardware in the loop against the virtual robot: must-show runs, faults, replay, URL handlers.
 
-The long runs use a device watchdog of 20 periods and a 0.4 s link timeout: this shared
-test machine freezes processes for up to ~80 ms at times (measured with a 1 ms sleep
-loop), which the default 30 ms watchdog rightly treats as a lost host.  The fail-safe
-with the default timeout is tested where the timing is in the test's hands.
+The long runs use the default device watchdog (150 ms, docs/protocol.md) and a 0.4 s link
+timeout: this shared test machine freezes processes for up to ~80 ms at times (measured
+with a 1 ms sleep loop).  The fail-safe with the default timeout is tested where the
+timing is in the test's hands.
 """
 
 import csv
@@ -31,7 +31,7 @@ from mamr_cosim.runner import SystemDescription, run_scenario
 from mamr_cosim.scenarios import SCENARIOS
 
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
-TOLERANT = {"watchdog_periods": 20, "link_timeout": 0.4}
+TOLERANT = {"link_timeout": 0.4}
 EXP1 = SCENARIOS["exp1"].runs[0]
 
 
@@ -192,7 +192,7 @@ def test_device_that_stops_answering_ends_the_run_cleanly(tmp_path):
     with virtual_robot(tmp_path, "--stop-after", "3.0") as vr:
         out = tmp_path / "run"
         r = subprocess.run([*CLI, "run", "exp1", "--plant", vr["port"], "--controller", "model",
-                            "--out", str(out), "--json", "--set", "plant.watchdog_periods=20"],
+                            "--out", str(out), "--json"],
                            capture_output=True, text=True, timeout=30)
         ended = time.time()
         time.sleep(0.3)
@@ -206,8 +206,8 @@ def test_device_that_stops_answering_ends_the_run_cleanly(tmp_path):
     # the device entered its fail-safe state on its own (it no longer hears the host)
     safe = [e for e in events if e["event"] == "safe"]
     assert safe and safe[0]["reason"] == "watchdog"
-    assert safe[0]["wall"] - silent == pytest.approx(0.2, abs=0.1)
-    assert "SAFE STATE entered (no valid command for 200 ms)" in vr["stderr"]
+    assert safe[0]["wall"] - silent == pytest.approx(0.15, abs=0.1)
+    assert "SAFE STATE entered (no valid command for 150 ms)" in vr["stderr"]
     # the record up to the fault is on disk
     _, data = read_csv(out / "exp1" / "trajectory.csv")
     assert len(data) > 50 and data[-1, 0] > 0.5
@@ -266,9 +266,9 @@ def test_a_port_that_does_not_open_leaves_no_open_or_empty_frame_log(tmp_path):
 @pytest.mark.parametrize("settings, match", [
     ({"period": 2000.0}, "communication period 2000 s is outside"),
     ({"period": 2.0}, "communication period 2 s is outside"),
-    ({"watchdog_periods": 1e6}, "watchdog of 1e.06 periods"),
-    ({"period": 0.5, "watchdog_periods": 30}, "watchdog of 30 periods .15 s."),
-    ({"watchdog_periods": 1e-6}, "watchdog of 1e-06 periods"),
+    ({"watchdog": 20.0}, "watchdog of 20 s is outside"),
+    ({"period": 0.5, "watchdog": 0.3}, "watchdog of 0.3 s is outside what works .longer than the comm"),
+    ({"watchdog": -0.1}, "watchdog must be a number >= 0"),
     ({"telemetry_lead": -0.001}, "telemetry_lead must be a number >= 0"),
     ({"resend_interval": 0}, "resend_interval must be a positive number"),
 ])
@@ -303,7 +303,7 @@ def test_virtual_robot_refuses_a_huge_period_and_keeps_serving():
         assert answer(hello(1, 2_000_000_000, 0), is_ack)["result"] == P.ACK_BAD_PERIOD   # was struct.error
         assert answer(hello(2, 10_000, (1 << 32) - 1), is_ack)["result"] == P.ACK_BAD_WATCHDOG
         ack = answer(hello(3, 10_000, 0), is_ack)                                       # the loop still runs
-        assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == 30_000
+        assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == 150_000
         robot = link.port.robot
         assert robot.core.armed and robot.core.period_us == 10_000
     finally:
@@ -417,7 +417,7 @@ def test_virtual_robot_fail_safe_latches_until_rearm():
 
         hello = P.message(P.HELLO, 1, 0, version=1, period_us=10_000, watchdog_us=0, lead_us=2_000)
         ack = exchange(hello, lambda m: m.type == P.HELLO_ACK)
-        assert ack["watchdog_us"] == 30_000                    # default: three periods
+        assert ack["watchdog_us"] == 150_000                   # default: 150 ms (more than 3 periods)
         tm = exchange(P.message(P.COMMAND, 2, 0, F_d=3.0, brakes=P.BRAKE_2),
                       lambda m: m.type == P.TELEMETRY and m["last_seq"] == 2)
         assert tm["status"] & P.ST_COMMANDED and not tm["status"] & P.ST_BRAKE_1
@@ -425,13 +425,13 @@ def test_virtual_robot_fail_safe_latches_until_rearm():
         with link.cond:                                     # stop commanding: wait for the trip
             link.take()
             got = None
-            while got is None and time.perf_counter() - t0 < 0.5:
+            while got is None and time.perf_counter() - t0 < 1.0:
                 for _, m in link.take():
                     if m.type == P.TELEMETRY and m["status"] & P.ST_WATCHDOG:
                         got = m
-                link.wait(t0 + 0.5)
+                link.wait(t0 + 1.0)
         assert got is not None and got["status"] & (P.ST_SAFE | P.ST_BRAKE_1 | P.ST_BRAKE_2)
-        assert 0.03 <= time.perf_counter() - t0 < 0.2
+        assert 0.15 <= time.perf_counter() - t0 < 0.45
         tm = exchange(P.message(P.COMMAND, 3, 0, F_d=3.0, brakes=0), lambda m: m.type == P.TELEMETRY)
         assert tm["last_seq"] == 2 and tm["status"] & P.ST_SAFE     # latched: not applied
         exchange(hello, lambda m: m.type == P.HELLO_ACK)

@@ -1,7 +1,9 @@
 """The rig on one machine: virtual robot with --natnet (Motive emulator) + run --pose natnet://...
 
-Real-time end-to-end runs with generous bounds, and the watchdog settings of test_hil
-(this shared machine stalls processes for tens of milliseconds at times).
+Real-time end-to-end runs with generous bounds and the link settings of test_hil: this
+shared machine stalls processes for 80-110 ms at times under load, so the runs hold a pose
+for up to 0.4 s (0.2 s where the stream is stopped on purpose) instead of the default
+0.1 s, whose logic is tested on an injected clock in test_natnet.py.
 """
 
 import json
@@ -43,7 +45,8 @@ def test_the_robot_reports_no_pose_when_motion_capture_gives_it():
 def test_exp1_parks_with_the_pose_from_natnet(tmp_path, fmus):
     port = free_udp_port()
     with virtual_robot(tmp_path, "--natnet", f"127.0.0.1:{port}", "--mocap-latency", "0.005") as vr:
-        r = run_cli(["run", "exp1", "--plant", vr["port"], "--pose", f"natnet://127.0.0.1:{port}?body=MAMR",
+        r = run_cli(["run", "exp1", "--plant", vr["port"], "--pose",
+                     f"natnet://127.0.0.1:{port}?body=MAMR&timeout=0.4",
                      "--controller", str(fmus["controller"]), "--out", str(tmp_path / "run"), "--json",
                      *SETS])
     assert r.returncode == 0, r.stderr
@@ -65,12 +68,13 @@ def test_exp1_parks_with_the_pose_from_natnet(tmp_path, fmus):
 def test_a_stream_that_stops_mid_run_ends_the_run_within_half_a_second(tmp_path, fmus):
     port = free_udp_port()
     with virtual_robot(tmp_path, "--natnet", f"127.0.0.1:{port}", "--mocap-stop-after", "3") as vr:
-        r = run_cli(["run", "exp1", "--plant", vr["port"], "--pose", f"natnet://127.0.0.1:{port}?body=MAMR",
+        r = run_cli(["run", "exp1", "--plant", vr["port"], "--pose",
+                     f"natnet://127.0.0.1:{port}?body=MAMR&timeout=0.2",
                      "--controller", str(fmus["controller"]), "--out", str(tmp_path / "run"), "--json",
                      *SETS])
     assert r.returncode == 2
     err = r.stderr.strip().splitlines()
-    assert len(err) == 1 and "no frame of data for" in err[0] and "limit 100 ms" in err[0], r.stderr
+    assert len(err) == 1 and "no frame of data for" in err[0] and "limit 200 ms" in err[0], r.stderr
     events = read_events(vr["events"])
     stopped = [e for e in events if e["event"] == "mocap-stopped"]
     safe = [e for e in events if e["event"] == "safe"]

@@ -159,23 +159,63 @@ def test_device_fail_safe_latches_until_rearm():
     assert hw.out == (0.0, True, True) and dev.status & P.ST_SAFE       # boots safe
     hello = P.encode(P.message(P.HELLO, 1, 0, version=1, period_us=10_000, watchdog_us=0, lead_us=2_000))
     ack = _frames(dev.receive(hello, 1_000))[0]
-    assert ack.type == P.HELLO_ACK and ack["result"] == P.ACK_OK and ack["watchdog_us"] == 30_000
+    assert ack.type == P.HELLO_ACK and ack["result"] == P.ACK_OK and ack["watchdog_us"] == 150_000
     cmd = P.encode(P.message(P.COMMAND, 2, 0, F_d=4.0, brakes=P.BRAKE_1))
     tm = _frames(dev.receive(cmd, 2_000))[0]
     assert tm["last_seq"] == 2 and hw.out == (4.0, True, False)
-    dev.poll(32_000)                                   # exactly three periods: still driving
+    dev.poll(152_000)                                  # exactly the default 150 ms: still driving
     assert hw.out == (4.0, True, False)
-    out = _frames(dev.poll(32_001))
+    out = _frames(dev.poll(152_001))
     assert hw.out == (0.0, True, True)
     assert out[-1]["status"] & (P.ST_SAFE | P.ST_WATCHDOG) == P.ST_SAFE | P.ST_WATCHDOG
     later = P.encode(P.message(P.COMMAND, 3, 0, F_d=5.0, brakes=0))
-    dev.receive(later, 40_000)
+    dev.receive(later, 160_000)
     assert hw.out == (0.0, True, True) and dev.counters["rejected_commands"] == 1     # latched
-    dev.receive(hello, 50_000)                         # re-arm handshake
+    dev.receive(hello, 170_000)                        # re-arm handshake
     assert dev.status & P.ST_ARMED and not dev.status & P.ST_SAFE
-    dev.receive(later, 51_000)
+    dev.receive(later, 171_000)
     assert hw.out == (5.0, False, False)
     assert dev.counters["watchdog_trips"] == 1
+
+
+def test_a_200_ms_host_stall_ends_in_the_fail_safe_with_the_default_watchdog():
+    """The device loop polls every millisecond (injected clock); the host stalls 200 ms between commands."""
+    hw = _Robot()
+    dev = DeviceCore(hw, 0)
+    hello = P.encode(P.message(P.HELLO, 1, 0, version=1, period_us=10_000, watchdog_us=0, lead_us=2_000))
+    assert _frames(dev.receive(hello, 0))[0]["watchdog_us"] == P.default_watchdog_us(10_000) == 150_000
+    seq, t = 2, 1_000
+    for _ in range(10):                                 # on time: every 10 ms
+        dev.receive(P.encode(P.message(P.COMMAND, seq, 0, F_d=3.0, brakes=P.BRAKE_1)), t)
+        for k in range(1, 10):
+            dev.poll(t + 1_000 * k)
+        seq, t = seq + 1, t + 10_000
+    last = t - 10_000
+    # a stall of 100 ms (more than this machine's worst, ~80 ms): the device holds the last command
+    for k in range(1, 101):
+        dev.poll(last + 1_000 * k)
+    assert hw.out == (3.0, True, False) and not dev.latched
+    dev.receive(P.encode(P.message(P.COMMAND, seq, 0, F_d=3.0, brakes=P.BRAKE_1)), last + 100_000)
+    last, seq = last + 100_000, seq + 1
+    # a stall of 200 ms: fail-safe after 150 ms, and the late command is not acted on
+    tripped = None
+    for k in range(1, 201):
+        dev.poll(last + 1_000 * k)
+        if tripped is None and dev.latched:
+            tripped = 1_000 * k
+    assert tripped == 151_000 and hw.out == (0.0, True, True) and dev.watchdog_tripped
+    dev.receive(P.encode(P.message(P.COMMAND, seq, 0, F_d=3.0, brakes=P.BRAKE_1)), last + 200_000)
+    assert hw.out == (0.0, True, True) and dev.counters["rejected_commands"] == 1
+
+
+def test_the_c_core_has_the_same_defaults_and_limits():
+    import re
+    from pathlib import Path
+
+    h = (Path(__file__).parents[1] / "firmware" / "mamr_hil" / "mamr_protocol.h").read_text()
+    got = {k: int(v) for k, v in re.findall(r"#define MAMR_(\w+) (\d+)UL?", h)}
+    for name in ("DEFAULT_WATCHDOG_US", "DEFAULT_WATCHDOG_PERIODS", "MAX_WATCHDOG_US", "MAX_PERIOD_US"):
+        assert got[name] == getattr(P, name), name
 
 
 def test_device_rejects_bad_version_and_stale_commands():

@@ -143,8 +143,12 @@ static void handle(mamr_device *d, const mamr_msg *in, uint32_t now_us)
             d->watchdog_tripped = 0;
             d->commanded = 0;
             d->period_us = in->u.hello.period_us;
-            d->watchdog_us = in->u.hello.watchdog_us ? in->u.hello.watchdog_us
-                                                     : MAMR_DEFAULT_WATCHDOG_PERIODS * in->u.hello.period_us;
+            if (in->u.hello.watchdog_us) {
+                d->watchdog_us = in->u.hello.watchdog_us;
+            } else {
+                uint32_t periods = MAMR_DEFAULT_WATCHDOG_PERIODS * in->u.hello.period_us;
+                d->watchdog_us = periods > MAMR_DEFAULT_WATCHDOG_US ? periods : MAMR_DEFAULT_WATCHDOG_US;
+            }
             d->lead_us = in->u.hello.lead_us;
             drive(d);
         }

@@ -9,8 +9,6 @@
 extern "C" {
 #endif
 
-#define MAMR_DEFAULT_WATCHDOG_PERIODS 3
-
 typedef struct {
     void (*actuate)(void *ctx, float force, int brake_1, int brake_2);
     void (*sense)(void *ctx, float out[5]);   /* x, y, theta, wheel_speed_1, wheel_speed_2 */

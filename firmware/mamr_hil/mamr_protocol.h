@@ -40,8 +40,12 @@ enum mamr_type {
 #define MAMR_ACK_BAD_WATCHDOG 3  /* watchdog above MAMR_MAX_WATCHDOG_US */
 /* longest communication period a HELLO may announce [us] (1 s) */
 #define MAMR_MAX_PERIOD_US 1000000UL
-/* longest watchdog timeout a HELLO may ask for [us] (10 s); the default, three periods, is at most 3 s */
+/* longest watchdog timeout a HELLO may ask for [us] (10 s) */
 #define MAMR_MAX_WATCHDOG_US 10000000UL
+/* the watchdog when HELLO asks for 0: MAMR_DEFAULT_WATCHDOG_US, or MAMR_DEFAULT_WATCHDOG_PERIODS
+ * periods if longer (at most 3 s); why 150 ms: docs/protocol.md. Same numbers as protocol.py. */
+#define MAMR_DEFAULT_WATCHDOG_US 150000UL
+#define MAMR_DEFAULT_WATCHDOG_PERIODS 3UL
 #define MAMR_CAP_WHEEL_SPEEDS 0x01
 #define MAMR_CAP_POSE 0x02
 

@@ -32,7 +32,7 @@ LINK_PARAMETERS = {
     "connect_timeout": 3.0,     # handshake retries for this long (an Arduino boots in ~2 s) [s]
     "resend_interval": 0.001,   # resend an unacknowledged command after this long [s]
     "telemetry_lead": 0.002,    # device samples telemetry this long before each communication point [s]
-    "watchdog_periods": 3.0,    # device fail-safe timeout in communication periods
+    "watchdog": 0.0,            # device fail-safe timeout [s]; 0: the protocol's default (docs/protocol.md)
     "baudrate": 250000.0,
     "period": 0.01,             # communication period announced at connect (re-armed if do_step differs) [s]
 }
@@ -172,13 +172,12 @@ class SerialPlantUnit(Unit):
                 pose[("x0", "y0", "theta0").index(k)] = float(v)
             else:
                 self.ignored_parameters[k] = v     # physics of the real robot is not ours to set
-        for k in ("link_timeout", "connect_timeout", "period", "watchdog_periods", "baudrate",
-                  "resend_interval"):
+        for k in ("link_timeout", "connect_timeout", "period", "baudrate", "resend_interval"):
             if not (math.isfinite(opts[k]) and opts[k] > 0):
                 raise ConfigError(f"{self.name}.{k} must be a positive number (got {opts[k]})")
-        if not (math.isfinite(opts["telemetry_lead"]) and opts["telemetry_lead"] >= 0):
-            raise ConfigError(f"{self.name}.telemetry_lead must be a number >= 0 "
-                              f"(got {opts['telemetry_lead']})")
+        for k in ("telemetry_lead", "watchdog"):
+            if not (math.isfinite(opts[k]) and opts[k] >= 0):
+                raise ConfigError(f"{self.name}.{k} must be a number >= 0 (got {opts[k]})")
         self.opts = opts
         self._hello_fields(opts["period"])          # out-of-range link settings fail before the port opens
         self._b = float(parameters.get("b", PlantParams.b))
@@ -210,14 +209,14 @@ class SerialPlantUnit(Unit):
         """
         o = self.opts
         period_us = round(period * 1e6)
-        watchdog_us = round(o["watchdog_periods"] * period * 1e6)
+        watchdog_us = round(o["watchdog"] * 1e6)          # 0: the device picks the protocol's default
         if not 0 < period_us <= P.MAX_PERIOD_US:
             raise ConfigError(f"{self.name}: communication period {period:g} s is outside what the protocol "
                               f"carries (1 us to {P.MAX_PERIOD_US / 1e6:g} s)")
-        if not 0 < watchdog_us <= P.MAX_WATCHDOG_US:
-            raise ConfigError(f"{self.name}: device watchdog of {o['watchdog_periods']:g} periods "
-                              f"({watchdog_us / 1e6:g} s) is outside what the protocol carries "
-                              f"(1 us to {P.MAX_WATCHDOG_US / 1e6:g} s)")
+        if watchdog_us and not period_us < watchdog_us <= P.MAX_WATCHDOG_US:
+            raise ConfigError(f"{self.name}: device watchdog of {o['watchdog']:g} s is outside what works "
+                              f"(longer than the communication period {period:g} s, at most "
+                              f"{P.MAX_WATCHDOG_US / 1e6:g} s; 0 for the default)")
         lead_us = min(round(o["telemetry_lead"] * 1e6), period_us // 2)
         return period_us, watchdog_us, lead_us
 

@@ -11,8 +11,6 @@ import math
 from . import protocol as P
 
 U32 = 0xFFFFFFFF
-#: watchdog timeout in communication periods when HELLO leaves it at 0
-DEFAULT_WATCHDOG_PERIODS = 3
 #: most a late command moves the telemetry sampling grid later [us] (tracks clock drift, not stalls)
 SAMPLE_SLEW_US = 10
 #: force magnitude a command may carry and still be acted on [N]
@@ -186,7 +184,7 @@ class DeviceCore:
                 self.watchdog_tripped = False
                 self.commanded = False
                 self.period_us = f["period_us"]
-                self.watchdog_us = f["watchdog_us"] or DEFAULT_WATCHDOG_PERIODS * f["period_us"]
+                self.watchdog_us = f["watchdog_us"] or P.default_watchdog_us(f["period_us"])
                 self.lead_us = f["lead_us"]
                 self._drive()
             self._send(P.HELLO_ACK, now_us, version=P.PROTOCOL_VERSION, result=result,

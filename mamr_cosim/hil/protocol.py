@@ -82,8 +82,19 @@ ACK_BAD_PERIOD = 2       # period 0 or above MAX_PERIOD_US, or lead >= period
 ACK_BAD_WATCHDOG = 3     # watchdog above MAX_WATCHDOG_US
 #: longest communication period a HELLO may announce [us] (1 s)
 MAX_PERIOD_US = 1_000_000
-#: longest watchdog timeout a HELLO may ask for [us] (10 s); the default, three periods, is at most 3 s
+#: longest watchdog timeout a HELLO may ask for [us] (10 s)
 MAX_WATCHDOG_US = 10_000_000
+#: the device's watchdog when HELLO asks for 0: DEFAULT_WATCHDOG_US, or DEFAULT_WATCHDOG_PERIODS
+#: communication periods if that is longer (at most 3 s).  Why 150 ms: docs/protocol.md, Fail-safe.
+#: The C core has the same two numbers (firmware/mamr_hil/mamr_protocol.h; a test compares them).
+DEFAULT_WATCHDOG_US = 150_000
+DEFAULT_WATCHDOG_PERIODS = 3
+
+
+def default_watchdog_us(period_us):
+    """The device's watchdog timeout [us] for a HELLO that leaves it at 0."""
+    return max(DEFAULT_WATCHDOG_US, DEFAULT_WATCHDOG_PERIODS * period_us)
+
 # capabilities bits (BOOT, HELLO_ACK)
 CAP_WHEEL_SPEEDS = 0x01
 CAP_POSE = 0x02

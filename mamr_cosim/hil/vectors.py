@@ -155,20 +155,21 @@ def _device_lines(start, caps):
     rx(20000, b"\x05\x99\x00" + cmd(6, -4.0, 1) + cmd(7, 5.0, 0))           # garbage then two commands
     poll(27999)
     poll(28000)
-    poll(49999)
-    poll(50000)
-    poll(50001)                                                              # watchdog: > 3 periods
-    rx(51000, cmd(8, 3.0, 1))                                                # latched: rejected
-    rx(52000, E(M(P.GET_COUNTERS, 9, 0)))
-    poll(55900)
-    poll(56000)                                                              # the grid kept its phase
-    poll(59000)
-    rx(60000, E(M(P.HELLO, 10, 0, version=1, period_us=10000, watchdog_us=25000, lead_us=1000)))
-    rx(61000, cmd(11, -6.0, 3))
-    rx(62000, E(M(P.SAFE, 12, 0)))
-    rx(63000, cmd(13, 6.0, 0))
-    poll(71000)
-    rx(72000, E(M(P.GET_COUNTERS, 14, 0)))
+    d = P.default_watchdog_us(10000) - 30000          # the times below were written for a 30 ms watchdog
+    poll(d + 49999)
+    poll(d + 50000)
+    poll(d + 50001)                                                          # watchdog: > default after cmd 7
+    rx(d + 51000, cmd(8, 3.0, 1))                                            # latched: rejected
+    rx(d + 52000, E(M(P.GET_COUNTERS, 9, 0)))
+    poll(d + 55900)
+    poll(d + 56000)                                                          # the grid kept its phase
+    poll(d + 59000)
+    rx(d + 60000, E(M(P.HELLO, 10, 0, version=1, period_us=10000, watchdog_us=25000, lead_us=1000)))
+    rx(d + 61000, cmd(11, -6.0, 3))
+    rx(d + 62000, E(M(P.SAFE, 12, 0)))
+    rx(d + 63000, cmd(13, 6.0, 0))
+    poll(d + 71000)
+    rx(d + 72000, E(M(P.GET_COUNTERS, 14, 0)))
     return lines
 
 
