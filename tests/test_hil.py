@@ -470,3 +470,25 @@ def test_fault_injection_drops_corrupts_and_delays_at_the_given_rates():
     assert _Lane(Faults(drop=0.5), False, random.Random(1)).faults is None   # the other direction is clean
     with pytest.raises(ValueError, match="between 0 and 1"):
         Faults(drop=1.5)
+
+
+def test_bytes_the_reader_holds_are_pending_not_a_lost_link():
+    """After a host stall the reader thread may have taken the bytes from the port and wait for
+    ``cond``, which the stepping thread holds while it checks for link loss: late, not lost."""
+    link = Link("loop://")
+    try:
+        frame = P.encode(P.message(P.BOOT, 1, 0, version=1, capabilities=0))
+        with link.cond:
+            link.port.write(frame)                   # the reader takes a first chunk and waits for cond
+            until = time.monotonic() + 2.0
+            while link.port.in_waiting == len(frame) and time.monotonic() < until:
+                time.sleep(0.005)
+            left = link.port.read(link.port.in_waiting)      # the rest, so the port itself is empty
+            assert link.port.in_waiting == 0 and 0 < len(frame) - len(left) and link.last_rx is None
+            assert link.pending()                    # the bytes in the reader's hands count
+        until = time.monotonic() + 2.0
+        while link._in_hand and time.monotonic() < until:
+            time.sleep(0.005)
+        assert not link.pending()
+    finally:
+        link.close()

@@ -87,6 +87,7 @@ class Link:
         self.frames_tx = 0
         self.device_seq_gaps = 0
         self._last_dev_seq = None
+        self._in_hand = False        # bytes read from the port, not yet decoded (waiting for cond)
         self._running = False
         self.port = open_serial(url, baudrate)
         self._running = True
@@ -112,7 +113,9 @@ class Link:
             if not data:
                 continue
             now = time.perf_counter()
+            self._in_hand = True
             with self.cond:
+                self._in_hand = False
                 bad = self.bad_frames
                 msgs = self.decoder.feed(data)
                 self.bad_since_valid += self.bad_frames - bad
@@ -149,7 +152,9 @@ class Link:
         return now
 
     def pending(self):
-        """True when bytes wait in the port for the reader thread (it is late, not the device)."""
+        """True when bytes wait in the port or in the reader thread's hands (it is late, not the device)."""
+        if self._in_hand:
+            return True
         try:
             return self.port.in_waiting > 0
         except Exception:        # a vanished device; the reader thread reports it
