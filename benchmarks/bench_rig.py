@@ -10,7 +10,11 @@
 3. **Parks under load.** ``--runs`` runs of ``mamr-cosim run exp1`` over the virtual robot
    with the default link settings while one CPU-bound process spins beside them: with the
    device's telemetry pose, and with the pose from NatNet (``--pose natnet://...``, default
-   100 ms hold).
+   100 ms hold).  The virtual robot stands in for a microcontroller that has its own CPU, so
+   it runs at a raised priority (``--robot-nice``, default -10 when allowed): on a loaded
+   2-core machine an emulator at normal priority is itself starved for 200 ms at times (the
+   host's frame log shows commands going out while nothing comes back), which the real
+   Arduino never is.
 
     python benchmarks/bench_rig.py [--seconds 10] [--blocks 2] [--runs 10] [--skip-parks]
 
@@ -42,9 +46,19 @@ def free_udp_port():
     return port
 
 
+ROBOT_NICE = [0]
+
+
+def _raise_priority():
+    try:
+        os.nice(ROBOT_NICE[0])
+    except OSError:
+        pass
+
+
 def start_robot(*args):
     proc = subprocess.Popen([*CLI, "virtual-robot", *args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True)
+                            text=True, preexec_fn=_raise_priority)
     ready, _, _ = select.select([proc.stdout], [], [], 20)
     if not ready:
         proc.kill()
@@ -146,9 +160,32 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--controller", default="model", help="controller of the exp1 runs (default model)")
     ap.add_argument("--skip-parks", action="store_true")
+    ap.add_argument("--skip-jitter", action="store_true")
+    ap.add_argument("--robot-nice", type=int, default=-10 if os.geteuid() == 0 else 0,
+                    help="niceness increment of the virtual robot process (default -10 as root)")
     args = ap.parse_args(argv)
+    ROBOT_NICE[0] = args.robot_nice
     h = 1.0 / args.rate
-    result = {"load_before": round(os.getloadavg()[0], 2)}
+    result = {"load_before": round(os.getloadavg()[0], 2), "robot_nice": args.robot_nice}
+    if not args.skip_jitter:
+        jitter(args, h, result)
+    if not args.skip_parks:
+        hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        try:
+            for natnet in (False, True):
+                print(f"exp1 x {args.runs}, default link settings, one CPU-bound process beside, pose from "
+                      f"{'NatNet' if natnet else 'telemetry'}:", flush=True)
+                rs = parks(args.runs, natnet, args.controller)
+                key = "parks_natnet" if natnet else "parks_telemetry"
+                result[key] = {"parked": sum(r["parked"] for r in rs), "runs": len(rs), "runs_detail": rs}
+                print(f"  parked {result[key]['parked']} of {len(rs)}", flush=True)
+        finally:
+            hog.kill()
+            hog.wait()
+    print(json.dumps(result))
+
+
+def jitter(args, h, result):
     bare, rig, lat = [], [], []
     natnet_port = free_udp_port()
     proc, pty = start_robot("--natnet", f"127.0.0.1:{natnet_port}")
@@ -177,20 +214,6 @@ def main(argv=None):
     f = result["command_to_pose"]
     print(f"command-to-pose latency through NatNet (120 Hz, 4 ms emulated Motive latency): "
           f"p50 {f['p50_ms']:.2f} ms, p99 {f['p99_ms']:.2f} ms, max {f['max_ms']:.2f} ms")
-    if not args.skip_parks:
-        hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-        try:
-            for natnet in (False, True):
-                print(f"exp1 x {args.runs}, default link settings, one CPU-bound process beside, pose from "
-                      f"{'NatNet' if natnet else 'telemetry'}:", flush=True)
-                rs = parks(args.runs, natnet, args.controller)
-                key = "parks_natnet" if natnet else "parks_telemetry"
-                result[key] = {"parked": sum(r["parked"] for r in rs), "runs": len(rs), "runs_detail": rs}
-                print(f"  parked {result[key]['parked']} of {len(rs)}")
-        finally:
-            hog.kill()
-            hog.wait()
-    print(json.dumps(result))
 
 
 if __name__ == "__main__":
