@@ -373,3 +373,26 @@ def test_multicast_stream():
             assert src.pose()[:2] == pytest.approx((0.5, -0.25), abs=1e-6)
         finally:
             src.stop()
+
+
+def test_calibrate_pose_from_a_known_pose_then_the_source_reports_it():
+    from mamr_cosim.hil.natnet_pose import calibrate_pose
+
+    with NatNetServer(host="127.0.0.1", port=0, noise=0.001, heading_noise=0.002, seed=5) as srv:
+        srv.publish(0.0, 1.0, 0.5, math.radians(20))          # the rigid body's pivot and heading
+        url = f"natnet://127.0.0.1:{srv.address[1]}?body=MAMR&timeout=0.5"
+        known = (1.1, 0.45, math.radians(30))                  # where the robot's centre of mass is
+        cal, n, new_url = calibrate_pose(url, known, seconds=0.5)
+        assert n > 30
+        assert math.degrees(cal.heading) == pytest.approx(10.0, abs=0.1)
+        # the offset is the known point seen from the pivot in the robot's frame (heading 30 deg)
+        c, s = math.cos(known[2]), math.sin(known[2])
+        assert (cal.dx, cal.dy) == pytest.approx((c * 0.1 + s * -0.05, -s * 0.1 + c * -0.05), abs=1e-3)
+        assert "timeout=0.5" in new_url and "offset=" in new_url and "heading=" in new_url
+        src = NatNetPose(new_url).start()
+        try:
+            time.sleep(0.1)
+            x, y, th = src.pose()
+        finally:
+            src.stop()
+    assert (x, y) == pytest.approx(known[:2], abs=0.005) and th == pytest.approx(known[2], abs=0.01)
