@@ -32,7 +32,7 @@ import tempfile
 import time
 
 from mamr_cosim.hil import SerialPlantUnit
-from mamr_cosim.hil.adapter import _percentile
+from mamr_cosim.hil.adapter import percentile
 from mamr_cosim.hil.natnet_pose import NatNetPose
 
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
@@ -76,7 +76,7 @@ def stop(proc):
 
 def figures(values_s):
     v = [1e3 * x for x in values_s]
-    return {"p50_ms": round(_percentile(v, 50), 3), "p99_ms": round(_percentile(v, 99), 3),
+    return {"p50_ms": round(percentile(v, 50), 3), "p99_ms": round(percentile(v, 99), 3),
             "max_ms": round(max(v), 3), "n": len(v)}
 
 

@@ -8,7 +8,7 @@ import zipfile
 
 import pytest
 
-from mamr_cosim.fmu_build import model_hash, validate
+from mamr_cosim.fmu.build import model_hash, validate
 
 PLANT_VARS = {
     "F_d": ("input", "Real", "N"), "brake_1": ("input", "Boolean", None),
@@ -18,6 +18,9 @@ PLANT_VARS = {
     "wheel_speed_2": ("output", "Real", "m/s"),
     **{p: ("parameter", "Real", None) for p in ("m", "I", "alpha", "b", "mu_k", "mu_s", "g", "F_max",
                                                 "F_deadzone", "x0", "y0", "theta0", "substep")},
+    "v_noload": ("parameter", "Real", "m/s"), "tau_motor": ("parameter", "Real", "s"),
+    "brake_delay_on": ("parameter", "Real", "s"), "brake_delay_off": ("parameter", "Real", "s"),
+    **{p: ("parameter", "Real", None) for p in ("mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll")},
 }
 CONTROLLER_VARS = {
     "x": ("input", "Real", "m"), "y": ("input", "Real", "m"), "theta": ("input", "Real", "rad"),
@@ -123,6 +126,10 @@ STANDALONE = textwrap.dedent("""
                 done[i] = plant.getReal([pv["x"], pv["y"], pv["theta"]])
         if all(d is not None for d in done):
             break
+    for plant, _, ctrl, _ in loops:          # a host ends what it instantiated
+        for f in (ctrl, plant):
+            f.terminate()
+            f.freeInstance()
     print(repr(done))
 """)
 
@@ -142,7 +149,7 @@ def test_fmus_run_without_the_project_two_instances_each(fmus, tmp_path):
 def test_fmus_are_rebuilt_when_older_than_their_sources(tmp_path):
     import os
 
-    from mamr_cosim.fmu_build import ensure_fmus, fmu_paths, fmus_stale
+    from mamr_cosim.fmu.build import ensure_fmus, fmu_paths, fmus_stale
 
     assert fmus_stale(tmp_path)
     paths = ensure_fmus(tmp_path)

@@ -29,7 +29,7 @@ from urllib.parse import parse_qsl, urlsplit
 from ..errors import ConfigError, CosimError
 from ..model import wrap_angle
 from . import natnet as N
-from .adapter import PoseSource, _percentile
+from .adapter import PoseSource, percentile
 
 DEFAULT_TIMEOUT = 0.1        # hold the last pose this long [s]
 CONNECT_TIMEOUT = 2.0        # server info, model definitions and the first tracked frame within [s]
@@ -283,7 +283,7 @@ class PoseTracker:
         out["rate_hz"] = round((self.frames - 1) / span, 2) if span > 0 else None
         for name, vals in (("latency", self.latencies), ("pose_age", self.ages)):
             for q in (50, 99):
-                v = _percentile(vals, q)
+                v = percentile(vals, q)
                 out[f"{name}_p{q}_ms"] = None if v is None else round(1e3 * v, 3)
         out.update({"lost_frames": self.lost_frames, "untracked_frames": self.untracked_frames,
                     "missing_frames": self.missing_frames, "stale_frames": self.stale_frames,
