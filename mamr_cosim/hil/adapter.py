@@ -32,7 +32,7 @@ LINK_PARAMETERS = {
     "connect_timeout": 3.0,     # handshake retries for this long (an Arduino boots in ~2 s) [s]
     "resend_interval": 0.001,   # resend an unacknowledged command after this long [s]
     "telemetry_lead": 0.002,    # device samples telemetry this long before each communication point [s]
-    "watchdog_periods": 3.0,    # device fail-safe timeout in communication periods
+    "watchdog": 0.0,            # device fail-safe timeout [s]; 0: the protocol's default (docs/protocol.md)
     "baudrate": 250000.0,
     "period": 0.01,             # communication period announced at connect (re-armed if do_step differs) [s]
 }
@@ -74,7 +74,8 @@ class TelemetryPose(PoseSource):
         return f["x"], f["y"], f["theta"]
 
 
-def _percentile(values, q):
+def percentile(values, q):
+    """The ``q``-th percentile (nearest rank) of ``values``; None when empty."""
     if not values:
         return None
     s = sorted(values)
@@ -89,7 +90,7 @@ def timing_stats(periods, h, latencies, misses):
     out = {"steps": len(periods) + (1 if periods else 0), "deadline_misses": misses}
     for name, vals in (("jitter", jit), ("latency", lat)):
         for q in (50, 99):
-            v = _percentile(vals, q)
+            v = percentile(vals, q)
             out[f"{name}_p{q}_ms"] = None if v is None else round(v, 4)
         out[f"{name}_max_ms"] = round(max(vals), 4) if vals else None
     return out
@@ -170,13 +171,12 @@ class SerialPlantUnit(Unit):
                 pose[("x0", "y0", "theta0").index(k)] = float(v)
             else:
                 self.ignored_parameters[k] = v     # physics of the real robot is not ours to set
-        for k in ("link_timeout", "connect_timeout", "period", "watchdog_periods", "baudrate",
-                  "resend_interval"):
+        for k in ("link_timeout", "connect_timeout", "period", "baudrate", "resend_interval"):
             if not (math.isfinite(opts[k]) and opts[k] > 0):
                 raise ConfigError(f"{self.name}.{k} must be a positive number (got {opts[k]})")
-        if not (math.isfinite(opts["telemetry_lead"]) and opts["telemetry_lead"] >= 0):
-            raise ConfigError(f"{self.name}.telemetry_lead must be a number >= 0 "
-                              f"(got {opts['telemetry_lead']})")
+        for k in ("telemetry_lead", "watchdog"):
+            if not (math.isfinite(opts[k]) and opts[k] >= 0):
+                raise ConfigError(f"{self.name}.{k} must be a number >= 0 (got {opts[k]})")
         self.opts = opts
         self._hello_fields(opts["period"])          # out-of-range link settings fail before the port opens
         self._b = float(parameters.get("b", PlantParams.b))
@@ -208,14 +208,14 @@ class SerialPlantUnit(Unit):
         """
         o = self.opts
         period_us = round(period * 1e6)
-        watchdog_us = round(o["watchdog_periods"] * period * 1e6)
+        watchdog_us = round(o["watchdog"] * 1e6)          # 0: the device picks the protocol's default
         if not 0 < period_us <= P.MAX_PERIOD_US:
             raise ConfigError(f"{self.name}: communication period {period:g} s is outside what the protocol "
                               f"carries (1 us to {P.MAX_PERIOD_US / 1e6:g} s)")
-        if not 0 < watchdog_us <= P.MAX_WATCHDOG_US:
-            raise ConfigError(f"{self.name}: device watchdog of {o['watchdog_periods']:g} periods "
-                              f"({watchdog_us / 1e6:g} s) is outside what the protocol carries "
-                              f"(1 us to {P.MAX_WATCHDOG_US / 1e6:g} s)")
+        if watchdog_us and not period_us < watchdog_us <= P.MAX_WATCHDOG_US:
+            raise ConfigError(f"{self.name}: device watchdog of {o['watchdog']:g} s is outside what works "
+                              f"(longer than the communication period {period:g} s, at most "
+                              f"{P.MAX_WATCHDOG_US / 1e6:g} s; 0 for the default)")
         lead_us = min(round(o["telemetry_lead"] * 1e6), period_us // 2)
         return period_us, watchdog_us, lead_us
 
@@ -479,6 +479,9 @@ class SerialPlantUnit(Unit):
                         "device_seq_gaps": lk.device_seq_gaps, "decoder": dict(lk.decoder.counters)})
         out.update({"stale_samples": self.stale_samples, "resends": self.resends,
                     "safe_confirmed": self.safe_confirmed, "device_counters": self.device_counters})
+        pose_stats = getattr(self.pose_source, "stats", None)
+        if pose_stats is not None:          # motion capture: rate, latency, lost frames, rejected packets
+            out["pose_source"] = pose_stats()
         return out
 
     def metadata(self):
