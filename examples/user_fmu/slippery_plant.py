@@ -7,7 +7,7 @@ friction about half the default.  ``examples/custom_plant_fmu.py`` builds it.
 
 from dataclasses import fields
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Status
 from slippery_model import Plant, PlantParams
 
@@ -25,9 +25,11 @@ class SlipperyPlant(Fmi2Slave):
         super().__init__(**kwargs)
         defaults = PlantParams(**FRICTION)
         self._parameters = [f.name for f in fields(PlantParams)] + ["x0", "y0", "theta0"]
+        self._text = text = {f.name for f in fields(PlantParams) if f.type in (str, "str")}   # the fault
         for name in self._parameters:
             setattr(self, name, getattr(defaults, name, 0.0))
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
+            kind = String if name in text else Real
+            self.register_variable(kind(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed))
         self.F_d, self.brake_1, self.brake_2 = 0.0, False, False
         self.register_variable(Real("F_d", causality=Fmi2Causality.input))
@@ -41,7 +43,8 @@ class SlipperyPlant(Fmi2Slave):
 
     def exit_initialization_mode(self):
         try:
-            params = PlantParams(**{f.name: float(getattr(self, f.name)) for f in fields(PlantParams)})
+            params = PlantParams(**{f.name: getattr(self, f.name) if f.name in self._text
+                                    else float(getattr(self, f.name)) for f in fields(PlantParams)})
             self._plant = Plant(params, self.x0, self.y0, self.theta0)
         except ValueError as exc:          # never let an exception reach the FMI host
             self.log(str(exc), Fmi2Status.error)
