@@ -151,7 +151,8 @@ def test_fmu_env_prints_libpython_and_home():
 
 @pytest.mark.skipif(shutil.which("gcc") is None or not sys.platform.startswith("linux"),
                     reason="needs gcc on Linux")
-def test_c_host_steps_the_plant_through_the_fmi2_c_api(fmus, tmp_path):
+def _c_host_command(fmus, tmp_path, steps):
+    """Compile the C host, unpack the plant FMU; the host's command line for ``steps`` steps."""
     from fmpy import read_model_description
 
     host = tmp_path / "fmi2_host"
@@ -163,9 +164,13 @@ def test_c_host_steps_the_plant_through_the_fmi2_c_api(fmus, tmp_path):
         z.extractall(unpacked)
     md = read_model_description(str(fmus["plant"]))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    steps = 40
-    args = [str(host), str(unpacked), "MamrPlant", md.guid,
+    return [str(host), str(unpacked), "MamrPlant", md.guid,
             *(str(vr[n]) for n in ("F_d", "brake_1", "brake_2", "x", "y", "theta")), str(steps)]
+
+
+def test_c_host_steps_the_plant_through_the_fmi2_c_api(fmus, tmp_path):
+    steps = 40
+    args = _c_host_command(fmus, tmp_path, steps)
     # an otherwise empty environment plus what `mamr-cosim fmu-env` prints
     script = "\n".join(_fmu_env() + ['exec "$@"'])
     run = subprocess.run(["env", "-i", "/bin/sh", "-c", script, "sh", *args], capture_output=True, text=True,
@@ -193,19 +198,7 @@ def test_c_host_steps_the_plant_through_the_fmi2_c_api(fmus, tmp_path):
                     reason="needs gcc on Linux")
 def test_a_c_host_with_a_wrong_pythonhome_gets_null_and_the_reason(fmus, tmp_path):
     """Without the shim's check the host dies in Py_Initialize ('No module named encodings')."""
-    from fmpy import read_model_description
-
-    host = tmp_path / "fmi2_host"
-    src = Path(__file__).parent / "c_host" / "fmi2_host.c"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-O1", "-o", str(host), str(src), "-ldl"],
-                   check=True)
-    unpacked = tmp_path / "MamrPlant"
-    with zipfile.ZipFile(fmus["plant"]) as z:
-        z.extractall(unpacked)
-    md = read_model_description(str(fmus["plant"]))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    args = [str(host), str(unpacked), "MamrPlant", md.guid,
-            *(str(vr[n]) for n in ("F_d", "brake_1", "brake_2", "x", "y", "theta")), "5"]
+    args = _c_host_command(fmus, tmp_path, 5)
     wrong = tmp_path / "not-a-python"
     wrong.mkdir()
     lines = [line for line in _fmu_env() if not line.startswith("export PYTHONHOME=")]
