@@ -28,12 +28,21 @@ const long BAUD = 250000;        // exact on a 16 MHz AVR
 // Drive force at full PWM [N] (calibrate on the robot: stall force of the drive wheel).
 const float F_FULL_PWM = 15.0f;
 
+static uint8_t motor_dir = 0xFF;   // level on PIN_MOTOR_DIR (none yet)
+
 static void actuate(void *, float force, int brake_1, int brake_2)
 {
     float duty = force / F_FULL_PWM;
     if (duty > 1.0f) duty = 1.0f;
     if (duty < -1.0f) duty = -1.0f;
-    digitalWrite(PIN_MOTOR_DIR, duty >= 0.0f ? HIGH : LOW);
+    uint8_t dir = duty >= 0.0f ? HIGH : LOW;
+    if (dir != motor_dir) {
+        // PWM off before DIR changes: flipping DIR under the old duty would drive the motor the other way
+        // until the new duty is written (about 20 us, seen in simavr: firmware/pil, docs/firmware.md)
+        analogWrite(PIN_MOTOR_PWM, 0);
+        digitalWrite(PIN_MOTOR_DIR, dir);
+        motor_dir = dir;
+    }
     analogWrite(PIN_MOTOR_PWM, (int)(fabs(duty) * 255.0f + 0.5f));
     digitalWrite(PIN_BRAKE_1, brake_1 ? BRAKE_ON : BRAKE_OFF);
     digitalWrite(PIN_BRAKE_2, brake_2 ? BRAKE_ON : BRAKE_OFF);

@@ -3,7 +3,7 @@
  * and brake pins reported as the firmware drives them.  Built by `make -C firmware pil`; used by
  * mamr_cosim/hil/pil.py.  Output lines and commands: docs/firmware.md.
  *
- *   mamr_pil ELF --pty [--realtime] [--uart-lines]   UART0 on a new pty; first line "pty PATH"
+ *   mamr_pil ELF --pty [--realtime] [--uart-lines] [--ticks]   UART0 on a new pty; first line "pty PATH"
  *   mamr_pil ELF                                      lock-step: commands on stdin (run/send/reset/stack/quit)
  *
  * Stdout, one event per line (CYCLE = simulated MCU cycles since power-on, 16 per microsecond):
@@ -13,6 +13,7 @@
  *                              or "u" (input with the internal pull-up on), also for PWM.
  *   uart FIRST LAST HEX        bytes the MCU sent, up to a 0x00 frame delimiter (cycles of the first and
  *                              last byte written to UDR0); lock-step mode always, pty mode with --uart-lines
+ *   tick CYCLE                 (pty mode, --ticks) every millisecond of MCU time
  *   rxc CYCLE                  (lock-step, --trace-rx) a byte became readable in UDR0 (RXC0 rose)
  *   at CYCLE                   lock-step: the end of a "run"
  *   stack BYTES                lock-step "stack": deepest stack use so far (RAM below RAMEND ever written)
@@ -66,7 +67,7 @@ static size_t host_head, host_len;
 static uint8_t txbuf[256];      /* MCU -> host bytes of the current frame */
 static size_t txlen;
 static avr_cycle_count_t tx_first;
-static int pty_fd = -1, uart_lines = 1, trace_rx;
+static int pty_fd = -1, uart_lines = 1, trace_rx, ticks;
 static unsigned long tx_dropped;
 static avr_irq_t *uart_in;
 static char last_pins[64];
@@ -263,6 +264,7 @@ static int lockstep(void)
             xoff = 0;
             fill_stack();
             printf("reset %llu\n", (unsigned long long)avr->cycle);
+            last_pins[0] = 0;   /* always report the pins right after a reset */
             check_pins();
         } else if (!strncmp(line, "stack", 5)) {
             printf("stack %u\n", stack_depth());
@@ -291,6 +293,8 @@ static int free_run(int realtime)
             if (host_len < sizeof hostbuf - sizeof b && (n = read(pty_fd, b, sizeof b)) > 0)
                 queue_host(b, (size_t)n);
             feed_uart();
+            if (ticks && slices % 10 == 0)
+                printf("tick %llu\n", (unsigned long long)avr->cycle);
             fflush(stdout);
             if (++slices % 100 == 0) {   /* every 10 ms of MCU time: stdin closed means the parent is gone */
                 struct pollfd pf = {0, POLLIN, 0};
@@ -333,13 +337,14 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--realtime")) realtime = 1;
         else if (!strcmp(argv[i], "--uart-lines")) uart_lines = 2;
         else if (!strcmp(argv[i], "--trace-rx")) trace_rx = 1;
+        else if (!strcmp(argv[i], "--ticks")) ticks = 1;
         else if (argv[i][0] == '-') {
             fprintf(stderr, "mamr_pil: unknown option %s\n", argv[i]);
             return 2;
         } else elf = argv[i];
     }
     if (!elf) {
-        fprintf(stderr, "usage: mamr_pil FIRMWARE.elf [--pty [--realtime] [--uart-lines]] [--trace-rx]\n");
+        fprintf(stderr, "usage: mamr_pil FIRMWARE.elf [--pty [--realtime] [--uart-lines] [--ticks]] [--trace-rx]\n");
         return 2;
     }
     if (use_pty && uart_lines != 2)
@@ -374,6 +379,7 @@ int main(int argc, char **argv)
     if (use_pty)
         pty_fd = open_pty();
     check_pins();   /* the power-on state: every pin an input */
+    fflush(stdout);
     rc = use_pty ? free_run(realtime) : lockstep();
     fflush(stdout);
     return rc;
