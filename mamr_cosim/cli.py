@@ -250,6 +250,8 @@ def build_parser():
 
     from .hil.cli import add_mocap_parsers, add_virtual_robot_parser
     add_virtual_robot_parser(sub)
+    from .hil.pil_cli import add_pil_parser
+    add_pil_parser(sub)
     add_mocap_parsers(sub)
 
     pl = sub.add_parser("plot", help="write PNG figures of a run folder")

@@ -14,7 +14,6 @@ import pytest
 
 from mamr_cosim.hil import protocol as P
 from mamr_cosim.hil.adapter import LINK_PARAMETERS
-from mamr_cosim.hil.device import DEFAULT_WATCHDOG_PERIODS
 from mamr_cosim.hil.pil import F_CPU, PWM_FULL, LockstepMcu, avr_size, build, firmware_dir, plant_inputs
 from mamr_cosim.model import PlantParams
 
@@ -100,7 +99,7 @@ def test_boot_and_handshake(mcu):
     ack, tlm = back[:2]
     assert ack.type == P.HELLO_ACK and ack.fields == {
         "version": P.PROTOCOL_VERSION, "result": P.ACK_OK, "capabilities": 0,
-        "watchdog_us": DEFAULT_WATCHDOG_PERIODS * PERIOD_US}
+        "watchdog_us": P.default_watchdog_us(PERIOD_US)}
     assert tlm.type == P.TELEMETRY
     assert tlm["status"] == P.ST_ARMED | P.ST_BRAKE_1 | P.ST_BRAKE_2
     assert [ack.seq, tlm.seq] == [1, 2]
@@ -141,9 +140,10 @@ def test_rig_full_scale_is_the_plant_drive_saturation():
 
 
 def test_watchdog_fail_safe_in_mcu_time_latched_until_the_next_handshake(mcu):
-    period_us = PERIOD_US
-    watchdog_us = round(LINK_PARAMETERS["watchdog_periods"] * period_us)     # what a run asks for
-    exchange(mcu, hello(watchdog_us=watchdog_us))
+    asked = round(LINK_PARAMETERS["watchdog"] * 1e6)        # what a run asks for by default (0: the device's)
+    _, back = exchange(mcu, hello(watchdog_us=asked))
+    watchdog_us = asked or P.default_watchdog_us(PERIOD_US)
+    assert back[0]["watchdog_us"] == watchdog_us
     arrived, _ = exchange(mcu, command(2, 9.0, 0), run_us=1000)
     npins = len(mcu.pins)
     assert mcu.pins[-1].pwm == expected_pwm(9.0)
@@ -164,7 +164,7 @@ def test_watchdog_fail_safe_in_mcu_time_latched_until_the_next_handshake(mcu):
     assert counters(mcu)["rejected_commands"] == 1
     assert counters(mcu)["watchdog_trips"] == 1
     # the next handshake re-arms; commands act again
-    _, back = exchange(mcu, hello(seq=4, watchdog_us=watchdog_us))
+    _, back = exchange(mcu, hello(seq=4, watchdog_us=asked))
     assert back[0]["result"] == P.ACK_OK and not back[1]["status"] & P.ST_SAFE
     exchange(mcu, command(5, -9.0, P.BRAKE_1), run_us=1000)
     p = mcu.pins[-1]

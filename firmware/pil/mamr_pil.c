@@ -3,7 +3,7 @@
  * and brake pins reported as the firmware drives them.  Built by `make -C firmware pil`; used by
  * mamr_cosim/hil/pil.py.  Output lines and commands: docs/firmware.md.
  *
- *   mamr_pil ELF --pty [--realtime] [--uart-lines] [--ticks]   UART0 on a new pty; first line "pty PATH"
+ *   mamr_pil ELF --pty [--realtime] [--uart-lines] [--ticks] [--host-lines]   UART0 on a new pty; first line "pty PATH"
  *   mamr_pil ELF                                      lock-step: commands on stdin (run/send/reset/stack/quit)
  *
  * Stdout, one event per line (CYCLE = simulated MCU cycles since power-on, 16 per microsecond):
@@ -14,6 +14,7 @@
  *   uart FIRST LAST HEX        bytes the MCU sent, up to a 0x00 frame delimiter (cycles of the first and
  *                              last byte written to UDR0); lock-step mode always, pty mode with --uart-lines
  *   tick CYCLE                 (pty mode, --ticks) every millisecond of MCU time
+ *   host CYCLE HEX             (pty mode, --host-lines) bytes the host wrote to the pty, as read
  *   rxc CYCLE                  (lock-step, --trace-rx) a byte became readable in UDR0 (RXC0 rose)
  *   at CYCLE                   lock-step: the end of a "run"
  *   stack BYTES                lock-step "stack": deepest stack use so far (RAM below RAMEND ever written)
@@ -67,7 +68,7 @@ static size_t host_head, host_len;
 static uint8_t txbuf[256];      /* MCU -> host bytes of the current frame */
 static size_t txlen;
 static avr_cycle_count_t tx_first;
-static int pty_fd = -1, uart_lines = 1, trace_rx, ticks;
+static int pty_fd = -1, uart_lines = 1, trace_rx, ticks, host_lines;
 static unsigned long tx_dropped;
 static avr_irq_t *uart_in;
 static char last_pins[64];
@@ -290,8 +291,16 @@ static int free_run(int realtime)
             uint8_t b[256];
             ssize_t n;
             next_io = avr->cycle + slice;
-            if (host_len < sizeof hostbuf - sizeof b && (n = read(pty_fd, b, sizeof b)) > 0)
+            if (host_len < sizeof hostbuf - sizeof b && (n = read(pty_fd, b, sizeof b)) > 0) {
                 queue_host(b, (size_t)n);
+                if (host_lines) {
+                    ssize_t k;
+                    printf("host %llu ", (unsigned long long)avr->cycle);
+                    for (k = 0; k < n; k++)
+                        printf("%02x", b[k]);
+                    putchar('\n');
+                }
+            }
             feed_uart();
             if (ticks && slices % 10 == 0)
                 printf("tick %llu\n", (unsigned long long)avr->cycle);
@@ -338,21 +347,33 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--uart-lines")) uart_lines = 2;
         else if (!strcmp(argv[i], "--trace-rx")) trace_rx = 1;
         else if (!strcmp(argv[i], "--ticks")) ticks = 1;
+        else if (!strcmp(argv[i], "--host-lines")) host_lines = 1;
         else if (argv[i][0] == '-') {
             fprintf(stderr, "mamr_pil: unknown option %s\n", argv[i]);
             return 2;
         } else elf = argv[i];
     }
     if (!elf) {
-        fprintf(stderr, "usage: mamr_pil FIRMWARE.elf [--pty [--realtime] [--uart-lines] [--ticks]] [--trace-rx]\n");
+        fprintf(stderr, "usage: mamr_pil FIRMWARE.elf [--pty [--realtime] [--uart-lines] [--ticks] [--host-lines]] [--trace-rx]\n");
         return 2;
     }
     if (use_pty && uart_lines != 2)
         uart_lines = 0;
     memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(elf, &fw) != 0) {
-        fprintf(stderr, "mamr_pil: cannot read %s\n", elf);
-        return 2;
+    {
+        /* simavr's ELF loader prints what it loads on stdout: send that to stderr, stdout carries only
+         * the lines documented above */
+        int saved = dup(1), bad;
+        fflush(stdout);
+        dup2(2, 1);
+        bad = elf_read_firmware(elf, &fw) != 0;
+        fflush(stdout);
+        dup2(saved, 1);
+        close(saved);
+        if (bad) {
+            fprintf(stderr, "mamr_pil: cannot read %s\n", elf);
+            return 2;
+        }
     }
     avr = avr_make_mcu_by_name("atmega328p");
     if (!avr) {

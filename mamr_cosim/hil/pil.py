@@ -14,6 +14,7 @@ brake pins, stamped with the simulated MCU cycle.  This module
 The harness's output lines are documented in docs/firmware.md.
 """
 
+import math
 import shutil
 import subprocess
 import threading
@@ -241,7 +242,9 @@ class RigEmulator:
     tick every millisecond of MCU time; a reader thread steps :class:`Plant` along the MCU's time with
     the inputs the pins gave (piecewise constant between pin changes, as the motor driver and the
     brakes see them).  :meth:`pose` is the newest pose; ``on_pose(t, x, y, theta)`` is called at every
-    tick (a motion-capture stream subscribes there).
+    tick (a motion-capture stream subscribes there).  The firmware ignores SET_POSE (the paper's robot
+    has no odometry); the rig watches the host's bytes for it and puts the model there, as the lab
+    places the robot at the run's start pose (``place=False`` turns that off).
 
     Parameters
     ----------
@@ -252,9 +255,12 @@ class RigEmulator:
     realtime : bool
         Throttle the MCU to the wall clock (the master-in-the-loop mode).
     on_pose : callable, optional
+    place : bool
+        Put the model at the pose of every SET_POSE the host sends.
     """
 
-    def __init__(self, elf, harness, params=None, pose=(0.0, 0.0, 0.0), realtime=True, on_pose=None):
+    def __init__(self, elf, harness, params=None, pose=(0.0, 0.0, 0.0), realtime=True, on_pose=None,
+                 place=True):
         self.params = params or PlantParams()
         self.plant = Plant(self.params, *pose)
         self.on_pose = on_pose
@@ -264,7 +270,10 @@ class RigEmulator:
         self.t_mcu = 0.0
         self.stats = None
         self._inputs = (0.0, False, False)
-        cmd = [str(harness), str(elf), "--pty", "--ticks"] + (["--realtime"] if realtime else [])
+        self.placed = []
+        self._host = P.FrameDecoder() if place else None
+        cmd = ([str(harness), str(elf), "--pty", "--ticks"] + (["--realtime"] if realtime else [])
+               + (["--host-lines"] if place else []))
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True, bufsize=1)
         first = self.proc.stdout.readline().split()
@@ -293,6 +302,13 @@ class RigEmulator:
                     x, y, th = self.plant.x, self.plant.y, self.plant.theta
                 if self.on_pose is not None:
                     self.on_pose(t, x, y, th)
+            elif kind == "host" and self._host is not None:
+                for m in self._host.feed(bytes.fromhex(f[1])):
+                    if m.type == P.SET_POSE and all(map(math.isfinite, m.fields.values())):
+                        with self.lock:
+                            self._advance(int(f[0]) / F_CPU)
+                            self.plant.reset(m["x"], m["y"], m["theta"])
+                            self.placed.append((m["x"], m["y"], m["theta"]))
             elif kind == "pins":
                 pins = Pins.parse(f)
                 with self.lock:
