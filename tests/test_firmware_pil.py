@@ -258,3 +258,33 @@ def test_shared_stream_vectors_on_the_firmware(built):
             for k in names:
                 assert got[k] == expect[k] + (1 if k == "rx_ok" else 0), (k, hexbytes[:40])
 
+
+
+def test_pins_drive_the_plant_model_as_the_rig_does(mcu):
+    """Full PWM forward with both brakes off for 0.5 s of MCU time: the model, driven only by the pin
+    timeline the firmware produced, moves x = F t^2 / (2 m) (no braked wheel, no friction)."""
+    from mamr_cosim.hil.pil import PinDrivenPlant
+
+    exchange(mcu, hello(watchdog_us=P.MAX_WATCHDOG_US))
+    n = len(mcu.pins)
+    exchange(mcu, command(2, 15.0, 0), run_us=500_000)
+    on = [p for p in mcu.pins[n:] if p.pwm == PWM_FULL and p.brake_1 == p.brake_2 == "0"]
+    assert on
+    t_on = on[0].t
+    exchange(mcu, command(3, 0.0, 3), run_us=1000)       # motor off, brakes on: the end of the push
+    off = [p for p in mcu.pins if p.t > t_on and p.pwm == 0]
+    t_off = off[0].t
+    model = PinDrivenPlant(PlantParams(), (0.0, 0.0, 0.0))
+    for p in mcu.pins[n:]:
+        if p.t <= t_off:
+            model.apply(p)
+    model.advance(t_off)
+    params = PlantParams()
+    duration = t_off - t_on
+    assert 0.5 < duration < 0.51
+    # the plant's first-order step (velocity, then position, 1 ms substeps) adds substep / duration
+    x_exact = params.F_max * duration ** 2 / (2 * params.m)
+    assert model.plant.x == pytest.approx(x_exact * (1 + params.substep / duration), rel=2e-4)
+    # not exactly straight: the firmware raises the PWM, then releases Brake 1, then Brake 2, a few
+    # microseconds apart (the pin timeline), so the robot pivots for those microseconds
+    assert 0 < abs(model.plant.y) < 1e-4 and abs(model.plant.theta) < 1e-3

@@ -18,7 +18,9 @@
  *   rxc CYCLE                  (lock-step, --trace-rx) a byte became readable in UDR0 (RXC0 rose)
  *   at CYCLE                   lock-step: the end of a "run"
  *   stack BYTES                lock-step "stack": deepest stack use so far (RAM below RAMEND ever written)
- * Stderr at exit: "stats cycles=N wall_s=W speed=S max_lag_ms=L" (speed = simulated / wall time). */
+ * Stderr at exit: "stats cycles=N wall_s=W speed=S max_lag_ms=L slipped_ms=T tx_dropped=B" (speed =
+ * simulated / wall time; with --realtime the MCU time slips instead of catching up when the host
+ * falls behind by more than SLIP_S: L the longest such stall, T their sum). */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <fcntl.h>
@@ -59,6 +61,9 @@
 #define B1_BIT 7
 #define B2_BIT 0
 #define STACK_FILL 0xA5
+/* real time: the MCU catches up (runs faster than 16 MHz) after falling behind the wall clock by up to this
+ * much, e.g. a late wake-up from a sleep; beyond it its time slips [s] */
+#define SLIP_S 0.02
 
 static avr_t *avr;
 static volatile sig_atomic_t stop;
@@ -283,7 +288,7 @@ static int lockstep(void)
 static int free_run(int realtime)
 {
     const avr_cycle_count_t slice = F_CPU / 10000;   /* 100 us of MCU time between I/O checks */
-    double t0 = now_s(), max_lag = 0.0;
+    double t_start = now_s(), t0 = t_start, max_lag = 0.0, slipped = 0.0;
     avr_cycle_count_t c0 = avr->cycle, next_io = avr->cycle;
     unsigned slices = 0;
     while (!stop) {
@@ -318,8 +323,16 @@ static int free_run(int realtime)
                 if (sim > wall + 0.0005) {
                     struct timespec ts = {0, (long)((sim - wall) * 1e9)};
                     nanosleep(&ts, NULL);
-                } else if (wall - sim > max_lag) {
-                    max_lag = wall - sim;
+                } else if (wall - sim > SLIP_S) {
+                    /* the host did not give us the CPU in time: the MCU time slips (it never runs faster
+                     * than 16 MHz to catch up, which would squeeze the wall-clock gaps between the host's
+                     * bytes into a few microseconds and trip the firmware's watchdog on a stall of the
+                     * simulator rather than of the host) */
+                    double lag = wall - sim;
+                    if (lag > max_lag)
+                        max_lag = lag;
+                    slipped += lag;
+                    t0 += lag;
                 }
             }
         }
@@ -328,9 +341,10 @@ static int free_run(int realtime)
     }
     fflush(stdout);
     {
-        double wall = now_s() - t0, sim = (double)(avr->cycle - c0) / F_CPU;
-        fprintf(stderr, "stats cycles=%llu wall_s=%.3f speed=%.3f max_lag_ms=%.1f tx_dropped=%lu\n",
-                (unsigned long long)avr->cycle, wall, wall > 0 ? sim / wall : 0.0, max_lag * 1e3, tx_dropped);
+        double wall = now_s() - t_start, sim = (double)(avr->cycle - c0) / F_CPU;
+        fprintf(stderr, "stats cycles=%llu wall_s=%.3f speed=%.3f max_lag_ms=%.1f slipped_ms=%.1f tx_dropped=%lu\n",
+                (unsigned long long)avr->cycle, wall, wall > 0 ? sim / wall : 0.0, max_lag * 1e3,
+                slipped * 1e3, tx_dropped);
     }
     return 0;
 }

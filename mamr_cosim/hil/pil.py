@@ -122,6 +122,37 @@ def plant_inputs(pins, F_max):
     return pins.duty * F_max, b1, b2
 
 
+class PinDrivenPlant:
+    """The plant model driven by the MCU's pins along the MCU's time.
+
+    Between pin changes the inputs are constant (:func:`plant_inputs` of the last pin state), as the
+    motor driver and the brakes see them; :meth:`advance` integrates up to an MCU time.
+    """
+
+    def __init__(self, params=None, pose=(0.0, 0.0, 0.0)):
+        self.params = params or PlantParams()
+        self.plant = Plant(self.params, *pose)
+        self.t = 0.0
+        self.inputs = (0.0, False, False)
+
+    def advance(self, t):
+        """Step the model to MCU time ``t`` [s] with the current inputs."""
+        dt = t - self.t
+        if dt > 0.0:
+            self.plant.step(*self.inputs, dt)
+            self.t = t
+
+    def apply(self, pins):
+        """A pin change at ``pins.cycle``: advance to it, then take its inputs."""
+        self.advance(pins.t)
+        self.inputs = plant_inputs(pins, self.params.F_max)
+
+    def place(self, t, x, y, theta):
+        """Put the robot at rest at a pose at MCU time ``t``."""
+        self.advance(t)
+        self.plant.reset(x, y, theta)
+
+
 @dataclass(frozen=True)
 class UartFrame:
     """Bytes the MCU sent up to a frame delimiter, with the cycles of the first and last byte."""
@@ -261,15 +292,13 @@ class RigEmulator:
 
     def __init__(self, elf, harness, params=None, pose=(0.0, 0.0, 0.0), realtime=True, on_pose=None,
                  place=True):
-        self.params = params or PlantParams()
-        self.plant = Plant(self.params, *pose)
+        self.model = PinDrivenPlant(params, pose)
+        self.params, self.plant = self.model.params, self.model.plant
         self.on_pose = on_pose
         self.lock = threading.Lock()
         self.pins = None
         self.pin_changes = 0
-        self.t_mcu = 0.0
         self.stats = None
-        self._inputs = (0.0, False, False)
         self.placed = []
         self._host = P.FrameDecoder() if place else None
         cmd = ([str(harness), str(elf), "--pty", "--ticks"] + (["--realtime"] if realtime else [])
@@ -285,20 +314,13 @@ class RigEmulator:
         self._thread = threading.Thread(target=self._read, name="pil-rig", daemon=True)
         self._thread.start()
 
-    def _advance(self, t):
-        dt = t - self.t_mcu
-        if dt > 0.0:
-            f, b1, b2 = self._inputs
-            self.plant.step(f, b1, b2, dt)
-            self.t_mcu = t
-
     def _read(self):
         for line in self.proc.stdout:
             kind, *f = line.split()
             if kind == "tick":
                 t = int(f[0]) / F_CPU
                 with self.lock:
-                    self._advance(t)
+                    self.model.advance(t)
                     x, y, th = self.plant.x, self.plant.y, self.plant.theta
                 if self.on_pose is not None:
                     self.on_pose(t, x, y, th)
@@ -306,21 +328,19 @@ class RigEmulator:
                 for m in self._host.feed(bytes.fromhex(f[1])):
                     if m.type == P.SET_POSE and all(map(math.isfinite, m.fields.values())):
                         with self.lock:
-                            self._advance(int(f[0]) / F_CPU)
-                            self.plant.reset(m["x"], m["y"], m["theta"])
+                            self.model.place(int(f[0]) / F_CPU, m["x"], m["y"], m["theta"])
                             self.placed.append((m["x"], m["y"], m["theta"]))
             elif kind == "pins":
                 pins = Pins.parse(f)
                 with self.lock:
-                    self._advance(pins.t)
+                    self.model.apply(pins)
                     self.pins = pins
                     self.pin_changes += 1
-                    self._inputs = plant_inputs(pins, self.params.F_max)
 
     def pose(self):
         """(t_mcu, x, y, theta) now."""
         with self.lock:
-            return self.t_mcu, self.plant.x, self.plant.y, self.plant.theta
+            return self.model.t, self.plant.x, self.plant.y, self.plant.theta
 
     def close(self):
         """Stop the harness (closing its stdin ends it) and collect its stats line."""

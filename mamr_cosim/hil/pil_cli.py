@@ -88,6 +88,7 @@ def cmd_pil(args):
     t, x, y, th = rig.pose()
     print(f"pil: exit after {t:.1f} s of MCU time; {rig.pin_changes} pin changes; final pose "
           f"[{x:.3f}, {y:.3f}, {math.degrees(th):.1f} deg]; simavr speed {stats.get('speed', '?')} x real "
-          f"time, largest lag behind the wall clock {stats.get('max_lag_ms', '?')} ms", file=sys.stderr,
+          f"time; host stalls slipped the MCU clock by {stats.get('slipped_ms', '?')} ms in all, "
+          f"{stats.get('max_lag_ms', '?')} ms at most", file=sys.stderr,
           flush=True)
     return 0

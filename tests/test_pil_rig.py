@@ -1,0 +1,48 @@
+"""The firmware binary in the loop: ``mamr-cosim pil --natnet`` + ``mamr-cosim run --plant PTY --pose natnet://``.
+
+A real-time end-to-end run (generous bounds, the link settings of test_natnet_rig: this shared
+machine stalls processes for 80-110 ms at times).  The MCU-time tests of the firmware are in
+test_firmware_pil.py.
+"""
+
+import json
+import select
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from test_hil import CLI
+from test_natnet_rig import SETS, free_udp_port, run_cli
+
+pytestmark = pytest.mark.skipif(
+    shutil.which("avr-gcc") is None or not Path("/usr/include/simavr/sim_avr.h").exists(),
+    reason="needs gcc-avr, avr-libc, arduino-core-avr and libsimavr-dev")
+
+
+def test_exp1_parks_with_the_firmware_in_simavr_and_the_pose_over_natnet(tmp_path, fmus):
+    port = free_udp_port()
+    proc = subprocess.Popen([*CLI, "pil", "--natnet", f"127.0.0.1:{port}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 60)      # builds the firmware first if stale
+        assert ready, "pil printed no port path"
+        pty = proc.stdout.readline().strip()
+        assert pty.startswith("/dev/")
+        pose = f"natnet://127.0.0.1:{port}?body=MAMR&timeout=0.4"
+        r = run_cli(["run", "exp1", "--plant", pty, "--pose", pose, "--controller", str(fmus["controller"]),
+                     "--out", str(tmp_path / "run"), "--json", *SETS])
+    finally:
+        proc.send_signal(2)
+        _, err = proc.communicate(timeout=20)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout.splitlines()[-1])
+    print(f"\nPIL exp1: parked={s['parked']} error {1000 * s['position_error']:.1f} mm "
+          f"{s['heading_error_deg']:+.2f} deg after {s['time_to_park']} s; "
+          f"deadline misses {s['deadline_misses']}; harness: {err.strip().splitlines()[-1]}")
+    assert s["parked"] and s["position_error"] < 0.05 and abs(s["heading_error_deg"]) < 5.0
+    # the firmware, not a model of it, answered: no pose capability, no wheel speeds (the paper's robot)
+    log = (tmp_path / "run" / "exp1" / "frames.log").read_text().splitlines()
+    acks = [ln for ln in log if " HELLO_ACK " in ln]
+    assert acks and all("capabilities=0 " in ln for ln in acks), acks
+    assert "pin changes" in err and int(err.split(" pin changes")[0].split()[-1]) > 100
