@@ -15,6 +15,13 @@ import pytest
 from test_hil import CLI
 from test_natnet_rig import SETS, free_udp_port, run_cli
 
+# resend an unacknowledged command after 5 ms, not the default 1 ms: the round trip of a command and
+# its TELEMETRY is 2.65 ms at 250000 baud (3.1 ms p50 in simavr, whose UART bytes are 10 % longer), so
+# with 1 ms every command goes out about 3.4 times and the firmware answers each copy; when the
+# simulator falls behind on this loaded machine the copies queue up in the pty faster than the MCU's
+# UART takes them, and the link chokes (docs/firmware.md)
+PIL_SETS = [*SETS, "--set", "plant.resend_interval=0.005"]
+
 pytestmark = pytest.mark.skipif(
     shutil.which("avr-gcc") is None or not Path("/usr/include/simavr/sim_avr.h").exists(),
     reason="needs gcc-avr, avr-libc, arduino-core-avr and libsimavr-dev")
@@ -31,15 +38,16 @@ def test_exp1_parks_with_the_firmware_in_simavr_and_the_pose_over_natnet(tmp_pat
         assert pty.startswith("/dev/")
         pose = f"natnet://127.0.0.1:{port}?body=MAMR&timeout=0.4"
         r = run_cli(["run", "exp1", "--plant", pty, "--pose", pose, "--controller", str(fmus["controller"]),
-                     "--out", str(tmp_path / "run"), "--json", *SETS])
+                     "--out", str(tmp_path / "run"), "--json", *PIL_SETS])
     finally:
         proc.send_signal(2)
         _, err = proc.communicate(timeout=20)
-    assert r.returncode == 0, r.stderr
+    harness = err.strip().splitlines()[-1] if err.strip() else "(no exit line)"
+    assert r.returncode == 0, f"{r.stderr.strip()}; {harness}"
     s = json.loads(r.stdout.splitlines()[-1])
     print(f"\nPIL exp1: parked={s['parked']} error {1000 * s['position_error']:.1f} mm "
           f"{s['heading_error_deg']:+.2f} deg after {s['time_to_park']} s; "
-          f"deadline misses {s['deadline_misses']}; harness: {err.strip().splitlines()[-1]}")
+          f"deadline misses {s['deadline_misses']}; harness: {harness}")
     assert s["parked"] and s["position_error"] < 0.05 and abs(s["heading_error_deg"]) < 5.0
     # the firmware, not a model of it, answered: no pose capability, no wheel speeds (the paper's robot)
     log = (tmp_path / "run" / "exp1" / "frames.log").read_text().splitlines()

@@ -30,6 +30,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -64,6 +65,8 @@
 /* real time: the MCU catches up (runs faster than 16 MHz) after falling behind the wall clock by up to this
  * much, e.g. a late wake-up from a sleep; beyond it its time slips [s] */
 #define SLIP_S 0.02
+/* scheduling priority of the real-time mode (nice value; needs CAP_SYS_NICE) */
+#define REALTIME_NICE (-10)
 
 static avr_t *avr;
 static volatile sig_atomic_t stop;
@@ -411,10 +414,21 @@ int main(int argc, char **argv)
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     signal(SIGPIPE, SIG_IGN);
-    if (use_pty)
+    if (use_pty) {
+#ifdef F_SETPIPE_SZ
+        /* a reader that falls behind for a while must not stop the MCU: room for seconds of lines */
+        fcntl(1, F_SETPIPE_SZ, 1 << 20);
+#endif
         pty_fd = open_pty();
+    }
     check_pins();   /* the power-on state: every pin an input */
     fflush(stdout);
+    if (use_pty && realtime) {
+        /* the real MCU has a CPU of its own: in real time the simulator should not queue behind the
+         * host's other work (raised priority where allowed, e.g. as root; else it stays as it is) */
+        if (setpriority(PRIO_PROCESS, 0, REALTIME_NICE) == 0)
+            fprintf(stderr, "mamr_pil: running at nice %d\n", REALTIME_NICE);
+    }
     rc = use_pty ? free_run(realtime) : lockstep();
     fflush(stdout);
     return rc;

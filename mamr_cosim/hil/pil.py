@@ -18,7 +18,6 @@ import math
 import shutil
 import subprocess
 import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,8 +39,13 @@ def firmware_dir():
     return Path(__file__).resolve().parents[2] / "firmware"
 
 
-def build(firmware=None, quiet=True):
+def build(firmware=None):
     """Build the firmware ELF and the harness (``make -C firmware all pil``) if they are stale.
+
+    Parameters
+    ----------
+    firmware : path, optional
+        The firmware folder (default :func:`firmware_dir`).
 
     Returns
     -------
@@ -237,15 +241,6 @@ class LockstepMcu:
         """(first cycle, last cycle, Message) of the frames from index ``since`` on."""
         return [(fr.first, fr.last, fr.message()) for fr in self.frames[since:]]
 
-    def pins_at(self, cycle):
-        """The pin state in force at ``cycle``."""
-        cur = self.pins[0]
-        for p in self.pins:
-            if p.cycle > cycle:
-                break
-            cur = p
-        return cur
-
     def close(self):
         if self.proc.poll() is None:
             try:
@@ -370,14 +365,4 @@ class RigEmulator:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def wait_for(predicate, timeout, interval=0.01):
-    """Poll ``predicate`` until true or ``timeout`` seconds pass; returns its last value."""
-    end = time.monotonic() + timeout
-    while True:
-        v = predicate()
-        if v or time.monotonic() > end:
-            return v
-        time.sleep(interval)
 
