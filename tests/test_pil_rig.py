@@ -54,3 +54,15 @@ def test_exp1_parks_with_the_firmware_in_simavr_and_the_pose_over_natnet(tmp_pat
     acks = [ln for ln in log if " HELLO_ACK " in ln]
     assert acks and all("capabilities=0 " in ln for ln in acks), acks
     assert "pin changes" in err and int(err.split(" pin changes")[0].split()[-1]) > 100
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--natnet", "nowhere"], "--natnet 'nowhere' must be HOST:PORT"),
+    (["--elf", "/no/such.elf"], "--elf /no/such.elf: no such file"),
+    (["--mocap-rate", "-1"], "--mocap-rate must be positive"),
+    (["--set", "mass=3"], "--set 'mass=3' must be NAME=VALUE"),
+])
+def test_pil_bad_options_are_one_line(args, message):
+    r = run_cli(["pil", *args], timeout=60)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and message in r.stderr, r.stderr
