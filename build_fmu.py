@@ -1,9 +1,9 @@
-"""Build MamrPlant.fmu and SmcController.fmu: ``python build_fmu.py [--out DIR]``."""
+"""Build MamrPlant.fmu, SmcController.fmu and MocapSensor.fmu: ``python build_fmu.py [--out DIR]``."""
 
 import argparse
 import sys
 
-from mamr_cosim.fmu_build import DEFAULT_OUT, FmuBuildError, build_all
+from mamr_cosim.fmu.build import DEFAULT_OUT, FmuBuildError, build_all
 
 
 def main(argv=None):

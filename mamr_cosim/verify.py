@@ -36,6 +36,7 @@ from pathlib import Path
 from .api import DEFAULT_FMU_DIR, default_system, read_trajectory, simulate, with_changes, write_csv
 from .errors import ConfigError, CosimError
 from .scenarios import SCENARIOS
+from .system import with_sensor
 
 REFERENCE_DIR = Path("tests") / "reference"
 MANIFEST = "manifest.json"
@@ -229,12 +230,13 @@ def _system(manifest, system, fmu_dir, parameters):
             fields = {"step": manifest["step"], "coupling": manifest["coupling"]}
         system = default_system(fmu_dir, **fields)
     parameters = parameters or {}
-    unknown = set(parameters) - {"plant", "controller"}
+    if "sensor" in parameters and "sensor" not in system.units:
+        system = with_sensor(system, Path(fmu_dir) / "MocapSensor.fmu")
+    unknown = set(parameters) - set(system.units)
     if unknown:
         raise ConfigError(f"parameters given for unknown unit {', '.join(sorted(unknown))} "
-                          "(use plant or controller)")
-    return with_changes(system, plant_parameters=parameters.get("plant"),
-                        controller_parameters=parameters.get("controller"))
+                          f"(units: {', '.join(system.units)})")
+    return with_changes(system, parameters=parameters)
 
 
 def _fmt_time(t):
@@ -407,7 +409,8 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
 
 
 def _parameters(system):
-    return {"plant": dict(system.plant_parameters), "controller": dict(system.controller_parameters)}
+    return {n: dict(system.parameters.get(n, {})) for n in ("plant", "controller")} | {
+        n: dict(p) for n, p in system.parameters.items() if n not in ("plant", "controller")}
 
 
 def _load(ref, entry):

@@ -4,6 +4,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,9 +34,12 @@ def test_import_is_cheap_and_lazy():
 
 
 def test_every_public_name_resolves():
-    assert mc.__all__ == sorted(set(mc.__all__))
+    import importlib
+
     for name in mc.__all__:
-        assert getattr(mc, name) is not None
+        value = getattr(mc, name)
+        # the name is the object its module defines (or re-exports), not a stand-in
+        assert value is getattr(importlib.import_module(f"mamr_cosim.{mc._EXPORTS[name]}"), name)
         assert name in dir(mc)
     with pytest.raises(AttributeError, match="no attribute 'simulat'"):
         mc.simulat  # noqa: B018
@@ -168,8 +172,26 @@ def test_swap_units(system, exp1, fmus):
 
 def test_master_directly(fmus, exp1):
     units = {"plant": mc.FmuUnit(fmus["plant"], "plant"), "controller": mc.ModelControllerUnit()}
-    master = mc.Master(units, mc.CONNECTIONS, order=["controller", "plant"], step=0.01)
+    master = mc.Execution(units, mc.CONNECTIONS, order=["controller", "plant"], step=0.01)
     result = master.run(60.0, {"plant": {"x0": 0.0, "y0": 1.0, "theta0": np.radians(30)},
                                "controller": {"waypoints": "2,0,0"}}, stop_when="controller.parked")
     assert isinstance(result, mc.RunResult) and result.stopped_by == "condition"
     assert np.array_equal(result.column("plant.y"), exp1.column("plant.y"))
+
+
+def test_with_params_puts_the_rig_and_its_sensor_on_a_system(system):
+    rig = mc.with_params(system, Path(__file__).resolve().parent.parent / "params" / "rig.toml")
+    assert rig.order == ("sensor", "controller", "plant")
+    assert str(rig.units["sensor"]).endswith("MocapSensor.fmu")
+    assert rig.parameters["plant"]["tau_motor"] == 0.01 and rig.parameters["sensor"]["latency"] == 0.008
+    assert system.parameters == {} and "sensor" not in system.units          # not modified
+    [sim] = mc.simulate("exp1", rig)
+    assert sim.summary["parked"] and sim.summary["position_error"] < 0.02
+    assert "sensor.frame_age" in sim.columns
+
+
+def test_a_bad_parameter_file_is_one_line(system, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nmass = 3.0\n")
+    with pytest.raises(mc.ConfigError, match=r"bad.toml: \[plant\] has no parameter 'mass'"):
+        mc.with_params(system, bad)

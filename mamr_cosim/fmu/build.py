@@ -25,21 +25,23 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
-from .errors import CosimError
+from ..errors import CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
-SLAVE_BASE = "mamr_cosim._fmu_src.slave_base"
+SLAVE_BASE = "fmu_src.slave_base"
 DEFAULT_OUT = Path("build") / "fmus"
 
 # FMU name -> wrapper module in fmu_src
-FMUS = {"MamrPlant": "mamr_plant", "SmcController": "smc_controller"}
+FMUS = {"MamrPlant": "mamr_plant", "SmcController": "smc_controller", "MocapSensor": "mocap_sensor"}
+# unit name in a system -> the FMU that fills it by default
+ROLES = {"plant": "MamrPlant", "controller": "SmcController", "sensor": "MocapSensor"}
 
 _BASE_UNITS = {
     "m": {"m": 1}, "rad": {"rad": 1}, "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2}, "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2},
     "m/s2": {"m": 1, "s": -2}, "s": {"s": 1}, "1/s": {"s": -1}, "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1}, "N/rad": {"kg": 1, "m": 1, "s": -2, "rad": -1},
-    "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1},
+    "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1}, "Hz": {"s": -1},
 }
 _DEG_PER_RAD = 57.29577951308232
 _DISPLAY_UNITS = {"rad": "deg", "rad/s": "deg/s"}
@@ -51,7 +53,7 @@ class FmuBuildError(CosimError):
 
 def source_dir():
     """Folder of the pythonfmu wrappers (``fmu_src/``)."""
-    return Path(str(resources.files("mamr_cosim._fmu_src")))
+    return Path(str(resources.files("fmu_src")))
 
 
 def shim_source():
@@ -61,7 +63,7 @@ def shim_source():
 
 def model_dir():
     """Folder of the model package that the FMUs bundle."""
-    return Path(__file__).resolve().parent / "model"
+    return Path(__file__).resolve().parent.parent / "model"
 
 
 def source_files(model_root=None):
@@ -245,6 +247,7 @@ def compile_shim(model_identifier, dest, gcc="gcc"):
 
     cmd = [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
            "-fvisibility=hidden", f'-DPYTHONFMU_LIBRARY="{model_identifier}{PYTHONFMU_SUFFIX}"',
+           f'-DPYTHON_VERSION="{sys.version_info.major}.{sys.version_info.minor}"',
            "-o", str(dest), str(shim_source()), "-ldl", "-lpthread"]
     run = subprocess.run(cmd, capture_output=True, text=True)
     if run.returncode != 0:
@@ -333,7 +336,7 @@ def _slave_class(workdir, script, name):
 
 
 def build_all(out_dir=DEFAULT_OUT, model_root=None):
-    """Build both FMUs; return their paths by name."""
+    """Build every FMU (plant, controller, sensor); return their paths by name."""
     return {name: build_fmu(name, out_dir, model_root) for name in FMUS}
 
 
