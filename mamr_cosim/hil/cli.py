@@ -81,7 +81,19 @@ def _natnet_options(args, report):
             "on_stop": lambda t: report("mocap-stopped", t=t)}
 
 
-def _params(items):
+def plant_params(items):
+    """PlantParams from ``--set NAME=VALUE`` items (virtual-robot and pil).
+
+    Parameters
+    ----------
+    items : list of str
+        ``NAME=VALUE`` strings, NAME a PlantParams field.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name, a value that is not a number or an invalid parameter set.
+    """
     from dataclasses import fields
 
     from ..model import ParameterError, PlantParams
@@ -105,7 +117,7 @@ def _params(items):
 def cmd_virtual_robot(args):
     from .virtual import Faults, serve_pty
 
-    params = _params(args.set)
+    params = plant_params(args.set)
     for name in ("stop_after", "reset_at", "delay_time"):
         v = getattr(args, name)
         if v is not None and not v >= 0:

@@ -42,10 +42,10 @@ def _natnet_address(text):
 
 
 def cmd_pil(args):
-    from .cli import _params
+    from .cli import plant_params
     from .pil import RigEmulator, build
 
-    params = _params(args.set)
+    params = plant_params(args.set)
     natnet = _natnet_address(args.natnet) if args.natnet else None
     if not (math.isfinite(args.mocap_rate) and args.mocap_rate > 0):
         raise ConfigError(f"--mocap-rate must be positive (got {args.mocap_rate})")
