@@ -411,8 +411,10 @@ int main(int argc, char **argv)
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_tx, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_xoff, NULL);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_xon, NULL);
-    signal(SIGTERM, on_signal);
-    signal(SIGINT, on_signal);
+    if (use_pty) {   /* free-running: stop cleanly and print the stats; lock step: the default (end now) */
+        signal(SIGTERM, on_signal);
+        signal(SIGINT, on_signal);
+    }
     signal(SIGPIPE, SIG_IGN);
     if (use_pty) {
 #ifdef F_SETPIPE_SZ
