@@ -36,6 +36,15 @@ class Phase(enum.IntEnum):
 
 PHASE_DESCRIPTION = "; ".join(f"{p.value}={p.name}" for p in Phase)
 
+#: ``stop_reason`` output: why the controller gave up and holds the robot with both brakes
+STOP_REASONS = {
+    0: "",
+    1: "drive too weak for the friction",
+    2: "pivot wheel cannot hold",
+    3: "no progress",
+}
+STOP_REASON_DESCRIPTION = "; ".join(f"{k}={v or 'running or parked'}" for k, v in STOP_REASONS.items())
+
 
 def wrap_angle(a):
     """Wrap an angle to (-pi, pi]."""
@@ -115,6 +124,7 @@ class SmcController:
         self.phase = Phase.INIT
         self.waypoint = 0
         self.parked = False
+        self.stop_reason = 0
         self.F_d = 0.0
         self.brake_left = True
         self.brake_right = True

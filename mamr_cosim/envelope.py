@@ -1,0 +1,404 @@
+"""Fast in-process evaluation of the controller over its operating envelope.
+
+One manoeuvre is the model plant and the model controller stepped in a plain loop,
+Gauss-Seidel controller-then-plant at the communication step, exactly as
+:class:`~mamr_cosim.units.ModelControllerUnit` and :class:`~mamr_cosim.units.ModelPlantUnit`
+do under the master, plus (optionally, in this harness only) the effects the ideal plant
+lacks: brake engage/release delays, a motion-capture latency and seeded pose noise.
+
+:func:`simulate` runs one manoeuvre and returns its outcome (final error, time to park,
+largest speed, largest distance from the start-target line, why it stopped);
+:func:`sample_envelope` draws a seeded Monte Carlo sample of the envelope of issue 12;
+:func:`sensitivity` measures how far a +-0.1 % change of one parameter moves a path.
+``python -m mamr_cosim.envelope`` prints the numbers (see docs/controller.md).
+"""
+
+import math
+import random
+from dataclasses import dataclass, field, fields
+
+from .model import ControllerParams, Plant, PlantParams, SmcController, wrap_angle
+from .model.controller import STOP_REASONS, Phase
+
+
+@dataclass
+class Manoeuvre:
+    """One manoeuvre of the envelope: start, waypoints, robot, gains and non-idealities.
+
+    Parameters
+    ----------
+    start : tuple
+        Start pose (x [m], y [m], heading [deg]).
+    waypoints : tuple
+        ``(x, y, deg, direction)`` per waypoint (direction +1, -1 or 0 = auto).
+    plant : dict
+        :class:`~mamr_cosim.model.PlantParams` fields to change.
+    controller : dict
+        :class:`~mamr_cosim.model.ControllerParams` fields to change.
+    step : float
+        Communication step [s].
+    stop_time : float
+        Simulated-time limit [s].
+    brake_on_delay, brake_off_delay : float
+        Time from a brake command to the brake gripping (releasing) [s] (harness model,
+        used only when the plant has no brake delay of its own).
+    latency : float
+        Age of the pose the controller receives [s].
+    noise_pos, noise_deg : float
+        Standard deviation of the pose noise [m], [deg].
+    seed : int
+        Seed of the noise.
+    """
+
+    start: tuple = (0.0, 1.0, 30.0)
+    waypoints: tuple = ((2.0, 0.0, 0.0, 0),)
+    plant: dict = field(default_factory=dict)
+    controller: dict = field(default_factory=dict)
+    step: float = 0.01
+    stop_time: float = 60.0
+    brake_on_delay: float = 0.0
+    brake_off_delay: float = 0.0
+    latency: float = 0.0
+    noise_pos: float = 0.0
+    noise_deg: float = 0.0
+    seed: int = 0
+
+
+def _segment_distance(px, py, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    s = 0.0 if L2 == 0.0 else max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / L2))
+    return math.hypot(px - ax - s * dx, py - ay - s * dy)
+
+
+class _BrakeDelay:
+    """Delay line of one brake: the effective state follows the command after a delay."""
+
+    def __init__(self, on_delay, off_delay, state=True):
+        self.on_delay, self.off_delay = on_delay, off_delay
+        self.state = state          # effective now
+        self.command = state
+        self.events = []            # (time, state)
+
+    def command_at(self, t, cmd):
+        if cmd != self.command:
+            self.command = cmd
+            self.events.append((t + (self.on_delay if cmd else self.off_delay), cmd))
+            self.events.sort(key=lambda e: e[0])
+
+    def pop_before(self, t_end):
+        """Events taking effect before ``t_end``, in time order."""
+        out = []
+        while self.events and self.events[0][0] < t_end - 1e-12:
+            out.append(self.events.pop(0))
+        return out
+
+
+_PLANT_FIELDS = {f.name for f in fields(PlantParams)}
+
+
+def simulate(man, record=False):
+    """Run one :class:`Manoeuvre` in-process; return its outcome as a dict.
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        What to run.
+    record : bool
+        Also return the path ``(t, x, y, theta)`` at every communication point.
+
+    Returns
+    -------
+    dict
+        ``parked``, ``position_error`` [m], ``heading_error_deg``, ``time_to_park`` [s] or
+        None, ``max_speed`` [m/s], ``max_line_distance`` [m] (from the segment start-final
+        target), ``stopped_by`` (``parked``, ``time limit`` or the controller's stop
+        reason), ``brake_switches``, ``sim_time`` and, with ``record``, ``path``.
+    """
+    pp = PlantParams(**man.plant)
+    cp = ControllerParams(**man.controller)
+    x0, y0, d0 = man.start
+    plant = Plant(pp, x0, y0, math.radians(d0))
+    wps = [(w[0], w[1], math.radians(w[2]), int(w[3]) if len(w) > 3 else 0) for w in man.waypoints]
+    ctrl = SmcController(cp, wps)
+    h = man.step
+    n_steps = int(round(man.stop_time / h))
+    harness_delay = (man.brake_on_delay > 0.0 or man.brake_off_delay > 0.0) and \
+        "brake_on_delay" not in _PLANT_FIELDS
+    delays = [_BrakeDelay(man.brake_on_delay, man.brake_off_delay) for _ in range(2)]
+    rng = random.Random(man.seed)
+    noisy = man.noise_pos > 0.0 or man.noise_deg > 0.0
+    lag = man.latency / h           # latency in steps (interpolated)
+    history = []                    # poses at communication points, newest last
+    xf, yf, degf = man.waypoints[-1][:3]
+    max_speed = 0.0
+    max_line = 0.0
+    switches = 0
+    prev_brakes = None
+    path = [] if record else None
+    time_to_park = None
+    stopped_by = "time limit"
+    t = 0.0
+    k = 0
+    for k in range(n_steps + 1):
+        t = k * h
+        pose = (plant.x, plant.y, plant.theta)
+        history.append(pose)
+        if record:
+            path.append((t, plant.x, plant.y, plant.theta))
+        max_speed = max(max_speed, abs(plant.u))
+        max_line = max(max_line, _segment_distance(plant.x, plant.y, x0, y0, xf, yf))
+        if lag > 0.0:
+            i = len(history) - 1 - lag
+            lo = max(0, int(math.floor(i)))
+            hi = min(len(history) - 1, lo + 1)
+            f = max(0.0, i - lo) if hi > lo else 0.0
+            a, b = history[lo], history[hi]
+            mx = a[0] + f * (b[0] - a[0])
+            my = a[1] + f * (b[1] - a[1])
+            mth = a[2] + f * wrap_angle(b[2] - a[2])
+            if len(history) > 4 + lag:
+                del history[0]
+        else:
+            mx, my, mth = pose
+        if noisy:
+            mx += rng.gauss(0.0, man.noise_pos)
+            my += rng.gauss(0.0, man.noise_pos)
+            mth = wrap_angle(mth + math.radians(rng.gauss(0.0, man.noise_deg)))
+        F, left, right = ctrl.update(t, mx, my, mth, h)
+        if prev_brakes is not None and (left, right) != prev_brakes:
+            switches += 1
+        prev_brakes = (left, right)
+        if ctrl.parked:
+            time_to_park = t
+            stopped_by = "parked"
+            break
+        reason = getattr(ctrl, "stop_reason", 0)
+        if reason and abs(plant.u) < 1e-6 and abs(plant.omega) < 1e-6:
+            stopped_by = STOP_REASONS.get(reason, str(reason))
+            break
+        if k == n_steps:
+            break
+        if not harness_delay:
+            plant.step(F, left, right, h)
+            continue
+        for d, c in zip(delays, (left, right), strict=True):
+            d.command_at(t, c)
+        events = sorted([(te, i, s) for i, d in enumerate(delays) for te, s in d.pop_before(t + h)])
+        tau = t
+        for te, i, s in events:
+            if te > tau + 1e-9:
+                plant.step(F, delays[0].state, delays[1].state, te - tau)
+                tau = te
+            delays[i].state = s
+        plant.step(F, delays[0].state, delays[1].state, t + h - tau)
+    err = math.hypot(plant.x - xf, plant.y - yf)
+    herr = math.degrees(wrap_angle(plant.theta - math.radians(degf)))
+    out = {
+        "parked": time_to_park is not None,
+        "position_error": err,
+        "heading_error_deg": herr,
+        "time_to_park": time_to_park,
+        "max_speed": max_speed,
+        "max_line_distance": max_line,
+        "stopped_by": stopped_by,
+        "brake_switches": switches,
+        "sim_time": t,
+        "phase": Phase(int(ctrl.phase)).name,
+    }
+    if record:
+        out["path"] = path
+    return out
+
+
+def parks(out, pos_tol=0.02, deg_tol=2.0):
+    """True when an outcome is parked within ``pos_tol`` [m] and ``deg_tol`` [deg]."""
+    return out["parked"] and out["position_error"] <= pos_tol and abs(out["heading_error_deg"]) <= deg_tol
+
+
+#: gains the envelope varies by +-25 %
+GAINS = ("lambda1", "lambda2", "Kp", "Kd", "K1", "K2")
+
+
+def sample_envelope(n, seed=12, stop_time=120.0):
+    """A seeded Monte Carlo sample of issue 12's envelope, as a list of :class:`Manoeuvre`.
+
+    mu_k in [0.2, 1.0], mu_s in [mu_k, 1.3 mu_k] (per wheel when the plant has
+    ``mu_k_1`` etc.), mass 2-6 kg, each gain of :data:`GAINS` within +-25 %, communication
+    step 5-50 ms (whole milliseconds), brake delays up to 30 ms, latency up to 20 ms, noise
+    up to 1 mm / 0.3 deg, start up to 10 m from the target in any direction and heading,
+    any target heading.
+    """
+    rng = random.Random(seed)
+    per_wheel = "mu_k_1" in _PLANT_FIELDS
+    base = ControllerParams()
+    out = []
+    for i in range(n):
+        plant = {"m": rng.uniform(2.0, 6.0)}
+        if per_wheel:
+            for w in ("1", "2"):
+                mk = rng.uniform(0.2, 1.0)
+                plant[f"mu_k_{w}"] = mk
+                plant[f"mu_s_{w}"] = mk * rng.uniform(1.0, 1.3)
+        else:
+            mk = rng.uniform(0.2, 1.0)
+            plant["mu_k"] = mk
+            plant["mu_s"] = mk * rng.uniform(1.0, 1.3)
+        ctrl = {g: getattr(base, g) * rng.uniform(0.75, 1.25) for g in GAINS}
+        r = 10.0 * math.sqrt(rng.random())
+        bearing = rng.uniform(-math.pi, math.pi)
+        start = (r * math.cos(bearing), r * math.sin(bearing), rng.uniform(-180.0, 180.0))
+        target = (0.0, 0.0, rng.uniform(-180.0, 180.0), 0)
+        out.append(Manoeuvre(
+            start=start, waypoints=(target,), plant=plant, controller=ctrl,
+            step=rng.randint(5, 50) / 1000.0, stop_time=stop_time,
+            brake_on_delay=rng.uniform(0.0, 0.03), brake_off_delay=rng.uniform(0.0, 0.03),
+            latency=rng.uniform(0.0, 0.02), noise_pos=rng.uniform(0.0, 0.001),
+            noise_deg=rng.uniform(0.0, 0.3), seed=i))
+    return out
+
+
+def paper_runs():
+    """The nine paper runs (mamr_cosim.scenarios) as :class:`Manoeuvre` objects."""
+    from .scenarios import SCENARIOS
+    return {r.name: Manoeuvre(start=r.start, waypoints=r.waypoints)
+            for s in SCENARIOS.values() for r in s.runs}
+
+
+def path_distance(a, b):
+    """Largest distance between two recorded paths at equal times [m] (the shorter is held)."""
+    pa, pb = a["path"], b["path"]
+    n = max(len(pa), len(pb))
+    d = 0.0
+    for i in range(n):
+        _, xa, ya, _ = pa[min(i, len(pa) - 1)]
+        _, xb, yb, _ = pb[min(i, len(pb) - 1)]
+        d = max(d, math.hypot(xa - xb, ya - yb))
+    return d
+
+
+def _perturbed(man, unit, name, factor):
+    import copy
+    m = copy.deepcopy(man)
+    if unit == "plant":
+        m.plant[name] = m.plant.get(name, getattr(PlantParams(), name)) * factor
+    else:
+        m.controller[name] = m.controller.get(name, getattr(ControllerParams(), name)) * factor
+    if unit == "plant" and name == "mu_k":
+        m.plant.setdefault("mu_s", PlantParams().mu_s)
+    return m
+
+
+#: parameters the sensitivity check varies by +-0.1 %
+SENSITIVITY = (("controller", g) for g in GAINS)
+SENSITIVITY = tuple(SENSITIVITY) + tuple(("plant", n) for n in ("m", "I", "mu_k", "mu_s", "alpha", "b"))
+
+
+def sensitivity(man, params=SENSITIVITY, rel=1e-3):
+    """Largest path change and time-to-park change over ``params`` each changed by +-``rel``.
+
+    Returns
+    -------
+    list of (unit, name, sign, dpos [m], dtime [s])
+        One row per perturbation; ``dtime`` is inf when one of the two runs did not park.
+    """
+    ref = simulate(man, record=True)
+    rows = []
+    for unit, name in params:
+        for sign in (1.0, -1.0):
+            m = _perturbed(man, unit, name, 1.0 + sign * rel)
+            if unit == "plant" and m.plant.get("mu_s", 1e9) < m.plant.get("mu_k", 0.0):
+                continue
+            out = simulate(m, record=True)
+            dt = (abs(out["time_to_park"] - ref["time_to_park"])
+                  if out["parked"] and ref["parked"] else math.inf)
+            rows.append((unit, name, sign, path_distance(ref, out), dt))
+    return rows
+
+
+def _percentiles(values, qs=(50, 90, 99, 100)):
+    v = sorted(values)
+    if not v:
+        return {q: math.nan for q in qs}
+    return {q: v[min(len(v) - 1, int(math.ceil(q / 100.0 * len(v))) - 1 if q else 0)] for q in qs}
+
+
+def envelope_report(outcomes, cruise=None):
+    """Parked fraction, error and time-to-park percentiles, runaways, of a list of outcomes."""
+    cruise = ControllerParams().v_max if cruise is None else cruise
+    ok = [o for o in outcomes if parks(o)]
+    safe = [o for o in outcomes if not parks(o) and o["stopped_by"] not in ("time limit", "parked")]
+    runaway = [o for o in outcomes if o["max_speed"] > cruise + 0.5]
+    return {
+        "n": len(outcomes),
+        "parked_fraction": len(ok) / max(1, len(outcomes)),
+        "stopped_safely": len(safe),
+        "failed": len(outcomes) - len(ok) - len(safe),
+        "runaways": len(runaway),
+        "position_error_mm": _percentiles([1e3 * o["position_error"] for o in ok]),
+        "heading_error_deg": _percentiles([abs(o["heading_error_deg"]) for o in ok]),
+        "time_to_park_s": _percentiles([o["time_to_park"] for o in ok]),
+        "max_speed": max((o["max_speed"] for o in outcomes), default=0.0),
+        "max_line_distance": max((o["max_line_distance"] for o in outcomes), default=0.0),
+    }
+
+
+def main(argv=None):
+    """Print the paper runs, the failure cases of issue 12 and an envelope sample."""
+    import argparse
+    import time
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=300, help="envelope manoeuvres (default 300)")
+    ap.add_argument("--seed", type=int, default=12)
+    ap.add_argument("--no-sensitivity", action="store_true")
+    ap.add_argument("--only", choices=("paper", "cases", "envelope", "sensitivity"), default=None)
+    ap.add_argument("--show-failures", action="store_true")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    fmt = "{:<22} parked={!s:<5} err={:7.1f} mm head={:+6.2f} deg t={:>6} vmax={:5.2f} line={:6.2f} {}"
+
+    def show(name, o):
+        tp = f"{o['time_to_park']:.2f}" if o["time_to_park"] is not None else "-"
+        print(fmt.format(name, parks(o), 1e3 * o["position_error"], o["heading_error_deg"], tp,
+                         o["max_speed"], o["max_line_distance"], o["stopped_by"]), flush=True)
+
+    if args.only in (None, "paper"):
+        for name, man in paper_runs().items():
+            show(name, simulate(man))
+    if args.only in (None, "cases"):
+        for name, man in CASES.items():
+            show(name, simulate(man))
+    if args.only in (None, "sensitivity") and not args.no_sensitivity:
+        for name, man in paper_runs().items():
+            rows = sensitivity(man)
+            worst = max(rows, key=lambda r: r[3])
+            worst_t = max(rows, key=lambda r: r[4])
+            print(f"sensitivity {name:<18} max dpos {1e3 * worst[3]:7.1f} mm ({worst[0]}.{worst[1]} "
+                  f"{'+' if worst[2] > 0 else '-'})  max dt {worst_t[4]:.3f} s ({worst_t[1]})", flush=True)
+    if args.only in (None, "envelope"):
+        outs = []
+        for i, man in enumerate(sample_envelope(args.n, args.seed)):
+            o = simulate(man)
+            outs.append(o)
+            if args.show_failures and not parks(o):
+                show(f"env{i}", o)
+                print("   ", man)
+        rep = envelope_report(outs)
+        for k, v in rep.items():
+            print(f"{k}: {v}")
+    print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+#: the failure cases of issue 12, in-process
+CASES = {
+    "low_friction_exp1": Manoeuvre(plant={"mu_k": 0.2, "mu_s": 0.25}),
+    "heavy_m6": Manoeuvre(plant={"m": 6.0}),
+    "target_10m_ahead": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((10.0, 0.0, 0.0, 0),)),
+    "turn_180_in_place": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),)),
+    "low_friction_heavy": Manoeuvre(plant={"mu_k": 0.2, "mu_s": 0.2, "m": 6.0}),
+    "high_friction_heavy": Manoeuvre(plant={"mu_k": 1.0, "mu_s": 1.3, "m": 6.0}),
+}
+
+
+if __name__ == "__main__":
+    main()
