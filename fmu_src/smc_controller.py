@@ -14,6 +14,9 @@ _GAIN_UNITS = {
     "pivot_error_max": "rad", "alpha": "m", "b": "m",
     "heading_tol": "rad", "park_heading_tol": "rad", "rate_tol": "rad/s", "position_tol": "m",
     "halt_margin": "m", "v_stop": "m/s", "line_tol": "m", "hold_time": "s", "rate_filter": "s",
+    "v_guard": "m/s", "slip_dist": "m", "slip_factor": "", "F_pivot_min": "N", "adapt_time": "s",
+    "free_band": "rad/s", "lateral_tol": "m", "max_replans": "", "stop_window": "s",
+    "a_ramp": "m/s2",
 }
 
 

@@ -142,17 +142,39 @@ class SmcController:
         self._halting = False
         self._hold_until = 0.0
         self._detour = None    # approach point on the final line when the target is too close
+        # adaptation and supervision (docs/controller.md, "Robustness")
+        self._t = 0.0
+        self._window = []      # (t, x, y, theta) over the last stop_window
+        self._F_hat = self.params.F_slide   # adapted friction compensation [N]
+        self._a_hat = self.params.a_halt    # learned halting deceleration [m/s^2]
+        self._F_pivot = self.params.F_reach_max   # adapted pivot force cap [N]
+        self._anchor = None    # ground point of the pivot wheel when the pivot began
+        self._free = False     # free-rolling sliding law (the drive cannot beat one brake)
+        self._weak_since = None
+        self._halt_start = None   # (x, y, v) when the brakes closed to halt
+        self._recover = False  # supervisor: hold both brakes until stopped, then re-plan
+        self._settle = False   # pivot slipped: hold both brakes until stopped, then pivot again
+        self._replans = 0
+        self._slips = 0
+        self._v_w = 0.0        # windowed speed and yaw rate (noise-robust "stopped")
+        self._om_w = 0.0
+        self._v_ref = 0.0      # ramped speed reference of the sliding law [m/s]
+        self._impulse = 0.0    # sigma-delta remainder of force demands below F_min [N s]
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
         """All internal state as a dict of plain values."""
-        return {k: (int(v) if isinstance(v, Phase) else v) for k, v in self.__dict__.items()
-                if k not in ("params", "waypoints")}
+        return {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window" else v)
+                for k, v in self.__dict__.items() if k not in ("params", "waypoints")}
 
     def set_state(self, state):
         """Restore a dict from :meth:`get_state`."""
         for k, v in state.items():
-            setattr(self, k, tuple(v) if isinstance(v, list) else v)
+            if k == "_window":
+                v = [tuple(w) for w in v]
+            elif isinstance(v, list):
+                v = tuple(v)
+            setattr(self, k, v)
         self.phase = Phase(self.phase)
 
     @property
@@ -171,9 +193,13 @@ class SmcController:
             if not math.isfinite(v):
                 raise ValueError(f"measured {name} must be finite (got {v!r})")
         self._dt = dt
+        self._t = t
         self._estimate_rates(x, y, theta, dt)
+        self._windowed_rates(t, x, y, theta)
         if self.phase == Phase.INIT:
             self._begin_leg(x, y, theta)
+        if self._supervise(x, y, theta):
+            return self.F_d, self.brake_left, self.brake_right
         for _ in range(6):
             handler = _HANDLERS[self.phase]
             if handler(self, t, x, y, theta):
@@ -196,6 +222,77 @@ class SmcController:
         self._u += a * (u - self._u)
         self._om += a * (om - self._om)
 
+    def _windowed_rates(self, t, x, y, th):
+        """Speed and yaw rate over the last ``stop_window``: robust to pose noise."""
+        w = self._window
+        w.append((t, x, y, th))
+        span = max(self.params.stop_window, 2.0 * self._dt)
+        while len(w) > 2 and w[1][0] <= t - span + 1e-9:
+            w.pop(0)
+        t0, x0, y0, th0 = w[0]
+        T = t - t0
+        if T <= 0.0:
+            self._v_w = self._om_w = 0.0
+            return
+        self._v_w = math.hypot(x - x0, y - y0) / T
+        self._om_w = wrap_angle(th - th0) / T
+
+    def _supervise(self, x, y, th):
+        """Stop reasons and the speed guard; True when it set the commands itself."""
+        p = self.params
+        if self.stop_reason:
+            self._set(0.0, True, True, 0.0, self.theta_d)
+            return True
+        if self.phase == Phase.PARKED:
+            return False
+        if not self._recover and abs(self._u) > p.v_max + p.v_guard \
+                and self._v_w > p.v_max + 0.5 * p.v_guard:
+            # running away: halt with both brakes, then plan the leg again from where it stopped
+            self._recover = True
+            self._replans += 1
+        if self._recover:
+            self._set(0.0, True, True, 0.0, self.theta_d)
+            if self._stopped():
+                self._recover = False
+                if self._replans > p.max_replans:
+                    self.stop_reason = 3
+                else:
+                    self._begin_leg(x, y, th)
+            return True
+        return False
+
+    def _wheel_point(self, x, y, th):
+        """Ground point of the pivot wheel (body (alpha, y_p)) for the measured pose."""
+        p = self.params
+        y_p = self._pivot * p.b
+        c, s = math.cos(th), math.sin(th)
+        return x + c * p.alpha - s * y_p, y + s * p.alpha + c * y_p
+
+    def _check_slip(self, x, y, th):
+        """True while the pivot is settling after a slip (both brakes, no drive)."""
+        p = self.params
+        if self._settle:
+            self._set(0.0, True, True, self.S, self.theta_d)
+            if self._stopped():
+                self._settle = False
+                self._pivot = 0.0
+                self._anchor = None
+                self._e_prev = None
+            return True
+        if self._pivot == 0.0 or self._anchor is None:
+            return False
+        px, py = self._wheel_point(x, y, th)
+        if math.hypot(px - self._anchor[0], py - self._anchor[1]) > p.slip_dist:
+            # the stuck wheel did not hold: a smaller pivot force, after a full stop
+            self._slips += 1
+            if self._F_pivot <= p.F_pivot_min + 1e-9 and self._slips > 8:
+                self.stop_reason = 2
+            self._F_pivot = max(p.F_pivot_min, p.slip_factor * min(self._F_pivot, abs(self.F_d) or self._F_pivot))
+            self._settle = True
+            self._set(0.0, True, True, self.S, self.theta_d)
+            return True
+        return False
+
     def _error_rate(self, e):
         prev = self._e_prev
         self._e_prev = e
@@ -207,13 +304,42 @@ class SmcController:
         self.phase = phase
         self._e_prev = None
         self._halting = False
+        self._anchor = None
+        self._settle = False
+        self._v_ref = max(0.0, self._sigma * self._u)
 
     def _stopped(self):
-        return abs(self._u) < self.params.v_stop and abs(self._om) < self.params.rate_tol
+        p = self.params
+        return (abs(self._u) < p.v_stop and abs(self._om) < p.rate_tol) or \
+            (self._v_w < p.v_stop and abs(self._om_w) < 0.5 * p.rate_tol and
+             self._window[-1][0] - self._window[0][0] >= p.stop_window - 1e-9)
 
     def _set(self, F, left, right, S, theta_d):
         self.F_d, self.brake_left, self.brake_right, self.S = F, left, right, S
         self.theta_d = theta_d
+
+    def _set_pivot(self, F, S, theta_d):
+        if F is None:
+            self._set(0.0, True, True, S, theta_d)
+        else:
+            self._set(F, self._pivot > 0.0, self._pivot < 0.0, S, theta_d)
+
+    def _modulated(self, F, lo, hi):
+        """|F| clamped to ``hi``; a demand below ``lo`` (the dead zone) as pulses of ``lo``.
+
+        Sigma-delta modulation: the pulses carry the demanded impulse on average, so a
+        small demand is neither amplified to ``lo`` (a limit cycle at a large step) nor lost.
+        """
+        if abs(F) >= lo:
+            self._impulse = 0.0
+            return _clamp(F, -hi, hi)
+        h = self._dt if self._dt > 0.0 else 1.0
+        self._impulse += F * h
+        if abs(self._impulse) >= 0.5 * lo * h:
+            out = lo if self._impulse > 0.0 else -lo
+            self._impulse -= out * h
+            return out
+        return 0.0
 
     def _bounded(self, F, lo, hi):
         mag = _clamp(abs(F), lo, hi)
@@ -255,30 +381,76 @@ class SmcController:
         p = self.params
         if self._pivot == 0.0:
             self._pivot = self._sigma * _sgn(e)
+            self._anchor = self._wheel_point(*self._prev_pose)
         if abs(e) < p.heading_tol:
-            return 0.0      # within tolerance: let the brake hold while the rates settle
+            return None     # within tolerance: both brakes stop the turn
         # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side; saturating e bounds
         # the pivot rate near Kp e_max / Kd, so the stuck wheel holds against centripetal force
         e_sat = _clamp(e, -p.pivot_error_max, p.pivot_error_max)
         F = self._pivot * (p.Kp * e_sat + p.Kd * edot)
-        return self._bounded(F, p.F_min, p.F_reach_max)
+        return self._modulated(F, min(p.F_min, self._F_pivot), min(p.F_reach_max, self._F_pivot))
 
     def _drive(self, dist, S, theta_d):
         """Sliding along a surface toward a stop point ``dist`` ahead."""
         p = self.params
         sigma = self._sigma
         v = sigma * self._u
-        if not self._halting and dist - max(v, 0.0) * v / (2.0 * p.a_halt) <= p.halt_margin:
+        h = self._dt
+        if not self._halting and dist - max(v, 0.0) * (v / (2.0 * self._a_hat) + h) <= p.halt_margin:
             self._halting = True
+            self._halt_start = (self._prev_pose[0], self._prev_pose[1], v)
         if self._halting:
             self._set(0.0, True, True, S, theta_d)
-            return self._stopped()
-        left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
-        # stopping law on the distance left, capped so the cruise speed is v_max
-        dist_law = min(dist, p.v_max * p.K2 / p.K1)
-        F = _clamp(p.F_slide + p.K1 * dist_law - p.K2 * v, p.F_min, p.F_max)
-        self._set(sigma * F, left, not left, S, theta_d)
+            if not self._stopped():
+                return False
+            self._learn_halt()
+            return True
+        # the paper's stopping law as a speed loop: v_ref = K1 d / K2 capped at the cruise
+        # speed, the friction compensation adapted by integral action instead of F_slide
+        v_ref = min(max(dist, 0.0) * p.K1 / p.K2, p.v_max, self._v_ref + p.a_ramp * h)
+        self._v_ref = v_ref
+        K2 = min(p.K2, 1.2 / h) if h > 0.0 else p.K2    # a loop gain the step can carry (m >= 2 kg)
+        err = v_ref - v
+        F_des = self._F_hat + K2 * err
+        if h > 0.0:
+            ki = K2 / p.adapt_time
+            self._F_hat = _clamp(self._F_hat + ki * err * h, 0.0, p.F_max)
+        self._watch_drive(v, v_ref)
+        F = self._modulated(max(F_des, 0.0), p.F_min, p.F_max)
+        if self._free:
+            # third state: both brakes off unless the heading needs a brake (|S| > free_band)
+            on = abs(S) > p.free_band
+            left = on and ((S >= 0.0) if sigma > 0.0 else (S < 0.0))
+            right = on and not left
+        else:
+            left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
+            right = not left
+        self._set(sigma * F, left, right, S, theta_d)
         return False
+
+    def _watch_drive(self, v, v_ref):
+        """Switch to the free-rolling law when the drive cannot beat one brake's friction."""
+        p = self.params
+        if self._free:
+            return
+        if self._F_hat >= 0.97 * p.F_max and v < 0.5 * v_ref:
+            if self._weak_since is None:
+                self._weak_since = self._t
+            elif self._t - self._weak_since >= p.adapt_time:
+                self._free = True
+                self._F_hat = p.F_min
+        else:
+            self._weak_since = None
+
+    def _learn_halt(self):
+        """Deceleration of the halt just finished (delays included), for the next prediction."""
+        if self._halt_start is None:
+            return
+        x0, y0, v0 = self._halt_start
+        self._halt_start = None
+        d = math.hypot(self._prev_pose[0] - x0, self._prev_pose[1] - y0)
+        if v0 > 0.05 and d > 1e-3:
+            self._a_hat = _clamp(v0 * v0 / (2.0 * d), 0.3, 3.0 * self.params.a_halt)
 
     # ------------------------------------------------------------------ phases
     def _reach_s1(self, t, x, y, th):
@@ -287,6 +459,8 @@ class SmcController:
         psi = math.atan2(yf - y, xf - x) + (0.0 if self._sigma > 0.0 else _PI)
         e = wrap_angle(psi - th)
         edot = self._error_rate(e)
+        if self._check_slip(x, y, th):
+            return True
         if abs(e) < p.heading_tol and abs(self._om) < p.rate_tol:
             psi = wrap_angle(psi)
             self._line = (psi, xf, yf)
@@ -297,8 +471,7 @@ class SmcController:
             self._s_pivot = -p.alpha + y_p * math.tan(half)
             self._enter(Phase.SLIDE_S1)
             return False
-        F = self._pivot_force(e, edot)
-        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda1 * e, wrap_angle(psi))
+        self._set_pivot(self._pivot_force(e, edot), edot + p.lambda1 * e, wrap_angle(psi))
         return True
 
     def _slide_s1(self, t, x, y, th):
@@ -322,14 +495,15 @@ class SmcController:
         p = self.params
         e = wrap_angle(self.target[2] - th)
         edot = self._error_rate(e)
+        if self._check_slip(x, y, th):
+            return True
         if abs(e) < p.heading_tol and abs(self._om) < p.rate_tol:
             xf, yf, thf, _ = self.target
             e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
             self._sigma = -_sgn(e_c) if abs(e_c) > p.position_tol else self._sigma
             self._enter(Phase.STOP_S2)
             return False
-        F = self._pivot_force(e, edot)
-        self._set(F, self._pivot > 0.0, self._pivot < 0.0, edot + p.lambda2 * e, self.target[2])
+        self._set_pivot(self._pivot_force(e, edot), edot + p.lambda2 * e, self.target[2])
         return True
 
     def _stop_s2(self, t, x, y, th):
@@ -346,7 +520,7 @@ class SmcController:
         if abs(e) > p.park_heading_tol:
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
-        elif abs(lateral) > p.position_tol:
+        elif abs(lateral) > p.lateral_tol:
             self._begin_leg(x, y, th)
         elif abs(e_c) > p.position_tol:
             self._sigma = -_sgn(e_c)

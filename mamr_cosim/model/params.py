@@ -137,6 +137,26 @@ class ControllerParams:
         Time spent parked at an intermediate waypoint [s].
     rate_filter : float
         Time constant of the first-order filter on the estimated rates [s].
+    v_guard : float
+        Margin over v_max at which the supervisor halts and re-plans [m/s].
+    slip_dist : float
+        Distance the pivot wheel's ground point may move before the pivot counts as slipping [m].
+    slip_factor : float
+        Factor on the pivot force cap after each detected slip.
+    F_pivot_min : float
+        Smallest pivot force cap the slip adaptation goes down to [N].
+    adapt_time : float
+        Time constant of the adapted friction compensation, K2 / adapt_time its integral gain [s].
+    free_band : float
+        Band of |S| in which the free-rolling (both brakes off) sliding law keeps the brakes off [rad/s].
+    lateral_tol : float
+        Lateral offset from the final line that parking accepts [m].
+    max_replans : float
+        Supervisor halts after which the controller stops and reports ``stop_reason`` 3.
+    stop_window : float
+        Window of the pose differences that decide "stopped" and "slipping" [s].
+    a_ramp : float
+        Largest rate of rise of the sliding law's speed reference [m/s^2].
     """
 
     lambda1: float = 2.0
@@ -165,9 +185,19 @@ class ControllerParams:
     line_tol: float = 0.01
     hold_time: float = 0.2
     rate_filter: float = 0.0
+    v_guard: float = 0.25
+    slip_dist: float = 0.01
+    slip_factor: float = 0.6
+    F_pivot_min: float = 1.6
+    adapt_time: float = 0.5
+    free_band: float = 0.1
+    lateral_tol: float = 0.015
+    max_replans: float = 6.0
+    stop_window: float = 0.1
+    a_ramp: float = 1.0
 
     def __post_init__(self):
-        nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time"}
+        nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time", "free_band"}
         for f in fields(self):
             if f.name == "alpha":
                 _check(f.name, self.alpha, lambda v: True, "a number")
