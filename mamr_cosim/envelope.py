@@ -83,8 +83,9 @@ class _BrakeDelay:
     def command_at(self, t, cmd):
         if cmd != self.command:
             self.command = cmd
-            self.events.append((t + (self.on_delay if cmd else self.off_delay), cmd))
-            self.events.sort(key=lambda e: e[0])
+            te = t + (self.on_delay if cmd else self.off_delay)
+            # a later command overrides what was still pending after its own effect time
+            self.events = [e for e in self.events if e[0] < te] + [(te, cmd)]
 
     def pop_before(self, t_end):
         """Events taking effect before ``t_end``, in time order."""

@@ -510,13 +510,18 @@ class SmcController:
         p = self.params
         xf, yf, thf, _ = self.target
         e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
-        e = wrap_angle(thf - th)
-        edot = self._error_rate(e)
-        S = edot + p.lambda2 * e
-        if not self._drive(-self._sigma * e_c, S, thf):
+        lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
+        # line of sight on the final line, blended out continuously over the last
+        # approach_distance so that the robot arrives with the final heading
+        w = _clamp((abs(e_c) - 0.5 * p.approach_distance) / (0.5 * p.approach_distance), 0.0, 1.0)
+        theta_d = wrap_angle(thf - w * self._sigma * math.atan(lateral / p.lookahead))
+        e_d = wrap_angle(theta_d - th)
+        edot = self._error_rate(e_d)
+        S = edot + p.lambda2 * e_d
+        if not self._drive(-self._sigma * e_c, S, theta_d):
             return True
         # halted: accept, correct the heading, start the leg again from here, or slide again
-        lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
+        e = wrap_angle(thf - th)
         if abs(e) > p.park_heading_tol:
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
