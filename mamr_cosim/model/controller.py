@@ -160,6 +160,7 @@ class SmcController:
         self._om_w = 0.0
         self._v_ref = 0.0      # ramped speed reference of the sliding law [m/s]
         self._impulse = 0.0    # sigma-delta remainder of force demands below F_min [N s]
+        self._switched = -1.0  # time of the last brake switch of the sliding law [s]
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
@@ -425,6 +426,15 @@ class SmcController:
         else:
             left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
             right = not left
+        if (left and not self.brake_left) or (right and not self.brake_right):
+            # engaging a brake: only brake_dwell after the last engagement, so that a
+            # solenoid's release delay does not put both brakes on at every switch
+            if self._t - self._switched < p.brake_dwell - 1e-9:
+                left, right = self.brake_left and left, self.brake_right and right
+                if not (left or right) and not self._free:
+                    left, right = self.brake_left, self.brake_right
+            else:
+                self._switched = self._t
         self._set(sigma * F, left, right, S, theta_d)
         return False
 

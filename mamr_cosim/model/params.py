@@ -157,6 +157,8 @@ class ControllerParams:
         Window of the pose differences that decide "stopped" and "slipping" [s].
     a_ramp : float
         Largest rate of rise of the sliding law's speed reference [m/s^2].
+    brake_dwell : float
+        Shortest time between two brake switches of the sliding law (solenoid delays) [s].
     """
 
     lambda1: float = 2.0
@@ -195,9 +197,10 @@ class ControllerParams:
     max_replans: float = 6.0
     stop_window: float = 0.1
     a_ramp: float = 1.0
+    brake_dwell: float = 0.03
 
     def __post_init__(self):
-        nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time", "free_band"}
+        nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time", "free_band", "brake_dwell"}
         for f in fields(self):
             if f.name == "alpha":
                 _check(f.name, self.alpha, lambda v: True, "a number")
