@@ -16,7 +16,7 @@ _GAIN_UNITS = {
     "halt_margin": "m", "v_stop": "m/s", "line_tol": "m", "hold_time": "s", "rate_filter": "s",
     "v_guard": "m/s", "slip_dist": "m", "slip_factor": "", "F_pivot_min": "N", "adapt_time": "s",
     "free_band": "rad/s", "lateral_tol": "m", "max_replans": "", "stop_window": "s",
-    "a_ramp": "m/s2", "brake_dwell": "s",
+    "a_ramp": "m/s2", "brake_dwell": "s", "v_coast": "m/s", "pivot_shift_max": "m",
 }
 
 

@@ -139,6 +139,7 @@ class SmcController:
         self._pivot = 0.0      # +1 left brake, -1 right brake
         self._line = None      # (psi, x, y) of the frozen S1 line
         self._s_pivot = 0.0    # stop position on S1 along its heading axis
+        self._cot = 0.0        # cot(psi - theta_f): stop point shift per lateral offset
         self._halting = False
         self._hold_until = 0.0
         self._detour = None    # approach point on the final line when the target is too close
@@ -418,8 +419,10 @@ class SmcController:
             self._F_hat = _clamp(self._F_hat + ki * err * h, 0.0, p.F_max)
         self._watch_drive(v, v_ref)
         F = self._modulated(max(F_des, 0.0), p.F_min, p.F_max)
-        if self._free:
-            # third state: both brakes off unless the heading needs a brake (|S| > free_band)
+        if self._free or v_ref < p.v_coast:
+            # third state: both brakes off unless the heading needs a brake (|S| > free_band);
+            # always on the last metres before the stop point, where one brake would stick
+            # and turn each drive pulse into a pivot
             on = abs(S) > p.free_band
             left = on and ((S >= 0.0) if sigma > 0.0 else (S < 0.0))
             right = on and not left
@@ -479,6 +482,9 @@ class SmcController:
             y_p = -self._sigma * p.b * _sgn(delta)
             half = max(-_MAX_HALF_TURN, min(_MAX_HALF_TURN, 0.5 * delta))
             self._s_pivot = -p.alpha + y_p * math.tan(half)
+            # a lateral offset l from S1 lands the CoM l cos(Delta) off the final line; moving
+            # the stop point by -l cot(Delta) compensates (bounded where Delta is small)
+            self._cot = math.cos(delta) / max(abs(math.sin(delta)), 1e-6) * _sgn(math.sin(delta))
             self._enter(Phase.SLIDE_S1)
             return False
         self._set_pivot(self._pivot_force(e, edot), edot + p.lambda1 * e, wrap_angle(psi))
@@ -495,7 +501,8 @@ class SmcController:
         e = wrap_angle(theta_d - th)
         edot = self._error_rate(e)
         S = edot + p.lambda1 * e
-        if self._drive(self._sigma * (self._s_pivot - along), S, theta_d):
+        corr = _clamp(lateral * self._cot, -p.pivot_shift_max, p.pivot_shift_max)
+        if self._drive(self._sigma * (self._s_pivot - corr - along), S, theta_d):
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
             return False

@@ -157,6 +157,10 @@ class ControllerParams:
         Window of the pose differences that decide "stopped" and "slipping" [s].
     a_ramp : float
         Largest rate of rise of the sliding law's speed reference [m/s^2].
+    v_coast : float
+        Below this speed reference the sliding law uses the free-rolling state too [m/s].
+    pivot_shift_max : float
+        Largest shift of the final pivot's start point for a lateral offset from S1 [m].
     brake_dwell : float
         Shortest time between two brake switches of the sliding law (solenoid delays) [s].
     """
@@ -198,6 +202,8 @@ class ControllerParams:
     stop_window: float = 0.1
     a_ramp: float = 1.0
     brake_dwell: float = 0.03
+    v_coast: float = 0.1
+    pivot_shift_max: float = 0.05
 
     def __post_init__(self):
         nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time", "free_band", "brake_dwell"}
