@@ -146,7 +146,8 @@ class SmcController:
         # adaptation and supervision (docs/controller.md, "Robustness")
         self._t = 0.0
         self._window = []      # (t, x, y, theta) over the last stop_window
-        self._F_hat = self.params.F_slide   # adapted friction compensation [N]
+        self._F_hat = self.params.F_slide   # adapted friction compensation, one brake on [N]
+        self._F_hat0 = 0.0     # the same with both brakes off (rolling resistance) [N]
         self._a_hat = self.params.a_halt    # learned halting deceleration [m/s^2]
         self._F_pivot = self.params.F_reach_max   # adapted pivot force cap [N]
         self._anchor = None    # ground point of the pivot wheel when the pivot began
@@ -412,16 +413,9 @@ class SmcController:
         v_ref = min(max(dist, 0.0) * p.K1 / p.K2, p.v_max, self._v_ref + p.a_ramp * h)
         self._v_ref = v_ref
         K2 = min(p.K2, 1.2 / h) if h > 0.0 else p.K2    # a loop gain the step can carry (m >= 2 kg)
-        err = v_ref - v
-        F_des = self._F_hat + K2 * err
-        if h > 0.0:
-            ki = K2 / p.adapt_time
-            self._F_hat = _clamp(self._F_hat + ki * err * h, 0.0, p.F_max)
-        self._watch_drive(v, v_ref)
-        F = self._modulated(max(F_des, 0.0), p.F_min, p.F_max)
         if self._free or v_ref < p.v_coast:
             # third state: both brakes off unless the heading needs a brake (|S| > free_band);
-            # always on the last metres before the stop point, where one brake would stick
+            # always on the last stretch before the stop point, where one brake would stick
             # and turn each drive pulse into a pivot
             on = abs(S) > p.free_band
             left = on and ((S >= 0.0) if sigma > 0.0 else (S < 0.0))
@@ -438,6 +432,20 @@ class SmcController:
                     left, right = self.brake_left, self.brake_right
             else:
                 self._switched = self._t
+        # one friction compensation per brake state (one brake on / both off), each adapted
+        # by integral action while that state is commanded
+        one = left or right
+        F_hat = self._F_hat if one else self._F_hat0
+        err = v_ref - v
+        F_des = F_hat + K2 * err
+        if h > 0.0:
+            F_hat = _clamp(F_hat + K2 / p.adapt_time * err * h, 0.0, p.F_max)
+            if one:
+                self._F_hat = F_hat
+            else:
+                self._F_hat0 = F_hat
+        self._watch_drive(v, v_ref)
+        F = self._modulated(max(F_des, 0.0), p.F_min, p.F_max)
         self._set(sigma * F, left, right, S, theta_d)
         return False
 
@@ -451,7 +459,6 @@ class SmcController:
                 self._weak_since = self._t
             elif self._t - self._weak_since >= p.adapt_time:
                 self._free = True
-                self._F_hat = p.F_min
         else:
             self._weak_since = None
 
