@@ -4,7 +4,8 @@ One manoeuvre is the model plant and the model controller stepped in a plain loo
 Gauss-Seidel controller-then-plant at the communication step, exactly as
 :class:`~mamr_cosim.units.ModelControllerUnit` and :class:`~mamr_cosim.units.ModelPlantUnit`
 do under the master, plus (optionally, in this harness only) the effects the ideal plant
-lacks: brake engage/release delays, a motion-capture latency and seeded pose noise.
+lacks: brake engage/release delays (the plant's), a motion-capture sensor with latency
+and seeded pose noise (:class:`~mamr_cosim.model.sensor.MocapSensor`).
 
 :func:`simulate` runs one manoeuvre and returns its outcome (final error, time to park,
 largest speed, largest distance from the start-target line, why it stopped);
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field, fields
 
 from .model import ControllerParams, Plant, PlantParams, SmcController, wrap_angle
 from .model.controller import STOP_REASONS, Phase
+from .model.sensor import MocapSensor, SensorParams
 
 
 @dataclass
@@ -40,14 +42,16 @@ class Manoeuvre:
     stop_time : float
         Simulated-time limit [s].
     brake_on_delay, brake_off_delay : float
-        Time from a brake command to the brake gripping (releasing) [s] (harness model,
-        used only when the plant has no brake delay of its own).
+        Time from a brake command to the brake gripping (releasing) [s]: the plant's
+        ``brake_delay_on`` / ``brake_delay_off`` unless ``plant`` sets those.
     latency : float
-        Age of the pose the controller receives [s].
+        Age of the pose the controller receives [s] (the model MocapSensor).
     noise_pos, noise_deg : float
         Standard deviation of the pose noise [m], [deg].
     seed : int
         Seed of the noise.
+    frame_rate : float
+        Frame rate of the sensor [Hz]; 0 = no sensor unless latency or noise is set (then 120).
     """
 
     start: tuple = (0.0, 1.0, 30.0)
@@ -62,6 +66,7 @@ class Manoeuvre:
     noise_pos: float = 0.0
     noise_deg: float = 0.0
     seed: int = 0
+    frame_rate: float = 0.0
 
 
 def _segment_distance(px, py, ax, ay, bx, by):
@@ -69,30 +74,6 @@ def _segment_distance(px, py, ax, ay, bx, by):
     L2 = dx * dx + dy * dy
     s = 0.0 if L2 == 0.0 else max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / L2))
     return math.hypot(px - ax - s * dx, py - ay - s * dy)
-
-
-class _BrakeDelay:
-    """Delay line of one brake: the effective state follows the command after a delay."""
-
-    def __init__(self, on_delay, off_delay, state=True):
-        self.on_delay, self.off_delay = on_delay, off_delay
-        self.state = state          # effective now
-        self.command = state
-        self.events = []            # (time, state)
-
-    def command_at(self, t, cmd):
-        if cmd != self.command:
-            self.command = cmd
-            te = t + (self.on_delay if cmd else self.off_delay)
-            # a later command overrides what was still pending after its own effect time
-            self.events = [e for e in self.events if e[0] < te] + [(te, cmd)]
-
-    def pop_before(self, t_end):
-        """Events taking effect before ``t_end``, in time order."""
-        out = []
-        while self.events and self.events[0][0] < t_end - 1e-12:
-            out.append(self.events.pop(0))
-        return out
 
 
 _PLANT_FIELDS = {f.name for f in fields(PlantParams)}
@@ -116,7 +97,10 @@ def simulate(man, record=False):
         target), ``stopped_by`` (``parked``, ``time limit`` or the controller's stop
         reason), ``brake_switches``, ``sim_time`` and, with ``record``, ``path``.
     """
-    pp = PlantParams(**man.plant)
+    plant_params = dict(man.plant)
+    plant_params.setdefault("brake_delay_on", man.brake_on_delay)
+    plant_params.setdefault("brake_delay_off", man.brake_off_delay)
+    pp = PlantParams(**plant_params)
     cp = ControllerParams(**man.controller)
     x0, y0, d0 = man.start
     plant = Plant(pp, x0, y0, math.radians(d0))
@@ -124,13 +108,11 @@ def simulate(man, record=False):
     ctrl = SmcController(cp, wps)
     h = man.step
     n_steps = int(round(man.stop_time / h))
-    harness_delay = (man.brake_on_delay > 0.0 or man.brake_off_delay > 0.0) and \
-        "brake_on_delay" not in _PLANT_FIELDS
-    delays = [_BrakeDelay(man.brake_on_delay, man.brake_off_delay) for _ in range(2)]
-    rng = random.Random(man.seed)
-    noisy = man.noise_pos > 0.0 or man.noise_deg > 0.0
-    lag = man.latency / h           # latency in steps (interpolated)
-    history = []                    # poses at communication points, newest last
+    sensor = None
+    if man.latency > 0.0 or man.noise_pos > 0.0 or man.noise_deg > 0.0 or man.frame_rate:
+        sensor = MocapSensor(SensorParams(
+            frame_rate=man.frame_rate or 120.0, latency=man.latency, noise_xy=man.noise_pos,
+            noise_theta=math.radians(man.noise_deg), seed=man.seed), plant.x, plant.y, plant.theta)
     xf, yf, degf = man.waypoints[-1][:3]
     max_speed = 0.0
     max_line = 0.0
@@ -140,32 +122,16 @@ def simulate(man, record=False):
     time_to_park = None
     stopped_by = "time limit"
     t = 0.0
-    k = 0
     for k in range(n_steps + 1):
         t = k * h
-        pose = (plant.x, plant.y, plant.theta)
-        history.append(pose)
         if record:
             path.append((t, plant.x, plant.y, plant.theta))
         max_speed = max(max_speed, abs(plant.u))
         max_line = max(max_line, _segment_distance(plant.x, plant.y, x0, y0, xf, yf))
-        if lag > 0.0:
-            i = len(history) - 1 - lag
-            lo = max(0, int(math.floor(i)))
-            hi = min(len(history) - 1, lo + 1)
-            f = max(0.0, i - lo) if hi > lo else 0.0
-            a, b = history[lo], history[hi]
-            mx = a[0] + f * (b[0] - a[0])
-            my = a[1] + f * (b[1] - a[1])
-            mth = a[2] + f * wrap_angle(b[2] - a[2])
-            if len(history) > 4 + lag:
-                del history[0]
+        if sensor is not None:
+            mx, my, mth = sensor.update(t, plant.x, plant.y, plant.theta)
         else:
-            mx, my, mth = pose
-        if noisy:
-            mx += rng.gauss(0.0, man.noise_pos)
-            my += rng.gauss(0.0, man.noise_pos)
-            mth = wrap_angle(mth + math.radians(rng.gauss(0.0, man.noise_deg)))
+            mx, my, mth = plant.x, plant.y, plant.theta
         F, left, right = ctrl.update(t, mx, my, mth, h)
         if prev_brakes is not None and (left, right) != prev_brakes:
             switches += 1
@@ -174,25 +140,12 @@ def simulate(man, record=False):
             time_to_park = t
             stopped_by = "parked"
             break
-        reason = getattr(ctrl, "stop_reason", 0)
-        if reason and abs(plant.u) < 1e-6 and abs(plant.omega) < 1e-6:
-            stopped_by = STOP_REASONS.get(reason, str(reason))
+        if ctrl.stop_reason and abs(plant.u) < 1e-6 and abs(plant.omega) < 1e-6:
+            stopped_by = STOP_REASONS.get(ctrl.stop_reason, str(ctrl.stop_reason))
             break
         if k == n_steps:
             break
-        if not harness_delay:
-            plant.step(F, left, right, h)
-            continue
-        for d, c in zip(delays, (left, right), strict=True):
-            d.command_at(t, c)
-        events = sorted([(te, i, s) for i, d in enumerate(delays) for te, s in d.pop_before(t + h)])
-        tau = t
-        for te, i, s in events:
-            if te > tau + 1e-9:
-                plant.step(F, delays[0].state, delays[1].state, te - tau)
-                tau = te
-            delays[i].state = s
-        plant.step(F, delays[0].state, delays[1].state, t + h - tau)
+        plant.step(F, left, right, h)
     err = math.hypot(plant.x - xf, plant.y - yf)
     herr = math.degrees(wrap_angle(plant.theta - math.radians(degf)))
     out = {

@@ -149,7 +149,8 @@ class SmcController:
         self._F_hat = self.params.F_slide   # adapted friction compensation, one brake on [N]
         self._F_hat0 = 0.0     # the same with both brakes off (rolling resistance) [N]
         self._a_hat = self.params.a_halt    # learned halting deceleration [m/s^2]
-        self._F_pivot = self.params.F_reach_max   # adapted pivot force cap [N]
+        # adapted pivot force cap per wheel (+1 left, -1 right) [N]
+        self._F_pivot = [self.params.F_reach_max, self.params.F_reach_max]
         self._anchor = None    # ground point of the pivot wheel when the pivot began
         self._free = False     # free-rolling sliding law (the drive cannot beat one brake)
         self._weak_since = None
@@ -167,7 +168,8 @@ class SmcController:
     # state save/restore (all internal state, plain values)
     def get_state(self):
         """All internal state as a dict of plain values."""
-        return {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window" else v)
+        return {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window"
+                    else list(v) if isinstance(v, list) else v)
                 for k, v in self.__dict__.items() if k not in ("params", "waypoints")}
 
     def set_state(self, state):
@@ -175,6 +177,8 @@ class SmcController:
         for k, v in state.items():
             if k == "_window":
                 v = [tuple(w) for w in v]
+            elif k == "_F_pivot":
+                v = list(v)
             elif isinstance(v, list):
                 v = tuple(v)
             setattr(self, k, v)
@@ -288,9 +292,11 @@ class SmcController:
         if math.hypot(px - self._anchor[0], py - self._anchor[1]) > p.slip_dist:
             # the stuck wheel did not hold: a smaller pivot force, after a full stop
             self._slips += 1
-            if self._F_pivot <= p.F_pivot_min + 1e-9 and self._slips > 8:
+            w = 0 if self._pivot > 0.0 else 1
+            cap = self._F_pivot
+            if max(cap) <= p.F_pivot_min + 1e-9 and self._slips > 8:
                 self.stop_reason = 2
-            self._F_pivot = max(p.F_pivot_min, p.slip_factor * min(self._F_pivot, abs(self.F_d) or self._F_pivot))
+            cap[w] = max(p.F_pivot_min, p.slip_factor * min(cap[w], abs(self.F_d) or cap[w]))
             self._settle = True
             self._set(0.0, True, True, self.S, self.theta_d)
             return True
@@ -384,6 +390,10 @@ class SmcController:
         p = self.params
         if self._pivot == 0.0:
             self._pivot = self._sigma * _sgn(e)
+            mine, other = self._F_pivot if self._pivot > 0.0 else self._F_pivot[::-1]
+            if mine < p.slip_factor * other - 1e-9:
+                # that wheel slipped before: pivot on the other one, force reversed (same turn)
+                self._pivot = -self._pivot
             self._anchor = self._wheel_point(*self._prev_pose)
         if abs(e) < p.heading_tol:
             return None     # within tolerance: both brakes stop the turn
@@ -391,7 +401,8 @@ class SmcController:
         # the pivot rate near Kp e_max / Kd, so the stuck wheel holds against centripetal force
         e_sat = _clamp(e, -p.pivot_error_max, p.pivot_error_max)
         F = self._pivot * (p.Kp * e_sat + p.Kd * edot)
-        return self._modulated(F, min(p.F_min, self._F_pivot), min(p.F_reach_max, self._F_pivot))
+        cap = self._F_pivot[0 if self._pivot > 0.0 else 1]
+        return self._modulated(F, min(p.F_min, cap), min(p.F_reach_max, cap))
 
     def _drive(self, dist, S, theta_d):
         """Sliding along a surface toward a stop point ``dist`` ahead."""

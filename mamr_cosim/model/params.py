@@ -236,7 +236,7 @@ class ControllerParams:
     F_pivot_min: float = 1.6
     adapt_time: float = 0.5
     free_band: float = 0.1
-    lateral_tol: float = 0.015
+    lateral_tol: float = 0.018
     max_replans: float = 6.0
     stop_window: float = 0.1
     a_ramp: float = 1.0
