@@ -174,17 +174,17 @@ def parks(out, pos_tol=0.02, deg_tol=2.0):
 GAINS = ("lambda1", "lambda2", "Kp", "Kd", "K1", "K2")
 
 
-def sample_envelope(n, seed=12, stop_time=120.0):
+def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
     """A seeded Monte Carlo sample of issue 12's envelope, as a list of :class:`Manoeuvre`.
 
     mu_k in [0.2, 1.0], mu_s in [mu_k, 1.3 mu_k] (per wheel when the plant has
     ``mu_k_1`` etc.), mass 2-6 kg, each gain of :data:`GAINS` within +-25 %, communication
     step 5-50 ms (whole milliseconds), brake delays up to 30 ms, latency up to 20 ms, noise
     up to 1 mm / 0.3 deg, start up to 10 m from the target in any direction and heading,
-    any target heading.
+    any target heading.  ``per_wheel=False`` draws one friction pair for both wheels.
     """
     rng = random.Random(seed)
-    per_wheel = "mu_k_1" in _PLANT_FIELDS
+    per_wheel = per_wheel and "mu_k_1" in _PLANT_FIELDS
     base = ControllerParams()
     out = []
     for i in range(n):
@@ -307,6 +307,7 @@ def main(argv=None):
     ap.add_argument("--no-sensitivity", action="store_true")
     ap.add_argument("--only", choices=("paper", "cases", "envelope", "sensitivity"), default=None)
     ap.add_argument("--show-failures", action="store_true")
+    ap.add_argument("--same-friction", action="store_true", help="one friction pair for both wheels")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     fmt = "{:<22} parked={!s:<5} err={:7.1f} mm head={:+6.2f} deg t={:>6} vmax={:5.2f} line={:6.2f} {}"
@@ -331,7 +332,7 @@ def main(argv=None):
                   f"{'+' if worst[2] > 0 else '-'})  max dt {worst_t[4]:.3f} s ({worst_t[1]})", flush=True)
     if args.only in (None, "envelope"):
         outs = []
-        for i, man in enumerate(sample_envelope(args.n, args.seed)):
+        for i, man in enumerate(sample_envelope(args.n, args.seed, per_wheel=not args.same_friction)):
             o = simulate(man)
             outs.append(o)
             if args.show_failures and not parks(o):

@@ -21,6 +21,8 @@ from .params import ControllerParams
 _PI = math.pi
 # the pivot start point diverges as the final turn approaches 180 deg; cap the half turn
 _MAX_HALF_TURN = math.radians(80.0)
+# a pose held unchanged this long means rest, not a sensor between frames [s]
+_HOLD_REST = 0.05
 
 
 class Phase(enum.IntEnum):
@@ -163,6 +165,10 @@ class SmcController:
         self._om_w = 0.0
         self._v_ref = 0.0      # ramped speed reference of the sliding law [m/s]
         self._impulse = 0.0    # sigma-delta remainder of force demands below F_min [N s]
+        self._fresh = True     # this update brought a new pose (not a held frame)
+        self._held = 0.0       # time the same pose has been held [s]
+        self._span = 0.0       # time between the last two new poses [s]
+        self._edot = None      # last error rate [rad/s]
         self._switched = -1.0  # time of the last brake switch of the sliding law [s]
 
     # state save/restore (all internal state, plain values)
@@ -216,16 +222,29 @@ class SmcController:
     # ------------------------------------------------------------------ helpers
     def _estimate_rates(self, x, y, th, dt):
         prev = self._prev_pose
+        if prev is not None and (x, y, th) == prev and dt > 0.0:
+            # the same pose again: a sensor holding its last frame (frames slower than the
+            # step); keep the rates until a new frame, or call it rest after hold_rest
+            self._fresh = False
+            self._held += dt
+            if self._held >= _HOLD_REST:
+                self._u = self._om = 0.0
+                self._edot = None
+            return
         self._prev_pose = (x, y, th)
-        if prev is None or dt <= 0.0:
+        span = dt + self._held
+        self._held = 0.0
+        self._fresh = True
+        if prev is None or span <= 0.0:
             return
         px, py, pth = prev
         dth = wrap_angle(th - pth)
         mid = pth + 0.5 * dth
-        u = ((x - px) * math.cos(mid) + (y - py) * math.sin(mid)) / dt
-        om = dth / dt
+        u = ((x - px) * math.cos(mid) + (y - py) * math.sin(mid)) / span
+        om = dth / span
+        self._span = span
         tau = self.params.rate_filter
-        a = dt / (tau + dt) if tau > 0.0 else 1.0
+        a = span / (tau + span) if tau > 0.0 else 1.0
         self._u += a * (u - self._u)
         self._om += a * (om - self._om)
 
@@ -303,15 +322,20 @@ class SmcController:
         return False
 
     def _error_rate(self, e):
+        if not self._fresh and self._edot is not None:
+            return self._edot          # no new frame: the last rate
         prev = self._e_prev
         self._e_prev = e
         if prev is None or self._dt <= 0.0:
-            return -self._om
-        return wrap_angle(e - prev) / self._dt
+            self._edot = -self._om
+        else:
+            self._edot = wrap_angle(e - prev) / max(self._span, self._dt)
+        return self._edot
 
     def _enter(self, phase):
         self.phase = phase
         self._e_prev = None
+        self._edot = None
         self._halting = False
         self._anchor = None
         self._settle = False

@@ -229,7 +229,7 @@ class ControllerParams:
     v_stop: float = 0.005
     line_tol: float = 0.01
     hold_time: float = 0.2
-    rate_filter: float = 0.0
+    rate_filter: float = 0.04
     v_guard: float = 0.25
     slip_dist: float = 0.01
     slip_factor: float = 0.6
