@@ -5,7 +5,13 @@ from dataclasses import fields
 from mamr_cosim._fmu_src.slave_base import RobustSlave
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
 
-from mamr_cosim.model import DEFAULT_TARGET, PHASE_DESCRIPTION, ControllerParams, controller_from_settings
+from mamr_cosim.model import (
+    DEFAULT_TARGET,
+    PHASE_DESCRIPTION,
+    STOP_REASON_DESCRIPTION,
+    ControllerParams,
+    controller_from_settings,
+)
 
 _GAIN_UNITS = {
     "lambda1": "1/s", "lambda2": "1/s", "Kp": "N/rad", "Kd": "N.s/rad", "K1": "N/m",
@@ -89,6 +95,11 @@ class SmcController(RobustSlave):
         self.register_variable(Boolean("parked", causality=Fmi2Causality.output,
                                        variability=Fmi2Variability.discrete,
                                        description="true once the last waypoint is reached"))
+        self.stop_reason = 0
+        self.register_variable(Integer("stop_reason", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete,
+                                       description="why the controller stopped the robot: "
+                                                   + STOP_REASON_DESCRIPTION))
 
     def _make_model(self):
         return controller_from_settings({f.name: getattr(self, f.name) for f in fields(ControllerParams)},
@@ -102,3 +113,4 @@ class SmcController(RobustSlave):
         self.F_d, self.brake_1, self.brake_2, self.S = c.F_d, c.brake_left, c.brake_right, c.S
         self.theta_d = c.theta_d
         self.phase, self.waypoint, self.parked = int(c.phase), c.waypoint, c.parked
+        self.stop_reason = int(c.stop_reason)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .master import Master
-from .model import Phase, wrap_angle
+from .model import STOP_REASONS, Phase, wrap_angle
 from .units import ModelControllerUnit, ModelPlantUnit
 
 CONNECTIONS = (
@@ -228,6 +228,14 @@ def run_scenario(run, system=None, out_dir=None, progress=False):
     return summary, result
 
 
+def _stopped_by(result, last):
+    """The master's reason, or the controller's ``stop_reason`` when it gave up (issue 12)."""
+    reason = int(last.get("controller.stop_reason", 0) or 0)
+    if reason and result.stopped_by != "condition":
+        return f"controller: {STOP_REASONS.get(reason, reason)}"
+    return result.stopped_by
+
+
 def summarize(result, run, wall_time):
     """The run summary the CLI prints with ``--json``.
 
@@ -282,7 +290,7 @@ def summarize(result, run, wall_time):
         "wall_time": wall_time,
         "phases": phases,
         "brake_switches": switches,
-        "stopped_by": result.stopped_by,
+        "stopped_by": _stopped_by(result, get),
         "csv": str(result.csv_path) if result.csv_path else None,
         "units": meta,
         "model_hash": meta.get("plant", {}).get("model_hash", ""),

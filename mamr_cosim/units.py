@@ -196,7 +196,7 @@ _CONTROLLER_OUTPUTS = {
     "F_d": lambda c: c.F_d, "brake_1": lambda c: int(c.brake_left),
     "brake_2": lambda c: int(c.brake_right), "phase": lambda c: int(c.phase),
     "S": lambda c: c.S, "theta_d": lambda c: c.theta_d, "waypoint": lambda c: c.waypoint,
-    "parked": lambda c: int(c.parked),
+    "parked": lambda c: int(c.parked), "stop_reason": lambda c: int(c.stop_reason),
 }
 
 
@@ -329,7 +329,7 @@ class ModelControllerUnit(_ModelUnit):
            _v("brake_2", "Boolean", "output"), _v("phase", "Integer", "output"),
            _v("S", "Real", "output"), _v("theta_d", "Real", "output", "rad"),
            _v("waypoint", "Integer", "output"),
-           _v("parked", "Boolean", "output")])
+           _v("parked", "Boolean", "output"), _v("stop_reason", "Integer", "output")])
 
     def __init__(self, name="controller"):
         self.name = name
@@ -368,7 +368,7 @@ class ModelControllerUnit(_ModelUnit):
             Names among ``x``, ``y``, ``theta``; an input not bound stays 0.
         outputs : sequence of str
             Names among ``F_d``, ``brake_1``, ``brake_2``, ``phase``, ``S``, ``theta_d``,
-            ``waypoint``, ``parked``.
+            ``waypoint``, ``parked``, ``stop_reason``.
 
         Raises
         ------

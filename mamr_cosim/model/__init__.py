@@ -6,6 +6,8 @@ This package is bundled into the FMUs; it must import in a bare interpreter.
 from .controller import (
     DEFAULT_TARGET,
     PHASE_DESCRIPTION,
+    STOP_REASON_DESCRIPTION,
+    STOP_REASONS,
     Phase,
     SmcController,
     controller_from_settings,
@@ -20,6 +22,7 @@ from .sensor import MocapSensor, SensorParams
 __all__ = [
     "DEFAULT_TARGET", "MocapSensor", "SensorParams", "controller_from_settings",
     "ControllerParams", "ParameterError", "PHASE_DESCRIPTION", "Phase", "Plant",
+    "STOP_REASONS", "STOP_REASON_DESCRIPTION",
     "PlantParams", "SmcController", "format_waypoints", "motor_force",
     "parse_waypoints", "wrap_angle",
 ]
