@@ -1,0 +1,114 @@
+"""Issue 12: the controller parks outside the nominal robot, or stops safely, and its path
+depends continuously on the parameters (in-process runs through mamr_cosim.envelope)."""
+
+import math
+
+import pytest
+
+from mamr_cosim.envelope import CASES, Manoeuvre, paper_runs, parks, sensitivity, simulate
+from mamr_cosim.model import STOP_REASONS, ControllerParams, Phase, Plant, PlantParams, SmcController
+
+
+@pytest.mark.parametrize("unit,name", [("controller", "Kp"), ("controller", "K1"),
+                                       ("plant", "m"), ("plant", "mu_k")])
+def test_a_tenth_of_a_percent_moves_the_first_experiment_little(unit, name):
+    # before: Kp = 16.001 moved exp1 by 400 mm (a re-approach decided on a hair)
+    rows = sensitivity(paper_runs()["exp1"], params=((unit, name),))
+    assert len(rows) == 2
+    for _, _, _, dpos, dt in rows:
+        assert dpos <= 0.020
+        assert dt <= 0.5
+
+
+def test_low_friction_parks_without_running_away():
+    # before: 91.6 m/s and 2 km away, pivot wheel sliding under F_d = 8 N in REACH_S1
+    out = simulate(CASES["low_friction_exp1"])
+    assert parks(out), out
+    assert out["max_speed"] < 1.0
+    assert out["max_line_distance"] < 0.5
+
+
+def test_heavy_robot_parks_promptly():
+    # before: m = 6 kg parked after 52.6 s with 3579 brake switches
+    out = simulate(CASES["heavy_m6"])
+    assert parks(out), out
+    assert out["time_to_park"] < 20.0
+    assert out["brake_switches"] < 1500
+
+
+def test_heavy_high_friction_robot_rolls_free_and_parks():
+    # m g mu_k / 3 = 19.6 N > F_max = 15 N: one brake's kinetic friction beats the drive
+    out = simulate(CASES["high_friction_heavy"])
+    assert parks(out), out
+    assert out["max_speed"] < ControllerParams().v_max + ControllerParams().v_guard
+
+
+def test_target_ten_metres_ahead_does_not_overshoot():
+    # before: overshot to 10.5 m and parked after 31.5 s
+    out = simulate(CASES["target_10m_ahead"], record=True)
+    assert parks(out), out
+    assert max(x for _, x, _, _ in out["path"]) <= 10.02
+    assert out["time_to_park"] < 35.0
+    assert out["max_speed"] <= ControllerParams().v_max + ControllerParams().v_guard
+
+
+def test_turn_in_place_parks():
+    out = simulate(CASES["turn_180_in_place"])
+    assert parks(out), out
+    # the approach point on the final line is approach_distance away: the robot goes there
+    assert out["max_line_distance"] <= ControllerParams().approach_distance + 0.02
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.03])
+def test_brake_delays_and_coarse_step_still_park(delay):
+    man = Manoeuvre(step=0.05, brake_on_delay=delay, brake_off_delay=delay)
+    out = simulate(man)
+    assert parks(out), out
+
+
+def test_noisy_late_pose_still_parks():
+    man = Manoeuvre(latency=0.02, noise_pos=0.001, noise_deg=0.3, seed=3)
+    out = simulate(man)
+    assert parks(out), out
+
+
+def test_supervisor_halts_a_robot_that_is_too_fast():
+    # a robot already rolling at 1 m/s: both brakes until it stops, then the leg is planned again
+    plant = Plant(PlantParams(), 0.0, 0.0, 0.0)
+    plant.u = 1.0
+    ctrl = SmcController(ControllerParams(), [(5.0, 0.0, 0.0, 0)])
+    h = 0.01
+    seen_halt = False
+    for k in range(300):
+        F, left, right = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
+        if k >= 10 and abs(plant.u) > 0.8:
+            assert (F, left, right) == (0.0, True, True)
+            seen_halt = True
+        plant.step(F, left, right, h)
+    assert seen_halt
+    assert ctrl._replans == 1
+    assert ctrl.stop_reason == 0
+
+
+def test_a_pivot_that_cannot_hold_stops_with_a_reason():
+    # no static friction to speak of: the pivot wheel slides under any force the drive gives
+    man = Manoeuvre(plant={"mu_k": 0.02, "mu_s": 0.02}, stop_time=120.0)
+    out = simulate(man)
+    assert not out["parked"]
+    assert out["stopped_by"] in STOP_REASONS.values() and out["stopped_by"], out
+    assert out["max_speed"] < 1.0
+
+
+def test_state_round_trip_keeps_the_adaptation():
+    plant = Plant(PlantParams(), 0.0, 1.0, math.radians(30.0))
+    ctrl = SmcController(ControllerParams(), [(2.0, 0.0, 0.0, 0)])
+    for k in range(400):
+        F, left, right = ctrl.update(k * 0.01, plant.x, plant.y, plant.theta, 0.01)
+        plant.step(F, left, right, 0.01)
+    saved = ctrl.get_state()
+    other = SmcController(ControllerParams(), [(2.0, 0.0, 0.0, 0)])
+    other.set_state(saved)
+    assert other.get_state() == saved
+    ctrl.update(4.0, plant.x, plant.y, plant.theta, 0.01)
+    assert other.get_state() == saved          # the saved state is a copy
+    assert other.phase == Phase(saved["phase"])
