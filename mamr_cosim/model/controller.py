@@ -205,6 +205,10 @@ class SmcController:
         for name, v in (("x", x), ("y", y), ("theta", theta)):
             if not math.isfinite(v):
                 raise ValueError(f"measured {name} must be finite (got {v!r})")
+        # times to the nanosecond: hosts that count time in integer nanoseconds (libcosim)
+        # and hosts that add up a float step then make the same decisions
+        t = round(t * 1e9) * 1e-9
+        dt = round(dt * 1e9) * 1e-9
         self._dt = dt
         self._t = t
         self._estimate_rates(x, y, theta, dt)
