@@ -576,8 +576,9 @@ class SmcController:
         lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
         # line of sight on the final line, blended out continuously over the last
         # approach_distance so that the robot arrives with the final heading
-        w = _clamp((abs(e_c) - 0.5 * p.approach_distance) / (0.5 * p.approach_distance), 0.0, 1.0)
-        theta_d = wrap_angle(thf - w * self._sigma * math.atan(lateral / p.lookahead))
+        d0 = 0.25 * p.approach_distance
+        w = _clamp((abs(e_c) - d0) / d0, 0.0, 1.0)
+        theta_d = wrap_angle(thf - w * self._sigma * math.atan(lateral / min(p.lookahead, 2.0 * d0)))
         e_d = wrap_angle(theta_d - th)
         edot = self._error_rate(e_d)
         S = edot + p.lambda2 * e_d
