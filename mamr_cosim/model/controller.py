@@ -388,7 +388,8 @@ class SmcController:
         dx, dy = xf - x, yf - y
         lateral = -math.sin(thf) * dx + math.cos(thf) * dy
         along = math.cos(thf) * dx + math.sin(thf) * dy
-        aligned = abs(wrap_angle(th - thf)) <= p.park_heading_tol
+        heading_off = abs(wrap_angle(th - thf))
+        aligned = heading_off <= p.via_heading_tol
         on_line = abs(lateral) < p.line_tol and (aligned or math.hypot(dx, dy) < p.position_tol)
         if not on_line and self._detour is None and math.hypot(dx, dy) < p.approach_distance:
             # too close for S1 (pivoting would swing the bearing round): first go to a point on
@@ -401,7 +402,11 @@ class SmcController:
         if on_line:
             # already on the final line (paper: "it only uses S2")
             self._sigma = float(direction) if direction else _sgn(along)
-            self._enter(Phase.REACH_S2)
+            # aligned within the parking tolerance: slide at once (the S2 law trims the
+            # heading on the way); a pivot of a few tenths of a degree first would shift
+            # the whole leg in time by a hair-trigger decision on heading_tol
+            slide = heading_off <= p.via_heading_tol and abs(along) > p.position_tol
+            self._enter(Phase.STOP_S2 if slide else Phase.REACH_S2)
         else:
             bearing = math.atan2(dy, dx)
             if direction:
@@ -586,7 +591,8 @@ class SmcController:
             return True
         # halted: accept, correct the heading, start the leg again from here, or slide again
         e = wrap_angle(thf - th)
-        if abs(e) > p.park_heading_tol:
+        via = self._detour is None and self.waypoint < len(self.waypoints) - 1
+        if abs(e) > (p.via_heading_tol if via else p.park_heading_tol):
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
         elif abs(lateral) > p.lateral_tol:

@@ -162,6 +162,9 @@ class ControllerParams:
         Heading error that ends a reaching phase [rad].
     park_heading_tol : float
         Heading error that parking accepts [rad].
+    via_heading_tol : float
+        Heading error accepted at an intermediate waypoint, and up to which a leg that starts
+        on its final line slides at once without pivoting first [rad].
     rate_tol : float
         Yaw rate below which a reaching phase may end [rad/s].
     position_tol : float
@@ -223,6 +226,7 @@ class ControllerParams:
     b: float = 0.12
     heading_tol: float = math.radians(0.5)
     park_heading_tol: float = math.radians(1.0)
+    via_heading_tol: float = math.radians(2.0)
     rate_tol: float = 0.05
     position_tol: float = 0.01
     halt_margin: float = 0.003
