@@ -20,6 +20,14 @@ def test_a_tenth_of_a_percent_moves_the_first_experiment_little(unit, name):
         assert dt <= 0.5
 
 
+@pytest.mark.parametrize("unit,name", [("controller", "Kd"), ("plant", "m")])
+def test_three_point_parking_second_leg_does_not_shift_in_time(unit, name):
+    # before: a re-pivot at B decided on a hair moved exp5's second leg by 400 mm
+    for _, _, _, dpos, dt in sensitivity(paper_runs()["exp5"], params=((unit, name),)):
+        assert dpos <= 0.020
+        assert dt <= 0.5
+
+
 def test_low_friction_parks_without_running_away():
     # before: 91.6 m/s and 2 km away, pivot wheel sliding under F_d = 8 N in REACH_S1
     out = simulate(CASES["low_friction_exp1"])
