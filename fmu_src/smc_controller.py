@@ -36,7 +36,7 @@ class SmcController(RobustSlave):
         self.x, self.y, self.theta = 0.0, 0.0, 0.0
         self.F_d, self.S, self.theta_d = 0.0, 0.0, 0.0
         self.brake_1, self.brake_2, self.parked = True, True, False
-        self.phase, self.waypoint = 0, 0
+        self.phase, self.waypoint, self.stop_reason = 0, 0, 0
         register(self, (*CONTROLLER_PARAMETERS, *CONTROLLER_INPUTS, *CONTROLLER_OUTPUTS))
 
     def _make_model(self):

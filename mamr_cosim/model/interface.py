@@ -8,7 +8,7 @@ model object (``read``), so the slave's ``_publish``, the in-process unit's
 
 from dataclasses import dataclass, fields
 
-from .controller import DEFAULT_TARGET, PHASE_DESCRIPTION
+from .controller import DEFAULT_TARGET, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
 from .params import ControllerParams, PlantParams
 from .sensor import SensorParams
 
@@ -110,8 +110,12 @@ _GAIN_UNITS = {
     "K2": "N.s/m", "F_slide": "N", "F_min": "N", "F_max": "N", "F_reach_max": "N",
     "v_max": "m/s", "a_halt": "m/s2", "lookahead": "m", "approach_distance": "m",
     "pivot_error_max": "rad", "alpha": "m", "b": "m",
-    "heading_tol": "rad", "park_heading_tol": "rad", "rate_tol": "rad/s", "position_tol": "m",
+    "heading_tol": "rad", "park_heading_tol": "rad", "via_heading_tol": "rad", "rate_tol": "rad/s",
+    "position_tol": "m",
     "halt_margin": "m", "v_stop": "m/s", "line_tol": "m", "hold_time": "s", "rate_filter": "s",
+    "v_guard": "m/s", "slip_dist": "m", "slip_factor": "", "F_pivot_min": "N", "adapt_time": "s",
+    "free_band": "rad/s", "lateral_tol": "m", "max_replans": "", "stop_window": "s",
+    "a_ramp": "m/s2", "brake_dwell": "s", "v_coast": "m/s", "pivot_shift_max": "m",
 }
 
 
@@ -155,13 +159,15 @@ CONTROLLER_OUTPUTS = (
     Variable("theta_d", "Real", "output", "rad", "desired heading of the active sliding surface"),
     Variable("waypoint", "Integer", "output", "", "index of the active waypoint, from 0"),
     Variable("parked", "Boolean", "output", "", "true once the last waypoint is reached"),
+    Variable("stop_reason", "Integer", "output", "",
+             "why the controller stopped the robot: " + STOP_REASON_DESCRIPTION),
 )
 
 
 def read_controller(c):
     """The controller's outputs in the order of :data:`CONTROLLER_OUTPUTS` (Booleans as 0/1, as in FMI)."""
     return [c.F_d, int(c.brake_left), int(c.brake_right), int(c.phase), c.S, c.theta_d,
-            int(c.waypoint), int(c.parked)]
+            int(c.waypoint), int(c.parked), int(c.stop_reason)]
 
 
 # ------------------------------------------------------------------ motion-capture sensor
