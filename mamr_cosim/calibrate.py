@@ -1,0 +1,1077 @@
+"""Fit plant parameters to logged runs: ``mamr-cosim calibrate``.
+
+A logged run gives the commands the robot was sent and the poses it was measured at.
+The commands are replayed through the pure plant model (:class:`mamr_cosim.model.Plant`,
+the code the MamrPlant FMU carries), held over each interval as the master holds them,
+and :func:`scipy.optimize.least_squares` moves the named parameters until the simulated
+poses match the measured ones.
+
+The fit uses *multiple shooting*: each run is cut into segments of about ``segment``
+seconds, and every segment starts from its own pose and velocity (x, y, theta, u, omega),
+which are free variables of the fit, initialised from the measured poses.  An event the
+model does not have (a slip on a dusty patch, a bump) then spoils one segment, not the
+rest of the run, and an error in one parameter cannot grow over the whole run.
+
+Intervals come from the Jacobian at the optimum: cov = s^2 (J^T J)^-1 for the parameters,
+with the segment variables eliminated (Schur complement), s^2 the residual variance.  The
+residuals are weighted by the noise of each run, estimated from a first fit.
+
+See docs/calibration.md for the formats, the method and its limits.
+"""
+
+import csv
+import json
+import math
+import time
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from .errors import ConfigError
+from .model import ParameterError, Plant, PlantParams
+
+#: columns of a plain CSV log (docs/calibration.md)
+CSV_COLUMNS = ("time", "F_d", "brake_1", "brake_2", "x", "y", "theta")
+#: default segment length of the multiple shooting [s]
+SEGMENT = 1.0
+#: pose telemetry of the HIL adapter is sampled this long before each communication point [s]
+#: unless the run's plant parameters say otherwise (mamr_cosim.hil.adapter.LINK_PARAMETERS)
+HIL_TELEMETRY_LEAD = 0.002
+#: correlation above which two fitted parameters are reported as not told apart
+CORRELATION_WARN = 0.95
+#: samples of the local fit that estimates a segment's initial velocity
+VELOCITY_WINDOW = 9
+#: most passes of the optimiser (one to estimate the noise, then restarts while the cost falls)
+MAX_PASSES = 6
+
+
+def plant_parameter_names():
+    """Names of the plant parameters (the fields of :class:`~mamr_cosim.model.PlantParams`).
+
+    Returns
+    -------
+    list of str
+    """
+    return [f.name for f in fields(PlantParams)]
+
+
+def _defaults():
+    return {f.name: getattr(PlantParams(), f.name) for f in fields(PlantParams)}
+
+
+def make_params(values):
+    """PlantParams from a dict of values (unknown names refused).
+
+    Parameters
+    ----------
+    values : dict
+        Parameter name -> value.
+
+    Returns
+    -------
+    PlantParams
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name or a value the model refuses.
+    """
+    known = set(plant_parameter_names())
+    for k in values:
+        if k not in known:
+            raise ConfigError(f"'{k}' is not a plant parameter; known: {', '.join(plant_parameter_names())}")
+    try:
+        return PlantParams(**{k: float(v) for k, v in values.items()})
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"plant parameters: {exc}") from None
+
+
+# ----------------------------------------------------------------------------- loading
+@dataclass
+class LoggedRun:
+    """One logged run, as the fit replays it.
+
+    Attributes
+    ----------
+    name : str
+        Name shown in reports (the run folder or CSV file).
+    t : list of float
+        Breakpoints t_0 < t_1 < ... [s]; the commands are constant between two.
+    F_d, brake_1, brake_2 : list
+        Command on [t[i], t[i+1]) (one fewer than breakpoints).
+    sample_at : list of int
+        For each measured pose, the breakpoint it was measured at.
+    pose : list of tuple
+        Measured (x, y, theta) [m, m, rad].
+    params : dict
+        Plant parameters the run's system set (a run folder's system.json), for reference.
+    source : str
+        What was read.
+    lead : float
+        How long before each logged time the pose was sampled [s].
+    """
+
+    name: str
+    t: list
+    F_d: list
+    brake_1: list
+    brake_2: list
+    sample_at: list
+    pose: list
+    params: dict = field(default_factory=dict)
+    source: str = ""
+    lead: float = 0.0
+
+    @property
+    def sample_times(self):
+        """Times of the measured poses [s]."""
+        return [self.t[i] for i in self.sample_at]
+
+    @property
+    def duration(self):
+        """Time from the first to the last measured pose [s]."""
+        return self.t[self.sample_at[-1]] - self.t[self.sample_at[0]]
+
+
+def _read_table(path):
+    """(header, rows of floats) of a CSV file; ConfigError when it is not a numeric table."""
+    try:
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            header = [h.strip() for h in next(reader, [])]
+            rows = []
+            for n, r in enumerate(reader, 2):
+                if not r:
+                    continue
+                if len(r) != len(header):
+                    raise ConfigError(f"'{path}' line {n} has {len(r)} fields, the header {len(header)}")
+                try:
+                    rows.append([float(v) for v in r])
+                except ValueError:
+                    raise ConfigError(f"'{path}' line {n} holds a value that is not a number") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read '{path}': {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"'{path}' is not a text CSV file") from None
+    if not header:
+        raise ConfigError(f"'{path}' is empty")
+    return header, rows
+
+
+def _columns(path, header, rows, names):
+    missing = [n for n in names if n not in header]
+    if missing:
+        raise ConfigError(f"'{path}' lacks the column{'s' if len(missing) > 1 else ''} "
+                          f"{', '.join(missing)} that calibration needs")
+    idx = [header.index(n) for n in names]
+    return [[r[i] for r in rows] for i in idx]
+
+
+def _build(name, source, times, cmd, poses, lead, params):
+    """A LoggedRun from grid times, the command in force after each time, and the poses at each time.
+
+    ``cmd[k]`` holds on [times[k], times[k+1]); pose k was sampled at times[k] - lead
+    (k >= 1; the first pose is the start, at rest).
+    """
+    n = len(times)
+    keep = [k for k in range(n) if all(math.isfinite(v) for v in poses[k])]
+    if len(keep) < n:
+        # a run that stopped on an error may end in rows without a pose: cut there
+        first_bad = next(k for k in range(n) if k not in set(keep))
+        n = first_bad
+    if n < 3:
+        raise ConfigError(f"'{source}' holds fewer than 3 poses; nothing to fit")
+    times = times[:n]
+    for k in range(1, n):
+        if not times[k] > times[k - 1]:
+            raise ConfigError(f"'{source}': time does not increase at row {k + 1} ({times[k]!r})")
+    for k in range(n - 1):
+        if not all(math.isfinite(v) for v in cmd[k]):
+            raise ConfigError(f"'{source}': command at t={times[k]:g} s is not a number")
+    lead = max(0.0, min(lead, 0.5 * min(times[k + 1] - times[k] for k in range(n - 1))))
+    t, F, b1, b2, sample_at = [times[0]], [], [], [], [0]
+    for k in range(1, n):
+        c = cmd[k - 1]
+        if lead > 0.0:
+            t.append(times[k] - lead)
+            F.append(c[0])
+            b1.append(bool(c[1]))
+            b2.append(bool(c[2]))
+            sample_at.append(len(t) - 1)
+        t.append(times[k])
+        F.append(c[0])
+        b1.append(bool(c[1]))
+        b2.append(bool(c[2]))
+        if lead == 0.0:
+            sample_at.append(len(t) - 1)
+    pose = [tuple(poses[k]) for k in range(n)]
+    return LoggedRun(name, t, F, b1, b2, sample_at, pose, params, source, lead)
+
+
+def load_csv(path, lead=0.0):
+    """A plain CSV log: columns ``time, F_d, brake_1, brake_2, x, y, theta``.
+
+    Row k holds the pose measured at ``time`` and the command applied from that time
+    to the next row's (docs/calibration.md).  Other columns are ignored.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    lead : float, optional
+        The poses were sampled this long before their ``time`` [s].
+
+    Returns
+    -------
+    LoggedRun
+    """
+    path = Path(path)
+    header, rows = _read_table(path)
+    t, F, b1, b2, x, y, th = _columns(path, header, rows, CSV_COLUMNS)
+    cmd = list(zip(F, b1, b2, strict=True))
+    return _build(path.stem, str(path), t, cmd, list(zip(x, y, th, strict=True)), lead, {})
+
+
+def _is_hil_slot(slot):
+    text = str(slot)
+    return not (text.endswith(".fmu") or text == "model" or text.startswith("replay:")
+                or text in ("ModelPlantUnit", "FmuUnit"))
+
+
+def load_run_dir(path, lead=None):
+    """A run folder the project wrote (``trajectory.csv`` and ``system.json``).
+
+    The commands are the outputs connected to ``plant.F_d``, ``plant.brake_1`` and
+    ``plant.brake_2`` (system.json's connections; default ``controller.*``), the poses
+    ``plant.x``, ``plant.y``, ``plant.theta``.  With Gauss-Seidel coupling and the
+    commanding unit stepped before the plant (the default) row k+1 holds the command of
+    [t_k, t_k+1); otherwise row k.
+
+    Parameters
+    ----------
+    path : str or Path
+        The run folder.
+    lead : float, optional
+        Pose sampled this long before each communication point [s]; default: the
+        adapter's telemetry lead for a HIL run (a serial port in the plant slot), else 0.
+
+    Returns
+    -------
+    LoggedRun
+    """
+    path = Path(path)
+    csv_path = path / "trajectory.csv"
+    if not csv_path.is_file():
+        raise ConfigError(f"run folder '{path}' has no trajectory.csv")
+    system = {}
+    sys_path = path / "system.json"
+    if sys_path.is_file():
+        try:
+            system = json.loads(sys_path.read_text()).get("system", {})
+        except (ValueError, AttributeError):
+            raise ConfigError(f"'{sys_path}' is not a system description (JSON)") from None
+    feeds = {}
+    for c in system.get("connections", ["controller.F_d -> plant.F_d", "controller.brake_1 -> plant.brake_1",
+                                        "controller.brake_2 -> plant.brake_2"]):
+        src, _, dst = (s.strip() for s in str(c).partition("->"))
+        feeds[dst] = src
+    inputs = [feeds.get(f"plant.{n}", f"controller.{n}") for n in ("F_d", "brake_1", "brake_2")]
+    header, rows = _read_table(csv_path)
+    cols = _columns(csv_path, header, rows, ["time", *inputs, "plant.x", "plant.y", "plant.theta"])
+    t, F, b1, b2, x, y, th = cols
+    order = list(system.get("order", ["controller", "plant"]))
+    source_unit = inputs[0].partition(".")[0]
+    shifted = (system.get("coupling", "gauss-seidel") == "gauss-seidel" and source_unit in order
+               and "plant" in order and order.index(source_unit) < order.index("plant"))
+    raw = list(zip(F, b1, b2, strict=True))
+    cmd = raw[1:] + raw[-1:] if shifted else raw
+    plant_params = dict(system.get("plant_parameters", {}))
+    if lead is None:
+        lead = float(plant_params.get("telemetry_lead", HIL_TELEMETRY_LEAD)) if _is_hil_slot(
+            system.get("plant", "model")) and system else 0.0
+    physics = {k: v for k, v in plant_params.items() if k in set(plant_parameter_names())}
+    return _build(path.name, str(path), t, cmd, list(zip(x, y, th, strict=True)), lead, physics)
+
+
+def load_run(path, lead=None):
+    """A run folder or a plain CSV log (see :func:`load_run_dir`, :func:`load_csv`).
+
+    Parameters
+    ----------
+    path : str or Path
+        Folder with trajectory.csv, or a .csv file.
+    lead : float, optional
+        Pose sampled this long before each logged time [s].
+
+    Returns
+    -------
+    LoggedRun
+    """
+    path = Path(path)
+    if path.is_dir():
+        return load_run_dir(path, lead)
+    if path.is_file():
+        return load_csv(path, lead or 0.0)
+    raise ConfigError(f"'{path}' is neither a run folder nor a CSV file")
+
+
+def read_params_file(path):
+    """The ``[plant]`` section of a parameter file (TOML) as a dict.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file; sections other than ``[plant]`` are ignored here.
+
+    Returns
+    -------
+    dict
+        Plant parameter name -> value.
+    """
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ImportError:
+            raise ConfigError("parameter files need Python 3.11 (tomllib) or the tomli package") from None
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read parameter file '{path}': {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"parameter file '{path}' is not valid TOML: {exc}") from None
+    plant = data.get("plant", {})
+    if not isinstance(plant, dict):
+        raise ConfigError(f"parameter file '{path}': [plant] must be a table")
+    known = set(plant_parameter_names())
+    for k, v in plant.items():
+        if k not in known:
+            raise ConfigError(f"parameter file '{path}': '{k}' is not a plant parameter")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"parameter file '{path}': plant.{k} must be a number (got {v!r})")
+    return {k: float(v) for k, v in plant.items()}
+
+
+# ----------------------------------------------------------------------------- the model replay
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass
+class _Segment:
+    run: int
+    a: int            # first sample
+    c: int            # one past the last sample
+
+
+def _segments(run, run_index, segment):
+    """Cut the samples of ``run`` into pieces of about ``segment`` seconds (at least 3 samples)."""
+    ts = run.sample_times
+    out = []
+    a = 0
+    n = len(ts)
+    while a < n:
+        c = a + 1
+        while c < n and ts[c] - ts[a] < segment - 1e-9:
+            c += 1
+        if n - c < 3:          # too little left for a segment of its own: join it to this one
+            c = n
+        out.append(_Segment(run_index, a, c))
+        a = c
+    return out
+
+
+def _initial_state(run, seg):
+    """(x, y, theta, u, omega) at the segment's first sample from a local fit of the poses."""
+    import numpy as np
+
+    a = seg.a
+    c = min(seg.c, a + VELOCITY_WINDOW)
+    x0, y0, th0 = run.pose[a]
+    if c - a < 3:
+        return [x0, y0, th0, 0.0, 0.0]
+    ts = np.array(run.sample_times[a:c]) - run.sample_times[a]
+    P = np.array(run.pose[a:c])
+    th = np.unwrap(P[:, 2])
+    deg = 2 if c - a >= 4 else 1
+    dx = np.polyfit(ts, P[:, 0], deg)[-2]
+    dy = np.polyfit(ts, P[:, 1], deg)[-2]
+    dth = np.polyfit(ts, th, deg)[-2]
+    u = math.cos(th0) * dx + math.sin(th0) * dy
+    return [x0, y0, th0, float(u), float(dth)]
+
+
+def _hold_stuck_wheels(plant, b):
+    """Put the velocity on the constraint of the wheels the plant holds stuck.
+
+    A segment's free velocity that violated it would break a stuck wheel loose in the
+    first substep (an event the data did not show): a stuck wheel's contact is at rest.
+    """
+    if plant.stuck_left and plant.stuck_right:
+        plant.u = plant.omega = 0.0
+    elif plant.stuck_left:
+        plant.u = b * plant.omega
+    elif plant.stuck_right:
+        plant.u = -b * plant.omega
+
+
+def simulate_segment(run, params, state, a, c, hidden=None, carry=False):
+    """Poses of samples ``a`` .. ``c - 1`` simulated from ``state`` at sample ``a``.
+
+    Parameters
+    ----------
+    run : LoggedRun
+        Commands and sample times.
+    params : PlantParams
+        The plant.
+    state : sequence of float
+        (x, y, theta, u, omega) at sample ``a``.
+    a, c : int
+        First sample and one past the last.
+    hidden : tuple, optional
+        A ``Plant.get_state()`` to start from (which wheels stick, and any other internal
+        state of the model); its pose and velocity are replaced by ``state``.  Default:
+        at rest, no wheel stuck.
+    carry : bool, optional
+        Also simulate on to sample ``c`` and return the plant's state there.
+
+    Returns
+    -------
+    list of tuple, or (list of tuple, tuple)
+        (x, y, theta) per sample; with ``carry`` also ``Plant.get_state()`` at sample ``c``
+        (None when ``c`` is past the end of the run).
+    """
+    plant = Plant(params)
+    if hidden is not None:
+        plant.set_state(hidden)
+    plant.x, plant.y, plant.theta = float(state[0]), float(state[1]), float(state[2])
+    plant.u, plant.omega = float(state[3]), float(state[4])
+    if hidden is None and a == 0:
+        # a run starts at rest; a brake on at the start holds its wheel
+        plant.stuck_left, plant.stuck_right = bool(run.brake_1[0]), bool(run.brake_2[0])
+    _hold_stuck_wheels(plant, params.b)
+    out = [(plant.x, plant.y, plant.theta)]
+    t, F, b1, b2, at = run.t, run.F_d, run.brake_1, run.brake_2, run.sample_at
+    i = at[a]
+    step = plant.step
+    end = min(c + 1, len(at)) if carry else c
+    for s in range(a + 1, end):
+        target = at[s]
+        while i < target:
+            step(F[i], b1[i], b2[i], t[i + 1] - t[i])
+            i += 1
+        if s < c:
+            out.append((plant.x, plant.y, plant.theta))
+    if carry:
+        return out, (plant.get_state() if c < len(at) else None)
+    return out
+
+
+def simulate_free(run, params):
+    """The whole run simulated from its first measured pose at rest (no restarts).
+
+    Parameters
+    ----------
+    run : LoggedRun
+    params : PlantParams
+
+    Returns
+    -------
+    list of tuple
+        (x, y, theta) per sample.
+    """
+    x, y, th = run.pose[0]
+    return simulate_segment(run, params, (x, y, th, 0.0, 0.0), 0, len(run.pose))
+
+
+def pose_rms(run, sim):
+    """(position RMS [m], heading RMS [rad]) of simulated against measured poses.
+
+    Parameters
+    ----------
+    run : LoggedRun
+    sim : sequence of (x, y, theta)
+
+    Returns
+    -------
+    tuple of float
+    """
+    n = len(sim)
+    ep = sum((s[0] - m[0]) ** 2 + (s[1] - m[1]) ** 2 for s, m in zip(sim, run.pose, strict=False))
+    eh = sum(_wrap(s[2] - m[2]) ** 2 for s, m in zip(sim, run.pose, strict=False))
+    return math.sqrt(ep / n), math.sqrt(eh / n)
+
+
+# ----------------------------------------------------------------------------- the fit
+@dataclass
+class FittedParameter:
+    """A fitted value with its 95 % interval (value +- half_width)."""
+
+    name: str
+    value: float
+    initial: float
+    std: float
+    half_width: float
+
+    def to_json(self):
+        """The fields as a dict (``std``/``half_width`` None when infinite)."""
+        fin = math.isfinite(self.half_width)
+        return {"name": self.name, "value": self.value, "initial": self.initial,
+                "std": self.std if fin else None, "ci95": [self.value - self.half_width,
+                                                          self.value + self.half_width] if fin else None,
+                "half_width_95": self.half_width if fin else None}
+
+
+@dataclass
+class RunFit:
+    """Fit figures of one run."""
+
+    name: str
+    source: str
+    samples: int
+    segments: int
+    rms_position_before: float
+    rms_heading_before: float
+    rms_position: float
+    rms_heading: float
+    free_rms_position_before: float
+    free_rms_position: float
+    noise_position: float
+    noise_heading: float
+
+    def to_json(self):
+        """The fields as a dict (RMS in metres and degrees)."""
+        return {"name": self.name, "source": self.source, "samples": self.samples, "segments": self.segments,
+                "rms_position_m": self.rms_position, "rms_heading_deg": math.degrees(self.rms_heading),
+                "rms_position_before_m": self.rms_position_before,
+                "rms_heading_before_deg": math.degrees(self.rms_heading_before),
+                "free_run_rms_position_m": self.free_rms_position,
+                "free_run_rms_position_before_m": self.free_rms_position_before}
+
+
+@dataclass
+class CalibrationResult:
+    """What :func:`calibrate` found."""
+
+    parameters: list
+    runs: list
+    correlation: list
+    warnings: list
+    values: dict              # every plant parameter the fitted plant has (fitted and fixed)
+    fixed: dict               # the non-fitted values that did not come from the defaults
+    nfev: int
+    wall_time: float
+    message: str
+    # for the figures: per run, measured / before / after segment-wise and free simulations
+    traces: list = field(default_factory=list, repr=False)
+
+    def to_json(self):
+        """One JSON-able dict: parameters, runs, correlation, warnings, values."""
+        return {"parameters": [p.to_json() for p in self.parameters],
+                "runs": [r.to_json() for r in self.runs],
+                "correlation": {"names": [p.name for p in self.parameters], "matrix": self.correlation},
+                "warnings": list(self.warnings), "plant": dict(self.values), "fixed": dict(self.fixed),
+                "model_evaluations": self.nfev, "wall_time": self.wall_time, "message": self.message}
+
+
+class _Problem:
+    """The least-squares problem over (scaled parameters, segment states)."""
+
+    def __init__(self, runs, fit, base, segment):
+        self.runs = runs
+        self.fit = list(fit)
+        self.base = dict(base)
+        self.segs = []
+        for i, r in enumerate(runs):
+            self.segs.extend(_segments(r, i, segment))
+        self.P = len(self.fit)
+        x0 = [self.base[n] for n in self.fit]
+        self.scale = [abs(v) if v != 0.0 else 1.0 for v in x0]
+        self.z0_params = [v / s for v, s in zip(x0, self.scale, strict=True)]
+        self.states0 = [_initial_state(runs[s.run], s) for s in self.segs]
+        # residual layout: per segment, its samples, 3 rows each
+        self.row0 = []
+        n = 0
+        for s in self.segs:
+            self.row0.append(n)
+            n += 3 * (s.c - s.a)
+        self.n_res = n
+        self.w_pos = [1e3] * len(runs)           # 1 / sigma: 1 mm and 10 mrad to begin with
+        self.w_head = [1e2] * len(runs)
+        self.last_good = None
+
+    def z0(self):
+        import numpy as np
+
+        return np.concatenate([np.array(self.z0_params, dtype=float),
+                               np.array(self.states0, dtype=float).ravel()])
+
+    def params(self, zp):
+        values = dict(self.base)
+        for n, v, s in zip(self.fit, zp, self.scale, strict=True):
+            values[n] = float(v) * s
+        return PlantParams(**values)
+
+    def bounds(self):
+        """Lower/upper bounds: a parameter whose model refuses negative values stays >= 0."""
+        import numpy as np
+
+        lo = np.full(self.P + 5 * len(self.segs), -np.inf)
+        hi = np.full_like(lo, np.inf)
+        for j, n in enumerate(self.fit):
+            try:
+                PlantParams(**{**self.base, n: -1e-9 * self.scale[j]})
+                negative_ok = True
+            except ParameterError:
+                negative_ok = False
+            if not negative_ok:
+                lo[j] = 0.0
+        return lo, hi
+
+    def simulate(self, z):
+        """Per segment, the simulated poses; None when the parameters are not a valid plant."""
+        try:
+            params = self.params(z[:self.P])
+        except ParameterError:
+            return None
+        out = []
+        P = self.P
+        hidden = None
+        for j, s in enumerate(self.segs):
+            st = z[P + 5 * j:P + 5 * j + 5]
+            if s.a == 0:
+                hidden = None          # a run starts at rest
+            try:
+                sim, hidden = simulate_segment(self.runs[s.run], params, st, s.a, s.c, hidden, carry=True)
+            except (ArithmeticError, ValueError):
+                return None
+            out.append(sim)
+        return out
+
+    def residuals(self, z):
+        import numpy as np
+
+        sims = self.simulate(z)
+        if sims is None:
+            return np.full(self.n_res, 1e6)
+        res = np.empty(self.n_res)
+        for j, s in enumerate(self.segs):
+            run = self.runs[s.run]
+            wp, wh = self.w_pos[s.run], self.w_head[s.run]
+            r0 = self.row0[j]
+            for k, (xs, ys, ths) in enumerate(sims[j]):
+                xm, ym, thm = run.pose[s.a + k]
+                i = r0 + 3 * k
+                res[i] = (xs - xm) * wp
+                res[i + 1] = (ys - ym) * wp
+                res[i + 2] = _wrap(ths - thm) * wh
+        return res
+
+    def sparsity(self):
+        from scipy.sparse import lil_matrix
+
+        J = lil_matrix((self.n_res, self.P + 5 * len(self.segs)), dtype=int)
+        J[:, :self.P] = 1
+        for j, s in enumerate(self.segs):
+            r0 = self.row0[j]
+            J[r0:r0 + 3 * (s.c - s.a), self.P + 5 * j:self.P + 5 * j + 5] = 1
+        return J
+
+    def per_run_rms(self, z):
+        """Per run (position RMS [m], heading RMS [rad]) of the segment-wise simulation."""
+        sims = self.simulate(z)
+        out = []
+        for i, run in enumerate(self.runs):
+            sim = [None] * len(run.pose)
+            for j, s in enumerate(self.segs):
+                if s.run == i:
+                    sim[s.a:s.c] = sims[j]
+            out.append(pose_rms(run, sim))
+        return out, sims
+
+    def set_weights(self, z):
+        """1/sigma per run from the residuals at ``z`` (the noise the fit left)."""
+        sims = self.simulate(z)
+        for i, run in enumerate(self.runs):
+            ep, eh, n = 0.0, 0.0, 0
+            for j, s in enumerate(self.segs):
+                if s.run != i:
+                    continue
+                for k, (xs, ys, ths) in enumerate(sims[j]):
+                    xm, ym, thm = run.pose[s.a + k]
+                    ep += (xs - xm) ** 2 + (ys - ym) ** 2
+                    eh += _wrap(ths - thm) ** 2
+                    n += 1
+            self.w_pos[i] = 1.0 / max(math.sqrt(ep / (2 * n)), 1e-9)
+            self.w_head[i] = 1.0 / max(math.sqrt(eh / n), 1e-9)
+
+    def covariance(self, J, cost):
+        """Covariance of the scaled parameters with the segment states eliminated.
+
+        Returns
+        -------
+        tuple
+            ``(cov, s2, dof, M, bases)``: cov = s2 M^-1 (inf where M is singular), the
+            residual variance, its degrees of freedom, the reduced normal matrix and per
+            segment an orthonormal basis of the range of its state columns.
+        """
+        import numpy as np
+
+        J = J.toarray() if hasattr(J, "toarray") else np.asarray(J)
+        P = self.P
+        M = np.zeros((P, P))
+        rank_s = 0
+        bases = []
+        for j, s in enumerate(self.segs):
+            r0 = self.row0[j]
+            rows = slice(r0, r0 + 3 * (s.c - s.a))
+            Jp = J[rows, :P]
+            Js = J[rows, P + 5 * j:P + 5 * j + 5]
+            U, sv, _ = np.linalg.svd(Js, full_matrices=False)
+            keep = sv > (sv[0] * 1e-9 if sv.size and sv[0] > 0 else np.inf)
+            Q = U[:, keep]
+            rank_s += int(keep.sum())
+            bases.append(Q)
+            R = Jp - Q @ (Q.T @ Jp)
+            M += R.T @ R
+        dof = max(1, self.n_res - P - rank_s)
+        s2 = 2.0 * cost / dof
+        d = np.sqrt(np.diag(M))
+        cov = np.full((P, P), np.inf)
+        if np.all(d > 0):
+            C = M / np.outer(d, d)
+            if np.linalg.cond(C) < 1e12:
+                cov = s2 * np.linalg.inv(C) / np.outer(d, d)
+        return cov, s2, dof, M, bases
+
+    def reduced_cost(self, z, bases):
+        """Sum of squares left once the segment states take their linearised best values."""
+        r = self.residuals(z)
+        total = 0.0
+        for j, s in enumerate(self.segs):
+            r0 = self.row0[j]
+            rs = r[r0:r0 + 3 * (s.c - s.a)]
+            Q = bases[j]
+            e = rs - Q @ (Q.T @ rs)
+            total += float(e @ e)
+        return total
+
+    def nonsmooth_factors(self, z, cov, s2, M, bases):
+        """Per parameter, how much wider the interval must be than the Jacobian says.
+
+        The stick/slip events make the poses a staircase in some parameters (mu_s moves the
+        moment a wheel breaks loose by whole substeps), on which the finite-difference
+        Jacobian can claim more than the data hold.  Each parameter is moved alone by
+        1, 2, 4, 8 of its conditional standard deviations each way until the reduced sum of
+        squares rises by s2 (one standard deviation); the distance that takes, over the
+        Jacobian's conditional standard deviation, is the factor (at least 1).
+        """
+        import numpy as np
+
+        q0 = self.reduced_cost(z, bases)
+        factors = []
+        for i in range(self.P):
+            sig_c = math.sqrt(s2 / M[i, i]) if M[i, i] > 0 else math.inf
+            if not math.isfinite(sig_c):
+                factors.append(1.0)
+                continue
+            widest = 0.0
+            for side in (1.0, -1.0):
+                width = None
+                for k in (1.0, 2.0, 4.0, 8.0):
+                    zz = np.array(z, dtype=float)
+                    zz[i] += side * k * sig_c
+                    rise = (self.reduced_cost(zz, bases) - q0) / s2
+                    if rise >= 1.0:
+                        width = k * sig_c / math.sqrt(rise)
+                        break
+                if width is None:
+                    width = 8.0 * sig_c / math.sqrt(max(rise, 0.25))
+                widest = max(widest, width)
+            factors.append(max(1.0, widest / sig_c))
+        return factors
+
+
+def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=1e-2):
+    """Fit the plant parameters named in ``fit`` to ``runs``.
+
+    Parameters
+    ----------
+    runs : sequence of LoggedRun
+        From :func:`load_run`.
+    fit : sequence of str
+        Names of :class:`~mamr_cosim.model.PlantParams` fields to fit.
+    params : dict, optional
+        Values of the other parameters, and the starting values of the fitted ones
+        (default: the model's defaults, then the first run's system.json values).
+    segment : float, optional
+        Length of a multiple-shooting segment [s].
+    max_nfev : int, optional
+        Most evaluations of the residuals per pass (default 100 per variable, scipy's).
+    diff_step : float, optional
+        Relative step of the finite-difference Jacobian (parameters are scaled to 1).
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    ConfigError
+        For an unknown parameter name, starting values the model refuses, data that do
+        not determine a parameter, or a fit that does not converge.
+    """
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    wall = time.perf_counter()
+    runs = list(runs)
+    if not runs:
+        raise ConfigError("calibration needs at least one logged run")
+    fit = [f.strip() for f in fit if f.strip()]
+    known = plant_parameter_names()
+    if not fit:
+        raise ConfigError("--fit names no parameter")
+    for n in fit:
+        if n not in known:
+            raise ConfigError(f"cannot fit '{n}': not a plant parameter; known: {', '.join(known)}")
+    if len(set(fit)) != len(fit):
+        raise ConfigError(f"--fit names a parameter twice: {','.join(fit)}")
+    if not (isinstance(segment, (int, float)) and math.isfinite(segment) and segment > 0):
+        raise ConfigError(f"segment length must be a positive number of seconds (got {segment!r})")
+    base = _defaults()
+    base.update(runs[0].params)
+    base.update(params or {})
+    make_params(base)
+    fixed = {k: v for k, v in base.items() if k not in fit and v != _defaults()[k]}
+    prob = _Problem(runs, fit, base, segment)
+    z = prob.z0()
+    lo, hi = prob.bounds()
+    z = np.clip(z, lo, hi)
+    sparsity = prob.sparsity()
+    steps = np.full(z.size, 1e-3)
+    steps[:prob.P] = diff_step
+    rms_before, sims_before = prob.per_run_rms(z)
+    nfev = 0
+    res = None
+    prev_cost = math.inf
+    # pass 1 with nominal weights; then weighted by the noise pass 1 left, restarted while the cost
+    # still falls: the stick/slip events make the cost a fine staircase in some parameters, on
+    # which one trust-region run can stop early
+    for npass in range(MAX_PASSES):
+        res = least_squares(prob.residuals, z, jac_sparsity=sparsity, bounds=(lo, hi), x_scale="jac",
+                            diff_step=steps, max_nfev=max_nfev, method="trf")
+        nfev += res.nfev
+        if res.status <= 0 or not np.all(np.isfinite(res.x)):
+            raise ConfigError(f"the fit did not converge ({res.message.rstrip('.')}, {nfev} evaluations); "
+                              "fit fewer parameters, start nearer (--params), "
+                              "or record a run that excites them")
+        z = res.x
+        if npass == 0:
+            prob.set_weights(z)
+            continue
+        if prev_cost - res.cost < 0.5:       # half a unit of chi^2: no longer worth another pass
+            break
+        prev_cost = res.cost
+    cost = 0.5 * float(res.fun @ res.fun)
+    cov, s2, dof, M, bases = prob.covariance(res.jac, cost)
+    if np.all(np.isfinite(cov)):
+        f = np.array(prob.nonsmooth_factors(z, cov, s2, M, bases))
+        cov = cov * np.outer(f, f)
+    scale = np.array(prob.scale)
+    values = [float(v) for v in z[:prob.P] * scale]
+    stds = np.sqrt(np.diag(cov)) * scale
+    bad = [n for n, s in zip(fit, stds, strict=True) if not math.isfinite(s)]
+    if bad:
+        raise ConfigError(f"the runs do not determine {', '.join(bad)} (no or no independent effect on the "
+                          "poses); drop it from --fit or record a run that excites it "
+                          "(the identify schedule)")
+    from scipy.stats import t as student_t
+
+    q = float(student_t.ppf(0.975, dof))
+    fitted = [FittedParameter(n, v, prob.base[n], float(s), q * float(s))
+              for n, v, s in zip(fit, values, stds, strict=True)]
+    corr = (cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))).tolist()
+    warnings = []
+    for i in range(len(fit)):
+        for j in range(i + 1, len(fit)):
+            if abs(corr[i][j]) > CORRELATION_WARN:
+                warnings.append(f"{fit[i]} and {fit[j]} are correlated {corr[i][j]:+.3f}: these runs cannot "
+                                "tell them apart (fix one with --params, or add runs that excite them apart)")
+    for p in fitted:
+        lo_j = lo[fit.index(p.name)]
+        if lo_j == 0.0 and p.value <= 1e-9 * prob.scale[fit.index(p.name)]:
+            warnings.append(f"{p.name} ended on its bound 0; its interval is not meaningful")
+    rms_after, sims_after = prob.per_run_rms(z)
+    best = prob.params(z[:prob.P])
+    start = make_params(base)
+    run_fits, traces = [], []
+    for i, run in enumerate(runs):
+        free_before = simulate_free(run, start)
+        free_after = simulate_free(run, best)
+        nseg = sum(1 for s in prob.segs if s.run == i)
+        run_fits.append(RunFit(run.name, run.source, len(run.pose), nseg, rms_before[i][0], rms_before[i][1],
+                               rms_after[i][0], rms_after[i][1], pose_rms(run, free_before)[0],
+                               pose_rms(run, free_after)[0], 1.0 / prob.w_pos[i], 1.0 / prob.w_head[i]))
+        seg_before = [None] * len(run.pose)
+        seg_after = [None] * len(run.pose)
+        bounds_t = []
+        for j, s in enumerate(prob.segs):
+            if s.run == i:
+                seg_before[s.a:s.c] = sims_before[j]
+                seg_after[s.a:s.c] = sims_after[j]
+                bounds_t.append(run.sample_times[s.a])
+        traces.append({"name": run.name, "t": run.sample_times, "measured": run.pose,
+                       "before": seg_before, "after": seg_after, "free_before": free_before,
+                       "free_after": free_after, "segment_starts": bounds_t})
+    all_values = {f.name: getattr(best, f.name) for f in fields(PlantParams)}
+    return CalibrationResult(fitted, run_fits, corr, warnings, all_values, fixed, nfev,
+                             time.perf_counter() - wall, res.message, traces)
+
+
+# ----------------------------------------------------------------------------- output
+def format_report(result):
+    """The text ``mamr-cosim calibrate`` prints.
+
+    Parameters
+    ----------
+    result : CalibrationResult
+
+    Returns
+    -------
+    str
+    """
+    lines = ["fitted plant parameters (95 % interval):"]
+    for p in result.parameters:
+        rel = f"{100 * p.half_width / abs(p.value):.2g} %" if p.value else "-"
+        lines.append(f"  {p.name:12s} = {p.value:.6g} +- {p.half_width:.2g} ({rel}; "
+                     f"started at {p.initial:g})")
+    lines.append("residual RMS per run (segment-wise fit; whole run simulated from its start):")
+    for r in result.runs:
+        lines.append(f"  {r.name}: {1e3 * r.rms_position:.2f} mm, {math.degrees(r.rms_heading):.3f} deg "
+                     f"(before {1e3 * r.rms_position_before:.2f} mm, "
+                     f"{math.degrees(r.rms_heading_before):.3f} deg); "
+                     f"whole run {1e3 * r.free_rms_position:.1f} mm "
+                     f"(before {1e3 * r.free_rms_position_before:.1f} mm); "
+                     f"{r.samples} poses in {r.segments} segments")
+    for w in result.warnings:
+        lines.append(f"warning: {w}")
+    lines.append(f"{result.nfev} model evaluations, {result.wall_time:.1f} s")
+    return "\n".join(lines)
+
+
+def plant_toml(result, sources=()):
+    """A ``[plant]`` section with the fitted values (and the fixed ones not at their defaults).
+
+    Parameters
+    ----------
+    result : CalibrationResult
+    sources : sequence of str, optional
+        What was fitted from (written as a comment).
+
+    Returns
+    -------
+    str
+        TOML text usable with ``--params``.
+    """
+    lines = ["# plant parameters fitted by mamr-cosim calibrate"]
+    for s in sources:
+        lines.append(f"# from {s}")
+    lines.append("[plant]")
+    for p in result.parameters:
+        lines.append(f"{p.name} = {p.value!r}  # +- {p.half_width:.3g} (95 %), started at {p.initial!r}")
+    for k, v in result.fixed.items():
+        lines.append(f"{k} = {float(v)!r}  # not fitted")
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- command line
+def add_calibrate_parser(sub):
+    """Register ``mamr-cosim calibrate`` on an argparse subparsers object.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        From ``parser.add_subparsers``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    ca = sub.add_parser("calibrate", help="fit plant parameters to logged runs (HIL run folders or CSV logs)",
+                        description="Replay the logged commands through the plant model and fit the named "
+                                    "parameters to the measured poses (docs/calibration.md).")
+    ca.add_argument("runs", nargs="+", metavar="RUN",
+                    help="run folder (trajectory.csv, system.json) or CSV log "
+                    "with columns time,F_d,brake_1,brake_2,x,y,theta")
+    ca.add_argument("--fit", required=True, metavar="NAME,NAME,...",
+                    help="plant parameters to fit, e.g. mu_k,mu_s,I")
+    ca.add_argument("--params", metavar="FILE.toml",
+                    help="values of the other parameters ([plant] section) and "
+                    "starting values of the fitted ones")
+    ca.add_argument("--out", metavar="FILE.toml", help="write the fitted [plant] section here")
+    ca.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    ca.add_argument("--segment", type=float, default=SEGMENT, metavar="S",
+                    help="multiple-shooting segment length [s] (default %(default)s)")
+    ca.add_argument("--lead", type=float, metavar="S",
+                    help="poses were sampled this long before their logged "
+                    "time (default: the HIL telemetry lead for HIL run folders, else 0)")
+    ca.add_argument("--max-evals", type=int, metavar="N", help="most model evaluations per pass of the fit")
+    ca.add_argument("--figure", metavar="FILE.png", help="where to draw the fit (default: next to --out, "
+                    "else calibration.png in the first run folder)")
+    ca.add_argument("--no-figure", action="store_true", help="do not draw the figure")
+    ca.set_defaults(func=cmd_calibrate)
+    return ca
+
+
+def cmd_calibrate(args):
+    """Run ``mamr-cosim calibrate`` (see :func:`add_calibrate_parser`); nothing is written on an error.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
+    if args.max_evals is not None and args.max_evals < 1:
+        raise ConfigError(f"--max-evals must be 1 or more (got {args.max_evals})")
+    if args.lead is not None and not (math.isfinite(args.lead) and args.lead >= 0):
+        raise ConfigError(f"--lead must be zero or positive (got {args.lead})")
+    fit = [n.strip() for n in args.fit.split(",") if n.strip()]
+    known = set(plant_parameter_names())
+    for n in fit:
+        if n not in known:
+            raise ConfigError(f"--fit: '{n}' is not a plant parameter; "
+                              f"known: {', '.join(plant_parameter_names())}")
+    params = read_params_file(args.params) if args.params else {}
+    runs = [load_run(p, args.lead) for p in args.runs]
+    result = calibrate(runs, fit, params, segment=args.segment, max_nfev=args.max_evals)
+    figure = None
+    if not args.no_figure:
+        figure = (Path(args.figure) if args.figure else Path(args.out).with_suffix(".png") if args.out
+                  else (Path(args.runs[0]) if Path(args.runs[0]).is_dir() else Path(args.runs[0]).parent)
+                  / "calibration.png")
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(plant_toml(result, [r.source for r in runs]))
+    if figure is not None:
+        from .calibrate_plots import plot_calibration
+        plot_calibration(result, figure)
+    if args.json:
+        data = result.to_json()
+        data["out"] = args.out
+        data["figure"] = str(figure) if figure else None
+        print(json.dumps(data), flush=True)
+    else:
+        print(format_report(result))
+        if args.out:
+            print(f"[plant] section written to {args.out}")
+        if figure is not None:
+            print(f"figure: {figure}")
+    return 0
