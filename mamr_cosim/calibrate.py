@@ -19,6 +19,7 @@ residuals are weighted by the noise of each run, estimated from a first fit.
 See docs/calibration.md for the formats, the method and its limits.
 """
 
+import bisect
 import csv
 import json
 import math
@@ -110,6 +111,9 @@ class LoggedRun:
         What was read.
     lead : float
         How long before each logged time the pose was sampled [s].
+    timing : str
+        ``"grid"`` (the master's communication points) or ``"device"`` (the robot's clock,
+        from a HIL frame log).
     """
 
     name: str
@@ -122,6 +126,7 @@ class LoggedRun:
     params: dict = field(default_factory=dict)
     source: str = ""
     lead: float = 0.0
+    timing: str = "grid"
 
     @property
     def sample_times(self):
@@ -239,7 +244,110 @@ def _is_hil_slot(slot):
                 or text in ("ModelPlantUnit", "FmuUnit"))
 
 
-def load_run_dir(path, lead=None):
+def load_frames_log(path, name=None, params=None):
+    """A HIL frame log with the robot's own clock: exact times of each command and each pose.
+
+    Every command the device acts on is answered at once by a TELEMETRY stamped with
+    the device's clock at that moment (docs/protocol.md), and every periodic sample is
+    stamped when it was taken.  So the log gives, on one clock, when each force and
+    brake state took effect and when each pose the master saw was measured, free of the
+    host's timing jitter.  Used for run folders whose pose came from the device's
+    telemetry (virtual robot, odometry); a pose from another source (motion capture)
+    has no device timestamp and the run is read on the master's grid instead.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``frames.log`` of a HIL run folder.
+    name : str, optional
+        Run name (default: the folder's name).
+    params : dict, optional
+        Plant parameters recorded with the run.
+
+    Returns
+    -------
+    LoggedRun or None
+        None when the log's samples do not carry the device's pose.
+    """
+    from .hil import protocol as P
+
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"cannot read frame log '{path}': {exc.strerror}") from None
+    decoder = P.FrameDecoder()
+    commands = {}
+    telemetry = []          # (device time [us, unwrapped], message)
+    samples = []            # (telemetry index, (x, y, theta))
+    wrap = 0
+    last_ts = None
+    for n, line in enumerate(lines, 1):
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split(" ")
+        try:
+            kind = parts[1]
+            if kind == "tx":
+                m = P.decode_frame(bytes.fromhex(parts[2]))
+                if m.type == P.COMMAND:
+                    commands[m.seq] = m.fields["F_d"]
+            elif kind == "rx":
+                for m in decoder.feed(bytes.fromhex(parts[2])):
+                    if m.type != P.TELEMETRY:
+                        continue
+                    if last_ts is not None and m.timestamp < last_ts and last_ts - m.timestamp > 1 << 31:
+                        wrap += 1 << 32
+                    last_ts = m.timestamp
+                    telemetry.append((m.timestamp + wrap, m))
+            elif kind == "sample":
+                values = [float(v) for v in parts[3:6]]
+                samples.append((len(telemetry) - 1, tuple(values)))
+        except (IndexError, ValueError) as exc:
+            raise ConfigError(f"frame log '{path}' line {n} is not a frame log line ({exc})") from None
+    if len(samples) < 3 or not telemetry:
+        raise ConfigError(f"frame log '{path}' holds fewer than 3 samples")
+    for i, pose in samples:
+        if i < 0:
+            return None
+        f = telemetry[i][1].fields
+        if not f["status"] & P.ST_POSE_VALID or any(
+                abs(a - b) > 1e-9 for a, b in zip(pose, (f["x"], f["y"], f["theta"]), strict=True)):
+            return None
+    first = samples[0][0]
+    # the outputs in force from each telemetry on (the device answers each change at once)
+    times, cmd = [], []
+    for ts, m in telemetry[first:]:
+        st = m.fields["status"]
+        if st & P.ST_SAFE or not st & P.ST_COMMANDED:
+            c = (0.0, True, True)
+        else:
+            c = (float(commands.get(m.fields["last_seq"], 0.0)), bool(st & P.ST_BRAKE_1),
+                 bool(st & P.ST_BRAKE_2))
+        t = (ts - telemetry[first][0]) * 1e-6
+        if times and t <= times[-1]:
+            cmd[-1] = c                 # same microsecond: the later state wins
+            continue
+        times.append(t)
+        cmd.append(c)
+    t0 = telemetry[first][0]
+    index = {first + k: bisect.bisect_right(times, (ts - t0) * 1e-6 + 1e-12) - 1
+             for k, (ts, _) in enumerate(telemetry[first:])}
+    sample_at, pose, seen = [], [], set()
+    for i, p in samples:
+        j = index[i]
+        if j in seen:               # a stale sample: the same measurement twice
+            continue
+        seen.add(j)
+        sample_at.append(j)
+        pose.append(p)
+    last = sample_at[-1]
+    return LoggedRun(name or path.parent.name, times[:last + 1], [c[0] for c in cmd[:last]],
+                     [c[1] for c in cmd[:last]], [c[2] for c in cmd[:last]], sample_at, pose,
+                     dict(params or {}), str(path), 0.0, "device")
+
+
+def load_run_dir(path, lead=None, timing="auto"):
     """A run folder the project wrote (``trajectory.csv`` and ``system.json``).
 
     The commands are the outputs connected to ``plant.F_d``, ``plant.brake_1`` and
@@ -255,12 +363,18 @@ def load_run_dir(path, lead=None):
     lead : float, optional
         Pose sampled this long before each communication point [s]; default: the
         adapter's telemetry lead for a HIL run (a serial port in the plant slot), else 0.
+    timing : str, optional
+        ``"auto"`` (default): the robot's clock from ``frames.log`` when the folder has one
+        whose poses came from the device (:func:`load_frames_log`), else the master's grid;
+        ``"grid"`` or ``"device"`` to choose.
 
     Returns
     -------
     LoggedRun
     """
     path = Path(path)
+    if timing not in ("auto", "grid", "device"):
+        raise ConfigError(f"timing must be auto, grid or device (got {timing!r})")
     csv_path = path / "trajectory.csv"
     if not csv_path.is_file():
         raise ConfigError(f"run folder '{path}' has no trajectory.csv")
@@ -291,10 +405,17 @@ def load_run_dir(path, lead=None):
         lead = float(plant_params.get("telemetry_lead", HIL_TELEMETRY_LEAD)) if _is_hil_slot(
             system.get("plant", "model")) and system else 0.0
     physics = {k: v for k, v in plant_params.items() if k in set(plant_parameter_names())}
+    frames = path / "frames.log"
+    if timing != "grid" and frames.is_file():
+        run = load_frames_log(frames, path.name, physics)
+        if run is not None:
+            return run
+    if timing == "device":
+        raise ConfigError(f"run folder '{path}' has no frame log with the device's poses; use timing grid")
     return _build(path.name, str(path), t, cmd, list(zip(x, y, th, strict=True)), lead, physics)
 
 
-def load_run(path, lead=None):
+def load_run(path, lead=None, timing="auto"):
     """A run folder or a plain CSV log (see :func:`load_run_dir`, :func:`load_csv`).
 
     Parameters
@@ -303,6 +424,8 @@ def load_run(path, lead=None):
         Folder with trajectory.csv, or a .csv file.
     lead : float, optional
         Pose sampled this long before each logged time [s].
+    timing : str, optional
+        For a run folder: ``"auto"``, ``"grid"`` or ``"device"`` (see :func:`load_run_dir`).
 
     Returns
     -------
@@ -310,7 +433,7 @@ def load_run(path, lead=None):
     """
     path = Path(path)
     if path.is_dir():
-        return load_run_dir(path, lead)
+        return load_run_dir(path, lead, timing)
     if path.is_file():
         return load_csv(path, lead or 0.0)
     raise ConfigError(f"'{path}' is neither a run folder nor a CSV file")
@@ -1018,6 +1141,9 @@ def add_calibrate_parser(sub):
     ca.add_argument("--lead", type=float, metavar="S",
                     help="poses were sampled this long before their logged "
                     "time (default: the HIL telemetry lead for HIL run folders, else 0)")
+    ca.add_argument("--timing", default="auto", choices=["auto", "grid", "device"],
+                    help="HIL run folders: the robot's clock from frames.log (device) or the master's "
+                    "communication points (grid); auto takes device where the log allows (default)")
     ca.add_argument("--max-evals", type=int, metavar="N", help="most model evaluations per pass of the fit")
     ca.add_argument("--figure", metavar="FILE.png", help="where to draw the fit (default: next to --out, "
                     "else calibration.png in the first run folder)")
@@ -1049,7 +1175,7 @@ def cmd_calibrate(args):
             raise ConfigError(f"--fit: '{n}' is not a plant parameter; "
                               f"known: {', '.join(plant_parameter_names())}")
     params = read_params_file(args.params) if args.params else {}
-    runs = [load_run(p, args.lead) for p in args.runs]
+    runs = [load_run(p, args.lead, args.timing) for p in args.runs]
     result = calibrate(runs, fit, params, segment=args.segment, max_nfev=args.max_evals)
     figure = None
     if not args.no_figure:

@@ -48,6 +48,9 @@ def _slot(value, fmu_dir, name):
 def cmd_run(args):
     if args.system:
         return _run_system(args)
+    from .identify import cmd_run_schedule, is_schedule  # issue 13: open-loop identification runs
+    if is_schedule(args.scenario):
+        return cmd_run_schedule(args)
     from .api import iter_simulate
     from .fmu_build import ensure_fmus
     from .runner import SystemDescription
@@ -245,6 +248,9 @@ def build_parser():
 
     from .hil.cli import add_virtual_robot_parser
     add_virtual_robot_parser(sub)
+
+    from .calibrate import add_calibrate_parser  # issue 13: calibration from logged runs
+    add_calibrate_parser(sub)
 
     pl = sub.add_parser("plot", help="write PNG figures of a run folder")
     pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")

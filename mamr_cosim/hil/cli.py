@@ -29,6 +29,10 @@ def add_virtual_robot_parser(sub):
     vr.add_argument("--seed", type=int, default=0, help="seed of the fault injection (default %(default)s)")
     vr.add_argument("--events", metavar="FILE",
                     help="also write every event (each actuation too) as JSON lines")
+    vr.add_argument("--pose-noise", type=float, default=0.0, metavar="M",
+                    help="standard deviation of the reported x and y [m] (Gaussian, seeded by --seed)")
+    vr.add_argument("--heading-noise", type=float, default=0.0, metavar="DEG",
+                    help="standard deviation of the reported heading [deg] (Gaussian, seeded by --seed)")
     vr.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a plant model parameter of the emulated robot, e.g. mu_k=0.5 (repeatable)")
     vr.set_defaults(func=cmd_virtual_robot)
@@ -57,7 +61,9 @@ def _params(items):
 
 
 def cmd_virtual_robot(args):
-    from .virtual import Faults, serve_pty
+    import math
+
+    from .virtual import Faults, PoseNoise, serve_pty
 
     params = _params(args.set)
     for name in ("stop_after", "reset_at", "delay_time"):
@@ -70,6 +76,12 @@ def cmd_virtual_robot(args):
                         seed=args.seed)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+    noise = None
+    if args.pose_noise or args.heading_noise:
+        try:
+            noise = PoseNoise(args.pose_noise, math.radians(args.heading_noise), args.seed)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     events = open(args.events, "w", buffering=1) if args.events else None
 
     def report(event, **data):
@@ -91,7 +103,7 @@ def cmd_virtual_robot(args):
                   f"faults {data['faults']}", file=sys.stderr, flush=True)
 
     try:
-        serve_pty(params, faults, report)
+        serve_pty(params, faults, report, noise=noise)
     finally:
         if events is not None:
             events.close()

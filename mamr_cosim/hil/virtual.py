@@ -32,12 +32,14 @@ class ModelHardware(Hardware):
 
     capabilities = P.CAP_WHEEL_SPEEDS | P.CAP_POSE
 
-    def __init__(self, plant, clock, on_actuate=None):
+    def __init__(self, plant, clock, on_actuate=None, noise=None):
         self.plant = plant
         self.clock = clock
         self.t_model = clock()
         self.inputs = (0.0, True, True)
         self.on_actuate = on_actuate
+        self.noise = noise
+        self._exact = True          # no noise from a set pose until the first actuation
 
     def advance(self):
         now = self.clock()
@@ -48,6 +50,7 @@ class ModelHardware(Hardware):
 
     def actuate(self, force, brake_1, brake_2):
         self.advance()
+        self._exact = False
         self.inputs = (float(force), bool(brake_1), bool(brake_2))
         if self.on_actuate is not None:
             self.on_actuate(*self.inputs)
@@ -56,11 +59,46 @@ class ModelHardware(Hardware):
         self.advance()
         p = self.plant
         w1, w2 = p.wheel_speeds
-        return (p.x, p.y, p.theta, w1, w2)
+        if self.noise is None or self._exact:
+            return (p.x, p.y, p.theta, w1, w2)
+        dx, dy, dth = self.noise.sample()
+        return (p.x + dx, p.y + dy, p.theta + dth, w1, w2)
 
     def set_pose(self, x, y, theta):
         self.advance()
         self.plant.reset(x, y, theta)
+        self._exact = True          # the pose as set, until the next actuation (the host checks it)
+
+
+@dataclass
+class PoseNoise:
+    """Gaussian noise on the pose the virtual robot reports (a motion-capture-like sensor).
+
+    Parameters
+    ----------
+    position : float
+        Standard deviation of x and y [m].
+    heading : float
+        Standard deviation of theta [rad].
+    seed : int
+        Seed of the noise (the same seed gives the same sequence).
+    """
+
+    position: float = 0.0
+    heading: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("position", "heading"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v >= 0 and v < float("inf")):
+                raise ValueError(f"pose noise {name} must be zero or positive (got {v!r})")
+        self._rng = random.Random(f"pose-noise-{self.seed}")
+
+    def sample(self):
+        """One (dx, dy, dtheta) draw."""
+        g = self._rng.gauss
+        return g(0.0, self.position), g(0.0, self.position), g(0.0, self.heading)
 
 
 @dataclass
@@ -144,6 +182,8 @@ class VirtualRobot:
     ----------
     fd : int
         Read/write end of the byte stream to the host.
+    noise : PoseNoise, optional
+        Noise on the reported pose (none by default; the answer to SET_POSE is exact).
     params : PlantParams, optional
         Physics of the emulated robot.
     faults : Faults, optional
@@ -153,13 +193,14 @@ class VirtualRobot:
         ``reason``), ``actuate``, ``silent``, ``reset``, ``exit``.
     """
 
-    def __init__(self, fd, params=None, faults=None, report=None, clock=time.monotonic, pose=(0.0, 0.0, 0.0)):
+    def __init__(self, fd, params=None, faults=None, report=None, clock=time.monotonic, pose=(0.0, 0.0, 0.0),
+                 noise=None):
         self.fd = fd
         self.faults = faults or Faults()
         self.report = report or (lambda event, **data: None)
         self.clock = clock
         self.plant = Plant(params or PlantParams(), *pose)
-        self.hw = ModelHardware(self.plant, clock, self._actuated)
+        self.hw = ModelHardware(self.plant, clock, self._actuated, noise)
         self._stop = threading.Event()
         rng = random.Random(self.faults.seed)
         d = self.faults.direction
@@ -312,12 +353,12 @@ def open_pty():
     return master, slave, os.ttyname(slave)
 
 
-def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0)):
+def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0), noise=None):
     """Run a virtual robot on a new pty, printing its path as the first line of ``out``."""
     import signal
 
     master, slave, path = open_pty()
-    robot = VirtualRobot(master, params, faults, report, pose=pose)
+    robot = VirtualRobot(master, params, faults, report, pose=pose, noise=noise)
     print(path, file=out, flush=True)
 
     def _term(signum, frame):

@@ -1,0 +1,237 @@
+"""Identification runs: a command schedule in the controller slot (``mamr-cosim run identify``).
+
+:class:`ScheduleControllerUnit` plays a :class:`~mamr_cosim.model.schedule.CommandSchedule`
+open loop: it has the controller's inputs (the pose, not used) and outputs, so it runs
+through the normal path (master, run folder, any plant unit: FMU, model, or the robot
+behind the HIL adapter).  Its ``parked`` output turns true once the schedule has played,
+which ends the run.  :func:`cmd_run_schedule` is what ``mamr-cosim run identify`` does.
+"""
+
+import json
+import math
+from pathlib import Path
+
+from .errors import ConfigError
+from .model import ParameterError, Phase
+from .model.schedule import SCHEDULES
+from .units import Variable, _input_slots, _ModelUnit
+
+
+def is_schedule(name):
+    """True when ``name`` is a named command schedule (e.g. ``identify``).
+
+    Parameters
+    ----------
+    name : str or None
+
+    Returns
+    -------
+    bool
+    """
+    return name in SCHEDULES
+
+
+def get_schedule(name, **options):
+    """The named schedule (see :data:`mamr_cosim.model.schedule.SCHEDULES`).
+
+    Parameters
+    ----------
+    name : str
+        Schedule name.
+    **options
+        Passed to the schedule's function (e.g. ``F_max``).
+
+    Returns
+    -------
+    CommandSchedule
+    """
+    try:
+        return SCHEDULES[name](**options)
+    except KeyError:
+        raise ConfigError(f"unknown command schedule '{name}'; known: {', '.join(SCHEDULES)}") from None
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+class ScheduleControllerUnit(_ModelUnit):
+    """A command schedule as the controller unit.
+
+    Parameters
+    ----------
+    schedule : CommandSchedule
+        What to play; time 0 of the schedule is the run's start time.
+    name : str, optional
+        Instance name (default ``"controller"``).
+    """
+
+    _VARIABLES = (
+        Variable("waypoints", "String", "parameter", "", "ignored (the schedule does not steer to a target)"),
+        Variable("x", "Real", "input", "m"), Variable("y", "Real", "input", "m"),
+        Variable("theta", "Real", "input", "rad"),
+        Variable("F_d", "Real", "output", "N", "drive-force command"),
+        Variable("brake_1", "Boolean", "output", "", "Brake 1 (left) on"),
+        Variable("brake_2", "Boolean", "output", "", "Brake 2 (right) on"),
+        Variable("phase", "Integer", "output", "", "0 while playing, 5 (PARKED) when done"),
+        Variable("part", "Integer", "output", "", "index of the schedule part played (-1 before, n after)"),
+        Variable("parked", "Boolean", "output", "", "the schedule has played to its end"),
+    )
+
+    def __init__(self, schedule, name="controller"):
+        self.schedule = schedule
+        self.name = name
+        self._t0 = 0.0
+        self._reset()
+
+    def _reset(self):
+        self._cmd = (0.0, True, True)
+        self._part = -1
+        self._done = False
+
+    def start(self, start_time, parameters):
+        """Begin the schedule at ``start_time``.
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s] (time 0 of the schedule).
+        parameters : dict
+            Only ``waypoints`` (ignored) is accepted.
+
+        Raises
+        ------
+        ConfigError
+            For any other parameter name.
+        """
+        self._apply(parameters, {"waypoints"})
+        self._t0 = float(start_time)
+        self._reset()
+
+    def bind(self, inputs, outputs):
+        """Fix the inputs and outputs the master exchanges, in order.
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            Names among ``x``, ``y``, ``theta`` (read and ignored).
+        outputs : sequence of str
+            Names among ``F_d``, ``brake_1``, ``brake_2``, ``phase``, ``part``, ``parked``.
+        """
+        super().bind(inputs, outputs)
+        self._slots = _input_slots(inputs, ("x", "y", "theta"))
+        getters = {"F_d": lambda: self._cmd[0], "brake_1": lambda: int(self._cmd[1]),
+                   "brake_2": lambda: int(self._cmd[2]),
+                   "phase": lambda: int(Phase.PARKED if self._done else Phase.INIT),
+                   "part": lambda: self._part, "parked": lambda: int(self._done)}
+        self._getters = [getters[n] for n in outputs]
+
+    def set_inputs(self, values):
+        """Take the pose (not used: the schedule is open loop).
+
+        Parameters
+        ----------
+        values : sequence of float
+        """
+
+    def do_step(self, t, h):
+        """Set the command for [t, t + h) from the schedule.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step [s].
+        """
+        s = self.schedule
+        rel = t - self._t0
+        self._cmd = s.command_at(rel)
+        self._part = s.index_at(rel)
+        self._done = rel + h >= s.duration - 1e-9
+
+    def get_outputs(self):
+        """Values of the bound outputs, in the order given to :meth:`bind`.
+
+        Returns
+        -------
+        list
+        """
+        return [g() for g in self._getters]
+
+    def metadata(self):
+        """What produced the commands: the schedule's name, parts and duration.
+
+        Returns
+        -------
+        dict
+        """
+        return {"kind": "command schedule", "schedule": self.schedule.name, "parts": len(self.schedule.parts),
+                "duration": self.schedule.duration}
+
+
+def _plant_slot(value, fmu_dir):
+    if value is None:
+        from .fmu_build import ensure_fmus
+        return ensure_fmus(Path(fmu_dir))["MamrPlant"]
+    return Path(value) if str(value).endswith(".fmu") else value
+
+
+def _plant_settings(items):
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        unit, _, name = key.partition(".")
+        if not sep or unit != "plant" or not name:
+            raise ConfigError(f"--set '{item}': a schedule run takes only plant.NAME=VALUE")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise ConfigError(f"--set '{item}': {value!r} is not a number") from None
+    return out
+
+
+def cmd_run_schedule(args):
+    """``mamr-cosim run identify``: play the schedule through the plant slot, write the run folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``run`` subcommand's arguments (``--plant``, ``--out``, ``--step``, ``--set plant.*``,
+        ``--start``, ``--t-stop``, ``--coupling``, ``--json``).
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
+    from .runner import SystemDescription, run_scenario
+    from .scenarios import ScenarioRun, parse_pose
+
+    if args.controller is not None:
+        raise ConfigError(f"'{args.scenario}' plays its own command schedule in the controller slot; "
+                          "--controller does not apply")
+    if args.target or args.via:
+        raise ConfigError(f"'{args.scenario}' is open loop: --target and --via do not apply")
+    schedule = get_schedule(args.scenario)
+    start = parse_pose(args.start, "--start") if args.start else (0.0, 0.0, 0.0)
+    run = ScenarioRun(args.scenario, start, (tuple(start) + (0,),))
+    plant_params = _plant_settings(args.set)
+    if args.substep is not None:
+        plant_params["substep"] = args.substep
+    stop = min(args.t_stop, schedule.duration + args.step)
+    system = SystemDescription(plant=_plant_slot(args.plant, args.fmu_dir),
+                               controller=ScheduleControllerUnit(schedule), plant_parameters=plant_params,
+                               step=args.step, coupling=args.coupling, stop_time=stop)
+    out_root = Path(args.out) if args.out else Path("runs") / args.scenario
+    run_dir = out_root / run.name
+    summary, _ = run_scenario(run, system, run_dir, progress=not args.json)
+    if args.json:
+        print(json.dumps(summary), flush=True)
+    else:
+        done = summary["parked"]
+        state = (f"schedule played ({schedule.duration:.1f} s)" if done
+                 else f"schedule stopped at {summary['sim_time']:.1f} s of {schedule.duration:.1f} s")
+        moved = math.hypot(summary["final_pose"][0] - start[0], summary["final_pose"][1] - start[1])
+        print(f"{run.name}: {state}; ended {1000 * moved:.0f} mm from the start, "
+              f"wall {summary['wall_time']:.2f} s; "
+              f"record in {run_dir}; calibrate with 'mamr-cosim calibrate {run_dir} --fit ...'", flush=True)
+    return 0
