@@ -29,6 +29,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .model import ParameterError, Plant, PlantParams
+from .model.params import UNSET
 
 #: columns of a plain CSV log (docs/calibration.md)
 CSV_COLUMNS = ("time", "F_d", "brake_1", "brake_2", "x", "y", "theta")
@@ -43,6 +44,8 @@ CORRELATION_WARN = 0.95
 VELOCITY_WINDOW = 9
 #: most passes of the optimiser (one to estimate the noise, then restarts while the cost falls)
 MAX_PASSES = 6
+#: distances (in conditional standard deviations) at which the interval check probes the cost
+PROFILE_STEPS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 12.0, 16.0)
 
 
 def plant_parameter_names():
@@ -440,41 +443,21 @@ def load_run(path, lead=None, timing="auto"):
 
 
 def read_params_file(path):
-    """The ``[plant]`` section of a parameter file (TOML) as a dict.
+    """The ``[plant]`` section of a parameter file (:func:`mamr_cosim.params_file.load_params`).
 
     Parameters
     ----------
     path : str or Path
-        A TOML file; sections other than ``[plant]`` are ignored here.
+        A TOML parameter file; its other sections are checked but not used here.
 
     Returns
     -------
     dict
         Plant parameter name -> value.
     """
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10
-        try:
-            import tomli as tomllib
-        except ImportError:
-            raise ConfigError("parameter files need Python 3.11 (tomllib) or the tomli package") from None
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read parameter file '{path}': {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"parameter file '{path}' is not valid TOML: {exc}") from None
-    plant = data.get("plant", {})
-    if not isinstance(plant, dict):
-        raise ConfigError(f"parameter file '{path}': [plant] must be a table")
-    known = set(plant_parameter_names())
-    for k, v in plant.items():
-        if k not in known:
-            raise ConfigError(f"parameter file '{path}': '{k}' is not a plant parameter")
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"parameter file '{path}': plant.{k} must be a number (got {v!r})")
-    return {k: float(v) for k, v in plant.items()}
+    from .params_file import load_params
+
+    return dict(load_params(path).get("plant", {}))
 
 
 # ----------------------------------------------------------------------------- the model replay
@@ -607,6 +590,43 @@ def simulate_free(run, params):
     """
     x, y, th = run.pose[0]
     return simulate_segment(run, params, (x, y, th, 0.0, 0.0), 0, len(run.pose))
+
+
+def replay(run, unit, parameters=None):
+    """Drive a plant unit (an FMU, the model) with a run's logged commands; poses at its samples.
+
+    The unit starts at the run's first measured pose, at rest, and steps over each
+    interval of constant command (variable steps on a device-timed run).
+
+    Parameters
+    ----------
+    run : LoggedRun
+    unit : Unit
+        With inputs ``F_d``, ``brake_1``, ``brake_2`` and outputs ``x``, ``y``, ``theta``
+        (:class:`~mamr_cosim.fmi.FmuUnit` of MamrPlant.fmu, :class:`~mamr_cosim.units.ModelPlantUnit`).
+    parameters : dict, optional
+        Plant parameters to start the unit with.
+
+    Returns
+    -------
+    list of tuple
+        (x, y, theta) per sample.
+    """
+    x0, y0, th0 = run.pose[0]
+    unit.start(run.t[0], {**(parameters or {}), "x0": x0, "y0": y0, "theta0": th0})
+    try:
+        unit.bind(["F_d", "brake_1", "brake_2"], ["x", "y", "theta"])
+        out = [tuple(unit.get_outputs())]
+        i = run.sample_at[0]
+        for target in run.sample_at[1:]:
+            while i < target:
+                unit.set_inputs([run.F_d[i], int(run.brake_1[i]), int(run.brake_2[i])])
+                unit.do_step(run.t[i], run.t[i + 1] - run.t[i])
+                i += 1
+            out.append(tuple(unit.get_outputs()))
+    finally:
+        unit.stop()
+    return out
 
 
 def pose_rms(run, sim):
@@ -863,10 +883,18 @@ class _Problem:
         s2 = 2.0 * cost / dof
         d = np.sqrt(np.diag(M))
         cov = np.full((P, P), np.inf)
+        self.correlation = None
         if np.all(d > 0):
             C = M / np.outer(d, d)
             if np.linalg.cond(C) < 1e12:
                 cov = s2 * np.linalg.inv(C) / np.outer(d, d)
+            else:
+                # a combination of the parameters has no effect (mu_k g, say): no interval, but the
+                # correlations of the pseudo-inverse still name the parameters that go together
+                Ci = np.linalg.pinv(C, rcond=1e-10)
+                di = np.sqrt(np.abs(np.diag(Ci)))
+                di[di == 0] = 1.0
+                self.correlation = Ci / np.outer(di, di)
         return cov, s2, dof, M, bases
 
     def reduced_cost(self, z, bases):
@@ -881,19 +909,21 @@ class _Problem:
             total += float(e @ e)
         return total
 
-    def nonsmooth_factors(self, z, cov, s2, M, bases):
+    def nonsmooth_factors(self, z, s2, M, bases, q):
         """Per parameter, how much wider the interval must be than the Jacobian says.
 
         The stick/slip events make the poses a staircase in some parameters (mu_s moves the
         moment a wheel breaks loose by whole substeps), on which the finite-difference
-        Jacobian can claim more than the data hold.  Each parameter is moved alone by
-        1, 2, 4, 8 of its conditional standard deviations each way until the reduced sum of
-        squares rises by s2 (one standard deviation); the distance that takes, over the
-        Jacobian's conditional standard deviation, is the factor (at least 1).
+        Jacobian can claim more than the data hold: flat steps the data cannot resolve, and
+        jumps.  Each parameter is moved alone (the others fixed, the segment states at their
+        linearised best) each way until the reduced sum of squares has risen by q^2 s2, the
+        95 % level; that distance (interpolated), over the Jacobian's conditional half width
+        q sqrt(s2 / M_ii), is the factor (at least 1).  On a smooth cost it is 1.
         """
         import numpy as np
 
         q0 = self.reduced_cost(z, bases)
+        target = q * q
         factors = []
         for i in range(self.P):
             sig_c = math.sqrt(s2 / M[i, i]) if M[i, i] > 0 else math.inf
@@ -902,18 +932,18 @@ class _Problem:
                 continue
             widest = 0.0
             for side in (1.0, -1.0):
-                width = None
-                for k in (1.0, 2.0, 4.0, 8.0):
+                k_prev, r_prev, width = 0.0, 0.0, None
+                for k in PROFILE_STEPS:
                     zz = np.array(z, dtype=float)
                     zz[i] += side * k * sig_c
                     rise = (self.reduced_cost(zz, bases) - q0) / s2
-                    if rise >= 1.0:
-                        width = k * sig_c / math.sqrt(rise)
+                    if rise >= target:
+                        frac = (target - r_prev) / (rise - r_prev) if rise > r_prev else 1.0
+                        width = k_prev + (k - k_prev) * min(1.0, max(0.0, frac))
                         break
-                if width is None:
-                    width = 8.0 * sig_c / math.sqrt(max(rise, 0.25))
-                widest = max(widest, width)
-            factors.append(max(1.0, widest / sig_c))
+                    k_prev, r_prev = k, max(rise, r_prev)
+                widest = max(widest, PROFILE_STEPS[-1] if width is None else width)
+            factors.append(max(1.0, widest / q))
         return factors
 
 
@@ -969,6 +999,11 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
     base.update(params or {})
     make_params(base)
     fixed = {k: v for k, v in base.items() if k not in fit and v != _defaults()[k]}
+    for n in fit:
+        # a per-wheel value left to its common one (mu_k_1 unset: mu_k) starts from that value
+        common = n.rsplit("_", 1)[0]
+        if base[n] == UNSET and common in base and common != n:
+            base[n] = base[common]
     prob = _Problem(runs, fit, base, segment)
     z = prob.z0()
     lo, hi = prob.bounds()
@@ -1000,24 +1035,27 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         prev_cost = res.cost
     cost = 0.5 * float(res.fun @ res.fun)
     cov, s2, dof, M, bases = prob.covariance(res.jac, cost)
+    from scipy.stats import t as student_t
+
+    q = float(student_t.ppf(0.975, dof))
     if np.all(np.isfinite(cov)):
-        f = np.array(prob.nonsmooth_factors(z, cov, s2, M, bases))
+        f = np.array(prob.nonsmooth_factors(z, s2, M, bases, q))
         cov = cov * np.outer(f, f)
     scale = np.array(prob.scale)
     values = [float(v) for v in z[:prob.P] * scale]
     stds = np.sqrt(np.diag(cov)) * scale
-    bad = [n for n, s in zip(fit, stds, strict=True) if not math.isfinite(s)]
+    bad = [n for n, mii in zip(fit, np.diag(M), strict=True) if not mii > 0]
     if bad:
-        raise ConfigError(f"the runs do not determine {', '.join(bad)} (no or no independent effect on the "
-                          "poses); drop it from --fit or record a run that excites it "
-                          "(the identify schedule)")
-    from scipy.stats import t as student_t
-
-    q = float(student_t.ppf(0.975, dof))
+        raise ConfigError(f"the runs do not determine {', '.join(bad)} (no effect on the poses); drop it "
+                          "from --fit or record a run that excites it (the identify schedule)")
     fitted = [FittedParameter(n, v, prob.base[n], float(s), q * float(s))
               for n, v, s in zip(fit, values, stds, strict=True)]
-    corr = (cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))).tolist()
     warnings = []
+    if prob.correlation is not None:
+        corr = prob.correlation.tolist()
+        warnings.append("the runs determine only a combination of the fitted parameters: no intervals")
+    else:
+        corr = (cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))).tolist()
     for i in range(len(fit)):
         for j in range(i + 1, len(fit)):
             if abs(corr[i][j]) > CORRELATION_WARN:

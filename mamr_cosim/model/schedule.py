@@ -129,7 +129,7 @@ def _ramp(parts, F_from, F_to, duration, brake_1, brake_2, label, dt=0.01):
 
 
 def identify_schedule(F_max=15.0):
-    """The ``identify`` schedule: pivots, straight runs, hard stops and a coast (~24 s).
+    """The ``identify`` schedule: pivots, straight runs, creeps, hard stops, coasts, break-aways (~30 s).
 
     Parameters
     ----------
@@ -143,25 +143,32 @@ def identify_schedule(F_max=15.0):
 
     Notes
     -----
-    Forces are chosen for a robot near the defaults (m = 3 kg, mu_k ~ 0.5..0.8): pivots
-    at 4 and 7 N stay stuck on the pivot wheel, the ramps to ``F_max`` break it loose when
-    mu_s N (1 + m b^2 / (I + m alpha^2)) < F_max, the straight runs stay below 1.2 m/s.
+    Forces are chosen for a robot near the defaults (m = 3 kg, mu_k ~ 0.5..0.8): a pivot
+    at 4 N stays stuck on the pivot wheel, the ramps to ``F_max`` break it loose from rest
+    when mu_s N (1 + m b^2 / (I + m alpha^2)) < F_max, the straight runs stay below 1.4 m/s.
     Every motion is followed by its mirror image, so the robot ends near where it began.
     """
     S = SchedulePart
     parts = [S(0.5, 0.0, True, True, "hold")]
     # pivots about each braked wheel, forward and backward, at two forces:
-    # yaw acceleration b (F - F_deadzone) / I^(p) -> I (+ m, alpha) and F_deadzone
+    # yaw acceleration b F / I^(p) -> I (with m, alpha); the 7 N pivots spin fast enough to
+    # break the pivot wheel loose -> mu_s, then mu_k of the sliding wheel
     for b1, b2, tag in ((True, False, "pivot brake 1"), (False, True, "pivot brake 2")):
         for F in (4.0, 7.0):
             parts += [S(0.6, F, b1, b2, f"{tag} +{F:g} N"), S(0.6, 0.0, True, True, "hard stop (rotation)"),
                       S(0.6, -F, b1, b2, f"{tag} -{F:g} N"), S(0.6, 0.0, True, True, "hard stop (rotation)")]
     # straight runs at several forces, each ended by a hard stop with both brakes:
-    # acceleration (F - F_deadzone) / m -> m, F_deadzone; the stop 2 mu_k g / 3 -> mu_k
+    # acceleration F / m -> m (and the motor's lag and speed limit); the stop 2 mu_k g / 3 -> mu_k
+    # of both wheels (their difference turns the robot), and the brake engage delay
     for F in (3.0, 5.0, 8.0):
         stop = S(0.6, 0.0, True, True, "hard stop (straight)")
         parts += [S(0.5, F, False, False, f"straight +{F:g} N"), stop,
                   S(0.5, -F, False, False, f"straight -{F:g} N"), stop]
+    # creep: a slow ramp from below the dead zone, brakes off; the robot starts to move when the
+    # command reaches F_deadzone
+    for sign in (1.0, -1.0):
+        _ramp(parts, sign * 0.5, sign * 3.0, 1.0, False, False, f"creep ramp {'+' if sign > 0 else '-'}")
+        parts.append(SchedulePart(0.6, 0.0, True, True, "hard stop (straight)"))
     # a push, a coast with no force and no brake (rolling resistance), a hard stop
     parts += [S(0.4, 6.0, False, False, "push"), S(1.0, 0.0, False, False, "coast"),
               S(0.8, 0.0, True, True, "hard stop (straight)"),

@@ -1,0 +1,278 @@
+"""Calibration from logged runs (issue 13): schedule, loaders, the fit, the CLI, HIL end to end."""
+
+import csv
+import json
+import math
+import random
+import select
+import subprocess
+import sys
+from contextlib import contextmanager
+
+import pytest
+
+from mamr_cosim import calibrate as C
+from mamr_cosim.errors import ConfigError
+from mamr_cosim.identify import ScheduleControllerUnit
+from mamr_cosim.model import Plant, PlantParams
+from mamr_cosim.model.params import ParameterError
+from mamr_cosim.model.schedule import CommandSchedule, identify_schedule
+from mamr_cosim.params_file import load_params
+from mamr_cosim.runner import SystemDescription, run_scenario
+from mamr_cosim.scenarios import SCENARIOS, ScenarioRun
+
+CLI = [sys.executable, "-m", "mamr_cosim.cli"]
+TRUTH = {"mu_k": 0.55, "mu_s": 0.74, "I": 0.065}
+# a loaded 2-core machine: the watchdog, link timeout and resend rate of the HIL runs are generous
+TOLERANT = ["--set", "plant.watchdog_periods=100", "--set", "plant.link_timeout=2",
+            "--set", "plant.resend_interval=0.01"]
+
+
+def _synthetic_csv(path, schedule, truth, seed=2, sigma=1e-3, sigma_deg=0.3, h=0.01):
+    """Poses of the model with ``truth`` under ``schedule`` plus Gaussian noise, as a plain CSV log."""
+    p = Plant(PlantParams(**truth))
+    rng = random.Random(seed)
+    n = round(schedule.duration / h)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(C.CSV_COLUMNS)
+        for k in range(n + 1):
+            t = k * h
+            F, b1, b2 = schedule.command_at(t)
+            w.writerow([t, F, int(b1), int(b2), p.x + rng.gauss(0, sigma), p.y + rng.gauss(0, sigma),
+                        p.theta + rng.gauss(0, math.radians(sigma_deg))])
+            if k < n:
+                p.step(F, b1, b2, h)
+    return path
+
+
+# ------------------------------------------------------------------------------ the schedule
+def test_schedule_holds_each_part_and_is_safe_outside():
+    s = CommandSchedule([(0.5, 3.0, False, True, "a"), (0.25, -2.0, True, False, "b")])
+    assert s.duration == pytest.approx(0.75)
+    assert s.command_at(-0.01) == (0.0, True, True)
+    assert s.command_at(0.0) == (3.0, False, True)
+    assert s.command_at(0.49) == (3.0, False, True)
+    assert s.command_at(0.5) == (-2.0, True, False)        # a part starts at its start time
+    assert s.command_at(0.74) == (-2.0, True, False)
+    assert s.command_at(0.75) == (0.0, True, True)
+    assert [s.index_at(t) for t in (-1, 0, 0.6, 0.75)] == [-1, 0, 1, 2]
+    with pytest.raises(ParameterError):
+        CommandSchedule([(0.0, 1.0, True, True)])
+    with pytest.raises(ParameterError):
+        CommandSchedule([])
+
+
+def test_identify_schedule_has_every_part_the_docs_name():
+    s = identify_schedule()
+    labels = {p.label.split(" ")[0] + " " + p.label.split(" ")[1] if " " in p.label else p.label
+              for p in s.parts}
+    for want in ("pivot brake", "straight +3", "straight -8", "hard stop", "coast", "break-away brake",
+                 "creep ramp"):
+        assert any(lab.startswith(want) for lab in labels), want
+    # pivots on each brake, both ways
+    for b1, b2 in ((True, False), (False, True)):
+        forces = {p.F_d for p in s.parts
+                  if (p.brake_1, p.brake_2) == (b1, b2) and p.label.startswith("pivot")}
+        assert forces == {4.0, -4.0, 7.0, -7.0}
+    assert max(abs(p.F_d) for p in s.parts) == 15.0
+    assert 25.0 < s.duration < 35.0
+
+
+def test_schedule_unit_runs_through_the_master_and_stops_at_the_end(tmp_path):
+    s = CommandSchedule([(0.3, 5.0, False, False), (0.2, 0.0, True, True)], "short")
+    system = SystemDescription(plant="model", controller=ScheduleControllerUnit(s), step=0.01, stop_time=5.0)
+    summary, result = run_scenario(ScenarioRun("short", (0, 0, 0), ((0, 0, 0, 0),)), system, tmp_path)
+    assert summary["parked"] and summary["sim_time"] == pytest.approx(0.5)
+    data = result.as_arrays()
+    # row k+1 holds the command of [t_k, t_k+1) (Gauss-Seidel, controller first)
+    assert list(data["controller.F_d"][1:31]) == [5.0] * 30
+    assert list(data["controller.brake_1"][31:]) == [1] * 20
+    # the robot accelerated at F / m for 0.3 s (5 N is above the dead zone); the time stepping
+    # moves with the velocity at the end of each 1 ms substep: x = a h^2 n (n + 1) / 2, n = 300
+    a, h, n = 5.0 / 3.0, 1e-3, 300
+    assert data["plant.x"][30] == pytest.approx(0.5 * a * h * h * n * (n + 1), rel=1e-9)
+
+
+# ------------------------------------------------------------------------------ loaders
+def test_run_folder_replays_exactly_through_the_model(tmp_path):
+    """A model run folder, read back with its command shift, replays to rounding."""
+    s = identify_schedule()
+    system = SystemDescription(plant="model", controller=ScheduleControllerUnit(s), plant_parameters=TRUTH,
+                               step=0.01, stop_time=60.0)
+    run_scenario(ScenarioRun("identify", (0.5, -0.2, 10.0), ((0, 0, 0, 0),)), system, tmp_path)
+    run = C.load_run(tmp_path)
+    assert run.timing == "grid" and run.lead == 0.0 and run.params == TRUTH
+    pos, head = C.pose_rms(run, C.simulate_free(run, PlantParams(**TRUTH)))
+    assert pos < 1e-12 and head < 1e-12
+    wrong, _ = C.pose_rms(run, C.simulate_free(run, PlantParams()))
+    assert wrong > 5e-3
+
+
+def test_csv_log_layout(tmp_path):
+    path = tmp_path / "log.csv"
+    path.write_text("time,F_d,brake_1,brake_2,x,y,theta,extra\n0,5,0,0,0,0,0,9\n0.1,0,1,1,0.1,0,0,9\n"
+                    "0.3,0,1,1,0.2,0,0,9\n")
+    run = C.load_csv(path)
+    assert run.t == [0.0, 0.1, 0.3]
+    assert run.F_d == [5.0, 0.0] and run.brake_1 == [False, True]
+    assert run.sample_at == [0, 1, 2] and run.pose[2] == (0.2, 0.0, 0.0)
+    lead = C.load_csv(path, lead=0.02)
+    assert lead.t == pytest.approx([0.0, 0.08, 0.1, 0.28, 0.3]) and lead.sample_at == [0, 1, 3]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("time,F_d,brake_1,x,y,theta\n0,0,1,0,0,0\n", "lacks the column brake_2"),
+    ("time,F_d,brake_1,brake_2,x,y,theta\n0,0,1,1,0,0,0\n0,0,1,1,0,0,0\n0.1,0,1,1,0,0,0\n",
+     "time does not increase"),
+    ("time,F_d,brake_1,brake_2,x,y,theta\n0,a,1,1,0,0,0\n", "not a number"),
+])
+def test_bad_csv_logs(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        C.load_csv(path)
+
+
+# ------------------------------------------------------------------------------ the fit
+def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
+    """Synthetic identify run, 1 mm and 0.3 deg pose noise: within 5 %, the 95 % intervals cover the truth."""
+    path = _synthetic_csv(tmp_path / "identify.csv", identify_schedule(), TRUTH)
+    result = C.calibrate([C.load_csv(path)], ["mu_k", "mu_s", "I"])
+    for p in result.parameters:
+        truth = TRUTH[p.name]
+        assert abs(p.value - truth) < 0.05 * truth, p
+        assert abs(p.value - truth) <= p.half_width, p
+        assert p.half_width < 0.02 * truth        # and the intervals say something
+        assert p.initial == PlantParams().__getattribute__(p.name)
+    run = result.runs[0]
+    assert run.rms_position == pytest.approx(math.sqrt(2) * 1e-3, rel=0.1)     # what is left is the noise
+    assert math.degrees(run.rms_heading) == pytest.approx(0.3, rel=0.1)
+    assert run.free_rms_position < 0.25 * run.free_rms_position_before
+    assert result.values["m"] == 3.0 and result.values["mu_k"] == result.parameters[0].value
+    # the [plant] section reads back through the parameter-file loader, values exact
+    out = tmp_path / "fit.toml"
+    out.write_text(C.plant_toml(result, [str(path)]))
+    assert load_params(out)["plant"] == {p.name: p.value for p in result.parameters}
+
+
+def test_parameters_the_runs_cannot_tell_apart_are_warned_about(tmp_path):
+    """Friction enters only as mu_k N = mu_k m g / 3: mu_k and g cannot be told apart."""
+    s = CommandSchedule([(0.5, 0.0, True, True), (0.6, 6.0, False, False), (0.8, 0.0, True, True),
+                         (0.6, -6.0, False, False), (0.8, 0.0, True, True)])
+    path = _synthetic_csv(tmp_path / "one_force.csv", s, {"mu_k": 0.6}, sigma_deg=0.05)
+    result = C.calibrate([C.load_csv(path)], ["mu_k", "g"])
+    assert abs(result.correlation[0][1]) > 0.95
+    assert any("mu_k and g" in w for w in result.warnings)
+    assert all(not math.isfinite(p.half_width) for p in result.parameters)       # no interval to give
+    assert result.to_json()["parameters"][0]["ci95"] is None
+    # their product is what the hard stops measure: 0.6 * 9.81
+    mu, g = (p.value for p in result.parameters)
+    assert mu * g == pytest.approx(0.6 * 9.81, rel=0.01)
+
+
+def test_fit_errors(tmp_path):
+    path = _synthetic_csv(tmp_path / "s.csv", CommandSchedule([(0.4, 6.0, False, False),
+                                                               (0.4, 0.0, True, True)]), {})
+    run = C.load_csv(path)
+    with pytest.raises(ConfigError, match="not a plant parameter"):
+        C.calibrate([run], ["mu_q"])
+    with pytest.raises(ConfigError, match="twice"):
+        C.calibrate([run], ["m", "m"])
+    with pytest.raises(ConfigError, match="do not determine F_max"):
+        C.calibrate([run], ["F_max"])            # never saturates: no effect at all
+    with pytest.raises(ConfigError, match="did not converge"):
+        C.calibrate([run], ["m", "mu_k"], max_nfev=1)
+
+
+# ------------------------------------------------------------------------------ command line
+def _cli(*args, cwd=None):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+def test_cli_bad_input_is_one_line_and_writes_nothing(tmp_path):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "trajectory.csv").write_text("time,plant.x,plant.y,plant.theta\n0,0,0,0\n0.01,0,0,0\n")
+    good = _synthetic_csv(tmp_path / "good.csv", CommandSchedule([(0.4, 6.0, False, False),
+                                                                  (0.4, 0.0, True, True)]), {})
+    out = tmp_path / "out" / "fit.toml"
+    cases = [
+        ([str(folder), "--fit", "mu_k"], "lacks the columns controller.F_d, controller.brake_1"),
+        ([str(good), "--fit", "mu_kk"], "'mu_kk' is not a plant parameter"),
+        ([str(good), "--fit", "m,mu_k", "--max-evals", "1"], "did not converge"),
+        ([str(tmp_path / "nowhere"), "--fit", "m"], "neither a run folder nor a CSV file"),
+    ]
+    for args, message in cases:
+        r = _cli("calibrate", *args, "--out", str(out))
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], r.stderr
+        assert r.stdout == ""
+        assert not out.parent.exists()
+        assert not (folder / "calibration.png").exists() and not (tmp_path / "calibration.png").exists()
+
+
+# ------------------------------------------------------------------------------ HIL end to end
+@contextmanager
+def virtual_robot(*args):
+    proc = subprocess.Popen([*CLI, "virtual-robot", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 30)
+        assert ready, "virtual-robot printed no port path"
+        yield proc.stdout.readline().strip()
+    finally:
+        proc.terminate()
+        try:
+            proc.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+
+
+def _hil_run(port, out, *args):
+    """One run over the port; a run the loaded machine broke (link lost) is tried again, twice at most."""
+    for _ in range(3):
+        r = _cli("run", *args, "--plant", port, "--out", str(out), "--json", *TOLERANT)
+        if r.returncode == 0:
+            return json.loads(r.stdout.splitlines()[-1])
+        assert "plant link" in r.stderr or "serial port" in r.stderr, r.stderr
+    raise AssertionError(f"HIL run failed three times: {r.stderr}")
+
+
+@pytest.mark.slow
+def test_virtual_robot_identify_calibrate_then_exp1(tmp_path):
+    """The Must-show: calibrate a virtual robot from its identify run, then predict its exp1."""
+    from mamr_cosim.fmi import FmuUnit
+    from mamr_cosim.fmu_build import ensure_fmus
+
+    sets = [a for k, v in TRUTH.items() for a in ("--set", f"{k}={v}")]
+    with virtual_robot(*sets, "--pose-noise", "0.001", "--heading-noise", "0.3", "--seed", "3") as port:
+        summary = _hil_run(port, tmp_path / "identify", "identify")
+        assert summary["parked"]                         # the schedule played to its end
+        run_dir = tmp_path / "identify" / "identify"
+        out = tmp_path / "robot.toml"
+        r = _cli("calibrate", str(run_dir), "--fit", "mu_k,mu_s,I", "--out", str(out), "--json")
+        assert r.returncode == 0, r.stderr
+        report = json.loads(r.stdout)
+        for p in report["parameters"]:
+            truth = TRUTH[p["name"]]
+            assert abs(p["value"] - truth) < 0.05 * truth, p
+            lo, hi = p["ci95"]
+            assert lo <= truth <= hi, p
+        assert (tmp_path / "robot.png").stat().st_size > 10_000      # the figure, next to --out
+        fitted = load_params(out)["plant"]
+        assert set(fitted) == set(TRUTH)
+        # a second run on the same robot, closed loop
+        _hil_run(port, tmp_path / "exp1", "exp1", "--controller", "model")
+    exp1 = C.load_run(tmp_path / "exp1" / "exp1")
+    assert exp1.timing == "device"
+    fmu = ensure_fmus()["MamrPlant"]
+    calibrated = C.pose_rms(exp1, C.replay(exp1, FmuUnit(fmu, "plant"), fitted))[0]
+    default = C.pose_rms(exp1, C.replay(exp1, FmuUnit(fmu, "plant")))[0]
+    assert calibrated < default / 3, (calibrated, default)
+
+
+def test_scenarios_unchanged():
+    assert "identify" not in SCENARIOS          # verify and sweeps see only the paper's runs
