@@ -44,6 +44,8 @@ CORRELATION_WARN = 0.95
 VELOCITY_WINDOW = 9
 #: most passes of the optimiser (one to estimate the noise, then restarts while the cost falls)
 MAX_PASSES = 6
+#: segment length of the first, continuation pass [s]
+SHORT_SEGMENT = 0.3
 #: distances (in conditional standard deviations) at which the interval check probes the cost
 PROFILE_STEPS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 12.0, 16.0)
 
@@ -1004,6 +1006,27 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         common = n.rsplit("_", 1)[0]
         if base[n] == UNSET and common in base and common != n:
             base[n] = base[common]
+    nfev = 0
+    start_values = dict(base)
+    before = _Problem(runs, fit, start_values, segment)
+    lo_b, hi_b = before.bounds()
+    rms_before, sims_before = before.per_run_rms(np.clip(before.z0(), lo_b, hi_b))
+    if segment > 2 * SHORT_SEGMENT:
+        # continuation: short segments first (each a nearly linear problem, so the trust region
+        # finds the basin), then the segments asked for from the parameters found
+        short = _Problem(runs, fit, base, SHORT_SEGMENT)
+        zs = short.z0()
+        lo_s, hi_s = short.bounds()
+        steps_s = np.full(zs.size, 1e-3)
+        steps_s[:short.P] = diff_step
+        res = least_squares(short.residuals, np.clip(zs, lo_s, hi_s), jac_sparsity=short.sparsity(),
+                            bounds=(lo_s, hi_s), x_scale="jac", diff_step=steps_s, max_nfev=max_nfev,
+                            method="trf")
+        nfev += res.nfev
+        if res.status > 0 and np.all(np.isfinite(res.x)):
+            base = dict(base)
+            for j, n in enumerate(fit):
+                base[n] = float(res.x[j]) * short.scale[j]
     prob = _Problem(runs, fit, base, segment)
     z = prob.z0()
     lo, hi = prob.bounds()
@@ -1011,8 +1034,6 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
     sparsity = prob.sparsity()
     steps = np.full(z.size, 1e-3)
     steps[:prob.P] = diff_step
-    rms_before, sims_before = prob.per_run_rms(z)
-    nfev = 0
     res = None
     prev_cost = math.inf
     # pass 1 with nominal weights; then weighted by the noise pass 1 left, restarted while the cost
@@ -1048,7 +1069,7 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
     if bad:
         raise ConfigError(f"the runs do not determine {', '.join(bad)} (no effect on the poses); drop it "
                           "from --fit or record a run that excites it (the identify schedule)")
-    fitted = [FittedParameter(n, v, prob.base[n], float(s), q * float(s))
+    fitted = [FittedParameter(n, v, start_values[n], float(s), q * float(s))
               for n, v, s in zip(fit, values, stds, strict=True)]
     warnings = []
     if prob.correlation is not None:
@@ -1067,7 +1088,7 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
             warnings.append(f"{p.name} ended on its bound 0; its interval is not meaningful")
     rms_after, sims_after = prob.per_run_rms(z)
     best = prob.params(z[:prob.P])
-    start = make_params(base)
+    start = make_params(start_values)
     run_fits, traces = [], []
     for i, run in enumerate(runs):
         free_before = simulate_free(run, start)

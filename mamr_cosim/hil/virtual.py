@@ -200,7 +200,11 @@ class VirtualRobot:
         self.report = report or (lambda event, **data: None)
         self.clock = clock
         self.plant = Plant(params or PlantParams(), *pose)
-        self.hw = ModelHardware(self.plant, clock, self._actuated, noise)
+        # the model is stepped to the time the device stamps on what it does (not to the clock when
+        # the loop gets to it), so a late wake-up of this process does not move the physics away
+        # from the timestamps in the telemetry
+        self._stamp = clock()
+        self.hw = ModelHardware(self.plant, lambda: self._stamp, self._actuated, noise)
         self._stop = threading.Event()
         rng = random.Random(self.faults.seed)
         d = self.faults.direction
@@ -213,6 +217,7 @@ class VirtualRobot:
         self._unwritten = bytearray()  # accepted for sending, not yet taken by the stream
 
     def now_us(self, now):
+        self._stamp = max(self._stamp, now)
         return int((now - self.t_boot) * 1e6) & U32
 
     def _actuated(self, force, brake_1, brake_2):
