@@ -185,11 +185,8 @@ def _build(name, source, times, cmd, poses, lead, params):
     (k >= 1; the first pose is the start, at rest).
     """
     n = len(times)
-    keep = [k for k in range(n) if all(math.isfinite(v) for v in poses[k])]
-    if len(keep) < n:
-        # a run that stopped on an error may end in rows without a pose: cut there
-        first_bad = next(k for k in range(n) if k not in set(keep))
-        n = first_bad
+    # a run that stopped on an error may end in rows without a pose: cut there
+    n = next((k for k in range(n) if not all(math.isfinite(v) for v in poses[k])), n)
     if n < 3:
         raise ConfigError(f"'{source}' holds fewer than 3 poses; nothing to fit")
     times = times[:n]

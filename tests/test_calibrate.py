@@ -156,6 +156,19 @@ def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
     assert load_params(out)["plant"] == {p.name: p.value for p in result.parameters}
 
 
+def test_the_realistic_plant_parameters_are_fittable_by_name(tmp_path):
+    """params/rig.toml as the truth: per-wheel friction, motor lag and rolling resistance by name."""
+    rig = load_params("params/rig.toml")["plant"]
+    path = _synthetic_csv(tmp_path / "rig.csv", identify_schedule(), rig, sigma=2e-4, sigma_deg=0.1)
+    fit = ["mu_k_1", "mu_k_2", "tau_motor", "c_roll"]
+    start = {**rig, "mu_k_1": 0.6, "mu_k_2": 0.6, "tau_motor": 0.02, "c_roll": 0.03}
+    result = C.calibrate([C.load_csv(path)], fit, start)
+    for p in result.parameters:
+        assert p.initial == start[p.name]
+        assert abs(p.value - rig[p.name]) < 0.05 * rig[p.name], p
+        assert abs(p.value - rig[p.name]) <= p.half_width, p
+
+
 def test_parameters_the_runs_cannot_tell_apart_are_warned_about(tmp_path):
     """Friction enters only as mu_k N = mu_k m g / 3: mu_k and g cannot be told apart."""
     s = CommandSchedule([(0.5, 0.0, True, True), (0.6, 6.0, False, False), (0.8, 0.0, True, True),
