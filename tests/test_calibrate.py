@@ -7,6 +7,7 @@ import random
 import select
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
 
 import pytest
@@ -245,13 +246,18 @@ def virtual_robot(*args):
 
 
 def _hil_run(port, out, *args):
-    """One run over the port; a run the loaded machine broke (link lost) is tried again, twice at most."""
-    for _ in range(3):
+    """One run over the port; a run the loaded machine broke (link lost) is tried again, four times at most.
+
+    On a machine shared with other jobs the adapter's 0.1 s write timeout can expire when the
+    host process is not scheduled for that long (pyserial checks the clock after the write).
+    """
+    for _ in range(5):
         r = _cli("run", *args, "--plant", port, "--out", str(out), "--json", *TOLERANT)
         if r.returncode == 0:
             return json.loads(r.stdout.splitlines()[-1])
         assert "plant link" in r.stderr or "serial port" in r.stderr, r.stderr
-    raise AssertionError(f"HIL run failed three times: {r.stderr}")
+        time.sleep(2.0)                 # let a burst of load pass
+    raise AssertionError(f"HIL run failed five times: {r.stderr}")
 
 
 @pytest.mark.slow
