@@ -92,6 +92,9 @@ def _summary_line(run, summary, run_dir):
 
 def cmd_run(args):
     """Run the manoeuvres; exit status 1 when any did not park."""
+    from .identify import cmd_run_schedule, is_schedule  # issue 13: open-loop identification runs
+    if is_schedule(args.scenario):
+        return cmd_run_schedule(args)
     from .api import iter_simulate
     from .fmu.build import ensure_fmus
     from .runner import tuning_warnings
@@ -333,6 +336,9 @@ def build_parser():
     from .hil.pil_cli import add_pil_parser
     add_pil_parser(sub)
     add_mocap_parsers(sub)
+
+    from .calibrate import add_calibrate_parser  # issue 13: calibration from logged runs
+    add_calibrate_parser(sub)
 
     pl = sub.add_parser("plot", help="write PNG figures of a run folder")
     pl.add_argument("run_dir", help="folder with trajectory.csv, or a scenario folder of runs")

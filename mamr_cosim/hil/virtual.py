@@ -35,19 +35,22 @@ class ModelHardware(Hardware):
     NatNet emulator reading :meth:`pose_now` from its own thread (hence the lock).
     """
 
-    def __init__(self, plant, clock, on_actuate=None, report_pose=True):
+    def __init__(self, plant, clock, on_actuate=None, report_pose=True, noise=None, wall_clock=None):
         self.plant = plant
         self.clock = clock
+        self.wall_clock = wall_clock or clock    # what the motion capture's pose is taken at
         self.t_model = clock()
         self.inputs = (0.0, True, True)
         self.on_actuate = on_actuate
         self.report_pose = report_pose
         self.capabilities = P.CAP_WHEEL_SPEEDS | (P.CAP_POSE if report_pose else 0)
         self.lock = threading.Lock()
+        self.noise = noise
+        self._exact = True          # no noise from a set pose until the first actuation
 
-    def advance(self):
+    def advance(self, now=None):
         with self.lock:
-            now = self.clock()
+            now = self.clock() if now is None else now
             dt = now - self.t_model
             if dt > 0.0:
                 self.plant.step(self.inputs[0], self.inputs[1], self.inputs[2], dt)
@@ -56,6 +59,7 @@ class ModelHardware(Hardware):
     def actuate(self, force, brake_1, brake_2):
         self.advance()
         with self.lock:
+            self._exact = False
             self.inputs = (float(force), bool(brake_1), bool(brake_2))
         if self.on_actuate is not None:
             self.on_actuate(*self.inputs)
@@ -67,11 +71,14 @@ class ModelHardware(Hardware):
             w1, w2 = p.wheel_speeds
             if not self.report_pose:
                 return (0.0, 0.0, 0.0, w1, w2)
-            return (p.x, p.y, p.theta, w1, w2)
+            if self.noise is None or self._exact:
+                return (p.x, p.y, p.theta, w1, w2)
+            dx, dy, dth = self.noise.sample()
+            return (p.x + dx, p.y + dy, p.theta + dth, w1, w2)
 
     def pose_now(self):
         """(x, y, theta) of the model at the wall clock's now (any thread)."""
-        self.advance()
+        self.advance(self.wall_clock())
         with self.lock:
             return (self.plant.x, self.plant.y, self.plant.theta)
 
@@ -79,6 +86,38 @@ class ModelHardware(Hardware):
         self.advance()
         with self.lock:
             self.plant.reset(x, y, theta)
+            self._exact = True      # the pose as set, until the next actuation (the host checks it)
+
+
+@dataclass
+class PoseNoise:
+    """Gaussian noise on the pose the virtual robot reports (a motion-capture-like sensor).
+
+    Parameters
+    ----------
+    position : float
+        Standard deviation of x and y [m].
+    heading : float
+        Standard deviation of theta [rad].
+    seed : int
+        Seed of the noise (the same seed gives the same sequence).
+    """
+
+    position: float = 0.0
+    heading: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("position", "heading"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v >= 0 and v < float("inf")):
+                raise ValueError(f"pose noise {name} must be zero or positive (got {v!r})")
+        self._rng = random.Random(f"pose-noise-{self.seed}")
+
+    def sample(self):
+        """One (dx, dy, dtheta) draw."""
+        g = self._rng.gauss
+        return g(0.0, self.position), g(0.0, self.position), g(0.0, self.heading)
 
 
 @dataclass
@@ -162,6 +201,8 @@ class VirtualRobot:
     ----------
     fd : int
         Read/write end of the byte stream to the host.
+    noise : PoseNoise, optional
+        Noise on the reported pose (none by default; the answer to SET_POSE is exact).
     params : PlantParams, optional
         Physics of the emulated robot.
     faults : Faults, optional
@@ -172,13 +213,17 @@ class VirtualRobot:
     """
 
     def __init__(self, fd, params=None, faults=None, report=None, clock=time.monotonic, pose=(0.0, 0.0, 0.0),
-                 report_pose=True):
+                 report_pose=True, noise=None):
         self.fd = fd
         self.faults = faults or Faults()
         self.report = report or (lambda event, **data: None)
         self.clock = clock
         self.plant = Plant(params or PlantParams(), *pose)
-        self.hw = ModelHardware(self.plant, clock, self._actuated, report_pose)
+        # the model is stepped to the time the device stamps on what it does (not to the clock when
+        # the loop gets to it), so a late wake-up of this process does not move the physics away
+        # from the timestamps in the telemetry
+        self._stamp = clock()
+        self.hw = ModelHardware(self.plant, lambda: self._stamp, self._actuated, report_pose, noise, clock)
         self._stop = threading.Event()
         rng = random.Random(self.faults.seed)
         d = self.faults.direction
@@ -191,6 +236,7 @@ class VirtualRobot:
         self._unwritten = bytearray()  # accepted for sending, not yet taken by the stream
 
     def now_us(self, now):
+        self._stamp = max(self._stamp, now)
         return int((now - self.t_boot) * 1e6) & U32
 
     def _actuated(self, force, brake_1, brake_2):
@@ -331,17 +377,18 @@ def open_pty():
     return master, slave, os.ttyname(slave)
 
 
-def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0), natnet=None):
+def serve_pty(params=None, faults=None, report=None, out=sys.stdout, pose=(0.0, 0.0, 0.0), natnet=None,
+              noise=None):
     """Run a virtual robot on a new pty, printing its path as the first line of ``out``.
 
     ``natnet``: keyword arguments of :class:`~mamr_cosim.hil.natnet_server.NatNetServer`;
     the robot then also streams its model's pose as Motive would, and its telemetry
-    carries no pose.
+    carries no pose.  ``noise``: a :class:`PoseNoise` on the pose the telemetry reports.
     """
     import signal
 
     master, slave, path = open_pty()
-    robot = VirtualRobot(master, params, faults, report, pose=pose, report_pose=natnet is None)
+    robot = VirtualRobot(master, params, faults, report, pose=pose, report_pose=natnet is None, noise=noise)
     server = None
     if natnet is not None:
         from .natnet_server import NatNetServer
