@@ -1,5 +1,6 @@
 """Parameters of the MAMR plant and of the SMC controller (PHYSICS.md defaults)."""
 
+import enum
 import math
 from dataclasses import dataclass, fields
 
@@ -19,8 +20,17 @@ def check_value(name, value, ok, what):
         raise ParameterError(f"parameter {name} must be {what} (got {value!r})")
 
 
-#: the actuator faults the plant can have (parameter ``fault``)
+#: the actuator faults the plant can have (parameter ``fault``); a fault's Integer code
+#: (the fault monitor's ``fault`` output) is its index here: see :class:`Fault`
 FAULTS = ("none", "brake_1_off", "brake_2_off", "brake_1_on", "brake_2_on", "drive_off", "drive_stuck")
+
+#: the Integer enumeration of :data:`FAULTS`: NONE = 0, BRAKE_1_OFF = 1, BRAKE_2_OFF = 2,
+#: BRAKE_1_ON = 3, BRAKE_2_ON = 4, DRIVE_OFF = 5, DRIVE_STUCK = 6
+Fault = enum.IntEnum("Fault", [(name.upper(), code) for code, name in enumerate(FAULTS)])
+Fault.__doc__ = "Actuator fault codes: the index of the fault's name in FAULTS."
+
+#: one line naming each code, for an FMU variable's description
+FAULT_DESCRIPTION = "; ".join(f"{f.value}={FAULTS[f.value]}" for f in Fault)
 
 
 @dataclass(frozen=True)
