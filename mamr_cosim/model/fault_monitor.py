@@ -1,0 +1,420 @@
+"""Actuator-fault detection from the measured pose alone (issue 14, part 2).
+
+The controller has no wheel sensors: it knows the pose the motion capture gives, the
+commands it sent (``F_d``, ``brake_1``, ``brake_2``) and the geometry (``alpha``, ``b``).
+:class:`FaultMonitor` estimates the body velocities from the pose (a least-squares line
+over a short window, which averages the mocap noise) and compares what the robot does
+with what each command pattern makes a healthy robot do:
+
+* one brake commanded on, the other off, a drive force: a healthy robot pivots about the
+  braked wheel (its ground speed ``u -/+ b omega`` is zero) or, if that wheel slides, yaws
+  toward it. Rolling straight without yawing toward it means the brake does not grip:
+  ``brake_i_off``.
+* both brakes commanded off, a drive force: a healthy robot rolls straight (both wheels at
+  the same speed). Pivoting about one wheel means that brake grips: ``brake_i_on``.
+* a drive force with at least one brake off and the robot at rest: a healthy drive always
+  moves the robot (a free wheel rolls, so it can at least pivot): ``drive_off``, or, with
+  one brake commanded on, the other brake stuck on (both hold it). This stall is
+  ambiguous; see :attr:`FaultMonitor.suspects` and docs/faults.md for how it is resolved.
+* the drive commanded zero (or opposite) and the robot accelerating along (against) it:
+  friction only decelerates, so a force the controller did not command is acting:
+  ``drive_stuck``.
+
+Every rule needs its command pattern held for long enough that brake delays, motor lag
+and mocap latency have passed (``settle``) and the velocity windows see only that pattern,
+then its evidence must persist (``persist``): normal transients (a pivot starting, a slip,
+the sliding law switching the brakes every step) never last that long. The fault codes are
+:class:`~mamr_cosim.model.params.Fault` (the index in ``FAULTS``). docs/faults.md gives
+the physics of each rule, the thresholds and the measured detection delays.
+"""
+
+import math
+from collections import deque
+from dataclasses import dataclass, fields
+
+from .params import Fault, check_value
+
+_NONE, _B1_OFF, _B2_OFF, _B1_ON, _B2_ON, _DRIVE_OFF, _DRIVE_STUCK = (int(f) for f in Fault)
+_PATTERN_NAMES = {0: "both off", 1: "1 on", 2: "2 on", 3: "both on"}
+# rounding allowance on times compared with window lengths [s]
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class MonitorParams:
+    """Thresholds of the fault monitor.
+
+    Parameters
+    ----------
+    alpha, b : float
+        Robot geometry the controller assumes [m] (axle x, half track).
+    F_deadzone : float
+        Drive dead zone the controller assumes [N].
+    F_margin : float
+        A drive command counts as "driving" when |F_d| >= F_deadzone + F_margin [N].
+    window : float
+        Length of the least-squares window of the velocity estimate [s].
+    accel_span : float
+        Time between the two velocity estimates whose difference is the acceleration [s].
+    settle : float
+        Time a command pattern must have been held before the velocity windows may count:
+        brake delay + motor lag + mocap latency [s].
+    persist : float
+        Time the evidence of a brake or drive-stuck rule must hold without a break [s].
+    stall_persist : float
+        Time the robot must stay at rest under a drive command before a stall counts [s].
+    resolve_time : float
+        An ambiguous stall (drive off, or the other brake stuck on) not resolved by other
+        evidence within this time is concluded as ``drive_off`` [s]; ``inf``: never.
+    v_move : float
+        Speed above which the robot (a wheel) moves [m/s].
+    v_rest : float
+        Speed below which the robot counts as at rest (u and b omega) [m/s].
+    pivot_ratio : float
+        A wheel is at rest in a pivot when its speed is below v_rest + pivot_ratio times the
+        other wheel's [-].
+    yaw_min : float
+        Yaw rate below which the robot does not turn (rolls straight, with straight_ratio)
+        [rad/s].
+    yaw_gain_min : float
+        Change of that yaw rate over accel_span below which the brake gives no torque [rad/s].
+    a_stuck : float
+        Acceleration along a motion with no drive command (or against the command) above which
+        the drive is stuck [m/s^2].
+    straight_ratio : float
+        The robot rolls straight when |b omega| < straight_ratio |u| (and |omega| < yaw_min) [-].
+    a_brake : float
+        Deceleration against a drive command above which both wheels brake [m/s^2].
+    a_roll : float
+        Acceleration along the drive above which a straight roll under one commanded brake
+        means no brake grips (F_d >= 2 N on a 6 kg robot gives >= 0.28 m/s^2) [m/s^2].
+    F_against : float
+        Smallest |F_d| against the motion for the drive-off test while moving [N].
+    a_against : float
+        A drive force against the motion that decelerates it by less than this is not acting
+        [m/s^2].
+    """
+
+    alpha: float = -0.10
+    b: float = 0.12
+    F_deadzone: float = 1.5
+    F_margin: float = 0.5
+    window: float = 0.2
+    accel_span: float = 0.2
+    settle: float = 0.08
+    persist: float = 0.15
+    stall_persist: float = 0.15
+    resolve_time: float = 1.0
+    v_move: float = 0.03
+    v_rest: float = 0.012
+    pivot_ratio: float = 0.08
+    yaw_min: float = 0.2
+    yaw_gain_min: float = 0.15
+    a_stuck: float = 0.2
+    straight_ratio: float = 0.25
+    a_brake: float = 0.3
+    a_roll: float = 0.15
+    F_against: float = 3.0
+    a_against: float = 0.08
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "alpha":
+                check_value(f.name, value, lambda v: True, "a number")
+            elif f.name == "resolve_time":
+                if not (isinstance(value, (int, float)) and value > 0):
+                    raise ValueError(f"parameter resolve_time must be positive or inf (got {value!r})")
+            elif f.name in ("settle", "F_margin", "F_deadzone"):
+                check_value(f.name, value, lambda v: v >= 0, "zero or positive")
+            else:
+                check_value(f.name, value, lambda v: v > 0, "positive")
+
+
+def _pattern(brake_1, brake_2):
+    return (1 if brake_1 else 0) | (2 if brake_2 else 0)
+
+
+class FaultMonitor:
+    """Detects one actuator fault from the measured pose and the commands sent.
+
+    Call :meth:`update` once per communication step with the pose measured at ``t`` and
+    the commands the controller set for ``[t, t + h]``. The first fault concluded is
+    latched in :attr:`fault` (a :class:`~mamr_cosim.model.params.Fault` code) with the time
+    :attr:`fault_time` and the measured quantities behind it in :attr:`evidence`.
+
+    Parameters
+    ----------
+    params : MonitorParams, optional
+        Geometry and thresholds.
+    """
+
+    def __init__(self, params=None):
+        self.params = params if params is not None else MonitorParams()
+        self.reset()
+
+    def reset(self):
+        """Forget all history: no fault, no estimate."""
+        self.fault = _NONE
+        self.fault_time = math.nan
+        self.evidence = ""
+        self.suspects = ()          # candidate codes of an unresolved stall
+        self.u = 0.0                # estimated forward speed [m/s]
+        self.omega = 0.0            # estimated yaw rate [rad/s]
+        self.estimate_ready = False
+        self._poses = deque()       # (t, x, y, theta unwrapped)
+        self._theta = None
+        self._estimates = deque()   # (t, u, omega) of past steps
+        self._commands = deque()    # (t, F, pattern) of the steps the windows may cover
+        self._since = {}            # rule -> time its evidence began
+        self._stall = None          # (time it began, pattern it was seen with)
+        self._stall_patterns = set()
+        self._moved_since_stall = set()
+        self._run_pattern, self._run_start = None, 0.0
+        self._revisable = False     # an unresolved stall concluded as drive_off
+        self._stall_text = ""
+
+    # ------------------------------------------------------------------ interface
+    def update(self, t, x, y, theta, F_d, brake_1, brake_2):
+        """Take one communication step; return the fault code (0 until one is concluded).
+
+        Parameters
+        ----------
+        t : float
+            Time of the measured pose [s].
+        x, y, theta : float
+            Measured pose [m, m, rad].
+        F_d : float
+            Drive force the controller commands for the step starting at ``t`` [N].
+        brake_1, brake_2 : bool
+            Brake commands for that step (Brake 1 left, Brake 2 right).
+
+        Returns
+        -------
+        int
+            :attr:`fault`.
+        """
+        p = self.params
+        self._add_pose(t, x, y, theta)
+        span = p.window + p.accel_span + p.settle
+        cmds = self._commands
+        cmds.append((t, float(F_d), _pattern(brake_1, brake_2)))
+        while len(cmds) > 2 and cmds[1][0] <= t - span - _EPS:
+            cmds.popleft()
+        if not self._estimate(t):
+            return self.fault
+        if self.fault == _NONE or self._revisable:
+            self._judge(t)
+        return self.fault
+
+    # ------------------------------------------------------------------ estimation
+    def _add_pose(self, t, x, y, theta):
+        if self._theta is None:
+            th = theta
+        else:
+            d = theta - self._theta_raw
+            d = math.atan2(math.sin(d), math.cos(d))
+            th = self._theta + d
+        self._theta, self._theta_raw = th, theta
+        poses = self._poses
+        poses.append((t, x, y, th))
+        while poses and poses[0][0] < t - self.params.window - _EPS:
+            poses.popleft()
+
+    def _estimate(self, t):
+        """Least-squares velocities over the window; keep the history for accelerations."""
+        p = self.params
+        poses = self._poses
+        if len(poses) < 3 or poses[-1][0] - poses[0][0] < p.window - 0.5 * (poses[1][0] - poses[0][0]) - _EPS:
+            return False
+        n = len(poses)
+        tm = sum(q[0] for q in poses) / n
+        xm = sum(q[1] for q in poses) / n
+        ym = sum(q[2] for q in poses) / n
+        thm = sum(q[3] for q in poses) / n
+        stt = sxt = syt = stht = 0.0
+        for tk, xk, yk, thk in poses:
+            dt = tk - tm
+            stt += dt * dt
+            sxt += dt * (xk - xm)
+            syt += dt * (yk - ym)
+            stht += dt * (thk - thm)
+        if stt <= 0.0:
+            return False
+        vx, vy, om = sxt / stt, syt / stt, stht / stt
+        c, s = math.cos(thm), math.sin(thm)
+        self.u = vx * c + vy * s
+        self.omega = om
+        self.estimate_ready = True
+        est = self._estimates
+        est.append((t, self.u, om))
+        while len(est) > 2 and est[1][0] <= t - p.accel_span - _EPS:
+            est.popleft()
+        return est[-1][0] - est[0][0] >= p.accel_span - _EPS
+
+    # ------------------------------------------------------------------ rules
+    def _held(self, t):
+        """What the commands did over the span the velocity windows (and settling) cover.
+
+        Returns ``(pattern, F_lo, F_hi, patterns, F_small, F_mean)``: the brake pattern (bit 0
+        Brake 1, bit 1 Brake 2) if one pattern held throughout (else None), the range of F_d,
+        the set of patterns seen, the smallest |F_d| and the mean F_d; None if the history is
+        shorter than the span.
+        """
+        p = self.params
+        start = t - (p.window + p.accel_span + p.settle)
+        cmds = self._commands
+        if cmds[0][0] > start + _EPS:
+            return None
+        lo, hi, small, total, n = math.inf, -math.inf, math.inf, 0.0, 0
+        patterns = set()
+        for k, (tk, F, pat) in enumerate(cmds):
+            if tk < start - _EPS and k > 0:
+                continue
+            patterns.add(pat)
+            lo, hi, small = min(lo, F), max(hi, F), min(small, abs(F))
+            total += F
+            n += 1
+        pattern = cmds[-1][2] if len(patterns) == 1 else None
+        return pattern, lo, hi, patterns, small, total / n
+
+    def _judge(self, t):
+        p = self.params
+        held = self._held(t)
+        t0, u0, om0 = self._estimates[0]
+        u, om, b = self.u, self.omega, p.b
+        v1, v2 = u - b * om, u + b * om
+        at_rest = max(abs(u), abs(b * om), abs(u0), abs(b * om0)) < p.v_rest
+        moving = abs(u) > p.v_move or abs(b * om) > p.v_move
+        found = {}
+        if held is not None:
+            pattern, lo, hi, patterns, small, mean = held
+            on = p.F_deadzone + p.F_margin
+            driving = lo >= on or hi <= -on          # one sign, above the dead zone throughout
+            # above the dead zone throughout and on average (the PD's noisy sign may flip)
+            pushing = small >= on and abs(mean) >= on
+            idle = max(abs(lo), abs(hi)) < p.F_deadzone
+            sign = 1.0 if mean >= 0.0 else -1.0
+            # forward acceleration the forces give: the measured one less the gyroscopic
+            # term -alpha omega^2 of a body whose axle has no lateral slip (in a pivot the
+            # stuck wheel's contact force takes it up instead)
+            a = (u - u0) / (t - t0)
+            if min(abs(v1), abs(v2)) > p.v_rest + p.pivot_ratio * max(abs(v1), abs(v2)):
+                a += p.alpha * 0.25 * (om + om0) ** 2
+            along = sign * a                      # acceleration along the command
+            straight = abs(b * om) < p.straight_ratio * abs(u) and abs(om) < p.yaw_min
+            if pushing and pattern in (1, 2):
+                # one brake on: it holds its wheel (pivot) or, sliding, yaws the robot toward it
+                i, j, s_i, v_i, v_j = (1, 2, 1.0, v1, v2) if pattern == 1 else (2, 1, -1.0, v2, v1)
+                gain = s_i * direction_of(v_i) * (om - om0)
+                if abs(u) > p.v_move and straight and gain < p.yaw_gain_min:
+                    if along > p.a_roll:
+                        # rolls straight under the drive: no brake grips
+                        found[_B1_OFF if i == 1 else _B2_OFF] = (
+                            f"brake {i} on, drive {lo:+.2f}..{hi:+.2f} N: rolls straight (u {u:+.3f} m/s, "
+                            f"omega {om:+.3f} rad/s, yaw gain {gain:+.3f} rad/s in {t - t0:.2f} s, "
+                            f"{along:+.2f} m/s^2 along the drive)")
+                    elif along < -p.a_brake:
+                        # straight and braked against the drive: both wheels grip
+                        found[_B1_ON if j == 1 else _B2_ON] = (
+                            f"brake {i} on, drive {lo:+.2f}..{hi:+.2f} N: decelerates straight at "
+                            f"{along:+.2f} m/s^2 (u {u:+.3f} m/s): both wheels brake")
+                elif abs(v_i) > p.v_move and abs(v_j) < p.v_rest + p.pivot_ratio * abs(v_i):
+                    # pivots about the wheel whose brake is commanded off
+                    found[_B1_ON if j == 1 else _B2_ON] = (
+                        f"brake {i} on, {j} off: pivots about wheel {j} ({v_j:+.3f} m/s, wheel {i} "
+                        f"{v_i:+.3f} m/s)")
+            if pushing and pattern == 0:
+                # both off: a healthy robot rolls straight; pivoting about a wheel = its brake grips
+                for i, v_i, v_j in ((1, v1, v2), (2, v2, v1)):
+                    if abs(v_j) > p.v_move and abs(v_i) < p.v_rest + p.pivot_ratio * abs(v_j):
+                        found[_B1_ON if i == 1 else _B2_ON] = (
+                            f"both brakes off: pivots about wheel {i} ({v_i:+.3f} m/s, the other "
+                            f"{v_j:+.3f} m/s)")
+            if pushing and 3 not in patterns and at_rest:
+                found["stall"] = (pattern, f"drive {lo:+.2f}..{hi:+.2f} N, brakes "
+                                           f"{'/'.join(_PATTERN_NAMES[q] for q in sorted(patterns))}: "
+                                           f"at rest (u {u:+.4f} m/s, omega {om:+.4f} rad/s)")
+            against = sign * u < 0.0 and abs(lo if sign > 0 else hi) >= p.F_against
+            speeding = direction_of(u) * a           # >0: the speed grows
+            if moving and driving and against and -p.a_against < speeding < p.a_against:
+                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N against the motion (u {u:+.3f} m/s): "
+                                     f"does not decelerate it ({speeding:+.2f} m/s^2)")
+            if moving and (idle or driving and against) and speeding > p.a_stuck:
+                what = "zero" if idle else f"{lo:+.2f}..{hi:+.2f} N"
+                found[_DRIVE_STUCK] = f"drive {what}: accelerates at {a:+.2f} m/s^2 (u {u:+.3f} m/s)"
+            if pushing and pattern in (1, 2) and moving:
+                self._moved_since_stall.add(pattern)
+            self._track_run(t, pattern if pushing else None)
+        self._persist(t, found)
+        if self.fault == _NONE or self._revisable:
+            self._stall_rule(t, found.get("stall"))
+
+    def _track_run(self, t, pattern):
+        """Start of the current run of one brake pattern under a drive command."""
+        if pattern != self._run_pattern:
+            self._run_pattern, self._run_start = pattern, t
+
+    def _persist(self, t, found):
+        p = self.params
+        for code in (_B1_OFF, _B2_OFF, _B1_ON, _B2_ON, _DRIVE_OFF, _DRIVE_STUCK):
+            if code in found:
+                since = self._since.setdefault(code, t)
+                if t - since >= p.persist - _EPS:
+                    self._conclude(code, t, found[code])
+                    return
+            else:
+                self._since.pop(code, None)
+
+    def _stall_rule(self, t, stall):
+        """At rest under a drive command: drive off, or with one brake on the other stuck on."""
+        p = self.params
+        if stall is None:
+            self._since.pop("stall", None)
+        else:
+            pattern, text = stall
+            since = self._since.setdefault("stall", t)
+            if t - since < p.stall_persist - _EPS:
+                return
+            if self._stall is None:
+                self._stall = t
+                self._stall_patterns = set()
+                self._moved_since_stall = set()
+            run = self._run_pattern
+            if run is not None and t - self._run_start >= p.settle + p.window - _EPS:
+                self._stall_patterns.add(run)
+            if 0 in self._stall_patterns or self._stall_patterns >= {1, 2}:
+                # a single stuck brake would let the robot pivot about it: the drive is dead
+                self._conclude(_DRIVE_OFF, t, text + "; a single stuck brake cannot hold it")
+                return
+            self.suspects = (_DRIVE_OFF,) + tuple(_B2_ON if q == 1 else _B1_ON
+                                                  for q in sorted(self._stall_patterns))
+            self._stall_text = text
+        if self._stall is None:
+            return
+        # resolve an ambiguous stall: with brake j commanded (i off) the drive is dead or
+        # brake i stuck on; the drive moving the robot with brake i alone clears the drive
+        for pat in self._moved_since_stall:
+            if pat not in self._stall_patterns and self._stall_patterns:
+                self._conclude(_B1_ON if pat == 1 else _B2_ON, t,
+                               self._stall_text + f"; moves with brake {pat} alone")
+                return
+        if t - self._stall >= p.resolve_time - _EPS:
+            if not self._revisable:
+                self._conclude(_DRIVE_OFF, t, self._stall_text + f"; unresolved for {p.resolve_time:g} s",
+                               revisable=True)
+
+    def _conclude(self, code, t, text, revisable=False):
+        if self._revisable and code not in self.suspects:
+            return      # after an unresolved stall only the stuck brake it suspected may follow
+        self._revisable = revisable
+        self.fault = code
+        self.fault_time = t
+        self.evidence = text
+        if not revisable:
+            self.suspects = ()
+
+
+def direction_of(v):
+    """+1 for v >= 0, else -1."""
+    return 1.0 if v >= 0.0 else -1.0
