@@ -331,7 +331,9 @@ class FaultMonitor:
                         found[_B1_ON if i == 1 else _B2_ON] = (
                             f"both brakes off: pivots about wheel {i} ({v_i:+.3f} m/s, the other "
                             f"{v_j:+.3f} m/s)")
-            if pushing and 3 not in patterns and at_rest:
+            # a stall counts only with one brake held off throughout: the sliding law's brake
+            # switching every step, with engage and release delays, may keep both gripping
+            if pushing and pattern in (0, 1, 2) and at_rest:
                 found["stall"] = (pattern, f"drive {lo:+.2f}..{hi:+.2f} N, brakes "
                                            f"{'/'.join(_PATTERN_NAMES[q] for q in sorted(patterns))}: "
                                            f"at rest (u {u:+.4f} m/s, omega {om:+.4f} rad/s)")

@@ -1,0 +1,159 @@
+"""Fault detection from the pose alone (issue 14, part 2): each fault named, in bounded time;
+no false alarm on fault-free runs, ideal or with the rig's delays and a noisy, late mocap."""
+
+import math
+import random
+
+import pytest
+
+from mamr_cosim.fault_check import monitored_run
+from mamr_cosim.model import Plant, PlantParams, SensorParams
+from mamr_cosim.model.fault_monitor import FaultMonitor, MonitorParams
+from mamr_cosim.model.params import FAULT_DESCRIPTION, FAULTS, Fault
+from mamr_cosim.scenarios import SCENARIOS
+
+RUNS = [r for s in SCENARIOS.values() for r in s.runs]
+EXP1 = SCENARIOS["exp1"].runs[0]
+NOISY = SensorParams(latency=0.02, noise_xy=0.001, noise_theta=math.radians(0.3), seed=3)
+RIG = dict(brake_delay_on=0.03, brake_delay_off=0.03, tau_motor=0.02, v_noload=1.5, c_roll=0.015)
+DRIVE_FAULTS = (Fault.DRIVE_OFF, Fault.DRIVE_STUCK)
+
+
+def test_the_fault_codes_are_the_index_of_the_plants_fault_names():
+    assert [f.value for f in Fault] == list(range(7))
+    assert [FAULTS[f] for f in Fault] == [f.name.lower() for f in Fault]
+    assert FAULT_DESCRIPTION.startswith("0=none; 1=brake_1_off; 2=brake_2_off; 3=brake_1_on")
+
+
+def _scripted(params, commands, h=0.01, monitor=None):
+    """Drive the plant with a command script [(duration, F, b1, b2)]; the monitor watches."""
+    plant = Plant(params)
+    mon = FaultMonitor(monitor)
+    t = 0.0
+    for duration, F, b1, b2 in commands:
+        for _ in range(int(round(duration / h))):
+            mon.update(t, plant.x, plant.y, plant.theta, F, b1, b2)
+            plant.step(F, b1, b2, h)
+            t += h
+    return mon
+
+
+def test_a_healthy_robot_under_every_command_pattern_raises_nothing():
+    cmds = [(1.0, 8.0, True, False), (0.5, 0.0, True, True), (1.0, -6.0, False, True),
+            (0.5, 0.0, True, True), (1.0, 5.0, False, False), (0.6, 0.0, True, True),
+            (1.0, -4.0, False, False), (1.0, 0.0, True, True)]
+    for mu in (0.2, 0.7, 1.0):
+        for m in (2.0, 6.0):
+            mon = _scripted(PlantParams(mu_k=mu, mu_s=1.2 * mu, m=m, **RIG), cmds)
+            assert mon.fault == Fault.NONE, (mu, m, mon.evidence)
+
+
+@pytest.mark.parametrize("fault,cmds,code", [
+    # pivot on brake 1 with brake 1 dead: the robot rolls straight
+    ("brake_1_off", [(2.0, 6.0, True, False)], Fault.BRAKE_1_OFF),
+    ("brake_2_off", [(2.0, -6.0, False, True)], Fault.BRAKE_2_OFF),
+    # both brakes off to roll straight: the robot pivots about the stuck wheel
+    ("brake_1_on", [(2.0, 5.0, False, False)], Fault.BRAKE_1_ON),
+    ("brake_2_on", [(2.0, -5.0, False, False)], Fault.BRAKE_2_ON),
+    # a drive command with both brakes off that does not move the robot
+    ("drive_off", [(2.0, 6.0, False, False)], Fault.DRIVE_OFF),
+    # rolling at 6 N, the drive sticks; the command reverses and the robot keeps accelerating
+    ("drive_stuck", [(0.5, 6.0, False, False), (1.5, -6.0, False, False)], Fault.DRIVE_STUCK),
+])
+def test_each_fault_is_named_within_the_windows_of_its_rule(fault, cmds, code):
+    onset = 0.3 if fault == "drive_stuck" else 0.0
+    mon = _scripted(PlantParams(fault=fault, fault_time=onset, **RIG), cmds)
+    assert mon.fault == code, mon.evidence
+    # settle + two velocity windows + persistence is the least a rule needs after the pattern
+    p = mon.params
+    first = 0.5 if fault == "drive_stuck" else 0.0
+    assert p.window + p.accel_span + p.settle <= mon.fault_time - first < 1.0
+
+
+def test_an_ambiguous_stall_is_resolved_by_a_probe_with_both_brakes_off():
+    """Brake 2 commanded with brake 1 stuck on holds the robot just as a dead drive does: the
+    monitor suspects both; releasing both brakes (the probe) pivots it about wheel 1."""
+    stall = [(1.0, 8.0, False, True)]
+    probe = [(1.0, 5.0, False, False)]
+    never = MonitorParams(resolve_time=math.inf)
+    for fault, code in (("brake_1_on", Fault.BRAKE_1_ON), ("drive_off", Fault.DRIVE_OFF)):
+        mon = _scripted(PlantParams(fault=fault), stall, monitor=never)
+        assert mon.fault == Fault.NONE and set(mon.suspects) == {Fault.DRIVE_OFF, Fault.BRAKE_1_ON}
+        mon = _scripted(PlantParams(fault=fault), stall + probe, monitor=never)
+        assert mon.fault == code, mon.evidence
+        assert 1.0 + 0.48 <= mon.fault_time < 2.0
+
+
+def test_an_unresolved_stall_is_drive_off_until_the_drive_is_seen_to_move_the_robot():
+    mon = _scripted(PlantParams(fault="brake_1_on"), [(2.0, 8.0, False, True)])
+    assert mon.fault == Fault.DRIVE_OFF and "unresolved" in mon.evidence
+    mon = _scripted(PlantParams(fault="brake_1_on"), [(2.0, 8.0, False, True), (1.0, 6.0, True, False)])
+    assert mon.fault == Fault.BRAKE_1_ON and "moves with brake 1 alone" in mon.evidence
+
+
+# fault, onset, sensor: the exact code and the delay after the failed actuator is first called on
+CASES = [
+    ("brake_1_off", 4.0, None, Fault.BRAKE_1_OFF, 0.7), ("brake_1_off", 4.0, NOISY, Fault.BRAKE_1_OFF, 1.2),
+    ("brake_1_off", 0.5, NOISY, Fault.BRAKE_1_OFF, 1.2),
+    ("brake_2_off", 0.0, None, Fault.BRAKE_2_OFF, 0.7), ("brake_2_off", 0.0, NOISY, Fault.BRAKE_2_OFF, 0.7),
+    ("brake_2_off", 4.0, None, Fault.BRAKE_2_OFF, 0.7), ("brake_2_off", 4.0, NOISY, Fault.BRAKE_2_OFF, 1.2),
+    ("brake_2_on", 0.5, None, Fault.BRAKE_2_ON, 0.7),
+    ("drive_off", 0.5, None, Fault.DRIVE_OFF, 1.3), ("drive_off", 4.0, None, Fault.DRIVE_OFF, 2.0),
+    ("drive_stuck", 0.5, None, Fault.DRIVE_STUCK, 1.1),
+]
+
+
+@pytest.mark.parametrize("fault,onset,sensor,code,bound", CASES,
+                         ids=[f"{c[0]}@{c[1]}{'-noisy' if c[2] else ''}" for c in CASES])
+def test_a_fault_in_exp1_is_named_beside_the_paper_controller(fault, onset, sensor, code, bound):
+    real = RIG if sensor is not None else {}
+    m = monitored_run(EXP1, PlantParams(fault=fault, fault_time=onset, **real), sensor, stop_time=15.0)
+    assert m.fault == code, m.evidence
+    assert 0.0 < m.delay_exercised < bound
+
+
+def test_a_stuck_drive_is_named_a_drive_fault_with_the_noisy_mocap():
+    """With mocap noise a stuck force that the friction balances looks like no force at all:
+    the monitor names one of the drive faults (both mean: brake to a stop)."""
+    m = monitored_run(EXP1, PlantParams(fault="drive_stuck", fault_time=0.5, **RIG), NOISY, stop_time=15.0)
+    assert m.fault in DRIVE_FAULTS and m.delay_exercised < 5.0
+
+
+@pytest.mark.parametrize("fault", ["drive_off", "drive_stuck"])
+def test_a_drive_fault_mid_slide_with_the_noisy_mocap_is_missed_not_misnamed(fault):
+    """Known limit (docs/faults.md): the robot halts with the sliding law switching the brakes
+    on the mocap noise every step, so no brake is held off long enough for a stall to count
+    (a healthy heavy robot stands just so); the monitor stays silent rather than guess."""
+    m = monitored_run(EXP1, PlantParams(fault=fault, fault_time=4.0, **RIG), NOISY, stop_time=20.0)
+    assert m.fault in (Fault.NONE,) + DRIVE_FAULTS
+
+
+@pytest.mark.parametrize("sensor", [None, NOISY], ids=["ideal", "noisy"])
+def test_no_false_alarm_on_the_nine_paper_runs(sensor):
+    for run in RUNS:
+        for real in ({}, RIG):
+            m = monitored_run(run, PlantParams(**real), sensor, stop_time=40.0)
+            assert m.fault == Fault.NONE, (run.name, real, m.evidence)
+
+
+def envelope_case(rng):
+    """One fault-free manoeuvre of the envelope: friction, mass, delays, mocap, start pose."""
+    mu_k = rng.uniform(0.2, 1.0)
+    m = rng.uniform(2.0, 6.0)
+    plant = PlantParams(m=m, I=0.05 * m / 3.0, mu_k=mu_k, mu_s=mu_k * rng.uniform(1.0, 1.3),
+                        brake_delay_on=rng.uniform(0, 0.03), brake_delay_off=rng.uniform(0, 0.03),
+                        tau_motor=rng.uniform(0, 0.02), c_roll=rng.uniform(0, 0.02))
+    sensor = SensorParams(latency=rng.uniform(0, 0.02), noise_xy=rng.uniform(0, 0.001),
+                          noise_theta=rng.uniform(0, math.radians(0.3)), seed=rng.randrange(1 << 30))
+    return rng.choice(RUNS), plant, sensor
+
+
+def test_no_false_alarm_over_a_seeded_envelope_of_fault_free_manoeuvres():
+    rng = random.Random(14)
+    alarms = []
+    for _ in range(40):
+        run, plant, sensor = envelope_case(rng)
+        m = monitored_run(run, plant, sensor, stop_time=20.0)
+        if m.fault:
+            alarms.append((run.name, plant, m.evidence))
+    assert alarms == []
