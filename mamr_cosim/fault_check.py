@@ -11,9 +11,41 @@ to measure detection delays and false alarms; it changes nothing in the controll
 import math
 from dataclasses import dataclass
 
-from .model import MocapSensor, Plant, PlantParams, SmcController
+from .model import MocapSensor, Plant, PlantParams, SensorParams, SmcController
 from .model.fault_monitor import FaultMonitor, MonitorParams
 from .model.params import FAULTS
+from .scenarios import SCENARIOS
+
+#: the nine runs of the paper's experiments
+PAPER_RUNS = tuple(r for s in SCENARIOS.values() for r in s.runs)
+#: a 120 Hz mocap at the envelope's worst: 20 ms late, 1 mm and 0.3 deg noise
+NOISY_MOCAP = SensorParams(latency=0.02, noise_xy=0.001, noise_theta=math.radians(0.3), seed=3)
+#: the envelope's slowest actuators: 30 ms brake delays, 20 ms motor lag, speed limit, rolling loss
+SLOW_ACTUATORS = dict(brake_delay_on=0.03, brake_delay_off=0.03, tau_motor=0.02, v_noload=1.5,
+                      c_roll=0.015)
+
+
+def envelope_case(rng, fault="none", fault_time=0.0):
+    """One manoeuvre of issue 12's envelope, drawn with ``rng`` (a ``random.Random``).
+
+    mu_k in [0.2, 1.0], mu_s in [mu_k, 1.3 mu_k], mass 2-6 kg (inertia scaled with it),
+    brake delays up to 30 ms, motor lag up to 20 ms, rolling resistance up to 0.02; mocap
+    latency up to 20 ms, noise up to 1 mm and 0.3 deg; one of the paper's runs.
+
+    Returns
+    -------
+    tuple
+        ``(run, PlantParams, SensorParams)``.
+    """
+    mu_k = rng.uniform(0.2, 1.0)
+    m = rng.uniform(2.0, 6.0)
+    plant = PlantParams(m=m, I=0.05 * m / 3.0, mu_k=mu_k, mu_s=mu_k * rng.uniform(1.0, 1.3),
+                        brake_delay_on=rng.uniform(0, 0.03), brake_delay_off=rng.uniform(0, 0.03),
+                        tau_motor=rng.uniform(0, 0.02), c_roll=rng.uniform(0, 0.02),
+                        fault=fault, fault_time=fault_time)
+    sensor = SensorParams(latency=rng.uniform(0, 0.02), noise_xy=rng.uniform(0, 0.001),
+                          noise_theta=rng.uniform(0, math.radians(0.3)), seed=rng.randrange(1 << 30))
+    return rng.choice(PAPER_RUNS), plant, sensor
 
 
 @dataclass

@@ -6,16 +6,16 @@ import random
 
 import pytest
 
-from mamr_cosim.fault_check import monitored_run
-from mamr_cosim.model import Plant, PlantParams, SensorParams
+from mamr_cosim.fault_check import NOISY_MOCAP as NOISY
+from mamr_cosim.fault_check import PAPER_RUNS as RUNS
+from mamr_cosim.fault_check import SLOW_ACTUATORS as RIG
+from mamr_cosim.fault_check import envelope_case, monitored_run
+from mamr_cosim.model import Plant, PlantParams
 from mamr_cosim.model.fault_monitor import FaultMonitor, MonitorParams
 from mamr_cosim.model.params import FAULT_DESCRIPTION, FAULTS, Fault
 from mamr_cosim.scenarios import SCENARIOS
 
-RUNS = [r for s in SCENARIOS.values() for r in s.runs]
 EXP1 = SCENARIOS["exp1"].runs[0]
-NOISY = SensorParams(latency=0.02, noise_xy=0.001, noise_theta=math.radians(0.3), seed=3)
-RIG = dict(brake_delay_on=0.03, brake_delay_off=0.03, tau_motor=0.02, v_noload=1.5, c_roll=0.015)
 DRIVE_FAULTS = (Fault.DRIVE_OFF, Fault.DRIVE_STUCK)
 
 
@@ -134,18 +134,6 @@ def test_no_false_alarm_on_the_nine_paper_runs(sensor):
         for real in ({}, RIG):
             m = monitored_run(run, PlantParams(**real), sensor, stop_time=40.0)
             assert m.fault == Fault.NONE, (run.name, real, m.evidence)
-
-
-def envelope_case(rng):
-    """One fault-free manoeuvre of the envelope: friction, mass, delays, mocap, start pose."""
-    mu_k = rng.uniform(0.2, 1.0)
-    m = rng.uniform(2.0, 6.0)
-    plant = PlantParams(m=m, I=0.05 * m / 3.0, mu_k=mu_k, mu_s=mu_k * rng.uniform(1.0, 1.3),
-                        brake_delay_on=rng.uniform(0, 0.03), brake_delay_off=rng.uniform(0, 0.03),
-                        tau_motor=rng.uniform(0, 0.02), c_roll=rng.uniform(0, 0.02))
-    sensor = SensorParams(latency=rng.uniform(0, 0.02), noise_xy=rng.uniform(0, 0.001),
-                          noise_theta=rng.uniform(0, math.radians(0.3)), seed=rng.randrange(1 << 30))
-    return rng.choice(RUNS), plant, sensor
 
 
 def test_no_false_alarm_over_a_seeded_envelope_of_fault_free_manoeuvres():

@@ -1,0 +1,123 @@
+"""Fault monitor: false alarms over the envelope, detection per fault and onset, cost per step.
+
+    python benchmarks/bench_faults.py [--envelope 200] [--seed 14] [--stop-time 20]
+
+1. False alarms: ``--envelope`` fault-free manoeuvres of issue 12's envelope
+   (:func:`mamr_cosim.fault_check.envelope_case`: mu_k 0.2-1.0, mass 2-6 kg, brake delays
+   up to 30 ms, motor lag up to 20 ms, mocap latency up to 20 ms and noise up to 1 mm /
+   0.3 deg), the paper controller in the loop: how many the monitor flags, and with what.
+2. Detection: each fault at two onsets (0.5 s: before the first pivot ends; 4.0 s: mid-slide)
+   across the nine paper runs, (a) ideal plant and mocap, (b) the slowest actuators with the
+   worst mocap: how many are named right, named wrong, or missed within ``--stop-time``;
+   percentiles of the delay after the onset and after the failed actuator is first called
+   on (``exercised``).
+3. Cost: microseconds per ``FaultMonitor.update`` on a noisy run.
+"""
+
+import argparse
+import math
+import random
+import time
+
+from mamr_cosim.fault_check import NOISY_MOCAP, PAPER_RUNS, SLOW_ACTUATORS, envelope_case, monitored_run
+from mamr_cosim.model import PlantParams
+from mamr_cosim.model.fault_monitor import FaultMonitor
+from mamr_cosim.model.params import FAULTS
+
+ONSETS = (0.5, 4.0)
+
+
+def _pct(values, q):
+    if not values:
+        return math.nan
+    s = sorted(values)
+    return s[min(len(s) - 1, int(round(q / 100.0 * (len(s) - 1))))]
+
+
+def false_alarms(n, seed, stop_time):
+    rng = random.Random(seed)
+    flagged = []
+    parked = 0
+    for _ in range(n):
+        run, plant, sensor = envelope_case(rng)
+        m = monitored_run(run, plant, sensor, stop_time=stop_time)
+        parked += m.parked
+        if m.fault:
+            flagged.append((run.name, round(plant.m, 2), round(plant.mu_k, 2), m.named, m.evidence))
+    print(f"false alarms: {len(flagged)} of {n} fault-free envelope manoeuvres "
+          f"(seed {seed}; {parked} parked within {stop_time:g} s)")
+    for f in flagged:
+        print("   ", f)
+
+
+def detection(stop_time):
+    print("\ndetection across the nine paper runs (right / wrong / missed; delays [s]: "
+          "median and 90th percentile after the onset, after the actuator is first called on)")
+    print(f"{'fault':12s} {'onset':>5s} {'setting':8s} {'right':>5s} {'wrong':>5s} {'missed':>6s}"
+          f" {'d50':>6s} {'d90':>6s} {'ex50':>6s} {'ex90':>6s}  wrong names")
+    for fault in FAULTS[1:]:
+        for onset in ONSETS:
+            for setting, sensor, real in (("ideal", None, {}), ("rig", NOISY_MOCAP, SLOW_ACTUATORS)):
+                right = wrong = missed = 0
+                delays, exercised, names = [], [], []
+                for run in PAPER_RUNS:
+                    m = monitored_run(run, PlantParams(fault=fault, fault_time=onset, **real), sensor,
+                                      stop_time=stop_time)
+                    if not m.fault:
+                        missed += 1
+                    elif m.named == fault:
+                        right += 1
+                        delays.append(m.delay)
+                        if not math.isnan(m.exercised):
+                            exercised.append(m.delay_exercised)
+                    else:
+                        wrong += 1
+                        names.append(m.named)
+                print(f"{fault:12s} {onset:5.1f} {setting:8s} {right:5d} {wrong:5d} {missed:6d}"
+                      f" {_pct(delays, 50):6.2f} {_pct(delays, 90):6.2f}"
+                      f" {_pct(exercised, 50):6.2f} {_pct(exercised, 90):6.2f}"
+                      f"  {','.join(sorted(set(names)))}")
+
+
+def cost():
+    """Time the monitor alone on a recorded noisy run's inputs."""
+    from mamr_cosim.model import MocapSensor, Plant, SmcController
+
+    run = PAPER_RUNS[0]
+    x0, y0, d0 = run.start
+    plant = Plant(PlantParams(**SLOW_ACTUATORS), x0, y0, math.radians(d0))
+    mocap = MocapSensor(NOISY_MOCAP, x0, y0, math.radians(d0))
+    ctrl = SmcController(waypoints=[(x, y, math.radians(d), w) for x, y, d, w in run.waypoints])
+    steps = []
+    for k in range(1500):
+        t = k * 0.01
+        pose = mocap.update(t, plant.x, plant.y, plant.theta)
+        F, b1, b2 = ctrl.update(t, *pose, 0.01)
+        steps.append((t, *pose, F, b1, b2))
+        plant.step(F, b1, b2, 0.01)
+    best = math.inf
+    for _ in range(5):
+        mon = FaultMonitor()
+        t0 = time.perf_counter()
+        for s in steps:
+            mon.update(*s)
+        best = min(best, time.perf_counter() - t0)
+    print(f"\ncost: {1e6 * best / len(steps):.1f} us per FaultMonitor.update "
+          f"(best of 5 over {len(steps)} steps of exp1, 10 ms step, noisy mocap)")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envelope", type=int, default=200, help="fault-free envelope manoeuvres")
+    ap.add_argument("--seed", type=int, default=14)
+    ap.add_argument("--stop-time", type=float, default=20.0)
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    false_alarms(a.envelope, a.seed, a.stop_time)
+    detection(a.stop_time)
+    cost()
+    print(f"\n(total {time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
