@@ -115,7 +115,7 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
     controller : ControllerParams, optional
         Controller gains (default: the defaults with the plant's geometry).
     monitor : MonitorParams, optional
-        Monitor thresholds (default: the defaults with the plant's geometry and dead zone).
+        Monitor thresholds (default: the defaults with the plant's geometry and motor).
     step : float
         Communication step [s].
     stop_time : float
@@ -133,7 +133,8 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
     if controller is None:
         controller = ControllerParams(alpha=plant.alpha, b=plant.b)
     if monitor is None:
-        monitor = MonitorParams(alpha=plant.alpha, b=plant.b, F_deadzone=plant.F_deadzone)
+        monitor = MonitorParams(alpha=plant.alpha, b=plant.b, F_deadzone=plant.F_deadzone,
+                                F_max=plant.F_max, v_noload=plant.v_noload)
     x0, y0, deg0 = run.start
     th0 = math.radians(deg0)
     robot = Plant(plant, x0, y0, th0)

@@ -88,6 +88,14 @@ class MonitorParams:
     a_roll : float
         Acceleration along the drive above which a straight roll under one commanded brake
         means no brake grips (F_d >= 2 N on a 6 kg robot gives >= 0.28 m/s^2) [m/s^2].
+    m_max : float
+        Heaviest robot the monitor allows for [kg].
+    c_roll_max : float
+        Largest rolling resistance of a free wheel it allows for [-].
+    F_max, v_noload : float
+        The drive's force limit [N] and no-load speed [m/s] (0: no speed limit), as the plant's.
+    g : float
+        Gravity [m/s^2].
     F_against : float
         Smallest |F_d| against the motion for the drive-off test while moving [N].
     a_against : float
@@ -114,6 +122,11 @@ class MonitorParams:
     straight_ratio: float = 0.25
     a_brake: float = 0.3
     a_roll: float = 0.15
+    m_max: float = 6.0
+    c_roll_max: float = 0.02
+    F_max: float = 15.0
+    v_noload: float = 0.0
+    g: float = 9.81
     F_against: float = 3.0
     a_against: float = 0.08
 
@@ -125,7 +138,7 @@ class MonitorParams:
             elif f.name == "resolve_time":
                 if not (isinstance(value, (int, float)) and value > 0):
                     raise ValueError(f"parameter resolve_time must be positive or inf (got {value!r})")
-            elif f.name in ("settle", "F_margin", "F_deadzone"):
+            elif f.name in ("settle", "F_margin", "F_deadzone", "v_noload", "c_roll_max"):
                 check_value(f.name, value, lambda v: v >= 0, "zero or positive")
             else:
                 check_value(f.name, value, lambda v: v > 0, "positive")
@@ -308,17 +321,20 @@ class FaultMonitor:
                 i, j, s_i, v_i, v_j = (1, 2, 1.0, v1, v2) if pattern == 1 else (2, 1, -1.0, v2, v1)
                 gain = s_i * direction_of(v_i) * (om - om0)
                 if abs(u) > p.v_move and straight and gain < p.yaw_gain_min:
-                    if along > p.a_roll:
-                        # rolls straight under the drive: no brake grips
+                    # rolling straight with one brake commanded is never healthy; with no brake
+                    # gripping the drive accelerates the robot at >= a_free, with both gripping
+                    # their friction takes most of the force
+                    a_free = self._free_acceleration(small, u)
+                    if along > max(p.a_roll, 0.6 * a_free):
                         found[_B1_OFF if i == 1 else _B2_OFF] = (
                             f"brake {i} on, drive {lo:+.2f}..{hi:+.2f} N: rolls straight (u {u:+.3f} m/s, "
                             f"omega {om:+.3f} rad/s, yaw gain {gain:+.3f} rad/s in {t - t0:.2f} s, "
-                            f"{along:+.2f} m/s^2 along the drive)")
-                    elif along < -p.a_brake:
-                        # straight and braked against the drive: both wheels grip
+                            f"{along:+.2f} m/s^2 along the drive, free rolling >= {a_free:.2f})")
+                    elif along < 0.4 * a_free - p.a_roll:
                         found[_B1_ON if j == 1 else _B2_ON] = (
-                            f"brake {i} on, drive {lo:+.2f}..{hi:+.2f} N: decelerates straight at "
-                            f"{along:+.2f} m/s^2 (u {u:+.3f} m/s): both wheels brake")
+                            f"brake {i} on, drive {lo:+.2f}..{hi:+.2f} N: slides straight at {along:+.2f} "
+                            f"m/s^2 along the drive (u {u:+.3f} m/s; free rolling >= {a_free:.2f}): "
+                            f"both wheels brake")
                 elif abs(v_i) > p.v_move and abs(v_j) < p.v_rest + p.pivot_ratio * abs(v_i):
                     # pivots about the wheel whose brake is commanded off
                     found[_B1_ON if j == 1 else _B2_ON] = (
@@ -351,6 +367,13 @@ class FaultMonitor:
         self._persist(t, found)
         if self.fault == _NONE or self._revisable:
             self._stall_rule(t, found.get("stall"))
+
+    def _free_acceleration(self, F, u):
+        """Least acceleration a drive command |F| gives the heaviest robot with both wheels free."""
+        p = self.params
+        if p.v_noload > 0.0:
+            F = min(F, max(0.0, p.F_max * (1.0 - abs(u) / p.v_noload)))
+        return max(0.0, F / p.m_max - 2.0 * p.c_roll_max * p.g / 3.0)
 
     def _track_run(self, t, pattern):
         """Start of the current run of one brake pattern under a drive command."""
