@@ -96,6 +96,9 @@ class MonitorParams:
         The drive's force limit [N] and no-load speed [m/s] (0: no speed limit), as the plant's.
     g : float
         Gravity [m/s^2].
+    spin_max : float
+        Above this yaw rate the robot spins (a runaway, where the gyroscopic coupling moves
+        the instantaneous centre of rotation anywhere): no brake is judged [rad/s].
     F_against : float
         Smallest |F_d| against the motion for the drive-off test while moving [N].
     a_against : float
@@ -127,6 +130,7 @@ class MonitorParams:
     F_max: float = 15.0
     v_noload: float = 0.0
     g: float = 9.81
+    spin_max: float = 3.0
     F_against: float = 3.0
     a_against: float = 0.08
 
@@ -303,7 +307,6 @@ class FaultMonitor:
         if held is not None:
             pattern, lo, hi, patterns, small, mean = held
             on = p.F_deadzone + p.F_margin
-            driving = lo >= on or hi <= -on          # one sign, above the dead zone throughout
             # above the dead zone throughout and on average (the PD's noisy sign may flip)
             pushing = small >= on and abs(mean) >= on
             idle = max(abs(lo), abs(hi)) < p.F_deadzone
@@ -316,7 +319,8 @@ class FaultMonitor:
                 a += p.alpha * 0.25 * (om + om0) ** 2
             along = sign * a                      # acceleration along the command
             straight = abs(b * om) < p.straight_ratio * abs(u) and abs(om) < p.yaw_min
-            if pushing and pattern in (1, 2):
+            spinning = max(abs(om), abs(om0)) > p.spin_max
+            if pushing and pattern in (1, 2) and not spinning:
                 # one brake on: it holds its wheel (pivot) or, sliding, yaws the robot toward it
                 i, j, s_i, v_i, v_j = (1, 2, 1.0, v1, v2) if pattern == 1 else (2, 1, -1.0, v2, v1)
                 gain = s_i * direction_of(v_i) * (om - om0)
@@ -340,7 +344,7 @@ class FaultMonitor:
                     found[_B1_ON if j == 1 else _B2_ON] = (
                         f"brake {i} on, {j} off: pivots about wheel {j} ({v_j:+.3f} m/s, wheel {i} "
                         f"{v_i:+.3f} m/s)")
-            if pushing and pattern == 0:
+            if pushing and pattern == 0 and not spinning:
                 # both off: a healthy robot rolls straight; pivoting about a wheel = its brake grips
                 for i, v_i, v_j in ((1, v1, v2), (2, v2, v1)):
                     if abs(v_j) > p.v_move and abs(v_i) < p.v_rest + p.pivot_ratio * abs(v_j):
@@ -353,12 +357,13 @@ class FaultMonitor:
                 found["stall"] = (pattern, f"drive {lo:+.2f}..{hi:+.2f} N, brakes "
                                            f"{'/'.join(_PATTERN_NAMES[q] for q in sorted(patterns))}: "
                                            f"at rest (u {u:+.4f} m/s, omega {om:+.4f} rad/s)")
-            against = sign * u < 0.0 and abs(lo if sign > 0 else hi) >= p.F_against
+            # the drive pushing against the motion (on average: the PD's sign may flip on noise)
+            against = pushing and sign * u < 0.0 and abs(mean) >= p.F_against
             speeding = direction_of(u) * a           # >0: the speed grows
-            if moving and driving and against and -p.a_against < speeding < p.a_against:
-                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N against the motion (u {u:+.3f} m/s): "
-                                     f"does not decelerate it ({speeding:+.2f} m/s^2)")
-            if moving and (idle or driving and against) and speeding > p.a_stuck:
+            if moving and against and -p.a_against < speeding < p.a_against:
+                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N (mean {mean:+.2f}) against the motion "
+                                     f"(u {u:+.3f} m/s): does not decelerate it ({speeding:+.2f} m/s^2)")
+            if moving and (idle or against) and speeding > p.a_stuck:
                 what = "zero" if idle else f"{lo:+.2f}..{hi:+.2f} N"
                 found[_DRIVE_STUCK] = f"drive {what}: accelerates at {a:+.2f} m/s^2 (u {u:+.3f} m/s)"
             if pushing and pattern in (1, 2) and moving:
