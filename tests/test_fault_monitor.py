@@ -145,3 +145,36 @@ def test_no_false_alarm_over_a_seeded_envelope_of_fault_free_manoeuvres():
         if m.fault:
             alarms.append((run.name, plant, m.evidence))
     assert alarms == []
+
+
+def test_state_saves_and_restores_through_json_mid_stall():
+    """Saved while a stall is suspect, restored into a fresh monitor: the same conclusion
+    at the same step as the monitor that ran on."""
+    import json
+
+    cmds = [(8.0, False, True)] * 120 + [(5.0, False, False)] * 80
+    plant = Plant(PlantParams(fault="brake_1_on"))
+    never = MonitorParams(resolve_time=math.inf)
+    a, b = FaultMonitor(never), None
+    out_a, out_b = [], []
+    for k, (F, b1, b2) in enumerate(cmds):
+        t = k * 0.01
+        out_a.append(a.update(t, plant.x, plant.y, plant.theta, F, b1, b2))
+        if b is not None:
+            out_b.append(b.update(t, plant.x, plant.y, plant.theta, F, b1, b2))
+        if k == 100:
+            assert a.suspects and not a.fault
+            b = FaultMonitor(never)
+            b.set_state(json.loads(json.dumps(a.get_state())))
+        plant.step(F, b1, b2, 0.01)
+    assert out_b == out_a[101:] and a.fault == b.fault == Fault.BRAKE_1_ON
+    assert (a.fault_time, a.evidence) == (b.fault_time, b.evidence)
+
+
+@pytest.mark.parametrize("name,value", [("window", 0.0), ("settle", -0.1), ("resolve_time", 0.0),
+                                        ("resolve_time", math.nan), ("alpha", math.inf)])
+def test_bad_monitor_parameters_are_refused_by_name(name, value):
+    from mamr_cosim.model import ParameterError
+
+    with pytest.raises(ParameterError, match=f"parameter {name} must"):
+        MonitorParams(**{name: value})

@@ -32,7 +32,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, fields
 
-from .params import Fault, check_value
+from .params import Fault, ParameterError, check_value
 
 _NONE, _B1_OFF, _B2_OFF, _B1_ON, _B2_ON, _DRIVE_OFF, _DRIVE_STUCK = (int(f) for f in Fault)
 _PATTERN_NAMES = {0: "both off", 1: "1 on", 2: "2 on", 3: "both on"}
@@ -140,8 +140,8 @@ class MonitorParams:
             if f.name == "alpha":
                 check_value(f.name, value, lambda v: True, "a number")
             elif f.name == "resolve_time":
-                if not (isinstance(value, (int, float)) and value > 0):
-                    raise ValueError(f"parameter resolve_time must be positive or inf (got {value!r})")
+                if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0):
+                    raise ParameterError(f"parameter resolve_time must be positive or inf (got {value!r})")
             elif f.name in ("settle", "F_margin", "F_deadzone", "v_noload", "c_roll_max"):
                 check_value(f.name, value, lambda v: v >= 0, "zero or positive")
             else:
@@ -180,16 +180,53 @@ class FaultMonitor:
         self.omega = 0.0            # estimated yaw rate [rad/s]
         self.estimate_ready = False
         self._poses = deque()       # (t, x, y, theta unwrapped)
-        self._theta = None
+        self._theta = None          # unwrapped heading of the last pose [rad]
+        self._theta_raw = 0.0       # that pose's heading as measured [rad]
         self._estimates = deque()   # (t, u, omega) of past steps
         self._commands = deque()    # (t, F, pattern) of the steps the windows may cover
         self._since = {}            # rule -> time its evidence began
-        self._stall = None          # (time it began, pattern it was seen with)
+        self._stall = None          # time the current stall began [s]
         self._stall_patterns = set()
         self._moved_since_stall = set()
         self._run_pattern, self._run_start = None, 0.0
         self._revisable = False     # an unresolved stall concluded as drive_off
         self._stall_text = ""
+
+    # ------------------------------------------------------------------ state
+    def get_state(self):
+        """All internal state as a dict of plain values (lists, numbers, strings; JSON-safe)."""
+        return {
+            "fault": self.fault, "fault_time": self.fault_time, "evidence": self.evidence,
+            "suspects": list(self.suspects), "u": self.u, "omega": self.omega,
+            "estimate_ready": self.estimate_ready, "poses": [list(q) for q in self._poses],
+            "theta": self._theta, "theta_raw": self._theta_raw,
+            "estimates": [list(q) for q in self._estimates],
+            "commands": [list(q) for q in self._commands],
+            "since": [[str(k), v] for k, v in self._since.items()], "stall": self._stall,
+            "stall_patterns": sorted(self._stall_patterns),
+            "moved_since_stall": sorted(self._moved_since_stall),
+            "run_pattern": self._run_pattern, "run_start": self._run_start,
+            "revisable": self._revisable, "stall_text": self._stall_text,
+        }
+
+    def set_state(self, state):
+        """Restore a dict from :meth:`get_state` (also after a JSON round trip)."""
+        self.fault = int(state["fault"])
+        self.fault_time = float(state["fault_time"])
+        self.evidence = state["evidence"]
+        self.suspects = tuple(int(c) for c in state["suspects"])
+        self.u, self.omega = state["u"], state["omega"]
+        self.estimate_ready = state["estimate_ready"]
+        self._poses = deque(tuple(q) for q in state["poses"])
+        self._theta, self._theta_raw = state["theta"], state["theta_raw"]
+        self._estimates = deque(tuple(q) for q in state["estimates"])
+        self._commands = deque(tuple(q) for q in state["commands"])
+        self._since = {(k if k == "stall" else int(k)): v for k, v in state["since"]}
+        self._stall = state["stall"]
+        self._stall_patterns = set(state["stall_patterns"])
+        self._moved_since_stall = set(state["moved_since_stall"])
+        self._run_pattern, self._run_start = state["run_pattern"], state["run_start"]
+        self._revisable, self._stall_text = state["revisable"], state["stall_text"]
 
     # ------------------------------------------------------------------ interface
     def update(self, t, x, y, theta, F_d, brake_1, brake_2):
