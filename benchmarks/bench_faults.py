@@ -1,6 +1,6 @@
 """Fault monitor: false alarms over the envelope, detection per fault and onset, cost per step.
 
-    python benchmarks/bench_faults.py [--envelope 200] [--seed 14] [--stop-time 20]
+    python benchmarks/bench_faults.py [--envelope 200] [--faulty 120] [--seed 14] [--stop-time 20]
 
 1. False alarms: ``--envelope`` fault-free manoeuvres of issue 12's envelope
    (:func:`mamr_cosim.fault_check.envelope_case`: mu_k 0.2-1.0, mass 2-6 kg, brake delays
@@ -11,7 +11,10 @@
    worst mocap: how many are named right, named wrong, or missed within ``--stop-time``;
    percentiles of the delay after the onset and after the failed actuator is first called
    on (``exercised``).
-3. Cost: microseconds per ``FaultMonitor.update`` on a noisy run.
+3. Faults over the envelope: ``--faulty`` envelope manoeuvres, each with a random fault
+   beginning at a random time in [0, 6] s: right / wrong / missed per fault and the delay
+   after the failed actuator is first called on.
+4. Cost: microseconds per ``FaultMonitor.update`` on a noisy run.
 """
 
 import argparse
@@ -79,6 +82,31 @@ def detection(stop_time):
                       f"  {','.join(sorted(set(names)))}")
 
 
+def faulty_envelope(n, seed, stop_time):
+    rng = random.Random(seed + 1)
+    rows = {f: [0, 0, 0, [], []] for f in FAULTS[1:]}
+    for _ in range(n):
+        fault = rng.choice(FAULTS[1:])
+        onset = rng.uniform(0.0, 6.0)
+        run, plant, sensor = envelope_case(rng, fault, onset)
+        m = monitored_run(run, plant, sensor, stop_time=stop_time)
+        row = rows[fault]
+        if not m.fault:
+            row[2] += 1
+        elif m.named == fault:
+            row[0] += 1
+            if not math.isnan(m.exercised):
+                row[3].append(m.delay_exercised)
+        else:
+            row[1] += 1
+            row[4].append(m.named)
+    print(f"\nfaults over the envelope: {n} manoeuvres, a random fault from a random onset in [0, 6] s")
+    print(f"{'fault':12s} {'right':>5s} {'wrong':>5s} {'missed':>6s} {'ex50':>6s} {'ex90':>6s}  wrong names")
+    for fault, (right, wrong, missed, ex, names) in rows.items():
+        print(f"{fault:12s} {right:5d} {wrong:5d} {missed:6d} {_pct(ex, 50):6.2f} {_pct(ex, 90):6.2f}"
+              f"  {','.join(sorted(set(names)))}")
+
+
 def cost():
     """Time the monitor alone on a recorded noisy run's inputs."""
     from mamr_cosim.model import MocapSensor, Plant, SmcController
@@ -109,12 +137,14 @@ def cost():
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envelope", type=int, default=200, help="fault-free envelope manoeuvres")
+    ap.add_argument("--faulty", type=int, default=120, help="envelope manoeuvres with a fault")
     ap.add_argument("--seed", type=int, default=14)
     ap.add_argument("--stop-time", type=float, default=20.0)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     false_alarms(a.envelope, a.seed, a.stop_time)
     detection(a.stop_time)
+    faulty_envelope(a.faulty, a.seed, a.stop_time)
     cost()
     print(f"\n(total {time.perf_counter() - t0:.0f} s)")
 
