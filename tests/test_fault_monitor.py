@@ -100,6 +100,8 @@ CASES = [
     ("brake_2_on", 0.5, None, Fault.BRAKE_2_ON, 0.7),
     ("drive_off", 0.5, None, Fault.DRIVE_OFF, 1.3), ("drive_off", 4.0, None, Fault.DRIVE_OFF, 2.0),
     ("drive_stuck", 0.5, None, Fault.DRIVE_STUCK, 1.1),
+    # a stuck force shows once the command turns against it (after the halt): seconds later
+    ("drive_stuck", 4.0, None, Fault.DRIVE_STUCK, 4.5), ("drive_stuck", 0.5, NOISY, Fault.DRIVE_STUCK, 5.0),
 ]
 
 
@@ -112,13 +114,6 @@ def test_a_fault_in_exp1_is_named_beside_the_paper_controller(fault, onset, sens
     assert 0.0 < m.delay_exercised < bound
 
 
-def test_a_stuck_drive_is_named_a_drive_fault_with_the_noisy_mocap():
-    """With mocap noise a stuck force that the friction balances looks like no force at all:
-    the monitor names one of the drive faults (both mean: brake to a stop)."""
-    m = monitored_run(EXP1, PlantParams(fault="drive_stuck", fault_time=0.5, **RIG), NOISY, stop_time=15.0)
-    assert m.fault in DRIVE_FAULTS and m.delay_exercised < 5.0
-
-
 @pytest.mark.parametrize("fault", ["drive_off", "drive_stuck"])
 def test_a_drive_fault_mid_slide_with_the_noisy_mocap_is_missed_not_misnamed(fault):
     """Known limit (docs/faults.md): the robot halts with the sliding law switching the brakes
@@ -126,6 +121,16 @@ def test_a_drive_fault_mid_slide_with_the_noisy_mocap_is_missed_not_misnamed(fau
     (a healthy heavy robot stands just so); the monitor stays silent rather than guess."""
     m = monitored_run(EXP1, PlantParams(fault=fault, fault_time=4.0, **RIG), NOISY, stop_time=20.0)
     assert m.fault in (Fault.NONE,) + DRIVE_FAULTS
+
+
+@pytest.mark.parametrize("step", [0.005, 0.05])
+def test_the_communication_step_of_the_envelope_changes_little(step):
+    """Steps of 5 and 50 ms (issue 12's range): no false alarm on exp1 with the noisy rig,
+    and a dead brake named within the same 0.7 s of its first use."""
+    m = monitored_run(EXP1, PlantParams(**RIG), NOISY, step=step, stop_time=40.0)
+    assert m.fault == Fault.NONE, m.evidence
+    m = monitored_run(EXP1, PlantParams(fault="brake_2_off"), None, step=step, stop_time=15.0)
+    assert m.fault == Fault.BRAKE_2_OFF and m.delay_exercised < 0.7
 
 
 @pytest.mark.parametrize("sensor", [None, NOISY], ids=["ideal", "noisy"])

@@ -398,9 +398,15 @@ class FaultMonitor:
             against = pushing and sign * u < 0.0 and abs(mean) >= p.F_against
             speeding = direction_of(u) * a           # >0: the speed grows
             if moving and against and -p.a_against < speeding < p.a_against:
-                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N (mean {mean:+.2f}) against the motion "
-                                     f"(u {u:+.3f} m/s): does not decelerate it ({speeding:+.2f} m/s^2)")
-            if moving and (idle or against) and speeding > p.a_stuck:
+                # a braked wheel that slides takes energy (mu_k N |v|) even with no drive: if
+                # the speed still holds, a force along the motion acts (the drive is stuck);
+                # a coasting pivot (the braked wheel at rest) loses nothing: the drive is off
+                sliding = (pattern == 1 and abs(v1) > p.v_move or pattern == 2 and abs(v2) > p.v_move)
+                code = _DRIVE_STUCK if sliding else _DRIVE_OFF
+                found[code] = (f"drive {lo:+.2f}..{hi:+.2f} N (mean {mean:+.2f}) against the motion "
+                               f"(u {u:+.3f} m/s{', a braked wheel sliding' if sliding else ''}): "
+                               f"does not decelerate it ({speeding:+.2f} m/s^2)")
+            if moving and (idle or against) and speeding > p.a_stuck and _DRIVE_STUCK not in found:
                 what = "zero" if idle else f"{lo:+.2f}..{hi:+.2f} N"
                 found[_DRIVE_STUCK] = f"drive {what}: accelerates at {a:+.2f} m/s^2 (u {u:+.3f} m/s)"
             if pushing and pattern in (1, 2) and moving:
