@@ -41,7 +41,8 @@ def _scripted(params, commands, h=0.01, monitor=None):
 def test_a_healthy_robot_under_every_command_pattern_raises_nothing():
     cmds = [(1.0, 8.0, True, False), (0.5, 0.0, True, True), (1.0, -6.0, False, True),
             (0.5, 0.0, True, True), (1.0, 5.0, False, False), (0.6, 0.0, True, True),
-            (1.0, -4.0, False, False), (1.0, 0.0, True, True)]
+            (1.0, -4.0, False, False), (1.0, 0.0, True, True),
+            (0.6, 6.0, False, False), (1.0, 0.0, True, False), (0.5, 0.0, True, True)]
     for mu in (0.2, 0.7, 1.0):
         for m in (2.0, 6.0):
             mon = _scripted(PlantParams(mu_k=mu, mu_s=1.2 * mu, m=m, **RIG), cmds)
@@ -55,6 +56,8 @@ def test_a_healthy_robot_under_every_command_pattern_raises_nothing():
     # both brakes off to roll straight: the robot pivots about the stuck wheel
     ("brake_1_on", [(2.0, 5.0, False, False)], Fault.BRAKE_1_ON),
     ("brake_2_on", [(2.0, -5.0, False, False)], Fault.BRAKE_2_ON),
+    # rolling, then brake 1 alone with no drive: the robot coasts on, straight
+    ("brake_1_off", [(0.6, 6.0, False, False), (1.4, 0.0, True, False)], Fault.BRAKE_1_OFF),
     # a drive command with both brakes off that does not move the robot
     ("drive_off", [(2.0, 6.0, False, False)], Fault.DRIVE_OFF),
     # rolling at 6 N, the drive sticks; the command reverses and the robot keeps accelerating
@@ -66,7 +69,7 @@ def test_each_fault_is_named_within_the_windows_of_its_rule(fault, cmds, code):
     assert mon.fault == code, mon.evidence
     # settle + two velocity windows + persistence is the least a rule needs after the pattern
     p = mon.params
-    first = 0.5 if fault == "drive_stuck" else 0.0
+    first = cmds[0][0] if len(cmds) > 1 else 0.0
     assert p.window + p.accel_span + p.settle <= mon.fault_time - first < 1.0
 
 

@@ -88,6 +88,9 @@ class MonitorParams:
     a_roll : float
         Acceleration along the drive above which a straight roll under one commanded brake
         means no brake grips (F_d >= 2 N on a 6 kg robot gives >= 0.28 m/s^2) [m/s^2].
+    a_brake_idle : float
+        With no drive and one brake commanded, a straight deceleration above this means both
+        wheels brake (one sliding brake alone would yaw the robot) [m/s^2].
     m_max : float
         Heaviest robot the monitor allows for [kg].
     c_roll_max : float
@@ -125,6 +128,7 @@ class MonitorParams:
     straight_ratio: float = 0.25
     a_brake: float = 0.3
     a_roll: float = 0.15
+    a_brake_idle: float = 0.5
     m_max: float = 6.0
     c_roll_max: float = 0.02
     F_max: float = 15.0
@@ -357,6 +361,21 @@ class FaultMonitor:
             along = sign * a                      # acceleration along the command
             straight = abs(b * om) < p.straight_ratio * abs(u) and abs(om) < p.yaw_min
             spinning = max(abs(om), abs(om0)) > p.spin_max
+            if idle and pattern in (1, 2) and not spinning and abs(u) > p.v_move and straight:
+                # one brake on, no drive, rolling straight: a sliding brake would decelerate the
+                # robot (>= mu_k g / 3 = 0.65 m/s^2) and yaw it toward its wheel
+                i, j, s_i = (1, 2, 1.0) if pattern == 1 else (2, 1, -1.0)
+                gain = s_i * direction_of(u) * (om - om0)
+                speeding = direction_of(u) * a
+                coast = 2.0 * p.c_roll_max * p.g / 3.0 + 0.5 * p.a_roll
+                if gain < p.yaw_gain_min and speeding > -coast:
+                    found[_B1_OFF if i == 1 else _B2_OFF] = (
+                        f"brake {i} on, no drive: coasts straight (u {u:+.3f} m/s, omega {om:+.3f} rad/s, "
+                        f"{speeding:+.2f} m/s^2): no brake grips")
+                elif speeding < -p.a_brake_idle:
+                    found[_B1_ON if j == 1 else _B2_ON] = (
+                        f"brake {i} on, no drive: brakes straight at {speeding:+.2f} m/s^2 (u {u:+.3f} m/s): "
+                        f"both wheels brake")
             if pushing and pattern in (1, 2) and not spinning:
                 # one brake on: it holds its wheel (pivot) or, sliding, yaws the robot toward it
                 i, j, s_i, v_i, v_j = (1, 2, 1.0, v1, v2) if pattern == 1 else (2, 1, -1.0, v2, v1)
