@@ -6,16 +6,21 @@ commands it sent (``F_d``, ``brake_1``, ``brake_2``) and the geometry (``alpha``
 over a short window, which averages the mocap noise) and compares what the robot does
 with what each command pattern makes a healthy robot do:
 
-* one brake commanded on, the other off, a drive force: a healthy robot pivots about the
-  braked wheel (its ground speed ``u -/+ b omega`` is zero) or, if that wheel slides, yaws
-  toward it. Rolling straight without yawing toward it means the brake does not grip:
-  ``brake_i_off``.
+* one brake commanded on, the other off: a healthy robot pivots about the braked wheel
+  (its ground speed ``u -/+ b omega`` is zero) or, if that wheel slides, yaws toward it and
+  loses speed to its friction. Rolling straight instead means no brake grips
+  (``brake_i_off``: it speeds up under the drive, or coasts on with none), or both do (the
+  other stuck on: it lags the drive, or brakes straight); pivoting about the other wheel
+  means that one grips (``brake_j_on``).
 * both brakes commanded off, a drive force: a healthy robot rolls straight (both wheels at
   the same speed). Pivoting about one wheel means that brake grips: ``brake_i_on``.
 * a drive force with at least one brake off and the robot at rest: a healthy drive always
   moves the robot (a free wheel rolls, so it can at least pivot): ``drive_off``, or, with
   one brake commanded on, the other brake stuck on (both hold it). This stall is
   ambiguous; see :attr:`FaultMonitor.suspects` and docs/faults.md for how it is resolved.
+* a drive force against the motion that does not slow the robot: ``drive_off`` in a
+  coasting pivot, ``drive_stuck`` while a braked wheel slides (its friction alone would
+  slow it, so a force along the motion acts).
 * the drive commanded zero (or opposite) and the robot accelerating along (against) it:
   friction only decelerates, so a force the controller did not command is acting:
   ``drive_stuck``.
