@@ -405,6 +405,16 @@ class FaultMonitor:
                     found[_B1_ON if j == 1 else _B2_ON] = (
                         f"brake {i} on, {j} off: pivots about wheel {j} ({v_j:+.3f} m/s, wheel {i} "
                         f"{v_i:+.3f} m/s)")
+            if pattern == 3 and not spinning and max(abs(lo), abs(hi)) < on:
+                # both brakes on: a wheel whose brake grips cannot roll on; pivoting about one
+                # wheel while the other keeps its speed means that other brake is off
+                for i, j, v_i, v_j, v_j0 in ((1, 2, v1, v2, u0 + b * om0), (2, 1, v2, v1, u0 - b * om0)):
+                    loss = direction_of(v_j) * (v_j - v_j0) / (t - t0)
+                    if (abs(v_j) > p.v_move and abs(v_i) < p.v_rest + p.pivot_ratio * abs(v_j)
+                            and loss > -p.a_brake):
+                        found[_B1_OFF if j == 1 else _B2_OFF] = (
+                            f"both brakes on: pivots about wheel {i} while wheel {j} rolls on at "
+                            f"{v_j:+.3f} m/s ({loss:+.2f} m/s^2)")
             if pushing and pattern == 0 and not spinning:
                 # both off: a healthy robot rolls straight; pivoting about a wheel = its brake grips
                 for i, v_i, v_j in ((1, v1, v2), (2, v2, v1)):
