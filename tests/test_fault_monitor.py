@@ -58,6 +58,8 @@ def test_a_healthy_robot_under_every_command_pattern_raises_nothing():
     ("brake_2_on", [(2.0, -5.0, False, False)], Fault.BRAKE_2_ON),
     # rolling, then brake 1 alone with no drive: the robot coasts on, straight
     ("brake_1_off", [(0.6, 6.0, False, False), (1.4, 0.0, True, False)], Fault.BRAKE_1_OFF),
+    # rolling, then both brakes to halt: the good one holds its wheel, the other rolls on
+    ("brake_2_off", [(0.6, 6.0, False, False), (1.4, 0.0, True, True)], Fault.BRAKE_2_OFF),
     # a drive command with both brakes off that does not move the robot
     ("drive_off", [(2.0, 6.0, False, False)], Fault.DRIVE_OFF),
     # rolling at 6 N, the drive sticks; the command reverses and the robot keeps accelerating
