@@ -33,7 +33,7 @@ TRUTH = {"mu_k": 0.55, "mu_s": 0.74, "I": 0.065}
 FIT_SETS = {1: ["mu_k"], 2: ["mu_k", "I"], 3: ["mu_k", "mu_s", "I"], 4: ["mu_k", "mu_s", "I", "m"],
             5: ["mu_k", "mu_s", "I", "m", "alpha"]}
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
-TOLERANT = ["--set", "plant.watchdog_periods=100", "--set", "plant.link_timeout=2",
+TOLERANT = ["--set", "plant.watchdog=1.0", "--set", "plant.link_timeout=2",
             "--set", "plant.resend_interval=0.01"]
 
 

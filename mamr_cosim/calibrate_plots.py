@@ -3,7 +3,7 @@
 import math
 from pathlib import Path
 
-from .plots import _STYLE
+from .plots import PAPER_STYLE
 
 
 def _xy(poses):
@@ -46,7 +46,7 @@ def plot_calibration(result, out_path):
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     n = len(result.traces)
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(PAPER_STYLE):
         fig, axes = plt.subplots(n, 3, figsize=(11, 3.2 * n), squeeze=False,
                                  gridspec_kw={"width_ratios": [1.1, 1, 1]})
         fitted = ", ".join(f"{p.name}={p.value:.4g}" for p in result.parameters)

@@ -11,7 +11,7 @@ _PHASE_COLOURS = {
     Phase.REACH_S1: "#dbe9f6", Phase.SLIDE_S1: "#fde5c8", Phase.REACH_S2: "#d9f0d3",
     Phase.STOP_S2: "#ead7f0", Phase.PARKED: "#eeeeee",
 }
-_STYLE = {
+PAPER_STYLE = {
     "font.family": "serif", "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9,
     "legend.fontsize": 8, "xtick.labelsize": 8, "ytick.labelsize": 8, "axes.grid": True,
     "grid.alpha": 0.3, "lines.linewidth": 1.2, "savefig.dpi": 200, "savefig.bbox": "tight",
@@ -108,7 +108,7 @@ def plot_run(csv_path, out_dir=None):
     start, waypoints = _target(run_dir)
     present = {Phase(int(p)) for p in np.unique(phase)}
     written = []
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(PAPER_STYLE):
         # x, y, theta with the sliding-surface angle (paper Figs. 10, 12)
         fig, axes = plt.subplots(3, 1, figsize=(6.0, 5.6), sharex=True)
         for ax, key, label in ((axes[0], "plant.x", "x [m]"), (axes[1], "plant.y", "y [m]")):
@@ -193,7 +193,7 @@ def plot_overlay(run_dirs, out_path):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    with plt.rc_context(_STYLE):
+    with plt.rc_context(PAPER_STYLE):
         fig, ax = plt.subplots(figsize=(6.0, 3.0))
         for k, rd in enumerate(run_dirs):
             d = read_trajectory(rd / "trajectory.csv")

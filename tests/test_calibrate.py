@@ -26,7 +26,7 @@ from mamr_cosim.system import SystemDescription
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
 TRUTH = {"mu_k": 0.55, "mu_s": 0.74, "I": 0.065}
 # a loaded 2-core machine: the watchdog, link timeout and resend rate of the HIL runs are generous
-TOLERANT = ["--set", "plant.watchdog_periods=100", "--set", "plant.link_timeout=2",
+TOLERANT = ["--set", "plant.watchdog=1.0", "--set", "plant.link_timeout=2",
             "--set", "plant.resend_interval=0.01"]
 
 

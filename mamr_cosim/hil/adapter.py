@@ -30,7 +30,10 @@ SAFE_WAIT = 0.05
 LINK_PARAMETERS = {
     "link_timeout": 0.2,        # no valid frame for this long: link lost [s]
     "connect_timeout": 3.0,     # handshake retries for this long (an Arduino boots in ~2 s) [s]
-    "resend_interval": 0.001,   # resend an unacknowledged command after this long [s]
+    # resend an unacknowledged command after this long [s]: longer than a command's round trip
+    # to the firmware and back at 250000 baud (2.65 ms, docs/firmware.md), so only a lost frame
+    # is resent; short enough for two resends in a 10 ms period
+    "resend_interval": 0.004,
     "telemetry_lead": 0.002,    # device samples telemetry this long before each communication point [s]
     "watchdog": 0.0,            # device fail-safe timeout [s]; 0: the protocol's default (docs/protocol.md)
     "baudrate": 250000.0,
@@ -475,7 +478,8 @@ class SerialPlantUnit(Unit):
         out = timing_stats(self.periods, getattr(self, "_period", 0.0), self.latencies, self.misses)
         lk = self.link or self._last_link
         if lk is not None:
-            out.update({"frames_tx": lk.frames_tx, "frames_rx": lk.frames_rx, "bad_frames": lk.bad_frames,
+            out.update({"frames_tx": lk.frames_tx, "frames_rx": lk.frames_rx, "write_stalls": lk.write_stalls,
+                        "bad_frames": lk.bad_frames,
                         "device_seq_gaps": lk.device_seq_gaps, "decoder": dict(lk.decoder.counters)})
         out.update({"stale_samples": self.stale_samples, "resends": self.resends,
                     "safe_confirmed": self.safe_confirmed, "device_counters": self.device_counters})

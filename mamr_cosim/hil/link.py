@@ -85,6 +85,7 @@ class Link:
         self.bad_since_valid = 0
         self.frames_rx = 0
         self.frames_tx = 0
+        self.write_stalls = 0    # writes pyserial called timed out (see send)
         self.device_seq_gaps = 0
         self._last_dev_seq = None
         self._in_hand = False        # bytes read from the port, not yet decoded (waiting for cond)
@@ -141,6 +142,11 @@ class Link:
         data = P.encode(msg)
         try:
             self.port.write(data)
+        except serial.SerialTimeoutException:
+            # pyserial checks its write timeout after os.write has taken the bytes, so a host
+            # stall longer than WRITE_TIMEOUT reads as a timeout although the frame went out; a
+            # port that really stopped taking bytes shows as a lost link (no answer) instead
+            self.write_stalls += 1
         except (serial.SerialException, OSError) as exc:
             why = " ".join(str(exc).split())
             raise CosimError(f"serial port '{self.url}': write failed: {why}") from None
