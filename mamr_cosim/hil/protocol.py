@@ -10,6 +10,7 @@ Decoding one frame raises :class:`ProtocolError` (a ``ValueError``); the streami
 next zero byte.
 """
 
+import binascii
 import math
 import struct
 from dataclasses import dataclass, field
@@ -106,12 +107,12 @@ class MessageError(ProtocolError):
 
 
 def crc16(data, crc=0xFFFF):
-    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF); ``crc16(b"123456789") == 0x29B1``."""
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-    return crc
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF); ``crc16(b"123456789") == 0x29B1``.
+
+    ``binascii.crc_hqx`` is this CRC (MSB first, no final xor), in C; the firmware's
+    bitwise loop is checked against it by the shared test vectors.
+    """
+    return binascii.crc_hqx(data, crc)
 
 
 def cobs_encode(data):
