@@ -9,7 +9,6 @@ point.  See docs/protocol.md.
 """
 
 import math
-import time
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -18,7 +17,8 @@ from ..errors import ConfigError, CosimError
 from ..model import PlantParams
 from ..model.interface import PLANT_INPUTS, PLANT_OUTPUT_NAMES, PLANT_OUTPUTS, PLANT_PARAMETERS
 from . import protocol as P
-from .link import FrameLog, Link
+from .clock import WALL_CLOCK
+from .link import FrameLog, Link, open_serial
 
 #: a step whose command leaves more than this fraction of a period late is a deadline miss
 DEADLINE_SLACK = 0.5
@@ -108,6 +108,12 @@ class SerialPlantUnit(Unit):
         Default :class:`TelemetryPose`.
     log_path : path, optional
         Frame log file (``attach_run_dir`` sets ``RUN_DIR/frames.log``).
+    clock : optional
+        Time and waits (:mod:`mamr_cosim.hil.clock`); default the wall clock.  Tests give
+        a :class:`~mamr_cosim.hil.clock.SimulatedClock`.
+    open_port : callable, optional
+        ``open_port(url, baudrate)`` -> a port with pyserial's ``read``, ``write``,
+        ``in_waiting`` and ``close``; default :func:`~mamr_cosim.hil.link.open_serial`.
     """
 
     # MamrPlant.fmu's variables, plus the link settings as parameters
@@ -116,8 +122,11 @@ class SerialPlantUnit(Unit):
     uses_run_dir = True
     has_link_stats = True
 
-    def __init__(self, url, name="plant", pose_source=None, log_path=None):
+    def __init__(self, url, name="plant", pose_source=None, log_path=None, clock=WALL_CLOCK,
+                 open_port=open_serial):
         self.url = str(url)
+        self.clock = clock
+        self.open_port = open_port
         self.name = name
         self.pose_source = pose_source or TelemetryPose()
         self.log_path = log_path
@@ -182,9 +191,10 @@ class SerialPlantUnit(Unit):
         self._b = float(parameters.get("b", PlantParams.b))
         self._reset_stats()
         if self.log_path is not None:
-            self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"])
+            self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"],
+                                self.clock)
         try:
-            self.link = Link(self.url, opts["baudrate"], self.log)
+            self.link = Link(self.url, opts["baudrate"], self.log, self.clock, self.open_port)
         except BaseException:
             self._discard_log()        # the port did not open: no frame crossed it, leave no empty log
             raise
@@ -199,7 +209,7 @@ class SerialPlantUnit(Unit):
         return self._seq
 
     def _now_us(self):
-        return int(time.perf_counter() * 1e6) & 0xFFFFFFFF
+        return int(self.clock.now() * 1e6) & 0xFFFFFFFF
 
     def _hello_fields(self, period):
         """HELLO's (period_us, watchdog_us, lead_us) for ``period`` [s].
@@ -224,20 +234,20 @@ class SerialPlantUnit(Unit):
         period_us, watchdog_us, lead_us = self._hello_fields(period)
         hello = P.message(P.HELLO, self._next_seq(), self._now_us(), version=P.PROTOCOL_VERSION,
                           period_us=period_us, watchdog_us=watchdog_us, lead_us=lead_us)
-        give_up = time.perf_counter() + o["connect_timeout"]
+        give_up = self.clock.now() + o["connect_timeout"]
         link = self.link
         while True:
             link.send(hello)
-            until = min(give_up, time.perf_counter() + HELLO_WAIT)
+            until = min(give_up, self.clock.now() + HELLO_WAIT)
             with link.cond:
-                while time.perf_counter() < until:
+                while self.clock.now() < until:
                     for _, m in link.take():
                         if m.type == P.HELLO_ACK:
                             return self._accept(m)
                     if link.error:
                         raise CosimError(link.error)
                     link.wait(until)
-            if time.perf_counter() >= give_up:
+            if self.clock.now() >= give_up:
                 raise CosimError(f"no answer to the handshake from '{self.url}' within "
                                  f"{o['connect_timeout']:g} s; is the robot (or virtual-robot) running?")
 
@@ -252,12 +262,12 @@ class SerialPlantUnit(Unit):
             raise CosimError(f"device on '{self.url}' refused the {why} (HELLO_ACK result {f['result']})")
         self.capabilities = f["capabilities"]
         self.watchdog_ms = f["watchdog_us"] / 1000
-        self._armed_at = time.perf_counter()
+        self._armed_at = self.clock.now()
 
     def _wait_telemetry(self, after, timeout, what):
-        """Newest TELEMETRY received after perf_counter ``after``; CosimError after ``timeout``."""
+        """Newest TELEMETRY received after clock time ``after``; CosimError after ``timeout``."""
         link = self.link
-        until = time.perf_counter() + timeout
+        until = self.clock.now() + timeout
         got = None
         with link.cond:
             while True:
@@ -269,7 +279,7 @@ class SerialPlantUnit(Unit):
                     return got
                 if link.error:
                     raise CosimError(link.error)
-                if time.perf_counter() >= until:
+                if self.clock.now() >= until:
                     raise CosimError(f"no telemetry from '{self.url}' within {timeout:g} s {what}")
                 link.wait(until)
 
@@ -327,7 +337,7 @@ class SerialPlantUnit(Unit):
         if abs(h - self._period) > 1e-9:
             self._period = h
             self._handshake(h)
-        now = time.perf_counter()
+        now = self.clock.now()
         if self._T0 is None:
             self._T0, self._t0 = now, t
         k = round((t - self._t0) / h)
@@ -359,7 +369,7 @@ class SerialPlantUnit(Unit):
                     raise self._fail(t)
                 if link.error:
                     raise self._fail(t, link.error)
-                now = time.perf_counter()
+                now = self.clock.now()
                 last = link.last_rx if link.last_rx is not None else self._armed_at
                 if now - last > opts["link_timeout"] and not link.pending():
                     bad = link.bad_since_valid
@@ -375,7 +385,7 @@ class SerialPlantUnit(Unit):
                     finally:
                         link.cond.acquire()
                     self.resends += 1
-                    next_resend = time.perf_counter() + opts["resend_interval"]
+                    next_resend = self.clock.now() + opts["resend_interval"]
                 until = deadline if acked else min(deadline, next_resend)
                 link.wait(until)
             if self._telemetry_rx < deadline - 0.5 * h:
@@ -444,7 +454,7 @@ class SerialPlantUnit(Unit):
 
     def _command_safe(self, link):
         self._safe_commanded = True
-        alive = link.last_rx is not None and time.perf_counter() - link.last_rx < self.opts["link_timeout"]
+        alive = link.last_rx is not None and self.clock.now() - link.last_rx < self.opts["link_timeout"]
         tries = 3 if alive else 2
         self.safe_confirmed = False
         for _ in range(tries):
@@ -453,7 +463,7 @@ class SerialPlantUnit(Unit):
                 continue
             until = sent + SAFE_WAIT
             with link.cond:
-                while time.perf_counter() < until and not self.safe_confirmed:
+                while self.clock.now() < until and not self.safe_confirmed:
                     for tr, m in link.take():
                         self._note(tr, m)
                         if m.type == P.TELEMETRY and tr >= sent and m.fields["status"] & P.ST_SAFE:
@@ -465,7 +475,7 @@ class SerialPlantUnit(Unit):
             sent = link.send(P.message(P.GET_COUNTERS, self._next_seq(), self._now_us()))
             until = sent + SAFE_WAIT
             with link.cond:
-                while time.perf_counter() < until and not self.device_counters:
+                while self.clock.now() < until and not self.device_counters:
                     for tr, m in link.take():
                         self._note(tr, m)
                     link.wait(until)

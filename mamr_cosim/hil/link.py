@@ -1,10 +1,10 @@
 """Serial link to the robot: pyserial transport, reader thread, decoder and frame log."""
 
 import threading
-import time
 
 from ..errors import ConfigError, CosimError
 from . import protocol as P
+from .clock import WALL_CLOCK
 
 #: pyserial read timeout of the reader thread [s]; bounds how long close() waits
 READ_TIMEOUT = 0.02
@@ -46,16 +46,17 @@ class FrameLog:
     (the outputs the adapter gave the master at communication point K) and ``note TEXT``.
     """
 
-    def __init__(self, path, header=()):
+    def __init__(self, path, header=(), clock=WALL_CLOCK):
         self.path = path
+        self.clock = clock
         self._file = open(path, "w", buffering=1 << 16)
-        self._t0 = time.perf_counter()
+        self._t0 = clock.now()
         self._file.write(f"# mamr-cosim HIL frame log, protocol version {P.PROTOCOL_VERSION}\n")
         for line in header:
             self._file.write(f"# {line}\n")
 
     def write(self, kind, text, now=None):
-        now = time.perf_counter() if now is None else now
+        now = self.clock.now() if now is None else now
         self._file.write(f"{now - self._t0:.6f} {kind} {text}\n")
 
     def flush(self):
@@ -71,27 +72,35 @@ class Link:
     """A framed message link over a pyserial port, read by a background thread.
 
     Everything the reader thread learns is guarded by ``cond``; waiters use
-    :meth:`wait` with a deadline, so no call blocks without a bound.
+    :meth:`wait` with a deadline, so no call blocks without a bound.  Times are the
+    ``clock``'s (:mod:`mamr_cosim.hil.clock`); with a simulated clock there is no
+    thread: the clock polls the port at each simulated instant.  ``open_port(url,
+    baudrate)`` opens the port (default :func:`open_serial`; tests give an in-memory one).
     """
 
-    def __init__(self, url, baudrate=250000, log=None):
+    def __init__(self, url, baudrate=250000, log=None, clock=WALL_CLOCK, open_port=open_serial):
         self.url = url
         self.log = log
+        self.clock = clock
         self.decoder = P.FrameDecoder()
         self.cond = threading.Condition()
         self.error = None
         self.messages = []           # decoded since the last take()
-        self.last_rx = None          # perf_counter of the last valid frame
+        self.last_rx = None          # clock time of the last valid frame
         self.bad_since_valid = 0
         self.frames_rx = 0
         self.frames_tx = 0
         self.device_seq_gaps = 0
         self._last_dev_seq = None
         self._running = False
-        self.port = open_serial(url, baudrate)
+        self.port = open_port(url, baudrate)
         self._running = True
-        self._thread = threading.Thread(target=self._reader, name=f"hil-reader {url}", daemon=True)
-        self._thread.start()
+        self._thread = None
+        if clock.realtime:
+            self._thread = threading.Thread(target=self._reader, name=f"hil-reader {url}", daemon=True)
+            self._thread.start()
+        else:
+            clock.add_reader(self._poll)
 
     @property
     def bad_frames(self):
@@ -104,35 +113,56 @@ class Link:
             try:
                 data = port.read(max(1, port.in_waiting))
             except Exception as exc:          # pyserial raises SerialException, OSError, TypeError on close
-                with self.cond:
-                    if self._running:
-                        self.error = f"serial port '{self.url}' failed: {' '.join(str(exc).split())}"
-                    self.cond.notify_all()
+                self._failed(exc)
                 return
-            if not data:
-                continue
-            now = time.perf_counter()
-            with self.cond:
-                bad = self.bad_frames
-                msgs = self.decoder.feed(data)
-                self.bad_since_valid += self.bad_frames - bad
-                if self.log is not None:
-                    self.log.write("rx", data.hex(), now)
-                    for m in msgs:
-                        self.log.write("msg", _fmt(m), now)
+            if data:
+                self._received(data, self.clock.now())
+
+    def _poll(self):
+        """The simulated clock's reader: take what the port holds now; True if there was any."""
+        if not self._running:
+            return False
+        port = self.port
+        try:
+            n = port.in_waiting
+            data = port.read(n) if n else b""
+        except Exception as exc:          # as in _reader
+            self._failed(exc)
+            self._running = False
+            return True
+        if data:
+            self._received(data, self.clock.now())
+        return bool(data)
+
+    def _failed(self, exc):
+        with self.cond:
+            if self._running:
+                self.error = f"serial port '{self.url}' failed: {' '.join(str(exc).split())}"
+            self.cond.notify_all()
+
+    def _received(self, data, now):
+        """Decode bytes read at ``now``, log them and wake the waiters."""
+        with self.cond:
+            bad = self.bad_frames
+            msgs = self.decoder.feed(data)
+            self.bad_since_valid += self.bad_frames - bad
+            if self.log is not None:
+                self.log.write("rx", data.hex(), now)
                 for m in msgs:
-                    if self._last_dev_seq is not None and (m.seq - self._last_dev_seq) & 0xFFFF != 1:
-                        self.device_seq_gaps += 1
-                    self._last_dev_seq = m.seq
-                if msgs:
-                    self.frames_rx += len(msgs)
-                    self.last_rx = now
-                    self.bad_since_valid = 0
-                    self.messages.extend((now, m) for m in msgs)
-                    self.cond.notify_all()
+                    self.log.write("msg", _fmt(m), now)
+            for m in msgs:
+                if self._last_dev_seq is not None and (m.seq - self._last_dev_seq) & 0xFFFF != 1:
+                    self.device_seq_gaps += 1
+                self._last_dev_seq = m.seq
+            if msgs:
+                self.frames_rx += len(msgs)
+                self.last_rx = now
+                self.bad_since_valid = 0
+                self.messages.extend((now, m) for m in msgs)
+                self.cond.notify_all()
 
     def send(self, msg):
-        """Write one message; returns the perf_counter time it was written."""
+        """Write one message; returns the clock time it was written."""
         import serial
 
         data = P.encode(msg)
@@ -141,7 +171,7 @@ class Link:
         except (serial.SerialException, OSError) as exc:
             why = " ".join(str(exc).split())
             raise CosimError(f"serial port '{self.url}': write failed: {why}") from None
-        now = time.perf_counter()
+        now = self.clock.now()
         with self.cond:
             self.frames_tx += 1
             if self.log is not None:
@@ -161,15 +191,14 @@ class Link:
         return out
 
     def wait(self, until):
-        """Wait on ``cond`` (held by the caller) until notified or perf_counter ``until``."""
-        left = until - time.perf_counter()
-        if left > 0:
-            self.cond.wait(left)
+        """Wait on ``cond`` (held by the caller) until notified or the clock reads ``until``."""
+        self.clock.wait(self.cond, until)
 
     def close(self):
         self._running = False
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(4 * READ_TIMEOUT + 0.1)
+        th = self._thread
+        if th is not None and th.is_alive() and th is not threading.current_thread():
+            th.join(4 * READ_TIMEOUT + 0.1)
         try:
             self.port.close()
         except Exception:        # closing a port whose device vanished
