@@ -12,6 +12,7 @@ Everything happens at exact simulated instants, in one thread.
 """
 
 from ..model import Plant, PlantParams
+from .clock import RESOLUTION
 from .device import U32, DeviceCore
 from .virtual import ModelHardware
 
@@ -160,17 +161,18 @@ class SimulatedDevice:
     def run(self, now):
         """What the firmware's loop does at ``now``: reboot, take the bytes in, poll, send."""
         core = self.core
-        if self.reset_at is not None and now >= self.reset_at:
+        due = now + RESOLUTION            # as the clock: events within RESOLUTION are this instant
+        if self.reset_at is not None and due >= self.reset_at:
             self.reset_at = None
             self._t_boot, self._boot_us = now, 0
             self._send(core.boot(0), now)
-        while self._in and self._in[0][0] <= now:
+        while self._in and self._in[0][0] <= due:
             data = self._in.pop(0)[1]
             if not self.silent(now):
                 self.wire.append((now, "rx", data))
                 self._send(core.receive(data, self.now_us(now)), now)
         self._send(core.poll(self.now_us(now)), now)
-        while self._out and self._out[0][0] <= now:
+        while self._out and self._out[0][0] <= due:
             data = self._out.pop(0)[1]
             port = self.port
             if port is not None and port.is_open:
