@@ -407,3 +407,27 @@ def test_five_percent_corrupted_bytes_run_completes_and_only_sent_commands_act()
     acted = [a[1:] for a in dev.actuations if a[1:] != (0.0, True, True)]
     assert len(acted) > 150 and all(a in sent for a in acted)
     assert dev.core.counters["watchdog_trips"] == 0
+
+
+@pytest.mark.xfail(strict=True, reason="DeviceCore._align (and mamr_device.c) compares the grid without the "
+                   "period: a command processed in the same pass as a due sample slews the grid 10 us later")
+def test_with_no_telemetry_lead_the_sampling_phase_stays_put():
+    """Found on the simulated clock: with telemetry_lead = 0 the command arrives at the instant of the
+    pending sample; the device handles the bytes first, takes the due grid point for the next one and
+    moves it by SAMPLE_SLEW_US, every period: the phase walks through the whole period every 10 s."""
+    clock = SimulatedClock()
+    dev = SimulatedDevice(clock)
+    source = Recorded()
+    unit = SerialPlantUnit(URL, pose_source=source, clock=clock, open_port=dev.open_port)
+    unit.start(0.0, {"telemetry_lead": 0.0})
+    unit.bind(["F_d", "brake_1", "brake_2"], ["x", "y", "theta"])
+    steps(unit, 0, 100)
+    unit.stop()
+    periodic = []
+    after_rx = False
+    for t, kind, data in dev.wire:
+        if kind == "tx" and not after_rx:
+            periodic += [t for m in decode(data) if m.type == P.TELEMETRY]
+        after_rx = kind == "rx"
+    gaps = np.diff(periodic)
+    assert len(gaps) > 90 and np.max(np.abs(gaps - H)) < 1.5 * US     # today: h + 10 us each
