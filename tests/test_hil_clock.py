@@ -105,6 +105,9 @@ def test_the_simulated_clock_moves_only_when_waited_on_and_stops_at_each_event()
         assert clock.now() == 6.25
         clock.wait(cond, 7.0)
         assert clock.now() == 7.0
+        with pytest.raises(RuntimeError, match="the code under test spins"):
+            while True:                               # a wall-clock busy loop would end; here it is a hang
+                clock.wait(cond, 6.5)
     # real runs: the wall clock, and the link reads its port from a thread
     unit = SerialPlantUnit("loop://")
     assert unit.clock is WALL_CLOCK and WALL_CLOCK.now is time.perf_counter and WALL_CLOCK.realtime

@@ -38,6 +38,8 @@ WALL_CLOCK = WallClock()
 _MAX_RUNS_PER_INSTANT = 10_000
 #: events closer than this are one instant [s] (host times are sums of floats, device times whole us)
 RESOLUTION = 1e-9
+#: waits in a row that neither move the clock nor bring bytes before the clock calls it a spin
+_MAX_IDLE_WAITS = 10_000
 
 
 class SimulatedClock:
@@ -67,6 +69,7 @@ class SimulatedClock:
         self.agents = []
         self.readers = []
         self.waits = 0
+        self._idle = 0
 
     def now(self):
         """The simulated time [s]."""
@@ -111,8 +114,17 @@ class SimulatedClock:
         reentrant); nothing else runs meanwhile.
         """
         self.waits += 1
-        if self._settle() or until <= self.t:
+        if self._settle():
+            self._idle = 0
             return
+        if until <= self.t:
+            # on the wall clock this returns at once too, but real time moves on; here it never would
+            self._idle += 1
+            if self._idle > _MAX_IDLE_WAITS:
+                raise RuntimeError(f"simulated clock: {_MAX_IDLE_WAITS} waits in a row with a deadline in "
+                                   f"the past at t={self.t!r} (the code under test spins)")
+            return
+        self._idle = 0
         nxt = self._next_event()
         self.t = until if nxt is None or nxt >= until - RESOLUTION else max(self.t, nxt)
         self._settle()
