@@ -193,7 +193,7 @@ def test_a_200_ms_host_stall_trips_the_fail_safe_after_exactly_the_watchdog_and_
 
 def test_deadline_misses_count_steps_more_than_half_a_period_late_and_short_stalls_are_no_fail_safe():
     clock, dev, unit = session()
-    stalls = {3: 0.004, 6: 0.006, 9: 0.012}              # below, above, beyond one period
+    stalls = {3: 0.0049, 6: 0.0051, 9: 0.012}            # just below, just above half a period, beyond one
     returned_at_once = []
     for k in range(14):
         if k in stalls:
@@ -203,12 +203,12 @@ def test_deadline_misses_count_steps_more_than_half_a_period_late_and_short_stal
         returned_at_once.append(clock.now() == t)
     unit.stop()
     stats = unit.link_stats()
-    assert stats["deadline_misses"] == 2                   # 6 ms and 12 ms late; 4 ms (and then 2 ms) is not
+    assert stats["deadline_misses"] == 2                   # 5.1 ms and 12 ms late; 4.9 ms (and 2 ms) is not
     assert returned_at_once == [k == 9 for k in range(14)]  # 12 ms late is past its deadline: send and return
     # send-to-send periods: a late send is late against the grid T0 + k h, the next one is on it again
     jitter_ms = [round(abs(p - H) * 1e3, 6) for p in unit.periods]
-    assert jitter_ms == [0, 0, 4, 4, 0, 6, 6, 0, 12, 10, 2, 0, 0]
-    assert stats["jitter_max_ms"] == 12.0 and stats["jitter_p50_ms"] == 2.0
+    assert jitter_ms == [0, 0, 4.9, 4.9, 0, 5.1, 5.1, 0, 12, 10, 2, 0, 0]
+    assert stats["jitter_max_ms"] == 12.0 and stats["jitter_p50_ms"] == 2.0     # 7th of 13 sorted
     # the device samples on its own grid through the stalls (the reader thread, here the clock, takes
     # the frames): even the step that returned at once hands on a sample taken 3.8 ms before
     assert stats["steps"] == 14 and stats["resends"] == 0 and stats["stale_samples"] == 0
@@ -347,8 +347,9 @@ class Recorded(PoseSource):
         return telemetry["x"], telemetry["y"], telemetry["theta"]
 
 
-@pytest.mark.parametrize("lead", [LEAD, LAT / 2])
-def test_telemetry_lead_puts_the_sample_before_each_communication_point(lead):
+@pytest.mark.parametrize("lead, effective", [(LEAD, LEAD), (0.007, H / 2), (LAT / 2, LAT / 2)])
+def test_telemetry_lead_puts_the_sample_before_each_communication_point(lead, effective):
+    """A lead above half a period is cut to half a period (a sample older than that is stale)."""
     clock = SimulatedClock()
     dev = SimulatedDevice(clock)
     source = Recorded()
@@ -365,7 +366,7 @@ def test_telemetry_lead_puts_the_sample_before_each_communication_point(lead):
     if lead > 2 * LAT:
         # the device samples `lead` before the next communication point (its grid is set by the
         # command's arrival, one wire delay after the release), so the sample is in before the deadline
-        expected = t_start + (k + 1) * H - lead + LAT
+        expected = t_start + (k + 1) * H - effective + LAT
         assert stats["stale_samples"] == 0
     else:
         # with a lead shorter than the round trip the sample arrives after the communication point:
