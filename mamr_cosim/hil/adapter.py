@@ -202,7 +202,10 @@ class SerialPlantUnit(Unit):
         self._handshake(self._period)
         self.pose_source.start(self)
         self._set_pose(*pose)
-        self._sample()
+        with self.link.cond:            # the newest telemetry logged before sample 0 is the one it uses
+            for tr, m in self.link.take():
+                self._note(tr, m)
+            self._sample()
 
     def _next_seq(self):
         self._seq = (self._seq + 1) & 0xFFFF
@@ -390,7 +393,7 @@ class SerialPlantUnit(Unit):
                 link.wait(until)
             if self._telemetry_rx < deadline - 0.5 * h:
                 self.stale_samples += 1
-        self._sample()
+            self._sample()      # in the hold of cond of the last take: no newer frame is logged before it
 
     def _sample(self):
         tm = self._telemetry
