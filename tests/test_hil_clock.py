@@ -435,3 +435,17 @@ def test_with_no_telemetry_lead_the_sampling_phase_stays_put():
         after_rx = kind == "rx"
     gaps = np.diff(periodic)
     assert len(gaps) > 90 and np.max(np.abs(gaps - H)) < 1.5 * US     # today: h + 10 us each
+
+
+def test_a_run_on_the_simulated_clock_replays_exactly_from_its_frame_log(tmp_path):
+    clock, dev, unit = session(start=False)
+    system = SystemDescription(plant=unit, controller="model", stop_time=2.0)
+    summary, result = run_scenario(EXP1, system, tmp_path / "sim")
+    log = tmp_path / "sim" / "frames.log"
+    lines = [line.split() for line in log.read_text().splitlines() if not line.startswith("#")]
+    hello = next(p[0] for p in lines if p[1] == "tx" and p[3] == "HELLO")
+    ack = next(p[0] for p in lines if p[1] == "msg" and p[2] == "HELLO_ACK")
+    assert (hello, ack) == ("0.000000", "0.000400")          # simulated times: the answer a round trip later
+    replay = SystemDescription(plant=f"replay:{log}", controller="model", stop_time=2.0)
+    rsum, rres = run_scenario(EXP1, replay, tmp_path / "replay")
+    assert rsum["link"]["replay_mismatches"] == 0 and rres.rows == result.rows and len(rres.rows) == 201
