@@ -19,7 +19,7 @@ from .system import SystemDescription, default_units
 
 
 def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
-    """Where the two FMUs are (or would be) in a folder.
+    """Where the loop's two FMUs (plant and controller) are, or would be, in a folder.
 
     Parameters
     ----------
@@ -35,12 +35,13 @@ def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
 
 
 def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
-    """Build both FMUs from the model code now, and check them with fmpy's validator.
+    """Build every FMU from the model code now, and check them with fmpy's validator.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
-        Folder to write ``MamrPlant.fmu`` and ``SmcController.fmu`` into (created if missing).
+        Folder to write ``MamrPlant.fmu``, ``SmcController.fmu`` and ``MocapSensor.fmu``
+        into (created if missing).
 
     Returns
     -------
@@ -127,6 +128,44 @@ def with_changes(system, plant_parameters=None, controller_parameters=None, **fi
         units[name] = spec
     order = fields.pop("order", system.order if set(units) == set(system.units) else None)
     return system.replace(units=units, parameters=parameters, order=order, **fields)
+
+
+def with_params(system, params, sensor=None):
+    """``system`` with a parameter set on top; a ``sensor`` section puts the sensor in the loop.
+
+    Parameters
+    ----------
+    system : SystemDescription
+        The system to start from; it is not modified.
+    params : str, Path or dict
+        A parameter file (TOML, sections ``[plant]``, ``[controller]``, ``[sensor]``; see
+        ``params/rig.toml``) or the same as ``{unit: {name: value}}``.
+    sensor : str, Path or Unit, optional
+        What builds the sensor when ``params`` has a ``sensor`` section (default: the
+        ``MocapSensor.fmu`` beside the system's plant FMU, else the in-process model).
+
+    Returns
+    -------
+    SystemDescription
+    """
+    from .params_file import load_params
+    from .system import with_sensor
+
+    if isinstance(params, (str, Path)):
+        values = load_params(params)
+    else:
+        values = {n: dict(p) for n, p in params.items()}
+    sensed = values.pop("sensor", None)
+    out = with_changes(system, parameters=values)
+    if sensed is not None and "sensor" not in out.units:
+        if sensor is None:
+            plant = out.units.get("plant")
+            beside = Path(str(plant)).with_name("MocapSensor.fmu") if str(plant).endswith(".fmu") else None
+            sensor = beside if beside is not None and beside.is_file() else "model"
+        out = with_sensor(out, sensor, sensed)
+    elif sensed is not None:
+        out = with_changes(out, parameters={"sensor": sensed})
+    return out
 
 
 def manoeuvre(start, *waypoints, name="custom"):

@@ -137,6 +137,7 @@ class Sweep:
     coupling: str = "gauss-seidel"
     wall_limit: float = 120.0
     units: str = "fmu"
+    parameters: dict = field(default_factory=dict)   # every manoeuvre's, under the swept ones (--params)
     axes: list = field(default_factory=list)
     source: str = ""
 
@@ -189,7 +190,7 @@ class Sweep:
         """Everything that decides the results (for the manifest and the fingerprint)."""
         return {"name": self.name, "seed": self.seed, "samples": self.samples, "stop_time": self.stop_time,
                 "step": self.step, "coupling": self.coupling, "wall_limit": self.wall_limit,
-                "units": self.units,
+                "units": self.units, "parameters": self.parameters,
                 "axes": {a.column: a.describe() for a in self.axes}}
 
 
@@ -290,10 +291,30 @@ class _Loop:
         return summary, setup, total - result.wall_time, result.wall_time, cpu
 
 
-def _system(job, parameters):
-    from .system import SystemDescription
+def _job(sweep, paths):
+    """What a worker needs to build its loop: units, connections, stepping, base parameters."""
+    from .system import CONNECTIONS, ORDER, SENSED_CONNECTIONS, SENSED_ORDER
 
+    fmu = sweep.units == "fmu"
+    units = {"controller": paths["SmcController"] if fmu else "model",
+             "plant": paths["MamrPlant"] if fmu else "model"}
+    connections, order = CONNECTIONS, ORDER
+    if "sensor" in sweep.parameters:
+        units["sensor"] = paths["MocapSensor"] if fmu else "model"
+        connections, order = SENSED_CONNECTIONS, SENSED_ORDER
+    return {"units": units, "connections": connections, "order": order, "parameters": sweep.parameters,
+            "step": sweep.step, "coupling": sweep.coupling, "stop_time": sweep.stop_time,
+            "wall_limit": sweep.wall_limit}
+
+
+def _system(job, swept):
+    from .system import CONNECTIONS, SystemDescription
+
+    parameters = {n: dict(p) for n, p in job.get("parameters", {}).items()}
+    for n, values in swept.items():
+        parameters.setdefault(n, {}).update(values)
     return SystemDescription(units=job["units"], parameters=parameters, step=job["step"],
+                             connections=job.get("connections", CONNECTIONS), order=job.get("order"),
                              coupling=job["coupling"], stop_time=job["stop_time"])
 
 
@@ -319,7 +340,7 @@ def run_manoeuvre(m, job):
     row = dict(m)
     row.update({k: "" for k in OUTCOME_COLUMNS})
     row["worker"] = _worker_name()
-    key = (tuple(job["units"].items()), job["step"], job["coupling"])
+    key = (tuple(job["units"].items()), tuple(job.get("connections", ())), job["step"], job["coupling"])
     t0 = time.perf_counter()
     try:
         loops = _loops()
@@ -565,10 +586,7 @@ def run_sweep(sweep, out_dir, fmu_dir=DEFAULT_OUT, client=None, workers=None, sc
     report = SweepReport(total=len(sweep), already_done=len(done), ran=0, errors=0, parked=0, wall_time=0.0,
                          results=results.path, workers=0)
     if todo:
-        units = ({"controller": paths["SmcController"], "plant": paths["MamrPlant"]} if sweep.units == "fmu"
-                 else {"controller": "model", "plant": "model"})
-        job = {"units": units, "step": sweep.step, "coupling": sweep.coupling, "stop_time": sweep.stop_time,
-               "wall_limit": sweep.wall_limit}
+        job = _job(sweep, paths)
         results.open()
         try:
             _run_on_dask(todo, job, results, report, client, workers, scheduler, progress, on_row)

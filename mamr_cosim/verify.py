@@ -36,6 +36,7 @@ from pathlib import Path
 from .api import DEFAULT_FMU_DIR, default_system, read_trajectory, simulate, with_changes, write_csv
 from .errors import ConfigError, CosimError
 from .scenarios import SCENARIOS
+from .system import with_sensor
 
 REFERENCE_DIR = Path("tests") / "reference"
 MANIFEST = "manifest.json"
@@ -229,6 +230,8 @@ def _system(manifest, system, fmu_dir, parameters):
             fields = {"step": manifest["step"], "coupling": manifest["coupling"]}
         system = default_system(fmu_dir, **fields)
     parameters = parameters or {}
+    if "sensor" in parameters and "sensor" not in system.units:
+        system = with_sensor(system, Path(fmu_dir) / "MocapSensor.fmu")
     unknown = set(parameters) - set(system.units)
     if unknown:
         raise ConfigError(f"parameters given for unknown unit {', '.join(sorted(unknown))} "

@@ -7,7 +7,7 @@ test_hil_clock.py, with exact times.  The long runs use a device watchdog of 1 s
 2 s link timeout: this shared test machine freezes processes for up to ~80 ms at times
 (measured with a 1 ms sleep loop) and, loaded, for more than 200 ms (a run with one
 CPU-bound process beside it tripped a 200 ms watchdog at t = 28 s), which the default
-watchdog rightly treats as a lost host.
+watchdog (150 ms, docs/protocol.md) rightly treats as a lost host.
 """
 
 import csv
@@ -37,7 +37,7 @@ from mamr_cosim.system import SystemDescription
 
 CLI = [sys.executable, "-m", "mamr_cosim.cli"]
 #: device watchdog 1 s, link timeout 2 s: a loaded 2-core box stalls the host for 200 ms and more
-TOLERANT = {"watchdog_periods": 100, "link_timeout": 2.0}
+TOLERANT = {"watchdog": 1.0, "link_timeout": 2.0}
 EXP1 = SCENARIOS["exp1"].runs[0]
 
 
@@ -201,7 +201,7 @@ def test_device_that_stops_answering_ends_the_run_cleanly(tmp_path):
     with virtual_robot(tmp_path, "--stop-after", "3.0") as vr:
         out = tmp_path / "run"
         r = subprocess.run([*CLI, "run", "exp1", "--plant", vr["port"], "--controller", "model",
-                            "--out", str(out), "--json", "--set", "plant.watchdog_periods=100",
+                            "--out", str(out), "--json", "--set", "plant.watchdog=1",
                             "--set", "plant.link_timeout=1"],
                            capture_output=True, text=True, timeout=60)
         ended = time.time()
@@ -249,9 +249,9 @@ def test_a_port_that_does_not_open_is_one_line_and_leaves_no_frame_log(tmp_path)
 @pytest.mark.parametrize("settings, match", [
     ({"period": 2000.0}, "communication period 2000 s is outside"),
     ({"period": 2.0}, "communication period 2 s is outside"),
-    ({"watchdog_periods": 1e6}, "watchdog of 1e.06 periods"),
-    ({"period": 0.5, "watchdog_periods": 30}, "watchdog of 30 periods .15 s."),
-    ({"watchdog_periods": 1e-6}, "watchdog of 1e-06 periods"),
+    ({"watchdog": 20.0}, "watchdog of 20 s is outside"),
+    ({"period": 0.5, "watchdog": 0.3}, "watchdog of 0.3 s is outside what works .longer than the comm"),
+    ({"watchdog": -0.1}, "watchdog must be a number >= 0"),
     ({"telemetry_lead": -0.001}, "telemetry_lead must be a number >= 0"),
     ({"resend_interval": 0}, "resend_interval must be a positive number"),
 ])
@@ -286,7 +286,7 @@ def test_virtual_robot_refuses_a_huge_period_and_keeps_serving():
         assert answer(hello(1, 2_000_000_000, 0), is_ack)["result"] == P.ACK_BAD_PERIOD   # was struct.error
         assert answer(hello(2, 10_000, (1 << 32) - 1), is_ack)["result"] == P.ACK_BAD_WATCHDOG
         ack = answer(hello(3, 10_000, 0), is_ack)                                       # the loop still runs
-        assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == 30_000
+        assert ack["result"] == P.ACK_OK and ack["watchdog_us"] == 150_000
         robot = link.port.robot
         assert robot.core.armed and robot.core.period_us == 10_000
     finally:
@@ -400,3 +400,25 @@ def test_fault_injection_drops_corrupts_and_delays_at_the_given_rates():
     assert _Lane(Faults(drop=0.5), False, random.Random(1)).faults is None   # the other direction is clean
     with pytest.raises(ValueError, match="between 0 and 1"):
         Faults(drop=1.5)
+
+
+def test_bytes_the_reader_holds_are_pending_not_a_lost_link():
+    """After a host stall the reader thread may have taken the bytes from the port and wait for
+    ``cond``, which the stepping thread holds while it checks for link loss: late, not lost."""
+    link = Link("loop://")
+    try:
+        frame = P.encode(P.message(P.BOOT, 1, 0, version=1, capabilities=0))
+        with link.cond:
+            link.port.write(frame)                   # the reader takes a first chunk and waits for cond
+            until = time.monotonic() + 2.0
+            while link.port.in_waiting == len(frame) and time.monotonic() < until:
+                time.sleep(0.005)
+            left = link.port.read(link.port.in_waiting)      # the rest, so the port itself is empty
+            assert link.port.in_waiting == 0 and 0 < len(frame) - len(left) and link.last_rx is None
+            assert link.pending()                    # the bytes in the reader's hands count
+        until = time.monotonic() + 2.0
+        while link._in_hand and time.monotonic() < until:
+            time.sleep(0.005)
+        assert not link.pending()
+    finally:
+        link.close()

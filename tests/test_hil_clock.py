@@ -439,9 +439,10 @@ def test_with_no_telemetry_lead_the_sampling_phase_stays_put():
 
 def test_a_run_on_the_simulated_clock_replays_exactly_from_its_frame_log(tmp_path):
     clock, dev, unit = session(start=False)
+    # no run folder: SystemDescription.to_json deep-copies unit objects (the device's model has a lock)
+    log = unit.log_path = tmp_path / "frames.log"
     system = SystemDescription(plant=unit, controller="model", stop_time=2.0)
-    summary, result = run_scenario(EXP1, system, tmp_path / "sim")
-    log = tmp_path / "sim" / "frames.log"
+    summary, result = run_scenario(EXP1, system)
     lines = [line.split() for line in log.read_text().splitlines() if not line.startswith("#")]
     hello = next(p[0] for p in lines if p[1] == "tx" and p[3] == "HELLO")
     ack = next(p[0] for p in lines if p[1] == "msg" and p[2] == "HELLO_ACK")

@@ -12,7 +12,7 @@ FMI; the serial hardware adapter is a third.  The master only calls:
 from abc import ABC, abstractmethod
 
 from ..errors import ConfigError, CosimError
-from ..model import Plant, PlantParams, controller_from_settings
+from ..model import MocapSensor, ParameterError, Plant, PlantParams, SensorParams, controller_from_settings
 from ..model.interface import (
     CONTROLLER_INPUTS,
     CONTROLLER_OUTPUTS,
@@ -21,13 +21,17 @@ from ..model.interface import (
     PLANT_INPUTS,
     PLANT_OUTPUTS,
     PLANT_PARAMETERS,
+    SENSOR_INPUTS,
+    SENSOR_OUTPUTS,
+    SENSOR_PARAMETERS,
     Variable,
     read_controller,
     read_plant,
+    read_sensor,
     variables,
 )
 
-__all__ = ["ModelControllerUnit", "ModelPlantUnit", "Unit", "Variable", "input_positions"]
+__all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit", "Unit", "Variable", "input_positions"]
 
 
 class Unit(ABC):
@@ -271,7 +275,10 @@ class _ModelUnit(Unit):
             if v is None or v.causality != "parameter":
                 raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
         self._parameters = dict(parameters)
-        self.model = self._make(self._parameters)
+        try:
+            self.model = self._make(self._parameters)
+        except ParameterError as exc:
+            raise ConfigError(f"unit '{self.name}': {exc}") from None
         self._inputs = list(self._RESTING)
 
     def reset(self, start_time, parameters):
@@ -413,7 +420,7 @@ class ModelPlantUnit(_ModelUnit):
     def _make(parameters):
         p = dict(parameters)
         pose = [float(p.pop(k, 0.0)) for k in ("x0", "y0", "theta0")]
-        return Plant(PlantParams(**{k: float(v) for k, v in p.items()}), *pose)
+        return Plant(PlantParams(**{k: v if k == "fault" else float(v) for k, v in p.items()}), *pose)
 
     def do_step(self, t, h):
         """Integrate the plant over one communication step.
@@ -465,3 +472,62 @@ class ModelControllerUnit(_ModelUnit):
         """
         x, y, th = self._inputs
         self.model.update(t, x, y, th, h)
+
+
+class ModelSensorUnit(_ModelUnit):
+    """The motion-capture sensor model run in-process (no FMI): same variables as MocapSensor.fmu.
+
+    Parameters
+    ----------
+    name : str, optional
+        Instance name (default ``"sensor"``).
+    """
+
+    _VARIABLES = variables(SENSOR_PARAMETERS, SENSOR_INPUTS, SENSOR_OUTPUTS)
+    _READS = ("x_true", "y_true", "theta_true")
+    _RESTING = (0.0, 0.0, 0.0)
+
+    def __init__(self, name="sensor"):
+        super().__init__(name)
+        self._time = 0.0
+
+    @staticmethod
+    def _make(parameters):
+        p = {k: (int(v) if k == "seed" else float(v)) for k, v in parameters.items()}
+        pose = [p.pop(k, 0.0) for k in ("x_true", "y_true", "theta_true")]
+        return MocapSensor(SensorParams(**p), *pose)
+
+    def start(self, start_time, parameters):
+        """Create the sensor with the given parameters (frame rate, latency, noise, drops, seed).
+
+        Parameters
+        ----------
+        start_time : float
+            Time of the first communication point [s].
+        parameters : dict
+            Fields of :class:`~mamr_cosim.model.SensorParams`; the inputs ``x_true``,
+            ``y_true``, ``theta_true`` may be given too: what the sensor shows before its
+            first frame (as the FMU's start values).
+        """
+        inputs = {k: parameters[k] for k in self._READS if k in parameters}
+        super().start(start_time, {k: v for k, v in parameters.items() if k not in inputs})
+        if inputs:
+            self._parameters.update(inputs)
+            self.model = self._make(self._parameters)
+        self._time = float(start_time)
+
+    def _read(self, model):
+        return read_sensor(model, self._time)
+
+    def do_step(self, t, h):
+        """Take the true pose at ``t``: a frame when one is due, else hold.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step size [s].
+        """
+        self._time = t
+        self.model.update(t, *self._inputs)

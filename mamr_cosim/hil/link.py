@@ -92,6 +92,7 @@ class Link:
         self.frames_tx = 0
         self.device_seq_gaps = 0
         self._last_dev_seq = None
+        self._in_hand = False        # bytes read from the port, not yet decoded (waiting for cond)
         self._running = False
         self.port = open_port(url, baudrate)
         self._running = True
@@ -116,6 +117,7 @@ class Link:
                 self._failed(exc)
                 return
             if data:
+                self._in_hand = True
                 self._received(data, self.clock.now())
 
     def _poll(self):
@@ -143,6 +145,7 @@ class Link:
     def _received(self, data, now):
         """Decode bytes read at ``now``, log them and wake the waiters."""
         with self.cond:
+            self._in_hand = False
             bad = self.bad_frames
             msgs = self.decoder.feed(data)
             self.bad_since_valid += self.bad_frames - bad
@@ -179,7 +182,9 @@ class Link:
         return now
 
     def pending(self):
-        """True when bytes wait in the port for the reader thread (it is late, not the device)."""
+        """True when bytes wait in the port or in the reader thread's hands (it is late, not the device)."""
+        if self._in_hand:
+            return True
         try:
             return self.port.in_waiting > 0
         except Exception:        # a vanished device; the reader thread reports it
