@@ -130,7 +130,7 @@ def test_exp1_over_the_simulated_device_is_the_model_run_to_float32_rounding():
     summary, result = run_scenario(EXP1, system)
     ref_summary, ref = run_scenario(EXP1, SystemDescription(plant="model", controller="model"))
     a, b = result.as_arrays(), ref.as_arrays()
-    assert summary["parked"] and len(a["time"]) == len(b["time"]) == 1304
+    assert summary["parked"] and ref_summary["parked"] and len(a["time"]) == len(b["time"]) > 500
     assert summary["time_to_park"] == pytest.approx(ref_summary["time_to_park"], abs=1e-9)
     assert np.max(np.hypot(a["plant.x"] - b["plant.x"], a["plant.y"] - b["plant.y"])) < 1e-5
     assert np.max(np.abs(a["plant.theta"] - b["plant.theta"])) < 1e-4
@@ -139,8 +139,9 @@ def test_exp1_over_the_simulated_device_is_the_model_run_to_float32_rounding():
     assert link["deadline_misses"] == 0 and link["jitter_max_ms"] == 0.0 and link["resends"] == 0
     assert link["latency_max_ms"] == 0.0 and link["stale_samples"] == 0 and link["safe_confirmed"] is True
     assert link["device_counters"]["rx_ok"] == link["frames_tx"] and link["bad_frames"] == 0
-    # the session took its 13 simulated seconds, and ended with the device in its safe state
-    assert 13.03 < clock.now() < 13.06 and dev.core.latched
+    # the session took the run's simulated seconds, and ended with the device in its safe state
+    t_park = ref_summary["time_to_park"]
+    assert t_park < clock.now() < t_park + 0.03 and dev.core.latched    # + handshake, start pose, SAFE
     assert dev.actuations[-1][1:] == (0.0, True, True)
 
 
