@@ -8,7 +8,7 @@ or pyserial URL (or ``replay:LOG``) for the plant, or a ready :class:`~mamr_cosi
 """
 
 import dataclasses
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cosim.units import ModelControllerUnit, ModelPlantUnit, ModelSensorUnit, Unit
@@ -177,7 +177,9 @@ class SystemDescription:
         dict
             Every field; a unit given as an object becomes its class name.
         """
-        d = asdict(self)
+        # not asdict: it would deep-copy unit objects (one holding a lock cannot be copied)
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["parameters"] = {n: dict(p) for n, p in self.parameters.items()}
         d["units"] = {n: str(v) if isinstance(v, (str, Path)) else type(v).__name__
                       for n, v in self.units.items()}
         d["connections"] = list(self.connections)

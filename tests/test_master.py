@@ -100,3 +100,19 @@ def test_stepping_order_must_name_every_unit_once():
         Execution(units, CONNECTIONS, ["plant"])
     with pytest.raises(ConfigError, match="must name every unit"):
         Execution(units, CONNECTIONS, ["plant", "plant", "controller"])
+
+
+def test_a_unit_object_that_cannot_be_copied_runs_with_a_run_folder(tmp_path):
+    """system.json names a unit object by its kind; the object is never copied."""
+    import json
+    import threading
+
+    class LockedPlant(ModelPlantUnit):
+        def __init__(self):
+            super().__init__()
+            self.lock = threading.Lock()
+
+    system = SystemDescription(plant=LockedPlant(), controller="model", stop_time=1.0)
+    summary, _ = run_scenario(RUN, system, tmp_path)
+    assert json.loads((tmp_path / "system.json").read_text())["system"]["units"]["plant"] == "LockedPlant"
+    assert summary["sim_time"] == pytest.approx(1.0)
