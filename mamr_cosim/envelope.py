@@ -1,26 +1,28 @@
-"""Fast in-process evaluation of the controller over its operating envelope.
+"""In-process evaluation of the controller over its operating envelope.
 
-One manoeuvre is the model plant and the model controller stepped in a plain loop,
-Gauss-Seidel controller-then-plant at the communication step, exactly as
-:class:`~mamr_cosim.cosim.units.ModelControllerUnit` and :class:`~mamr_cosim.cosim.units.ModelPlantUnit`
-do under the master, plus (optionally, in this harness only) the effects the ideal plant
-lacks: brake engage/release delays (the plant's), a motion-capture sensor with latency
-and seeded pose noise (:class:`~mamr_cosim.model.sensor.MocapSensor`).
+One manoeuvre is a system of in-process model units (plant ``"model"``, controller
+``"model"`` and, when it has latency, noise or a frame rate, the model motion-capture
+sensor between them) run by :func:`mamr_cosim.runner.run_scenario`, the one run function
+of every run (issue 9): Gauss-Seidel at the communication step, sensor then controller
+then plant.  The effects the ideal plant lacks are the plant's and the sensor's own
+parameters: brake engage/release delays (``brake_delay_on`` / ``brake_delay_off``),
+latency and seeded pose noise (:class:`~mamr_cosim.model.sensor.MocapSensor`).
 
 :func:`simulate` runs one manoeuvre and returns its outcome (final error, time to park,
-largest speed, largest distance from the start-target line, why it stopped);
-:func:`sample_envelope` draws a seeded Monte Carlo sample of the envelope of issue 12;
-:func:`sensitivity` measures how far a +-0.1 % change of one parameter moves a path.
-``python -m mamr_cosim.envelope`` prints the numbers (see docs/controller.md).
+largest speed, largest distance from the start-target line, why it stopped), tracked by
+an observer of the execution; :func:`sample_envelope` draws a seeded Monte Carlo sample
+of the envelope of issue 12; :func:`sensitivity` measures how far a +-0.1 % change of
+one parameter moves a path.  ``python -m mamr_cosim.envelope`` prints the numbers (see
+docs/controller.md).
 """
 
 import math
 import random
 from dataclasses import dataclass, field, fields
 
-from .model import ControllerParams, Plant, PlantParams, SmcController, wrap_angle
+from .cosim.execution import Observer
+from .model import ControllerParams, PlantParams, wrap_angle
 from .model.controller import STOP_REASONS, Phase
-from .model.sensor import MocapSensor, SensorParams
 
 
 @dataclass
@@ -79,8 +81,148 @@ def _segment_distance(px, py, ax, ay, bx, by):
 _PLANT_FIELDS = {f.name for f in fields(PlantParams)}
 
 
+class _EnvelopeObserver(Observer):
+    """Tracks one manoeuvre's outcome as the execution steps it; ends the run like the controller does.
+
+    Row ``k + 1`` of the execution holds the controller's outputs computed at ``t_k`` (from the
+    pose of row ``k``) and the plant's state at ``t_{k+1}``.  So at each step this observer
+    takes the plant's values of the row before (time ``t_k``) for the path, the speed and the
+    distance from the start-target line, and the controller's outputs of the new row: the
+    outcome is the robot's state when the controller declared it parked (or gave up with
+    the robot at rest), not one communication step after.
+
+    Parameters
+    ----------
+    start, target : tuple
+        ``(x, y)`` of the start and of the final waypoint [m] (the line between them).
+    n_steps : int
+        The time limit in communication steps.
+    record : bool
+        Keep the path ``(t, x, y, theta)`` at every communication point.
+    """
+
+    _PLANT = ("x", "y", "theta", "u", "omega")
+    _CONTROLLER = ("brake_1", "brake_2", "parked", "stop_reason", "phase")
+
+    def __init__(self, start, target, n_steps, record=False):
+        self.start, self.target = start, target
+        self.n_steps = n_steps
+        self.path = [] if record else None
+        self.max_speed = 0.0
+        self.max_line = 0.0
+        self.switches = 0
+        self.time_to_park = None
+        self.stopped_by = "time limit"
+        self.sim_time = 0.0
+        self.phase = 0
+        self.pose = None
+
+    def started(self, execution):
+        """Find the columns and take the first row's plant state.
+
+        Parameters
+        ----------
+        execution : Execution
+            The running execution.
+        """
+        cols = execution.columns
+        self._ip = [cols.index(f"plant.{n}") - 1 for n in self._PLANT]
+        self._ic = [cols.index(f"controller.{n}") - 1 for n in self._CONTROLLER]
+        self._prev_brakes = None
+        self._state = [execution.values[i] for i in self._ip]
+
+    def stepped(self, execution):
+        """Account for the point ``t_k`` the controller has just acted on; stop where it stops.
+
+        Parameters
+        ----------
+        execution : Execution
+            The running execution.
+
+        Returns
+        -------
+        str or None
+            ``"parked"``, ``"stopped"`` (the controller's stop reason, robot at rest),
+            ``"time limit"`` or None to go on.
+        """
+        k = execution.step_index - 1
+        t = k * execution.step
+        x, y, th, u, om = self._state
+        if self.path is not None:
+            self.path.append((t, x, y, th))
+        self.max_speed = max(self.max_speed, abs(u))
+        self.max_line = max(self.max_line, _segment_distance(x, y, *self.start, *self.target))
+        values = execution.values
+        b1, b2, parked, reason, phase = (values[i] for i in self._ic)
+        brakes = (bool(b1), bool(b2))
+        if self._prev_brakes is not None and brakes != self._prev_brakes:
+            self.switches += 1
+        self._prev_brakes = brakes
+        self.phase, self.sim_time, self.pose = phase, t, (x, y, th)
+        if parked:
+            self.time_to_park = t
+            self.stopped_by = "parked"
+            return "parked"
+        reason = int(reason or 0)
+        if reason and abs(u) < 1e-6 and abs(om) < 1e-6:
+            self.stopped_by = STOP_REASONS.get(reason, str(reason))
+            return "stopped"
+        if k == self.n_steps:
+            return "time limit"
+        self._state = [values[i] for i in self._ip]
+        return None
+
+
+def manoeuvre_system(man):
+    """The :class:`~mamr_cosim.system.SystemDescription` and ScenarioRun of one manoeuvre.
+
+    Plant and controller are the in-process model units (``"model"``); with latency,
+    noise or a frame rate the model motion-capture sensor sits between them
+    (:func:`~mamr_cosim.system.with_sensor`: sensor, controller, plant in that order, the
+    pose sampled at t_k).  Brake delays are the plant's ``brake_delay_on`` / ``_off``.
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        What to run.
+
+    Returns
+    -------
+    tuple
+        ``(system, run)``; the system's stop time is one step past ``man.stop_time`` (the
+        controller acts at the last point too) and it has no stop condition of its own:
+        :func:`simulate`'s observer ends the run.
+    """
+    from .scenarios import ScenarioRun
+    from .system import SystemDescription, with_sensor
+
+    plant = dict(man.plant)
+    plant.setdefault("brake_delay_on", man.brake_on_delay)
+    plant.setdefault("brake_delay_off", man.brake_off_delay)
+    h = man.step
+    n_steps = int(round(man.stop_time / h))
+    system = SystemDescription(units={"plant": "model", "controller": "model"},
+                               parameters={"plant": plant, "controller": dict(man.controller)},
+                               step=h, stop_time=(n_steps + 1) * h, stop_when=None)
+    x0, y0, d0 = man.start
+    if man.latency > 0.0 or man.noise_pos > 0.0 or man.noise_deg > 0.0 or man.frame_rate:
+        system = with_sensor(system, "model", {
+            "frame_rate": man.frame_rate or 120.0, "latency": man.latency, "noise_xy": man.noise_pos,
+            "noise_theta": math.radians(man.noise_deg), "seed": man.seed,
+            "x_true": x0, "y_true": y0, "theta_true": math.radians(d0)})
+    waypoints = tuple(tuple(float(v) for v in w[:3]) + (int(w[3]) if len(w) > 3 else 0,)
+                      for w in man.waypoints)
+    run = ScenarioRun("envelope", tuple(float(v) for v in man.start), waypoints)
+    return system, run
+
+
 def simulate(man, record=False):
-    """Run one :class:`Manoeuvre` in-process; return its outcome as a dict.
+    """Run one :class:`Manoeuvre` through the execution core; return its outcome as a dict.
+
+    The manoeuvre is a :func:`manoeuvre_system` run by :func:`~mamr_cosim.runner.run_scenario`
+    (the one run function) with an observer that tracks the speed, the distance from the
+    start-target line and the brake switches, and ends the run when the controller parks or
+    gives up with the robot at rest.
 
     Parameters
     ----------
@@ -97,71 +239,27 @@ def simulate(man, record=False):
         target), ``stopped_by`` (``parked``, ``time limit`` or the controller's stop
         reason), ``brake_switches``, ``sim_time`` and, with ``record``, ``path``.
     """
-    plant_params = dict(man.plant)
-    plant_params.setdefault("brake_delay_on", man.brake_on_delay)
-    plant_params.setdefault("brake_delay_off", man.brake_off_delay)
-    pp = PlantParams(**plant_params)
-    cp = ControllerParams(**man.controller)
-    x0, y0, d0 = man.start
-    plant = Plant(pp, x0, y0, math.radians(d0))
-    wps = [(w[0], w[1], math.radians(w[2]), int(w[3]) if len(w) > 3 else 0) for w in man.waypoints]
-    ctrl = SmcController(cp, wps)
-    h = man.step
-    n_steps = int(round(man.stop_time / h))
-    sensor = None
-    if man.latency > 0.0 or man.noise_pos > 0.0 or man.noise_deg > 0.0 or man.frame_rate:
-        sensor = MocapSensor(SensorParams(
-            frame_rate=man.frame_rate or 120.0, latency=man.latency, noise_xy=man.noise_pos,
-            noise_theta=math.radians(man.noise_deg), seed=man.seed), plant.x, plant.y, plant.theta)
-    xf, yf, degf = man.waypoints[-1][:3]
-    max_speed = 0.0
-    max_line = 0.0
-    switches = 0
-    prev_brakes = None
-    path = [] if record else None
-    time_to_park = None
-    stopped_by = "time limit"
-    t = 0.0
-    for k in range(n_steps + 1):
-        t = k * h
-        if record:
-            path.append((t, plant.x, plant.y, plant.theta))
-        max_speed = max(max_speed, abs(plant.u))
-        max_line = max(max_line, _segment_distance(plant.x, plant.y, x0, y0, xf, yf))
-        if sensor is not None:
-            mx, my, mth = sensor.update(t, plant.x, plant.y, plant.theta)
-        else:
-            mx, my, mth = plant.x, plant.y, plant.theta
-        F, left, right = ctrl.update(t, mx, my, mth, h)
-        if prev_brakes is not None and (left, right) != prev_brakes:
-            switches += 1
-        prev_brakes = (left, right)
-        if ctrl.parked:
-            time_to_park = t
-            stopped_by = "parked"
-            break
-        if ctrl.stop_reason and abs(plant.u) < 1e-6 and abs(plant.omega) < 1e-6:
-            stopped_by = STOP_REASONS.get(ctrl.stop_reason, str(ctrl.stop_reason))
-            break
-        if k == n_steps:
-            break
-        plant.step(F, left, right, h)
-    err = math.hypot(plant.x - xf, plant.y - yf)
-    herr = math.degrees(wrap_angle(plant.theta - math.radians(degf)))
+    from .runner import run_scenario
+
+    system, run = manoeuvre_system(man)
+    xf, yf, degf = run.target
+    obs = _EnvelopeObserver(run.start[:2], (xf, yf), int(round(man.stop_time / man.step)), record)
+    run_scenario(run, system, observers=(obs,))
+    x, y, th = obs.pose
     out = {
-        "parked": time_to_park is not None,
-        "position_error": err,
-        "heading_error_deg": herr,
-        "time_to_park": time_to_park,
-        "max_speed": max_speed,
-        "max_line_distance": max_line,
-        "stopped_by": stopped_by,
-        "brake_switches": switches,
-        "sim_time": t,
-        "phase": Phase(int(ctrl.phase)).name,
+        "parked": obs.time_to_park is not None,
+        "position_error": math.hypot(x - xf, y - yf),
+        "heading_error_deg": math.degrees(wrap_angle(th - math.radians(degf))),
+        "time_to_park": obs.time_to_park,
+        "max_speed": obs.max_speed,
+        "max_line_distance": obs.max_line,
+        "stopped_by": obs.stopped_by,
+        "brake_switches": obs.switches,
+        "sim_time": obs.sim_time,
+        "phase": Phase(int(obs.phase)).name,
     }
     if record:
-        out["path"] = path
+        out["path"] = obs.path
     return out
 
 

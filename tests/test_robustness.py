@@ -120,3 +120,25 @@ def test_state_round_trip_keeps_the_adaptation():
     ctrl.update(4.0, plant.x, plant.y, plant.theta, 0.01)
     assert other.get_state() == saved          # the saved state is a copy
     assert other.phase == Phase(saved["phase"])
+
+
+def test_envelope_runs_through_the_one_run_function():
+    # issue 9: no second run loop; simulate's path is the record of run_scenario on the same
+    # system, and its outcome is the point where the controller declared parked (the row
+    # after, in the record, has the plant stepped once more)
+    from mamr_cosim.envelope import manoeuvre_system
+    from mamr_cosim.runner import run_scenario
+
+    man = Manoeuvre(latency=0.01, noise_pos=0.0005, seed=5)
+    out = simulate(man, record=True)
+    system, run = manoeuvre_system(man)
+    assert system.order == ("sensor", "controller", "plant")
+    assert system.units == {"plant": "model", "controller": "model", "sensor": "model"}
+    summary, result = run_scenario(run, system.replace(stop_when="controller.parked"))
+    xs, ys = result.column("plant.x"), result.column("plant.y")
+    assert len(out["path"]) == len(xs) - 1
+    assert [(p[1], p[2]) for p in out["path"]] == list(zip(xs[:-1], ys[:-1], strict=True))
+    assert summary["time_to_park"] == pytest.approx(out["time_to_park"] + man.step, abs=1e-9)
+    # the summary also counts the change from the controller's start values (brakes off)
+    # to its first command (one brake on)
+    assert summary["brake_switches"] == out["brake_switches"] + 1
