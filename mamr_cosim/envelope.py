@@ -395,6 +395,56 @@ def envelope_report(outcomes, cruise=None):
     }
 
 
+def sweep_report(rows, pos_tol=0.02, deg_tol=2.0):
+    """Parked fraction and percentiles of a sweep's ``results.csv`` rows (``sweep.read_results``).
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per manoeuvre, as :func:`mamr_cosim.sweep.read_results` gives them.
+    pos_tol, deg_tol : float
+        What counts as parked: the controller's ``parked`` and the final pose within
+        ``pos_tol`` [m] and ``deg_tol`` [deg] of the target.
+
+    Returns
+    -------
+    dict
+        ``n``, ``parked_fraction`` (within the tolerances), ``stopped_safely`` (not parked,
+        the controller's stop reason in ``stopped_by``), ``failed`` (neither: the time
+        limit, or parked outside the tolerances), ``errors`` (a failed run),
+        ``stopped_by`` (count per reason of the runs that did not park), percentiles
+        50/90/99/100 of ``position_error_mm``,
+        ``heading_error_deg`` and ``time_to_park_s`` over the parked runs, and
+        ``max_position_error_mm`` over all runs (a runaway would show here: the sweep
+        does not record the speed).
+    """
+    def ok(r):
+        return (not r["error"] and r["parked"] and r["position_error"] <= pos_tol
+                and abs(r["heading_error_deg"]) <= deg_tol)
+
+    good = [r for r in rows if ok(r)]
+    rest = [r for r in rows if not ok(r)]
+    reasons = {}
+    for r in rest:
+        key = r["error"] and "error" or r["stopped_by"] or "?"
+        reasons[key] = reasons.get(key, 0) + 1
+    safe = [r for r in rest if not r["error"] and str(r["stopped_by"]).startswith("controller:")]
+    errors = [r for r in rows if r["error"]]
+    return {
+        "n": len(rows),
+        "parked_fraction": len(good) / max(1, len(rows)),
+        "stopped_safely": len(safe),
+        "failed": len(rest) - len(safe) - len(errors),
+        "errors": len(errors),
+        "stopped_by": reasons,
+        "position_error_mm": _percentiles([1e3 * r["position_error"] for r in good]),
+        "heading_error_deg": _percentiles([abs(r["heading_error_deg"]) for r in good]),
+        "time_to_park_s": _percentiles([r["time_to_park"] for r in good]),
+        "max_position_error_mm": max((1e3 * r["position_error"] for r in rows if not r["error"]),
+                                     default=0.0),
+    }
+
+
 def main(argv=None):
     """Print the paper runs, the failure cases of issue 12 and an envelope sample."""
     import argparse
@@ -406,8 +456,15 @@ def main(argv=None):
     ap.add_argument("--only", choices=("paper", "cases", "envelope", "sensitivity"), default=None)
     ap.add_argument("--show-failures", action="store_true")
     ap.add_argument("--same-friction", action="store_true", help="one friction pair for both wheels")
+    ap.add_argument("--sweep-results", metavar="CSV", default=None,
+                    help="only report on a sweep's results.csv (parked within 2 cm and 2 deg, percentiles)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.sweep_results:
+        from .sweep import read_results
+        for k, v in sweep_report(read_results(args.sweep_results)).items():
+            print(f"{k}: {v}")
+        return
     fmt = "{:<22} parked={!s:<5} err={:7.1f} mm head={:+6.2f} deg t={:>6} vmax={:5.2f} line={:6.2f} {}"
 
     def show(name, o):

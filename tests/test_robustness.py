@@ -142,3 +142,26 @@ def test_envelope_runs_through_the_one_run_function():
     # the summary also counts the change from the controller's start values (brakes off)
     # to its first command (one brake on)
     assert summary["brake_switches"] == out["brake_switches"] + 1
+
+
+def test_sweep_report_counts_parked_within_tolerance_and_safe_stops():
+    from mamr_cosim.envelope import sweep_report
+
+    def row(parked, err, deg, ttp, stopped_by, error=""):
+        return {"parked": parked, "position_error": err, "heading_error_deg": deg, "time_to_park": ttp,
+                "stopped_by": stopped_by, "error": error}
+
+    rows = [row(True, 0.001, 0.5, 10.0, "condition"), row(True, 0.004, -1.5, 20.0, "condition"),
+            row(True, 0.010, 0.1, 30.0, "condition"), row(True, 0.030, 0.1, 12.0, "condition"),
+            row(False, 0.5, 3.0, None, "controller: pivot slipping"),
+            row(False, 2.0, 40.0, None, "time limit"), row(None, None, None, None, "", "CosimError: x")]
+    rep = sweep_report(rows)
+    assert rep["n"] == 7
+    assert rep["parked_fraction"] == pytest.approx(3 / 7)
+    assert (rep["stopped_safely"], rep["failed"], rep["errors"]) == (1, 2, 1)
+    assert rep["stopped_by"] == {"condition": 1, "controller: pivot slipping": 1, "time limit": 1, "error": 1}
+    assert rep["position_error_mm"][50] == pytest.approx(4.0)
+    assert rep["position_error_mm"][100] == pytest.approx(10.0)
+    assert rep["heading_error_deg"][90] == pytest.approx(1.5)
+    assert rep["time_to_park_s"][50] == 20.0
+    assert rep["max_position_error_mm"] == pytest.approx(2000.0)
