@@ -120,3 +120,48 @@ def test_state_round_trip_keeps_the_adaptation():
     ctrl.update(4.0, plant.x, plant.y, plant.theta, 0.01)
     assert other.get_state() == saved          # the saved state is a copy
     assert other.phase == Phase(saved["phase"])
+
+
+def test_envelope_runs_through_the_one_run_function():
+    # issue 9: no second run loop; simulate's path is the record of run_scenario on the same
+    # system, and its outcome is the point where the controller declared parked (the row
+    # after, in the record, has the plant stepped once more)
+    from mamr_cosim.envelope import manoeuvre_system
+    from mamr_cosim.runner import run_scenario
+
+    man = Manoeuvre(latency=0.01, noise_pos=0.0005, seed=5)
+    out = simulate(man, record=True)
+    system, run = manoeuvre_system(man)
+    assert system.order == ("sensor", "controller", "plant")
+    assert system.units == {"plant": "model", "controller": "model", "sensor": "model"}
+    summary, result = run_scenario(run, system.replace(stop_when="controller.parked"))
+    xs, ys = result.column("plant.x"), result.column("plant.y")
+    assert len(out["path"]) == len(xs) - 1
+    assert [(p[1], p[2]) for p in out["path"]] == list(zip(xs[:-1], ys[:-1], strict=True))
+    assert summary["time_to_park"] == pytest.approx(out["time_to_park"] + man.step, abs=1e-9)
+    # the summary also counts the change from the controller's start values (brakes off)
+    # to its first command (one brake on)
+    assert summary["brake_switches"] == out["brake_switches"] + 1
+
+
+def test_sweep_report_counts_parked_within_tolerance_and_safe_stops():
+    from mamr_cosim.envelope import sweep_report
+
+    def row(parked, err, deg, ttp, stopped_by, error=""):
+        return {"parked": parked, "position_error": err, "heading_error_deg": deg, "time_to_park": ttp,
+                "stopped_by": stopped_by, "error": error}
+
+    rows = [row(True, 0.001, 0.5, 10.0, "condition"), row(True, 0.004, -1.5, 20.0, "condition"),
+            row(True, 0.010, 0.1, 30.0, "condition"), row(True, 0.030, 0.1, 12.0, "condition"),
+            row(False, 0.5, 3.0, None, "controller: pivot slipping"),
+            row(False, 2.0, 40.0, None, "time limit"), row(None, None, None, None, "", "CosimError: x")]
+    rep = sweep_report(rows)
+    assert rep["n"] == 7
+    assert rep["parked_fraction"] == pytest.approx(3 / 7)
+    assert (rep["stopped_safely"], rep["failed"], rep["errors"]) == (1, 2, 1)
+    assert rep["stopped_by"] == {"condition": 1, "controller: pivot slipping": 1, "time limit": 1, "error": 1}
+    assert rep["position_error_mm"][50] == pytest.approx(4.0)
+    assert rep["position_error_mm"][100] == pytest.approx(10.0)
+    assert rep["heading_error_deg"][90] == pytest.approx(1.5)
+    assert rep["time_to_park_s"][50] == 20.0
+    assert rep["max_position_error_mm"] == pytest.approx(2000.0)
