@@ -180,7 +180,10 @@ def cmd_sweep(args):
     sweep = load_sweep(args.sweep_file)
     if args.units:
         sweep.units = args.units
-    sweep.parameters = _settings(argparse.Namespace(params=args.params, set=[]))
+    if args.params:
+        from .params_file import load_params
+
+        sweep.parameters = load_params(args.params)
     out = Path(args.out)
     try:
         report = run_sweep(sweep, out, fmu_dir=args.fmu_dir, workers=args.workers, scheduler=args.scheduler,

@@ -270,10 +270,7 @@ class _ModelUnit(Unit):
         ConfigError
             For a name that is not a parameter of the unit.
         """
-        for k in parameters:
-            v = self._VARIABLES.get(k)
-            if v is None or v.causality != "parameter":
-                raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
+        self.check_names(parameters, "parameter")
         self._parameters = dict(parameters)
         try:
             self.model = self._make(self._parameters)
@@ -399,6 +396,10 @@ class _ModelUnit(Unit):
         return {"kind": "in-process model", "model_hash": model_hash()}
 
 
+# plant parameters whose value is text (the fault), from the one table
+_PLANT_TEXT = frozenset(v.name for v in PLANT_PARAMETERS if v.type == "String")
+
+
 class ModelPlantUnit(_ModelUnit):
     """The plant model run in-process (no FMI): same variables as MamrPlant.fmu.
 
@@ -420,7 +421,7 @@ class ModelPlantUnit(_ModelUnit):
     def _make(parameters):
         p = dict(parameters)
         pose = [float(p.pop(k, 0.0)) for k in ("x0", "y0", "theta0")]
-        return Plant(PlantParams(**{k: v if k == "fault" else float(v) for k, v in p.items()}), *pose)
+        return Plant(PlantParams(**{k: v if k in _PLANT_TEXT else float(v) for k, v in p.items()}), *pose)
 
     def do_step(self, t, h):
         """Integrate the plant over one communication step.
