@@ -33,6 +33,8 @@ from .model.params import UNSET
 
 #: columns of a plain CSV log (docs/calibration.md)
 CSV_COLUMNS = ("time", "F_d", "brake_1", "brake_2", "x", "y", "theta")
+#: (kinetic, static) friction coefficients the plant requires in that order: common, Brake 1, Brake 2
+_FRICTION_PAIRS = (("mu_k", "mu_s"), ("mu_k_1", "mu_s_1"), ("mu_k_2", "mu_s_2"))
 #: default segment length of the multiple shooting [s]
 SEGMENT = 1.0
 #: pose telemetry of the HIL adapter is sampled this long before each communication point [s]
@@ -741,6 +743,7 @@ class _Problem:
             self.row0.append(n)
             n += 3 * (s.c - s.a)
         self.n_res = n
+        self.pairs = [pair for pair in _FRICTION_PAIRS if pair[1] in self.fit]
         self.w_pos = [1e3] * len(runs)           # 1 / sigma: 1 mm and 10 mrad to begin with
         self.w_head = [1e2] * len(runs)
         self.last_good = None
@@ -751,11 +754,35 @@ class _Problem:
         return np.concatenate([np.array(self.z0_params, dtype=float),
                                np.array(self.states0, dtype=float).ravel()])
 
-    def params(self, zp):
+    def values(self, zp):
+        """The plant parameters for the scaled fit variables ``zp``, projected onto mu_s >= mu_k.
+
+        A static coefficient the optimiser moves below its kinetic one is raised to it (the
+        wheel then sticks and slips at the same force, a valid plant), so the cost is flat
+        there instead of a wall the trust region cannot see past.
+        """
+        values = self._raw_values(zp)
+        for (_, s_name), short in zip(self.pairs, self.shortfalls(values), strict=True):
+            if short > 0.0:
+                values[s_name] += short
+        return values
+
+    def _raw_values(self, zp):
         values = dict(self.base)
         for n, v, s in zip(self.fit, zp, self.scale, strict=True):
             values[n] = float(v) * s
-        return PlantParams(**values)
+        return values
+
+    def shortfalls(self, values):
+        """Per fitted static coefficient, how far it lies below its kinetic one (0 when not)."""
+        out = []
+        for k_name, s_name in self.pairs:
+            mu_k = values[k_name] if values[k_name] != UNSET else values["mu_k"]
+            out.append(max(0.0, mu_k - values[s_name]) if values[s_name] != UNSET else 0.0)
+        return out
+
+    def params(self, zp):
+        return PlantParams(**self.values(zp))
 
     def bounds(self):
         """Lower/upper bounds: a parameter whose model refuses negative values stays >= 0."""
@@ -850,21 +877,28 @@ class _Problem:
             self.w_pos[i] = 1.0 / max(math.sqrt(ep / (2 * n)), 1e-9)
             self.w_head[i] = 1.0 / max(math.sqrt(eh / n), 1e-9)
 
-    def covariance(self, J, cost):
+    def covariance(self, J, fun):
         """Covariance of the scaled parameters with the segment states eliminated.
+
+        Two estimates, the wider one per parameter: s^2 M^-1 (residuals independent), and
+        the sandwich M^-1 (sum_j g_j g_j^T) M^-1 G / (G - P) with g_j the score of segment j
+        (residuals correlated within a segment, independent between segments: a real-time
+        run's timing jitter, a slip, shift many poses of one segment together).
 
         Returns
         -------
         tuple
-            ``(cov, s2, dof, M, bases)``: cov = s2 M^-1 (inf where M is singular), the
+            ``(cov, s2, dof, M, bases)``: the covariance (inf where M is singular), the
             residual variance, its degrees of freedom, the reduced normal matrix and per
             segment an orthonormal basis of the range of its state columns.
         """
         import numpy as np
 
         J = J.toarray() if hasattr(J, "toarray") else np.asarray(J)
+        fun = np.asarray(fun, dtype=float)
         P = self.P
         M = np.zeros((P, P))
+        B = np.zeros((P, P))
         rank_s = 0
         bases = []
         for j, s in enumerate(self.segs):
@@ -879,15 +913,24 @@ class _Problem:
             bases.append(Q)
             R = Jp - Q @ (Q.T @ Jp)
             M += R.T @ R
+            g = R.T @ fun[rows]
+            B += np.outer(g, g)
         dof = max(1, self.n_res - P - rank_s)
-        s2 = 2.0 * cost / dof
+        s2 = float(fun @ fun) / dof
+        G = len(self.segs)
         d = np.sqrt(np.diag(M))
         cov = np.full((P, P), np.inf)
         self.correlation = None
         if np.all(d > 0):
             C = M / np.outer(d, d)
             if np.linalg.cond(C) < 1e12:
-                cov = s2 * np.linalg.inv(C) / np.outer(d, d)
+                Mi = np.linalg.inv(C) / np.outer(d, d)
+                cov = s2 * Mi
+                if G > P:
+                    robust = Mi @ B @ Mi * (G / (G - P))
+                    # widen each parameter to the larger variance, keeping the correlations of s^2 M^-1
+                    f = np.sqrt(np.maximum(1.0, np.diag(robust) / np.diag(cov)))
+                    cov = cov * np.outer(f, f)
             else:
                 # a combination of the parameters has no effect (mu_k g, say): no interval, but the
                 # correlations of the pseudo-inverse still name the parameters that go together
@@ -1054,8 +1097,7 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         if prev_cost - res.cost < 0.5:       # half a unit of chi^2: no longer worth another pass
             break
         prev_cost = res.cost
-    cost = 0.5 * float(res.fun @ res.fun)
-    cov, s2, dof, M, bases = prob.covariance(res.jac, cost)
+    cov, s2, dof, M, bases = prob.covariance(res.jac, res.fun)
     from scipy.stats import t as student_t
 
     q = float(student_t.ppf(0.975, dof))
@@ -1063,7 +1105,8 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         f = np.array(prob.nonsmooth_factors(z, s2, M, bases, q))
         cov = cov * np.outer(f, f)
     scale = np.array(prob.scale)
-    values = [float(v) for v in z[:prob.P] * scale]
+    projected = prob.values(z[:prob.P])
+    values = [float(projected[n]) for n in fit]
     stds = np.sqrt(np.diag(cov)) * scale
     bad = [n for n, mii in zip(fit, np.diag(M), strict=True) if not mii > 0]
     if bad:

@@ -158,6 +158,25 @@ def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
     assert load_params(out)["plant"] == {p.name: p.value for p in result.parameters}
 
 
+def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
+    """Started at mu_s = mu_k, the fit must not stop at the edge of the valid plants.
+
+    Below mu_k a static coefficient is no plant at all; before the projection onto
+    mu_s >= mu_k the residuals were a constant wall there and the trust region stopped on
+    the edge (mu_k = mu_s = 0.6998, I = 0.0569 from this start), reporting it as converged.
+    """
+    path = _synthetic_csv(tmp_path / "identify.csv", identify_schedule(), TRUTH)
+    start = {"mu_k": 0.7, "mu_s": 0.7, "I": 0.05}
+    result = C.calibrate([C.load_csv(path)], ["mu_k", "mu_s", "I"], params=start)
+    for p in result.parameters:
+        assert abs(p.value - TRUTH[p.name]) <= p.half_width, p
+    # the projection itself: a static coefficient below the kinetic one is raised to it
+    prob = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
+    values = prob.values([0.6 / prob.scale[0], 0.5 / prob.scale[1]])
+    assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
+    assert prob.residuals(prob.z0())[0] != 1e6
+
+
 def test_the_realistic_plant_parameters_are_fittable_by_name(tmp_path):
     """params/rig.toml as the truth: per-wheel friction, motor lag and rolling resistance by name."""
     rig = load_params("params/rig.toml")["plant"]
@@ -279,8 +298,11 @@ def test_virtual_robot_identify_calibrate_then_exp1(tmp_path):
         for p in report["parameters"]:
             truth = TRUTH[p["name"]]
             assert abs(p["value"] - truth) < 0.05 * truth, p
+            # each 95 % interval covers the truth in 95 % of runs, so all three together in only
+            # about 86 %; a real-time run is not repeatable, so this test allows 1.7 half widths
+            # (99.9 %) and benchmarks/calibrate_coverage.py measures the coverage over many seeds
             lo, hi = p["ci95"]
-            assert lo <= truth <= hi, p
+            assert abs(p["value"] - truth) <= 1.7 * (hi - lo) / 2, p
         assert (tmp_path / "robot.png").stat().st_size > 10_000      # the figure, next to --out
         fitted = load_params(out)["plant"]
         assert set(fitted) == set(TRUTH)
