@@ -414,8 +414,6 @@ def test_five_percent_corrupted_bytes_run_completes_and_only_sent_commands_act()
     assert dev.core.counters["watchdog_trips"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="DeviceCore._align (and mamr_device.c) compares the grid without the "
-                   "period: a command processed in the same pass as a due sample slews the grid 10 us later")
 def test_with_no_telemetry_lead_the_sampling_phase_stays_put():
     """Found on the simulated clock: with telemetry_lead = 0 the command arrives at the instant of the
     pending sample; the device handles the bytes first, takes the due grid point for the next one and

@@ -89,9 +89,14 @@ static void sample(mamr_device *d, uint32_t now_us)
 static void align(mamr_device *d, uint32_t now_us, int first)
 {
     uint32_t cand = now_us + d->period_us - d->lead_us;
-    int32_t diff = (int32_t)(cand - d->next_tlm_us);
-    if (first || diff < 0)
+    /* a sample due now and not yet sent (the command came in the same pass) is this period's:
+     * the command places the one after it */
+    uint32_t back = (int32_t)(d->next_tlm_us - now_us) <= 0 ? d->period_us : 0;
+    int32_t diff = (int32_t)(cand - d->next_tlm_us - back);
+    if (first)
         d->next_tlm_us = cand;
+    else if (diff < 0)
+        d->next_tlm_us = cand - back;
     else
         d->next_tlm_us += (uint32_t)(diff < SAMPLE_SLEW_US ? diff : SAMPLE_SLEW_US);
 }

@@ -142,9 +142,14 @@ class DeviceCore:
         new phase); a late one moves it by at most SAMPLE_SLEW_US, which follows clock drift.
         """
         cand = (now_us + self.period_us - self.lead_us) & U32
-        d = _i32(cand - self.next_tlm_us)
-        if first or d < 0:
+        # a sample due now and not yet sent (the command came in the same pass) is this
+        # period's: the command places the one after it
+        back = self.period_us if _i32(self.next_tlm_us - now_us) <= 0 else 0
+        d = _i32(cand - self.next_tlm_us - back)
+        if first:
             self.next_tlm_us = cand
+        elif d < 0:
+            self.next_tlm_us = (cand - back) & U32
         else:
             self.next_tlm_us = (self.next_tlm_us + min(d, SAMPLE_SLEW_US)) & U32
 
