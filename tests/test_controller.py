@@ -50,9 +50,10 @@ def test_reaching_pivots_toward_the_target_and_converges(heading_deg, brake):
         F, left, right = ctrl.update(k * 0.01, plant.x, plant.y, plant.theta, 0.01)
         if ctrl.phase != Phase.REACH_S1:
             break
-        seen.add("left" if left else "right")
+        seen.add("both" if left and right else "left" if left else "right")
         plant.step(F, left, right, 0.01)
-    assert seen == {brake}
+    # the pivot brake, and both brakes where the heading enters heading_tol (they stop the turn)
+    assert brake in seen and seen <= {brake, "both"}
     assert ctrl.phase == Phase.SLIDE_S1
     bearing = math.atan2(0.0 - plant.y, 2.0 - plant.x)
     assert abs(wrap_angle(bearing - plant.theta)) < ControllerParams().heading_tol + 1e-9

@@ -44,11 +44,12 @@ def test_first_experiment_visits_the_paper_phases_with_the_paper_brakes(fmu_syst
         return set(zip(b1[sel].astype(int), b2[sel].astype(int), strict=True))
 
     # reaching S1: pivot on Brake 2 (right, closer to the target), Brake 1 off
-    assert brakes(Phase.REACH_S1) == {(0, 1)}
+    # (both together where the heading enters heading_tol: they stop the turn)
+    assert (0, 1) in brakes(Phase.REACH_S1) and brakes(Phase.REACH_S1) <= {(0, 1), (1, 1)}
     # sliding on S1: the brakes switch between Brake 1 and Brake 2 (and close together to halt)
     assert {(1, 0), (0, 1)} <= brakes(Phase.SLIDE_S1)
     # reaching S2: pivot on Brake 1 (left)
-    assert brakes(Phase.REACH_S2) == {(1, 0)}
+    assert (1, 0) in brakes(Phase.REACH_S2) and brakes(Phase.REACH_S2) <= {(1, 0), (1, 1)}
     # slide and stop on S2, then parked with both brakes on and no drive
     assert {(1, 0), (0, 1)} <= brakes(Phase.STOP_S2)
     assert brakes(Phase.PARKED) == {(1, 1)}

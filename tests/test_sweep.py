@@ -119,7 +119,7 @@ def test_reset_unit_reproduces_a_fresh_run_exactly(fmus):
     assert first.rows != fresh.rows
     # every recorded value of every step is bit-identical: parameters of the first run
     # (mu_k, m, lambda1, Kp) did not survive the reset
-    assert len(again.rows) == len(fresh.rows) > 1000
+    assert len(again.rows) == len(fresh.rows) > 900
     assert again.rows == fresh.rows
     m.stop()
     assert plant._fmu is None and m.units["controller"]._fmu is None

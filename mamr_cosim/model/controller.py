@@ -160,6 +160,7 @@ class SmcController:
         self._recover = False  # supervisor: hold both brakes until stopped, then re-plan
         self._settle = False   # pivot slipped: hold both brakes until stopped, then pivot again
         self._replans = 0
+        self._attempts = 0     # halts on S2 that did not park, at this waypoint
         self._slips = 0
         self._v_w = 0.0        # windowed speed and yaw rate (noise-robust "stopped")
         self._om_w = 0.0
@@ -170,6 +171,10 @@ class SmcController:
         self._span = 0.0       # time between the last two new poses [s]
         self._edot = None      # last error rate [rad/s]
         self._switched = -1.0  # time of the last brake switch of the sliding law [s]
+        self._e_int = 0.0      # integral of the pivot's heading error (clamped) [rad s]
+        self._s_int = 0.0      # integral of the sliding law's heading error [rad s]
+        self._corr = None      # shift of the final pivot's start for the lateral offset [m]
+        self._coast = False    # rolling free on the last stretch before a stop point
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
@@ -280,6 +285,17 @@ class SmcController:
             # running away: halt with both brakes, then plan the leg again from where it stopped
             self._recover = True
             self._replans += 1
+        if not self._recover and abs(self._om) > p.omega_guard and abs(self._om_w) > 0.5 * p.omega_guard:
+            # spinning (a pivot bounded near Kp e_max / Kd = 1 rad/s does not): about a stuck
+            # wheel with free rolling nothing else takes the energy out
+            self._recover = True
+            self._replans += 1
+        if not self._recover and self.phase in (Phase.SLIDE_S1, Phase.STOP_S2) and not self._halting \
+                and abs(wrap_angle(self.theta_d - th)) > p.heading_lost:
+            # the sliding law has lost the heading (a light robot on weak brakes spun round):
+            # it cannot come back from there; halt and plan the leg again
+            self._recover = True
+            self._replans += 1
         if self._recover:
             self._set(0.0, True, True, 0.0, self.theta_d)
             if self._stopped():
@@ -330,10 +346,15 @@ class SmcController:
             return self._edot          # no new frame: the last rate
         prev = self._e_prev
         self._e_prev = e
-        if prev is None or self._dt <= 0.0:
+        if prev is None or self._dt <= 0.0 or self._edot is None:
             self._edot = -self._om
         else:
-            self._edot = wrap_angle(e - prev) / max(self._span, self._dt)
+            # filtered as the rates are (rate_filter): a raw difference of a noisy heading
+            # over one step is +-0.3 rad/s at 0.1 deg of noise, larger than lambda e
+            span = max(self._span, self._dt)
+            tau = self.params.rate_filter
+            a = span / (tau + span) if tau > 0.0 else 1.0
+            self._edot += a * (wrap_angle(e - prev) / span - self._edot)
         return self._edot
 
     def _enter(self, phase):
@@ -343,6 +364,10 @@ class SmcController:
         self._halting = False
         self._anchor = None
         self._settle = False
+        self._e_int = 0.0
+        self._s_int = 0.0
+        self._corr = None
+        self._coast = False
         self._v_ref = max(0.0, self._sigma * self._u)
 
     def _stopped(self):
@@ -433,9 +458,30 @@ class SmcController:
         # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side; saturating e bounds
         # the pivot rate near Kp e_max / Kd, so the stuck wheel holds against centripetal force
         e_sat = _clamp(e, -p.pivot_error_max, p.pivot_error_max)
-        F = self._pivot * (p.Kp * e_sat + p.Kd * edot)
+        # integral action on the last degrees (the error clamped to pivot_band): rolling
+        # resistance and the drive's dead zone otherwise hold the pivot a degree or two short
+        if self._dt > 0.0 and p.pivot_integral_time > 0.0:
+            lim = p.F_min / p.Kp * p.pivot_integral_time
+            self._e_int = _clamp(self._e_int + _clamp(e, -p.pivot_band, p.pivot_band) * self._dt, -lim, lim)
+        F = self._pivot * (p.Kp * (e_sat + self._e_int / p.pivot_integral_time) + p.Kd * edot)
         cap = self._F_pivot[0 if self._pivot > 0.0 else 1]
         return self._modulated(F, min(p.F_min, cap), min(p.F_reach_max, cap))
+
+    def _surface(self, e, edot, lam):
+        """Sliding surface with integral action: S = de/dt + lambda (e + (1/T) int e dt).
+
+        Switched brakes of unequal friction, with their delays, limit-cycle around the
+        surface: the mean of sgn(S) then balances the two wheels' yaw moments, not the
+        heading error, and a worn wheel leaves a standing heading error of several
+        degrees.  The integral (bounded by ``slide_integral_max``) removes it.
+        """
+        p = self.params
+        if self._dt > 0.0 and not self._halting and not self._coast:
+            # (not while rolling free to the stop point: no brake acts there but a heading
+            # error beyond free_band, and an integral winding up would trip it)
+            lim = p.slide_integral_max * p.slide_integral_time
+            self._s_int = _clamp(self._s_int + e * self._dt, -lim, lim)
+        return edot + lam * (e + self._s_int / p.slide_integral_time)
 
     def _drive(self, dist, S, theta_d):
         """Sliding along a surface toward a stop point ``dist`` ahead."""
@@ -454,14 +500,21 @@ class SmcController:
             return True
         # the paper's stopping law as a speed loop: v_ref = K1 d / K2 capped at the cruise
         # speed, the friction compensation adapted by integral action instead of F_slide
-        v_ref = min(max(dist, 0.0) * p.K1 / p.K2, p.v_max, self._v_ref + p.a_ramp * h)
+        # on the last stretch v_ref does not fall below v_coast: the robot arrives at a speed
+        # the loop holds (not one left by the last brake pulse, which a coast would keep until
+        # the halt, so that the whole rest of the run shifted in time with it)
+        v_law = max(dist, 0.0) * p.K1 / p.K2
+        v_ref = min(max(v_law, p.v_coast), p.v_max, self._v_ref + p.a_ramp * h)
         self._v_ref = v_ref
         K2 = min(p.K2, 1.2 / h) if h > 0.0 else p.K2    # a loop gain the step can carry (m >= 2 kg)
-        if self._free or v_ref < p.v_coast:
+        self._coast = v_law < p.v_coast
+        if self._free or self._coast:
             # third state: both brakes off unless the heading needs a brake (|S| > free_band);
             # always on the last stretch before the stop point, where one brake would stick
-            # and turn each drive pulse into a pivot
-            on = abs(S) > p.free_band
+            # and turn each drive pulse into a pivot.  A brake also engages while the robot is
+            # faster than v_ref + v_band: free rolling keeps whatever speed the robot had, and
+            # the time to the halt with it
+            on = abs(S) > p.free_band or v > v_ref + p.v_band
             left = on and ((S >= 0.0) if sigma > 0.0 else (S < 0.0))
             right = on and not left
         else:
@@ -551,8 +604,14 @@ class SmcController:
         theta_d = wrap_angle(psi - self._sigma * math.atan(lateral / p.lookahead))
         e = wrap_angle(theta_d - th)
         edot = self._error_rate(e)
-        S = edot + p.lambda1 * e
+        S = self._surface(e, edot, p.lambda1)
         corr = _clamp(lateral * self._cot, -p.pivot_shift_max, p.pivot_shift_max)
+        if self._sigma * (self._s_pivot - corr - along) * p.K1 < p.v_coast * p.K2:
+            # the last stretch rolls free, its heading held only within free_band: the shift
+            # is kept from where it began (else a few tenths of a degree of heading there
+            # move the halt, times cot(Delta), and the rest of the run in time)
+            corr = self._corr if self._corr is not None else corr
+        self._corr = corr
         if self._drive(self._sigma * (self._s_pivot - corr - along), S, theta_d):
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
@@ -586,12 +645,22 @@ class SmcController:
         theta_d = wrap_angle(thf - w * self._sigma * math.atan(lateral / min(p.lookahead, 2.0 * d0)))
         e_d = wrap_angle(theta_d - th)
         edot = self._error_rate(e_d)
-        S = edot + p.lambda2 * e_d
+        S = self._surface(e_d, edot, p.lambda2)
         if not self._drive(-self._sigma * e_c, S, theta_d):
             return True
         # halted: accept, correct the heading, start the leg again from here, or slide again
         e = wrap_angle(thf - th)
         via = self._detour is None and self.waypoint < len(self.waypoints) - 1
+        accept = (abs(e) <= (p.via_heading_tol if via else p.park_heading_tol)
+                  and abs(lateral) <= p.lateral_tol and abs(e_c) <= p.position_tol)
+        if not accept:
+            # a bounded number of corrections per waypoint, then a reasoned stop (the robot
+            # at rest, both brakes) instead of re-approaching until the time limit
+            self._attempts += 1
+            if self._attempts > p.max_attempts:
+                self.stop_reason = 3
+                self._set(0.0, True, True, S, theta_d)
+                return True
         if abs(e) > (p.via_heading_tol if via else p.park_heading_tol):
             self._enter(Phase.REACH_S2)
             self._pivot = 0.0
@@ -609,6 +678,7 @@ class SmcController:
             self._detour = None
             self._begin_leg(*self._prev_pose)
             return
+        self._attempts = 0
         self._enter(Phase.PARKED)
         if self.waypoint >= len(self.waypoints) - 1:
             self.parked = True

@@ -116,6 +116,8 @@ _GAIN_UNITS = {
     "v_guard": "m/s", "slip_dist": "m", "slip_factor": "", "F_pivot_min": "N", "adapt_time": "s",
     "free_band": "rad/s", "lateral_tol": "m", "max_replans": "", "stop_window": "s",
     "a_ramp": "m/s2", "brake_dwell": "s", "v_coast": "m/s", "pivot_shift_max": "m",
+    "pivot_integral_time": "s", "pivot_band": "rad", "v_band": "m/s", "omega_guard": "rad/s",
+    "heading_lost": "rad", "max_attempts": "", "slide_integral_time": "s", "slide_integral_max": "rad",
 }
 
 

@@ -218,11 +218,30 @@ class ControllerParams:
     a_ramp : float
         Largest rate of rise of the sliding law's speed reference [m/s^2].
     v_coast : float
-        Below this speed reference the sliding law uses the free-rolling state too [m/s].
+        Below this speed of the stopping law the sliding law uses the free-rolling state too,
+        and its speed reference stays at this value up to the halt [m/s].
     pivot_shift_max : float
         Largest shift of the final pivot's start point for a lateral offset from S1 [m].
     brake_dwell : float
         Shortest time between two brake switches of the sliding law (solenoid delays) [s].
+    pivot_integral_time : float
+        Integral time of the pivot PD, acting on the heading error clamped to ``pivot_band``;
+        its term is bounded by ``F_min`` [s].
+    pivot_band : float
+        Heading error up to which the pivot's integral action takes the error as it is [rad].
+    v_band : float
+        Speed above the reference at which the free-rolling sliding law engages a brake [m/s].
+    omega_guard : float
+        Yaw rate at which the supervisor halts and re-plans [rad/s].
+    heading_lost : float
+        Heading error on a sliding surface beyond which the supervisor halts and re-plans [rad].
+    max_attempts : float
+        Halts on S2 that did not park (re-pivot, re-approach, slide again) per waypoint after
+        which the controller stops and reports ``stop_reason`` 3.
+    slide_integral_time : float
+        Integral time of the heading error in the sliding surfaces S1 and S2 [s].
+    slide_integral_max : float
+        Bound on the integral term of the sliding surfaces, as a heading error [rad].
     """
 
     lambda1: float = 2.0
@@ -257,7 +276,7 @@ class ControllerParams:
     slip_factor: float = 0.6
     F_pivot_min: float = 1.6
     adapt_time: float = 0.5
-    free_band: float = 0.1
+    free_band: float = 0.05
     lateral_tol: float = 0.018
     max_replans: float = 6.0
     stop_window: float = 0.1
@@ -265,6 +284,14 @@ class ControllerParams:
     brake_dwell: float = 0.03
     v_coast: float = 0.1
     pivot_shift_max: float = 0.05
+    pivot_integral_time: float = 0.5
+    pivot_band: float = 0.05
+    v_band: float = 0.005
+    omega_guard: float = 2.0
+    heading_lost: float = 1.0
+    max_attempts: float = 8.0
+    slide_integral_time: float = 1.0
+    slide_integral_max: float = 0.2
 
     def __post_init__(self):
         nonneg = {"F_slide", "halt_margin", "rate_filter", "hold_time", "free_band", "brake_dwell"}
