@@ -1,8 +1,12 @@
 """Capture-volume and Monte Carlo sweeps: many parking manoeuvres on a Dask cluster.
 
-A sweep file (TOML) names axes over the start pose, the target and the FMU
-parameters.  Each axis is fixed, a grid (a list, or ``{min, max, n}``) or random
-(``{uniform = [lo, hi]}``, ``{normal = [mean, sd]}``, ``{choice = [...]}``).  The
+A sweep file (TOML) names axes over the start pose, the target, the FMU
+parameters (``[plant]``, ``[controller]``, ``[sensor]``: a ``[sensor]`` axis puts the
+MocapSensor between plant and controller) and the communication step (``[sweep] step``).
+Each axis is fixed, a grid (a list, or ``{min, max, n}``) or random
+(``{uniform = [lo, hi]}``, ``{normal = [mean, sd]}``, ``{choice = [...]}``); a random or
+grid axis with ``times = "name"`` is that factor times the quantity ``name`` of the same
+section (``mu_s_1 = {uniform = [1.0, 1.3], times = "mu_k_1"}``).  The
 manoeuvres are the Cartesian product of the grid axes, with ``samples`` random
 draws at every grid point, drawn from ``numpy.random.default_rng(seed)`` in
 manoeuvre order, so the same file always gives the same manoeuvres.
@@ -40,7 +44,7 @@ from pathlib import Path
 from .cosim.execution import WallClockLimit
 from .errors import ConfigError, CosimError
 from .fmu.build import DEFAULT_OUT
-from .model import ControllerParams, PlantParams
+from .model import ControllerParams, PlantParams, SensorParams
 from .record import CsvWriter
 
 RESULTS = "results.csv"
@@ -49,7 +53,11 @@ MANIFEST = "sweep.json"
 POSE_KEYS = ("x", "y", "deg")
 PLANT_KEYS = tuple(f.name for f in fields(PlantParams))
 CONTROLLER_KEYS = tuple(f.name for f in fields(ControllerParams))
-SECTIONS = {"start": POSE_KEYS, "target": POSE_KEYS, "plant": PLANT_KEYS, "controller": CONTROLLER_KEYS}
+SENSOR_KEYS = tuple(f.name for f in fields(SensorParams))
+SECTIONS = {"start": POSE_KEYS, "target": POSE_KEYS, "plant": PLANT_KEYS, "controller": CONTROLLER_KEYS,
+            "sensor": SENSOR_KEYS}
+#: the column of a communication step drawn per manoeuvre (``[sweep] step`` as an axis)
+STEP = "step"
 SWEEP_KEYS = {"name": str, "seed": int, "samples": int, "stop_time": float, "step": float,
               "coupling": str, "wall_limit": float, "units": str}
 #: what runs the manoeuvres: the FMUs, or the same model code in-process (bit-identical, faster)
@@ -69,9 +77,13 @@ class Axis:
     column: str
     kind: str
     values: tuple = ()
+    times: str = ""      # column of the quantity this axis is a factor of ("" = absolute)
 
     def describe(self):
-        return {"kind": self.kind, "values": list(self.values)}
+        out = {"kind": self.kind, "values": list(self.values)}
+        if self.times:
+            out["times"] = self.times
+        return out
 
 
 def _number(value, where):
@@ -80,8 +92,18 @@ def _number(value, where):
     return float(value)
 
 
-def _axis(column, value):
+def _axis(column, value, section=None):
     where = f"sweep file: {column}"
+    if isinstance(value, dict) and "times" in value:
+        value = dict(value)
+        ref = value.pop("times")
+        keys = SECTIONS.get(section, ())
+        if not isinstance(ref, str) or ref not in keys:
+            raise ConfigError(f"{where}.times must name a quantity of [{section}] (got {ref!r})")
+        axis = _axis(column, value, section)
+        if axis.kind == "fixed":
+            raise ConfigError(f"{where}.times needs a grid or a random factor, not a fixed value")
+        return Axis(axis.column, axis.kind, axis.values, _column(section, ref))
     if isinstance(value, list):
         if not value:
             raise ConfigError(f"{where} is an empty list; give at least one value")
@@ -150,9 +172,19 @@ class Sweep:
         return [a.column for a in self.axes if "." in a.column]
 
     @property
+    def step_columns(self):
+        """``["step"]`` when the communication step is drawn per manoeuvre, else ``[]``."""
+        return [a.column for a in self.axes if a.column == STEP]
+
+    @property
+    def sensed(self):
+        """The MocapSensor sits between plant and controller (``--params`` or ``[sensor]`` axes)."""
+        return "sensor" in self.parameters or any(a.column.startswith("sensor.") for a in self.axes)
+
+    @property
     def columns(self):
         pose = [_column(s, k) for s in ("start", "target") for k in POSE_KEYS]
-        return ["id", "sample"] + pose + self.parameter_columns + list(OUTCOME_COLUMNS)
+        return ["id", "sample"] + pose + self.step_columns + self.parameter_columns + list(OUTCOME_COLUMNS)
 
     def __len__(self):
         n = self.samples
@@ -183,6 +215,9 @@ class Sweep:
                         m[a.column] = float(rng.normal(*a.values))
                     else:
                         m[a.column] = float(a.values[int(rng.integers(len(a.values)))])
+                for a in self.axes:
+                    if a.times:
+                        m[a.column] *= m[a.times]      # a factor of another quantity
                 out.append(m)
         return out
 
@@ -217,6 +252,15 @@ def parse_sweep(text, source="<sweep>"):
     sweep = Sweep(name=Path(source).stem if source != "<sweep>" else "sweep", source=str(source))
     for key, value in head.items():
         typ = SWEEP_KEYS.get(key)
+        if key == STEP and isinstance(value, (list, dict)):
+            # a communication step per manoeuvre: an axis of its own
+            axis = _axis(STEP, value)
+            lows = axis.values if axis.kind != "normal" else ()
+            if axis.kind == "normal" or min(lows) <= 0:
+                raise ConfigError(f"{source}: sweep.step must be positive: a grid, "
+                                  f"{{uniform = [lo, hi]}} or {{choice = [...]}} of steps > 0")
+            sweep.axes.append(axis)
+            continue
         if typ is None:
             raise ConfigError(f"{source}: unknown key sweep.{key}; known: {', '.join(SWEEP_KEYS)}")
         if typ is float:
@@ -243,7 +287,12 @@ def parse_sweep(text, source="<sweep>"):
                 raise ConfigError(f"{source}: [{section}] has no quantity '{key}'; known: {', '.join(keys)}")
         values = {**DEFAULTS.get(section, {}), **given}
         for key in (keys if section in DEFAULTS else given):
-            sweep.axes.append(_axis(_column(section, key), values[key]))
+            sweep.axes.append(_axis(_column(section, key), values[key], section))
+    columns = {a.column: a for a in sweep.axes}
+    for a in sweep.axes:
+        if a.times and (a.times not in columns or columns[a.times].times):
+            raise ConfigError(f"{source}: {a.column} is a factor of {a.times}, which must be an "
+                              f"absolute axis of the same sweep file")
     if sweep.random_axes and sweep.seed is None:
         raise ConfigError(f"{source}: random axes need sweep.seed (a whole number) "
                           f"so the sweep is reproducible")
@@ -299,7 +348,7 @@ def _job(sweep, paths):
     units = {"controller": paths["SmcController"] if fmu else "model",
              "plant": paths["MamrPlant"] if fmu else "model"}
     connections, order = CONNECTIONS, ORDER
-    if "sensor" in sweep.parameters:
+    if sweep.sensed:
         units["sensor"] = paths["MocapSensor"] if fmu else "model"
         connections, order = SENSED_CONNECTIONS, SENSED_ORDER
     return {"units": units, "connections": connections, "order": order, "parameters": sweep.parameters,
@@ -317,6 +366,9 @@ def _system(job, swept):
                              connections=job.get("connections", CONNECTIONS), order=job.get("order"),
                              coupling=job["coupling"], stop_time=job["stop_time"])
 
+
+#: loops (loaded units) one thread keeps, one per communication step
+_MAX_LOOPS = 12
 
 # The loaded FMUs, per thread: a worker with several threads runs manoeuvres at the
 # same time, and one Master (its units, their FMU instances) steps one run at a time.
@@ -340,12 +392,19 @@ def run_manoeuvre(m, job):
     row = dict(m)
     row.update({k: "" for k in OUTCOME_COLUMNS})
     row["worker"] = _worker_name()
+    if STEP in m:
+        job = {**job, "step": m[STEP]}     # this manoeuvre's communication step
     key = (tuple(job["units"].items()), tuple(job.get("connections", ())), job["step"], job["coupling"])
     t0 = time.perf_counter()
     try:
         loops = _loops()
         loop = loops.get(key)
         if loop is None:
+            if len(loops) >= _MAX_LOOPS:
+                # steps drawn per manoeuvre: keep the units of a few steps loaded, not of all
+                old = loops.pop(next(iter(loops)))
+                with contextlib.suppress(Exception):
+                    old.execution.stop()
             loop = loops[key] = _Loop(job)
         summary, setup, setup_time, run_time, cpu_time = loop.run(m, job)
     except Exception as exc:  # an FMU error, the wall-clock limit, bad parameters: a row, not a crash

@@ -69,6 +69,55 @@ def test_grid_and_random_axes_give_reproducible_manoeuvres():
         assert name in s.columns
 
 
+ENVELOPE = """
+[sweep]
+seed = 3
+samples = 40
+stop_time = 30.0
+step = {choice = [0.005, 0.02, 0.05]}
+[plant]
+mu_k_1 = {uniform = [0.2, 1.0]}
+mu_s_1 = {uniform = [1.0, 1.3], times = "mu_k_1"}
+[sensor]
+latency = {uniform = [0.0, 0.02]}
+noise_theta = {uniform = [0.0, 0.005]}
+"""
+
+
+def test_relative_quantities_a_step_and_the_sensor_per_manoeuvre():
+    s = sw.parse_sweep(ENVELOPE)
+    assert s.sensed and s.step_columns == ["step"]
+    assert s.columns[8:13] == ["step", "plant.mu_k_1", "plant.mu_s_1", "sensor.latency", "sensor.noise_theta"]
+    ms = s.manoeuvres()
+    assert {m["step"] for m in ms} == {0.005, 0.02, 0.05}
+    ratio = [m["plant.mu_s_1"] / m["plant.mu_k_1"] for m in ms]
+    assert all(1.0 <= r <= 1.3 for r in ratio) and max(ratio) - min(ratio) > 0.2
+    assert all(0.0 <= m["sensor.latency"] <= 0.02 for m in ms)
+    assert s.settings()["axes"]["plant.mu_s_1"]["times"] == "plant.mu_k_1"
+    # each manoeuvre runs at its own step, with the sensor between plant and controller
+    s.units = "model"
+    job = sw._job(s, {})
+    assert "sensor" in job["units"]
+    for m in ms[:4]:
+        row = sw.run_manoeuvre(m, job)
+        assert not row["error"], row["error"]
+        n = row["sim_time"] / m["step"]
+        assert abs(n - round(n)) < 1e-6
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[sweep]\nseed = 1\n[plant]\nmu_s = {uniform = [1, 2], times = 'friction'}\n", ["times", "[plant]"]),
+    ("[sweep]\nseed = 1\n[plant]\nmu_s = {uniform = [1, 2], times = 'mu_k'}\n", ["absolute axis"]),
+    ("[plant]\nmu_k = 0.5\nmu_s = {times = 'mu_k'}\n", ["sweep file: plant.mu_s"]),
+    ("[sweep]\nstep = [0.01, 0.0]\n", ["sweep.step must be positive"]),
+])
+def test_relative_and_step_axis_errors(text, words):
+    with pytest.raises(ConfigError) as err:
+        sw.parse_sweep(text)
+    for w in words:
+        assert w in str(err.value)
+
+
 def test_examples_are_within_their_budgets():
     small = sw.load_sweep(SMALL)
     assert 40 <= len(small) <= 50

@@ -285,9 +285,11 @@ class SmcController:
             # running away: halt with both brakes, then plan the leg again from where it stopped
             self._recover = True
             self._replans += 1
-        if not self._recover and abs(self._om) > p.omega_guard and abs(self._om_w) > 0.5 * p.omega_guard:
+        if not self._recover and self.phase in (Phase.REACH_S1, Phase.REACH_S2) \
+                and abs(self._om) > p.omega_guard and abs(self._om_w) > 0.5 * p.omega_guard:
             # spinning (a pivot bounded near Kp e_max / Kd = 1 rad/s does not): about a stuck
-            # wheel with free rolling nothing else takes the energy out
+            # wheel with free rolling nothing else takes the energy out (sliding with a 50 ms
+            # step turns faster than that, and recovers)
             self._recover = True
             self._replans += 1
         if not self._recover and self.phase in (Phase.SLIDE_S1, Phase.STOP_S2) and not self._halting \

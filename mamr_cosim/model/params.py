@@ -232,7 +232,7 @@ class ControllerParams:
     v_band : float
         Speed above the reference at which the free-rolling sliding law engages a brake [m/s].
     omega_guard : float
-        Yaw rate at which the supervisor halts and re-plans [rad/s].
+        Yaw rate while pivoting at which the supervisor halts and re-plans [rad/s].
     heading_lost : float
         Heading error on a sliding surface beyond which the supervisor halts and re-plans [rad].
     max_attempts : float
@@ -287,7 +287,7 @@ class ControllerParams:
     pivot_integral_time: float = 0.5
     pivot_band: float = 0.05
     v_band: float = 0.005
-    omega_guard: float = 2.0
+    omega_guard: float = 2.5
     heading_lost: float = 1.0
     max_attempts: float = 8.0
     slide_integral_time: float = 1.0
