@@ -568,7 +568,10 @@ class SmcController:
         x0, y0, v0 = self._halt_start
         self._halt_start = None
         d = math.hypot(self._prev_pose[0] - x0, self._prev_pose[1] - y0)
-        if v0 > 0.05 and d > 1e-3:
+        # only from a halt at speed: from v_coast the distance is mostly the delays (brakes,
+        # latency, the step), linear in v, and as a deceleration it made the next halt from
+        # 0.5 m/s come 0.28 m early
+        if v0 > 3.0 * self.params.v_coast and d > 1e-3:
             self._a_hat = _clamp(v0 * v0 / (2.0 * d), 0.3, 3.0 * self.params.a_halt)
 
     # ------------------------------------------------------------------ phases

@@ -299,7 +299,7 @@ class ControllerParams:
     v_band: float = 0.005
     omega_guard: float = 2.5
     heading_lost: float = 1.0
-    max_attempts: float = 8.0
+    max_attempts: float = 14.0
     slide_integral_time: float = 1.0
     slide_integral_max: float = 0.2
 
