@@ -4,6 +4,7 @@ from dataclasses import fields
 
 from fmu_src.slave_base import RobustSlave, register
 from mamr_cosim.model import PHASE_DESCRIPTION, ControllerParams, controller_from_settings
+from mamr_cosim.model.controller import NO_FAULT_TIME
 from mamr_cosim.model.interface import (
     CONTROLLER_INPUTS,
     CONTROLLER_OUTPUTS,
@@ -37,6 +38,7 @@ class SmcController(RobustSlave):
         self.F_d, self.S, self.theta_d = 0.0, 0.0, 0.0
         self.brake_1, self.brake_2, self.parked = True, True, False
         self.phase, self.waypoint, self.stop_reason = 0, 0, 0
+        self.fault, self.fault_time = 0, NO_FAULT_TIME
         register(self, (*CONTROLLER_PARAMETERS, *CONTROLLER_INPUTS, *CONTROLLER_OUTPUTS))
 
     def _make_model(self):

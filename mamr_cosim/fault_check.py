@@ -5,14 +5,15 @@ controller -> plant) on the model objects directly: at each communication point 
 samples the true pose, the controller sets its commands from the measured pose, the
 monitor takes that pose and those commands (one call, as it will inside the controller
 FMU), and the plant integrates the step. The tests and benchmarks/bench_faults.py use it
-to measure detection delays and false alarms; it changes nothing in the controller.
+to measure detection delays and false alarms; the monitor is the controller's own (it reacts to
+what it concludes).
 """
 
 import math
 from dataclasses import dataclass
 
 from .model import MocapSensor, Plant, PlantParams, SensorParams, SmcController
-from .model.fault_monitor import FaultMonitor, MonitorParams
+from .model.controller import monitor_params
 from .model.params import FAULTS
 from .scenarios import SCENARIOS
 
@@ -115,7 +116,8 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
     controller : ControllerParams, optional
         Controller gains (default: the defaults with the plant's geometry).
     monitor : MonitorParams, optional
-        Monitor thresholds (default: the defaults with the plant's geometry and motor).
+        Thresholds of the controller's monitor (default: the controller's own,
+        :func:`~mamr_cosim.model.controller.monitor_params`).
     step : float
         Communication step [s].
     stop_time : float
@@ -133,14 +135,13 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
     if controller is None:
         controller = ControllerParams(alpha=plant.alpha, b=plant.b)
     if monitor is None:
-        monitor = MonitorParams(alpha=plant.alpha, b=plant.b, F_deadzone=plant.F_deadzone,
-                                F_max=plant.F_max, v_noload=plant.v_noload)
+        monitor = monitor_params(controller)
     x0, y0, deg0 = run.start
     th0 = math.radians(deg0)
     robot = Plant(plant, x0, y0, th0)
     mocap = MocapSensor(sensor, x0, y0, th0) if sensor is not None else None
-    ctrl = SmcController(controller, [(x, y, math.radians(d), w) for x, y, d, w in run.waypoints])
-    mon = FaultMonitor(monitor)
+    ctrl = SmcController(controller, [(x, y, math.radians(d), w) for x, y, d, w in run.waypoints], monitor)
+    mon = ctrl.monitor      # the controller's own: it reacts to what it concludes
     n = int(round(stop_time / step))
     t = 0.0
     exercised = math.nan
@@ -152,7 +153,7 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
         if mocap is not None:
             pose = mocap.update(t, *pose)
         F, b1, b2 = ctrl.update(t, *pose, step)
-        code = mon.update(t, *pose, F, b1, b2)
+        code = mon.fault
         if fault != "none" and t >= plant.fault_time - 1e-9 and math.isnan(exercised) \
                 and abs(F) >= driving and _calls_on(fault, b1, b2):
             exercised = t

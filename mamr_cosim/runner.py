@@ -12,9 +12,11 @@ import os
 import time
 from pathlib import Path
 
-from .cosim.execution import CsvRecorder, Execution, ProgressBar
+from .cosim.execution import CsvRecorder, Execution, Observer, ProgressBar
 from .errors import ConfigError
 from .model import STOP_REASONS, Phase, wrap_angle
+from .model.controller import DRIVE_FAULT_STOP
+from .model.params import FAULTS
 from .system import SystemDescription
 
 #: communication steps [s] and plant substeps [s] the controller is tuned for
@@ -44,6 +46,37 @@ def tuning_warnings(system):
         lines.append(f"plant substep {substep:g} s is above {TUNED_SUBSTEP_MAX:g} s; friction and pivots "
                      "are resolved coarsely")
     return lines
+
+
+class FaultStop(Observer):
+    """Ends the run once the controller has braked the robot to rest after a drive fault.
+
+    Its ``stop_reason`` is then "drive fault" (:data:`~mamr_cosim.model.controller.DRIVE_FAULT_STOP`),
+    and the run's ``stopped_by`` says so.  Runs without a ``stop_reason`` output are not affected.
+    """
+
+    def started(self, execution):
+        """Find the controller's ``stop_reason`` column.
+
+        Parameters
+        ----------
+        execution : Execution
+            The running execution.
+        """
+        col = "controller.stop_reason"
+        self._i = execution.columns.index(col) - 1 if col in execution.columns else None
+
+    def stepped(self, execution):
+        """``"drive fault"`` once the controller reports it.
+
+        Parameters
+        ----------
+        execution : Execution
+            The running execution.
+        """
+        if self._i is not None and execution.values[self._i] == DRIVE_FAULT_STOP:
+            return STOP_REASONS[DRIVE_FAULT_STOP]
+        return None
 
 
 class RunFolderLock:
@@ -188,6 +221,7 @@ def _run(run, system, out, progress, execution, observers):
         extra.insert(0, CsvRecorder(out / "trajectory.csv"))
     if progress:
         extra.append(ProgressBar(system.stop_time))
+    extra.append(FaultStop())
     wall = time.perf_counter()
     try:
         result = execution.run(system.stop_time, run_parameters(run, system), observers=extra,
@@ -221,7 +255,7 @@ def _run(run, system, out, progress, execution, observers):
 def _stopped_by(result, last):
     """The execution's reason, or the controller's ``stop_reason`` when it gave up (issue 12)."""
     reason = int(last.get("controller.stop_reason", 0) or 0)
-    if reason and result.stopped_by != "condition":
+    if reason and result.stopped_by not in ("condition", STOP_REASONS[DRIVE_FAULT_STOP]):
         return f"controller: {STOP_REASONS.get(reason, reason)}"
     return result.stopped_by
 
@@ -243,7 +277,8 @@ def summarize(result, run, wall_time):
     -------
     dict
         Final pose, position and heading error, time to park, phases, brake switches,
-        unit metadata and model hash.
+        the fault the controller concluded (``fault``: its name, ``"none"``; ``fault_time``
+        [s], None when none), unit metadata and model hash.
     """
     cols = result.columns
     last = result.rows[-1]
@@ -267,6 +302,7 @@ def summarize(result, run, wall_time):
         prev = brakes
     heading_err = math.degrees(wrap_angle(th - math.radians(degf)))
     meta = result.metadata
+    code = int(get.get("controller.fault", 0) or 0)
     return {
         "run": run.name,
         "start": list(run.start),
@@ -281,6 +317,8 @@ def summarize(result, run, wall_time):
         "phases": phases,
         "brake_switches": switches,
         "stopped_by": _stopped_by(result, get),
+        "fault": FAULTS[code] if 0 <= code < len(FAULTS) else str(code),
+        "fault_time": get["controller.fault_time"] if code else None,
         "csv": str(result.csv_path) if result.csv_path else None,
         "units": meta,
         "model_hash": meta.get("plant", {}).get("model_hash", ""),

@@ -118,3 +118,82 @@ def test_the_plant_fmu_takes_the_fault_as_a_string_parameter(fmus):
         assert u.get_outputs()[0] == pytest.approx(9.0 / 3.0 * 0.25, rel=1e-12)
     finally:
         u.stop()
+
+
+# ------------------------------------------------------------------ the controller's fault outputs
+# (issue 14: the monitor inside the controller, its outputs in the one variable table)
+
+def _exp1(units=None, **plant):
+    from mamr_cosim.runner import run_scenario
+    from mamr_cosim.scenarios import SCENARIOS
+    from mamr_cosim.system import SystemDescription
+
+    units = units or {"plant": "model", "controller": "model"}
+    system = SystemDescription(plant=units["plant"], controller=units["controller"],
+                               plant_parameters=plant, stop_time=30.0)
+    return run_scenario(SCENARIOS["exp1"].runs[0], system)
+
+
+def test_a_fault_free_run_reports_no_fault_and_fault_time_minus_one_throughout():
+    summary, result = _exp1()
+    assert summary["parked"] and summary["fault"] == "none" and summary["fault_time"] is None
+    i, j = result.columns.index("controller.fault"), result.columns.index("controller.fault_time")
+    assert {r[i] for r in result.rows} == {0} and {r[j] for r in result.rows} == {-1.0}
+
+
+def test_the_fmu_and_the_in_process_controller_report_the_same_fault_at_the_same_time(fmus):
+    from fmpy import read_model_description
+
+    md = {v.name: v for v in read_model_description(str(fmus["controller"])).modelVariables}
+    assert md["fault"].type == "Integer" and md["fault"].causality == "output"
+    assert "5=drive_off; 6=drive_stuck" in md["fault"].description
+    assert md["fault_time"].type == "Real" and md["fault_time"].unit == "s"
+    fmu, fmu_result = _exp1(fmus, fault="drive_off", fault_time=5.0)
+    model, model_result = _exp1(None, fault="drive_off", fault_time=5.0)
+    assert fmu["fault"] == model["fault"] == "drive_off"
+    assert fmu["fault_time"] == model["fault_time"] and 5.0 < fmu["fault_time"] < 6.0
+    assert fmu_result.rows == model_result.rows
+    i, j = model_result.columns.index("controller.fault"), model_result.columns.index("controller.fault_time")
+    before = [r for r in model_result.rows if r[0] < model["fault_time"] - 1e-9]
+    assert before and {(r[i], r[j]) for r in before} == {(0, -1.0)}
+    assert model_result.rows[-1][i] == 5 and model_result.rows[-1][j] == model["fault_time"]
+
+
+def test_the_controller_state_with_its_monitor_round_trips_through_json_mid_detection():
+    import json
+    import math
+
+    from mamr_cosim.model import SmcController
+
+    def run(ctrl, plant, t0, t1, h=0.01):
+        out = []
+        for k in range(int(round(t0 / h)), int(round(t1 / h))):
+            cmd = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
+            out.append((cmd, ctrl.fault, ctrl.fault_time))
+            plant.step(*cmd, h)
+        return out
+
+    params = PlantParams(fault="drive_off", fault_time=5.0)
+    plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
+    run(ctrl, plant, 0.0, 5.2)       # the fault began, not yet concluded
+    assert ctrl.fault == 0 and ctrl.monitor.estimate_ready
+    saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
+    first = run(ctrl, plant, 5.2, 7.0)
+    again, plant2 = SmcController(), Plant(params)
+    again.set_state(saved[0])
+    plant2.set_state(saved[1])
+    assert run(again, plant2, 5.2, 7.0) == first
+    assert first[-1][1] == 5
+
+
+def test_a_dead_drive_mid_slide_brakes_the_robot_to_rest_within_a_second():
+    """exp1, drive off at 5 s (sliding on S1 at 0.5 m/s): named, braked, at rest, run ended."""
+    summary, result = _exp1(fault="drive_off", fault_time=5.0)
+    assert summary["fault"] == "drive_off" and summary["stopped_by"] == "drive fault"
+    assert 5.0 < summary["fault_time"] <= 5.4 and summary["sim_time"] <= 5.5 and not summary["parked"]
+    last = dict(zip(result.columns, result.rows[-1], strict=True))
+    assert abs(last["plant.u"]) < 1e-3 and abs(last["plant.omega"]) < 1e-2
+    assert last["controller.brake_1"] and last["controller.brake_2"] and last["controller.F_d"] == 0.0
+    i = result.columns.index("controller.F_d")
+    before = [r for r in result.rows if r[0] < summary["fault_time"] - 1e-9]
+    assert max(r[i] for r in before) == 15.0     # the drive law asked for all it had

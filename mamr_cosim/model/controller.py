@@ -16,6 +16,8 @@ choices the paper leaves open (stop point on S1, line of sight, halting).
 import enum
 import math
 
+from .degraded import DRIVE_FAULTS, at_rest
+from .fault_monitor import FaultMonitor, MonitorParams
 from .params import ControllerParams
 
 _PI = math.pi
@@ -44,7 +46,12 @@ STOP_REASONS = {
     1: "drive too weak for the friction",
     2: "pivot wheel cannot hold",
     3: "no progress",
+    4: "drive fault",
 }
+#: the ``stop_reason`` of a robot braked to rest after its monitor named a drive fault
+DRIVE_FAULT_STOP = 4
+#: the ``fault_time`` output while no fault has been concluded [s]
+NO_FAULT_TIME = -1.0
 STOP_REASON_DESCRIPTION = "; ".join(f"{k}={v or 'running or parked'}" for k, v in STOP_REASONS.items())
 
 
@@ -112,10 +119,13 @@ class SmcController:
         Gains and thresholds.
     waypoints : list of (x, y, theta, direction)
         Targets in order (metres, radians); see :func:`parse_waypoints`.
+    monitor_params : MonitorParams, optional
+        Thresholds of the fault monitor (default :func:`monitor_params` of ``params``).
     """
 
-    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),)):
+    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),), monitor_params=None):
         self.params = params if params is not None else ControllerParams()
+        self.monitor_params = monitor_params
         if not waypoints:
             raise ValueError("the controller needs at least one waypoint")
         self.waypoints = [tuple(w) for w in waypoints]
@@ -175,16 +185,25 @@ class SmcController:
         self._s_int = 0.0      # integral of the sliding law's heading error [rad s]
         self._corr = None      # shift of the final pivot's start for the lateral offset [m]
         self._coast = False    # rolling free on the last stretch before a stop point
+        # actuator faults (issue 14, docs/faults.md): the monitor beside the control law
+        self.fault = 0         # Fault code the monitor concluded (0: none)
+        self.fault_time = NO_FAULT_TIME
+        self._monitor = FaultMonitor(self.monitor_params or monitor_params(self.params))
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
         """All internal state as a dict of plain values."""
-        return {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window"
-                    else list(v) if isinstance(v, list) else v)
-                for k, v in self.__dict__.items() if k not in ("params", "waypoints")}
+        state = {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window"
+                     else list(v) if isinstance(v, list) else v)
+                 for k, v in self.__dict__.items()
+                 if k not in ("params", "waypoints", "monitor_params", "_monitor")}
+        state["_monitor"] = self._monitor.get_state()
+        return state
 
     def set_state(self, state):
         """Restore a dict from :meth:`get_state`."""
+        state = dict(state)
+        self._monitor.set_state(state.pop("_monitor"))
         for k, v in state.items():
             if k == "_window":
                 v = [tuple(w) for w in v]
@@ -220,13 +239,26 @@ class SmcController:
         self._windowed_rates(t, x, y, theta)
         if self.phase == Phase.INIT:
             self._begin_leg(x, y, theta)
-        if self._supervise(x, y, theta):
-            return self.F_d, self.brake_left, self.brake_right
-        for _ in range(6):
-            handler = _HANDLERS[self.phase]
-            if handler(self, t, x, y, theta):
-                break
+        if not self._supervise(x, y, theta):
+            for _ in range(6):
+                handler = _HANDLERS[self.phase]
+                if handler(self, t, x, y, theta):
+                    break
+        self._watch_faults(t, x, y, theta)
         return self.F_d, self.brake_left, self.brake_right
+
+    @property
+    def monitor(self):
+        """The :class:`~mamr_cosim.model.fault_monitor.FaultMonitor` beside the control law."""
+        return self._monitor
+
+    def _watch_faults(self, t, x, y, th):
+        """The monitor takes the measured pose and the commands just set; react to a new fault."""
+        code = self._monitor.update(t, x, y, th, self.F_d, self.brake_left, self.brake_right)
+        if code != self.fault:
+            self.fault, self.fault_time = code, self._monitor.fault_time
+            if code in DRIVE_FAULTS:
+                self._supervise(x, y, th)      # brake at once, in this step
 
     # ------------------------------------------------------------------ helpers
     def _estimate_rates(self, x, y, th, dt):
@@ -277,6 +309,12 @@ class SmcController:
         p = self.params
         if self.stop_reason:
             self._set(0.0, True, True, 0.0, self.theta_d)
+            return True
+        if self.fault in DRIVE_FAULTS:
+            # the drive is lost (or stuck): both brakes until the robot is at rest, then stop
+            self._set(0.0, True, True, 0.0, self.theta_d)
+            if self._stopped() or at_rest(self._monitor):
+                self.stop_reason = DRIVE_FAULT_STOP
             return True
         if self.phase == Phase.PARKED:
             return False
@@ -696,6 +734,15 @@ class SmcController:
             self._begin_leg(x, y, th)
             return False
         return True
+
+
+def monitor_params(p):
+    """The fault monitor's parameters for the controller's :class:`ControllerParams` ``p``.
+
+    The geometry and the drive's force limit are the controller's; the thresholds are the
+    monitor's defaults (docs/faults.md).
+    """
+    return MonitorParams(alpha=p.alpha, b=p.b, F_max=p.F_max)
 
 
 def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET):

@@ -107,11 +107,38 @@ class MonitorParams:
     spin_max : float
         Above this yaw rate the robot spins (a runaway, where the gyroscopic coupling moves
         the instantaneous centre of rotation anywhere): no brake is judged [rad/s].
+    pivot_spin_max : float
+        "Pivots about the wheel whose brake is commanded off" counts only below this yaw
+        rate: a slippery robot sliding backward on one brake yaws up toward 3 rad/s, and its
+        free wheel then passes through rest for a while [rad/s].
     F_against : float
         Smallest |F_d| against the motion for the drive-off test while moving [N].
     a_against : float
         A drive force against the motion that decelerates it by less than this is not acting
         [m/s^2].
+    v_cruise : float
+        Speed above which a steady slide under the drive is a cruise: the force that holds
+        it balances the friction [m/s].
+    a_steady : float
+        A cruise's acceleration stays below this [m/s^2].
+    cruise_age : float
+        How long a cruise's force stays the reference of the lost-drive rule [s].
+    F_rise : float
+        The lost-drive rule needs the mean drive force over the last ``accel_span`` this much
+        above the cruise's [N].
+    a_lost : float
+        Deceleration along that raised drive force above which the force does not reach
+        the ground (drive_off) [m/s^2]; at least what both brakes gripping, each with the
+        friction the cruise force balanced, would give the lightest robot.
+    m_min : float
+        Lightest robot the monitor allows for [kg].
+    lost_persist : float
+        Time the lost-drive evidence must hold [s].
+    hold_rest : float
+        A pose repeated exactly is a sensor holding its last frame (a stream that paused or
+        stopped), not evidence, until it has been held this long; then it is a robot at rest
+        (a noise-free sensor). Longer than the pose source's own timeout, so that a stopped
+        stream ends the run as a lost link before it can look like a stalled drive [s].
     """
 
     alpha: float = -0.10
@@ -140,8 +167,17 @@ class MonitorParams:
     v_noload: float = 0.0
     g: float = 9.81
     spin_max: float = 3.0
+    pivot_spin_max: float = 2.0
     F_against: float = 3.0
     a_against: float = 0.08
+    v_cruise: float = 0.1
+    a_steady: float = 0.15
+    cruise_age: float = 1.0
+    F_rise: float = 2.0
+    a_lost: float = 0.5
+    m_min: float = 2.0
+    lost_persist: float = 0.08
+    hold_rest: float = 0.25
 
     def __post_init__(self):
         for f in fields(self):
@@ -200,6 +236,9 @@ class FaultMonitor:
         self._run_pattern, self._run_start = None, 0.0
         self._revisable = False     # an unresolved stall concluded as drive_off
         self._stall_text = ""
+        self._cruise = None         # (t, |F_d|) of the last steady slide under the drive
+        self._last_pose = None      # (x, y, theta) as measured last, and when it was new
+        self._new_since = 0.0
 
     # ------------------------------------------------------------------ state
     def get_state(self):
@@ -216,6 +255,9 @@ class FaultMonitor:
             "moved_since_stall": sorted(self._moved_since_stall),
             "run_pattern": self._run_pattern, "run_start": self._run_start,
             "revisable": self._revisable, "stall_text": self._stall_text,
+            "cruise": None if self._cruise is None else list(self._cruise),
+            "last_pose": None if self._last_pose is None else list(self._last_pose),
+            "new_since": self._new_since,
         }
 
     def set_state(self, state):
@@ -236,6 +278,9 @@ class FaultMonitor:
         self._moved_since_stall = set(state["moved_since_stall"])
         self._run_pattern, self._run_start = state["run_pattern"], state["run_start"]
         self._revisable, self._stall_text = state["revisable"], state["stall_text"]
+        self._cruise = None if state["cruise"] is None else tuple(state["cruise"])
+        self._last_pose = None if state["last_pose"] is None else tuple(state["last_pose"])
+        self._new_since = state["new_since"]
 
     # ------------------------------------------------------------------ interface
     def update(self, t, x, y, theta, F_d, brake_1, brake_2):
@@ -258,12 +303,17 @@ class FaultMonitor:
             :attr:`fault`.
         """
         p = self.params
-        self._add_pose(t, x, y, theta)
         span = p.window + p.accel_span + p.settle
         cmds = self._commands
         cmds.append((t, float(F_d), _pattern(brake_1, brake_2)))
         while len(cmds) > 2 and cmds[1][0] <= t - span - _EPS:
             cmds.popleft()
+        self._add_pose(t, x, y, theta)
+        pose = (x, y, theta)
+        if pose != self._last_pose:
+            self._last_pose, self._new_since = pose, t
+        elif t - self._new_since < p.hold_rest - _EPS:
+            return self.fault            # a held frame: no new evidence (yet)
         if not self._estimate(t):
             return self.fault
         if self.fault == _NONE or self._revisable:
@@ -400,7 +450,8 @@ class FaultMonitor:
                             f"brake {i} on, drive {lo:+.2f}..{hi:+.2f} N: slides straight at {along:+.2f} "
                             f"m/s^2 along the drive (u {u:+.3f} m/s; free rolling >= {a_free:.2f}): "
                             f"both wheels brake")
-                elif abs(v_i) > p.v_move and abs(v_j) < p.v_rest + p.pivot_ratio * abs(v_i):
+                elif (abs(v_i) > p.v_move and abs(v_j) < p.v_rest + p.pivot_ratio * abs(v_i)
+                      and max(abs(om), abs(om0)) < p.pivot_spin_max):
                     # pivots about the wheel whose brake is commanded off
                     found[_B1_ON if j == 1 else _B2_ON] = (
                         f"brake {i} on, {j} off: pivots about wheel {j} ({v_j:+.3f} m/s, wheel {i} "
@@ -443,12 +494,46 @@ class FaultMonitor:
             if moving and (idle or against) and speeding > p.a_stuck and _DRIVE_STUCK not in found:
                 what = "zero" if idle else f"{lo:+.2f}..{hi:+.2f} N"
                 found[_DRIVE_STUCK] = f"drive {what}: accelerates at {a:+.2f} m/s^2 (u {u:+.3f} m/s)"
+            # a steady slide under one brake at a time: the force balances the friction; later,
+            # a force no smaller with the robot slowing means the force does not reach the ground
+            sliding_law = pushing and patterns <= {1, 2} and not spinning
+            if sliding_law and sign * u > p.v_cruise and abs(a) < p.a_steady:
+                self._cruise = (t, abs(mean))
+            elif (sliding_law and self._cruise is not None and sign * u > p.v_move
+                  and t - self._cruise[0] <= p.cruise_age + _EPS and along < -p.a_lost
+                  and self._lost(t, sign, along)):
+                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N (recent mean "
+                                     f"{self._recent_force(t, sign):+.2f}, cruise "
+                                     f"{self._cruise[1]:.2f} N at t={self._cruise[0]:.2f} s): slows at "
+                                     f"{along:+.2f} m/s^2 (u {u:+.3f} m/s): the force does not act")
+                found["lost"] = True
             if pushing and pattern in (1, 2) and moving:
                 self._moved_since_stall.add(pattern)
             self._track_run(t, pattern if pushing else None)
         self._persist(t, found)
         if self.fault == _NONE or self._revisable:
             self._stall_rule(t, found.get("stall"))
+
+    def _lost(self, t, sign, along):
+        """Slowing at ``along`` under a raised force: more than a healthy drive allows.
+
+        At the cruise the force F_c balanced one braked wheel's friction; with both wheels
+        gripping (brake delays) and the recent force F_r, a healthy robot of mass m slows by
+        at most (2 F_c - F_r) / m; a lost drive slows it by the whole friction.
+        """
+        p = self.params
+        F_r, F_c = self._recent_force(t, sign), self._cruise[1]
+        return F_r >= F_c + p.F_rise and along < -max(p.a_lost, (2.0 * F_c - F_r) / p.m_min)
+
+    def _recent_force(self, t, sign):
+        """Mean drive command along ``sign`` over the last ``accel_span`` [N]."""
+        total, n = 0.0, 0
+        for tk, F, _ in reversed(self._commands):
+            if tk < t - self.params.accel_span - _EPS:
+                break
+            total += sign * F
+            n += 1
+        return total / n
 
     def _free_acceleration(self, F, u):
         """Least acceleration a drive command |F| gives the heaviest robot with both wheels free."""
@@ -467,7 +552,8 @@ class FaultMonitor:
         for code in (_B1_OFF, _B2_OFF, _B1_ON, _B2_ON, _DRIVE_OFF, _DRIVE_STUCK):
             if code in found:
                 since = self._since.setdefault(code, t)
-                if t - since >= p.persist - _EPS:
+                need = p.lost_persist if code == _DRIVE_OFF and "lost" in found else p.persist
+                if t - since >= need - _EPS:
                     self._conclude(code, t, found[code])
                     return
             else:

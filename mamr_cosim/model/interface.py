@@ -8,8 +8,8 @@ model object (``read``), so the slave's ``_publish``, the in-process unit's
 
 from dataclasses import dataclass, fields
 
-from .controller import DEFAULT_TARGET, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
-from .params import ControllerParams, PlantParams
+from .controller import DEFAULT_TARGET, NO_FAULT_TIME, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
+from .params import FAULT_DESCRIPTION, ControllerParams, PlantParams
 from .sensor import SensorParams
 
 
@@ -163,13 +163,17 @@ CONTROLLER_OUTPUTS = (
     Variable("parked", "Boolean", "output", "", "true once the last waypoint is reached"),
     Variable("stop_reason", "Integer", "output", "",
              "why the controller stopped the robot: " + STOP_REASON_DESCRIPTION),
+    Variable("fault", "Integer", "output", "",
+             "actuator fault the controller concluded from the pose: " + FAULT_DESCRIPTION),
+    Variable("fault_time", "Real", "output", "s",
+             f"when the fault was concluded; {NO_FAULT_TIME:g} while none"),
 )
 
 
 def read_controller(c):
     """The controller's outputs in the order of :data:`CONTROLLER_OUTPUTS` (Booleans as 0/1, as in FMI)."""
     return [c.F_d, int(c.brake_left), int(c.brake_right), int(c.phase), c.S, c.theta_d,
-            int(c.waypoint), int(c.parked), int(c.stop_reason)]
+            int(c.waypoint), int(c.parked), int(c.stop_reason), int(c.fault), c.fault_time]
 
 
 # ------------------------------------------------------------------ motion-capture sensor
