@@ -197,3 +197,31 @@ def test_a_dead_drive_mid_slide_brakes_the_robot_to_rest_within_a_second():
     i = result.columns.index("controller.F_d")
     before = [r for r in result.rows if r[0] < summary["fault_time"] - 1e-9]
     assert max(r[i] for r in before) == 15.0     # the drive law asked for all it had
+
+
+@pytest.mark.parametrize("fault,named_by", [("brake_1_off", 4.0), ("brake_2_off", 1.5)])
+def test_exp1_parks_with_one_brake_dead_from_the_start(fault, named_by):
+    """Every pivot on the remaining brake (forward one way, backward the other), free rolling
+    where the sliding law would call on the dead one, halts braked by the drive."""
+    summary, result = _exp1(fault=fault)
+    assert summary["fault"] == fault and 0.0 < summary["fault_time"] < named_by
+    assert summary["parked"] and summary["stopped_by"] == "condition"
+    assert summary["position_error"] < 0.02 and abs(summary["heading_error_deg"]) < 2.0
+    # after the detection the dead brake is never commanded
+    dead = result.columns.index("controller.brake_1" if fault == "brake_1_off" else "controller.brake_2")
+    after = [r for r in result.rows if r[0] > summary["fault_time"] + 1e-9]
+    assert after and not any(r[dead] for r in after)
+
+
+def test_one_brake_halt_brakes_with_the_drive_and_holds_with_the_good_brake():
+    from mamr_cosim.model import ControllerParams
+    from mamr_cosim.model.degraded import one_brake_halt
+    from mamr_cosim.model.params import Fault
+
+    p = ControllerParams()
+    # rolling straight at 0.4 m/s: both brakes off, the drive against the motion
+    assert one_brake_halt(Fault.BRAKE_2_OFF, 0.4, 0.0, p) == (-p.K2 * 0.4, False, False)
+    # a coasting pivot about the good (left) wheel: u = b omega; the good brake holds, drive against
+    assert one_brake_halt(Fault.BRAKE_2_OFF, 0.087, 0.72, p) == (-p.K2 * 0.087, True, False)
+    assert one_brake_halt(Fault.BRAKE_1_OFF, -0.05, 0.0, p) == (p.K2 * 0.05, False, True)
+    assert one_brake_halt(Fault.BRAKE_1_OFF, 0.001, 0.0, p) == (0.0, False, True)

@@ -16,7 +16,7 @@ choices the paper leaves open (stop point on S1, line of sight, halting).
 import enum
 import math
 
-from .degraded import DRIVE_FAULTS, at_rest
+from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, one_brake_halt, usable_brakes
 from .fault_monitor import FaultMonitor, MonitorParams
 from .params import ControllerParams
 
@@ -259,6 +259,12 @@ class SmcController:
             self.fault, self.fault_time = code, self._monitor.fault_time
             if code in DRIVE_FAULTS:
                 self._supervise(x, y, th)      # brake at once, in this step
+            elif code in BRAKE_OFF_FAULTS and self.phase != Phase.PARKED:
+                # one brake left: halt, then plan the leg again with every pivot on it
+                self._recover = True
+                self._pivot = 0.0
+                self._anchor = None
+                self._supervise(x, y, th)
 
     # ------------------------------------------------------------------ helpers
     def _estimate_rates(self, x, y, th, dt):
@@ -416,7 +422,15 @@ class SmcController:
             (self._v_w < p.v_stop and abs(self._om_w) < 0.5 * p.rate_tol and
              self._window[-1][0] - self._window[0][0] >= p.stop_window - 1e-9)
 
+    def _usable(self, side):
+        """Whether the brake on ``side`` (+1 left = Brake 1, -1 right = Brake 2) still works."""
+        return usable_brakes(self.fault)[0 if side > 0.0 else 1]
+
     def _set(self, F, left, right, S, theta_d):
+        if left and right and F == 0.0 and self.fault in BRAKE_OFF_FAULTS:
+            # a halt with one brake: it cannot stop a pivot about its own wheel; the drive can
+            F, left, right = one_brake_halt(self.fault, self._u, self._om, self.params)
+            F = self._modulated(F, self.params.F_min, self.params.F_max) if F else 0.0
         self.F_d, self.brake_left, self.brake_right, self.S = F, left, right, S
         self.theta_d = theta_d
 
@@ -489,8 +503,9 @@ class SmcController:
         if self._pivot == 0.0:
             self._pivot = self._sigma * _sgn(e)
             mine, other = self._F_pivot if self._pivot > 0.0 else self._F_pivot[::-1]
-            if mine < p.slip_factor * other - 1e-9:
-                # that wheel slipped before: pivot on the other one, force reversed (same turn)
+            if mine < p.slip_factor * other - 1e-9 or not self._usable(self._pivot):
+                # that wheel slipped before, or its brake is dead: pivot on the other one,
+                # force reversed (the same turn)
                 self._pivot = -self._pivot
             self._anchor = self._wheel_point(*self._prev_pose)
         if abs(e) < p.heading_tol:
@@ -560,6 +575,8 @@ class SmcController:
         else:
             left = (S >= 0.0) if sigma > 0.0 else (S < 0.0)
             right = not left
+        # a dead brake is never called on: free rolling instead
+        left, right = left and self._usable(1.0), right and self._usable(-1.0)
         if (left and not self.brake_left) or (right and not self.brake_right):
             # engaging a brake: only brake_dwell after the last engagement, so that a
             # solenoid's release delay does not put both brakes on at every switch
