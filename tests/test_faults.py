@@ -190,7 +190,7 @@ def test_a_dead_drive_mid_slide_brakes_the_robot_to_rest_within_a_second():
     """exp1, drive off at 5 s (sliding on S1 at 0.5 m/s): named, braked, at rest, run ended."""
     summary, result = _exp1(fault="drive_off", fault_time=5.0)
     assert summary["fault"] == "drive_off" and summary["stopped_by"] == "drive fault"
-    assert 5.0 < summary["fault_time"] <= 5.4 and summary["sim_time"] <= 5.5 and not summary["parked"]
+    assert 5.0 < summary["fault_time"] <= 5.5 and summary["sim_time"] <= 5.6 and not summary["parked"]
     last = dict(zip(result.columns, result.rows[-1], strict=True))
     assert abs(last["plant.u"]) < 1e-3 and abs(last["plant.omega"]) < 1e-2
     assert last["controller.brake_1"] and last["controller.brake_2"] and last["controller.F_d"] == 0.0
@@ -225,3 +225,17 @@ def test_one_brake_halt_brakes_with_the_drive_and_holds_with_the_good_brake():
     assert one_brake_halt(Fault.BRAKE_2_OFF, 0.087, 0.72, p) == (-p.K2 * 0.087, True, False)
     assert one_brake_halt(Fault.BRAKE_1_OFF, -0.05, 0.0, p) == (p.K2 * 0.05, False, True)
     assert one_brake_halt(Fault.BRAKE_1_OFF, 0.001, 0.0, p) == (0.0, False, True)
+
+
+def test_a_stall_that_a_stuck_brake_or_a_dead_drive_explains_is_probed_with_both_brakes_off():
+    """exp1's first pivot stalls with Brake 1 stuck on (both wheels hold) exactly as with a dead
+    drive; the controller releases both brakes with a gentle force: the stuck brake pivots the
+    robot about its wheel (brake_1_on), the dead drive leaves it at rest (drive_off)."""
+    stuck, result = _exp1(fault="brake_1_on")
+    assert stuck["fault"] == "brake_1_on" and 0.6 < stuck["fault_time"] < 2.0
+    i = result.columns.index("controller.F_d")
+    b1, b2 = result.columns.index("controller.brake_1"), result.columns.index("controller.brake_2")
+    probe = [r for r in result.rows if not r[b1] and not r[b2] and r[0] < stuck["fault_time"]]
+    assert probe and {abs(r[i]) for r in probe} == {2.5}
+    dead, _ = _exp1(fault="drive_off")
+    assert dead["fault"] == "drive_off" and dead["fault_time"] < 2.0 and dead["stopped_by"] == "drive fault"

@@ -50,6 +50,8 @@ STOP_REASONS = {
 }
 #: the ``stop_reason`` of a robot braked to rest after its monitor named a drive fault
 DRIVE_FAULT_STOP = 4
+#: drive force of the probe that resolves an ambiguous stall [N]
+PROBE_FORCE = 2.5
 #: the ``fault_time`` output while no fault has been concluded [s]
 NO_FAULT_TIME = -1.0
 STOP_REASON_DESCRIPTION = "; ".join(f"{k}={v or 'running or parked'}" for k, v in STOP_REASONS.items())
@@ -244,6 +246,11 @@ class SmcController:
                 handler = _HANDLERS[self.phase]
                 if handler(self, t, x, y, theta):
                     break
+        if self._monitor.suspects and not self.fault:
+            # an ambiguous stall (a dead drive, or the other brake stuck on): both brakes off
+            # with a drive force tell them apart (a stuck brake pivots the robot about itself)
+            # (gently: a pivot about the stuck wheel must stay below the monitor's spin limit)
+            self._set(PROBE_FORCE * _sgn(self.F_d), False, False, self.S, self.theta_d)
         self._watch_faults(t, x, y, theta)
         return self.F_d, self.brake_left, self.brake_right
 

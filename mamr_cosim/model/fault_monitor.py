@@ -499,10 +499,10 @@ class FaultMonitor:
             sliding_law = pushing and patterns <= {1, 2} and not spinning
             if sliding_law and sign * u > p.v_cruise and abs(a) < p.a_steady:
                 self._cruise = (t, abs(mean))
-            elif (sliding_law and self._cruise is not None and sign * u > p.v_move
+            elif (sliding_law and self._cruise is not None and sign * u0 > p.v_move
                   and t - self._cruise[0] <= p.cruise_age + _EPS and along < -p.a_lost
                   and self._lost(t, sign, along)):
-                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N (recent mean "
+                found[_DRIVE_OFF] = (f"drive {lo:+.2f}..{hi:+.2f} N (recent least "
                                      f"{self._recent_force(t, sign):+.2f}, cruise "
                                      f"{self._cruise[1]:.2f} N at t={self._cruise[0]:.2f} s): slows at "
                                      f"{along:+.2f} m/s^2 (u {u:+.3f} m/s): the force does not act")
@@ -515,25 +515,25 @@ class FaultMonitor:
             self._stall_rule(t, found.get("stall"))
 
     def _lost(self, t, sign, along):
-        """Slowing at ``along`` under a raised force: more than a healthy drive allows.
+        """Slowing at ``along`` under a force more than both brakes' friction: the drive is lost.
 
-        At the cruise the force F_c balanced one braked wheel's friction; with both wheels
-        gripping (brake delays) and the recent force F_r, a healthy robot of mass m slows by
-        at most (2 F_c - F_r) / m; a lost drive slows it by the whole friction.
+        At the cruise the force F_c balanced one braked wheel's friction. Both wheels gripping
+        (the other brake stuck on, or brake delays) take at most 2 F_c, so a healthy drive
+        pushing with F_r > 2 F_c throughout the last ``accel_span`` speeds the robot up;
+        slowing down means the force does not reach the ground.
         """
         p = self.params
         F_r, F_c = self._recent_force(t, sign), self._cruise[1]
-        return F_r >= F_c + p.F_rise and along < -max(p.a_lost, (2.0 * F_c - F_r) / p.m_min)
+        return F_r >= max(F_c + p.F_rise, 2.0 * F_c + p.F_margin) and along < -p.a_lost
 
     def _recent_force(self, t, sign):
-        """Mean drive command along ``sign`` over the last ``accel_span`` [N]."""
-        total, n = 0.0, 0
+        """Smallest drive command along ``sign`` over the last ``accel_span`` [N]."""
+        least = math.inf
         for tk, F, _ in reversed(self._commands):
             if tk < t - self.params.accel_span - _EPS:
                 break
-            total += sign * F
-            n += 1
-        return total / n
+            least = min(least, sign * F)
+        return least
 
     def _free_acceleration(self, F, u):
         """Least acceleration a drive command |F| gives the heaviest robot with both wheels free."""
