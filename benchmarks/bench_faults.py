@@ -107,6 +107,54 @@ def faulty_envelope(n, seed, stop_time):
               f"  {','.join(sorted(set(names)))}")
 
 
+TABLE_ONSETS = ((0.0, "start"), (5.0, "5 s"))
+
+
+def fault_table(stop_time):
+    """Each fault at two onsets across the nine paper runs: detection, parking, errors, time."""
+    base = {run.name: monitored_run(run, PlantParams(), stop_time=stop_time).summary for run in PAPER_RUNS}
+    print("\nfault table (nine paper runs, ideal plant and mocap; in-process = the FMUs bit for bit)")
+    print("| fault | onset | named right | detected after [s] (median, max) | parked | final error "
+          "of the parked [mm / deg] (max) | time to park vs fault-free [s] (median) | how the others ended |")
+    print("|---|---|---|---|---|---|---|---|")
+    exp1 = []
+    for fault in FAULTS[1:]:
+        for onset, label in TABLE_ONSETS:
+            right, delays, parked, errs, degs, extra, ends = 0, [], 0, [], [], [], {}
+            for run in PAPER_RUNS:
+                m = monitored_run(run, PlantParams(fault=fault, fault_time=onset), stop_time=stop_time)
+                s = m.summary
+                if m.named == fault or (fault == "drive_stuck" and m.named == "drive_off"):
+                    right += m.named == fault
+                    delays.append(m.delay)
+                if s["parked"]:
+                    parked += 1
+                    errs.append(1000 * s["position_error"])
+                    degs.append(abs(s["heading_error_deg"]))
+                    extra.append(s["time_to_park"] - base[run.name]["time_to_park"])
+                else:
+                    key = f"{s['stopped_by']} ({m.named})"
+                    ends[key] = ends.get(key, 0) + 1
+                if run.name == "exp1":
+                    exp1.append((fault, label, m, s))
+            d = f"{_pct(delays, 50):.2f}, {max(delays):.2f}" if delays else "-"
+            e = f"{max(errs):.1f} / {max(degs):.2f}" if errs else "-"
+            x = f"{_pct(extra, 50):+.2f}" if extra else "-"
+            others = "; ".join(f"{n} x {k}" for k, n in sorted(ends.items())) or "-"
+            print(f"| {fault} | {label} | {right}/9 | {d} | {parked}/9 | {e} | {x} | {others} |")
+    print("\nexp1 (fault-free: parks after "
+          f"{base['exp1']['time_to_park']:.2f} s, {1000 * base['exp1']['position_error']:.1f} mm)")
+    print("| fault | onset | named | detected at [s] | parked | final error [mm / deg] | time to park [s] "
+          "| stopped_by |")
+    print("|---|---|---|---|---|---|---|---|")
+    for fault, label, m, s in exp1:
+        when = f"{m.fault_time:.2f}" if m.fault else "-"
+        park = f"{s['time_to_park']:.2f}" if s["parked"] else "-"
+        print(f"| {fault} | {label} | {m.named} | {when} | {'yes' if s['parked'] else 'no'} | "
+              f"{1000 * s['position_error']:.1f} / {s['heading_error_deg']:+.2f} | {park} "
+              f"| {s['stopped_by']} |")
+
+
 def cost():
     """Time the monitor alone on a recorded noisy run's inputs."""
     from mamr_cosim.model import MocapSensor, Plant, SmcController
@@ -140,8 +188,13 @@ def main(argv=None):
     ap.add_argument("--faulty", type=int, default=120, help="envelope manoeuvres with a fault")
     ap.add_argument("--seed", type=int, default=14)
     ap.add_argument("--stop-time", type=float, default=20.0)
+    ap.add_argument("--table", action="store_true", help="only the fault table (60 s runs)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if a.table:
+        fault_table(60.0)
+        print(f"\n(total {time.perf_counter() - t0:.0f} s)")
+        return
     false_alarms(a.envelope, a.seed, a.stop_time)
     detection(a.stop_time)
     faulty_envelope(a.faulty, a.seed, a.stop_time)

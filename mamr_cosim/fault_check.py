@@ -1,21 +1,23 @@
-"""Runs of the fault monitor beside the controller, in-process (issue 14, part 2).
+"""Fault runs and their case tables (issue 14): the envelope draw, the paper runs, the rig settings.
 
-The loop is the Gauss-Seidel execution of the sensed system (plant -> sensor ->
-controller -> plant) on the model objects directly: at each communication point the sensor
-samples the true pose, the controller sets its commands from the measured pose, the
-monitor takes that pose and those commands (one call, as it will inside the controller
-FMU), and the plant integrates the step. The tests and benchmarks/bench_faults.py use it
-to measure detection delays and false alarms; the monitor is the controller's own (it reacts to
-what it concludes).
+A fault run is an ordinary run with ``plant.fault`` set: :func:`monitored_run` runs a
+manoeuvre through :func:`~mamr_cosim.runner.run_scenario` on the in-process model units
+(with the motion-capture sensor between the plant and the controller when one is given)
+and reads what the controller's fault monitor concluded from the ``controller.fault`` and
+``controller.fault_time`` outputs.  The tests and benchmarks/bench_faults.py use it to
+measure detection delays, false alarms and the degraded strategies.
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
-from .model import MocapSensor, Plant, PlantParams, SensorParams, SmcController
+from .cosim.execution import Observer
+from .model import PlantParams, SensorParams
 from .model.controller import monitor_params
 from .model.params import FAULTS
+from .runner import run_scenario
 from .scenarios import SCENARIOS
+from .system import SystemDescription, with_sensor
 
 #: the nine runs of the paper's experiments
 PAPER_RUNS = tuple(r for s in SCENARIOS.values() for r in s.runs)
@@ -74,6 +76,8 @@ class MonitoredRun:
         show only then): brake i on with the other off (``brake_i_off``), brake i off
         (``brake_i_on``), any drive command with a brake off (drive faults); with
         ``|F_d| >=`` the monitor's driving threshold [s] (nan: never).
+    summary : dict
+        The run's summary (:func:`~mamr_cosim.runner.summarize`).
     """
 
     fault: int
@@ -84,6 +88,7 @@ class MonitoredRun:
     parked: bool
     end_time: float
     exercised: float = math.nan
+    summary: dict = None
 
     @property
     def delay(self):
@@ -101,9 +106,31 @@ class MonitoredRun:
         return FAULTS[self.fault]
 
 
-def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, step=0.01,
-                  stop_time=30.0, after_detection=0.0):
-    """Run one manoeuvre with the fault monitor beside the controller.
+class _StopAfterDetection(Observer):
+    """Ends a run ``after`` seconds after the controller concluded a fault."""
+
+    def __init__(self, after):
+        self.after = after
+
+    def started(self, execution):
+        cols = execution.columns
+        self._i = cols.index("controller.fault") - 1
+        self._j = cols.index("controller.fault_time") - 1
+
+    def stepped(self, execution):
+        v = execution.values
+        if v[self._i] and execution.time >= v[self._j] + self.after - 1e-9:
+            return "fault concluded"
+        return None
+
+
+def monitored_run(run, plant=None, sensor=None, controller=None, step=0.01, stop_time=30.0,
+                  after_detection=None):
+    """Run one manoeuvre (the project's one run path) and see what the controller's monitor concluded.
+
+    The system is the in-process model units (bit-identical to the FMUs), with the
+    motion-capture sensor between the plant and the controller when ``sensor`` is given;
+    the run goes through :func:`~mamr_cosim.runner.run_scenario` like any other.
 
     Parameters
     ----------
@@ -115,15 +142,13 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
         Motion capture between the plant and the controller (None: the true pose).
     controller : ControllerParams, optional
         Controller gains (default: the defaults with the plant's geometry).
-    monitor : MonitorParams, optional
-        Thresholds of the controller's monitor (default: the controller's own,
-        :func:`~mamr_cosim.model.controller.monitor_params`).
     step : float
         Communication step [s].
     stop_time : float
         Longest run [s].
-    after_detection : float
-        Keep running this long after a detection (0: stop at it) [s].
+    after_detection : float, optional
+        End the run this long after a detection (None: run on until it parks, stops or
+        reaches ``stop_time``) [s].
 
     Returns
     -------
@@ -134,37 +159,30 @@ def monitored_run(run, plant=None, sensor=None, controller=None, monitor=None, s
     plant = plant if plant is not None else PlantParams()
     if controller is None:
         controller = ControllerParams(alpha=plant.alpha, b=plant.b)
-    if monitor is None:
-        monitor = monitor_params(controller)
-    x0, y0, deg0 = run.start
-    th0 = math.radians(deg0)
-    robot = Plant(plant, x0, y0, th0)
-    mocap = MocapSensor(sensor, x0, y0, th0) if sensor is not None else None
-    ctrl = SmcController(controller, [(x, y, math.radians(d), w) for x, y, d, w in run.waypoints], monitor)
-    mon = ctrl.monitor      # the controller's own: it reacts to what it concludes
-    n = int(round(stop_time / step))
-    t = 0.0
+    system = SystemDescription(plant="model", controller="model", plant_parameters=asdict(plant),
+                               controller_parameters=asdict(controller), step=step, stop_time=stop_time)
+    if sensor is not None:
+        system = with_sensor(system, "model", asdict(sensor))
+    observers = () if after_detection is None else (_StopAfterDetection(after_detection),)
+    summary, result = run_scenario(run, system, observers=observers)
+    cols = result.columns
+    last = result.rows[-1]
+    code = int(last[cols.index("controller.fault")])
+    t_fault = last[cols.index("controller.fault_time")] if code else math.nan
     exercised = math.nan
-    fault = plant.fault
-    driving = monitor.F_deadzone + monitor.F_margin
-    for k in range(n + 1):
-        t = k * step
-        pose = (robot.x, robot.y, robot.theta)
-        if mocap is not None:
-            pose = mocap.update(t, *pose)
-        F, b1, b2 = ctrl.update(t, *pose, step)
-        code = mon.fault
-        if fault != "none" and t >= plant.fault_time - 1e-9 and math.isnan(exercised) \
-                and abs(F) >= driving and _calls_on(fault, b1, b2):
-            exercised = t
-        if code and t >= mon.fault_time + after_detection - 1e-9:
-            break
-        if ctrl.parked and abs(robot.u) < 1e-9 and abs(robot.omega) < 1e-9:
-            break
-        robot.step(F, b1, b2, step)
-    return MonitoredRun(mon.fault, mon.fault_time, mon.evidence, plant.fault,
-                        plant.fault_time if plant.fault != "none" else math.nan, ctrl.parked, t,
-                        exercised)
+    if plant.fault != "none":
+        iF, i1, i2 = (cols.index(f"controller.{n}") for n in ("F_d", "brake_1", "brake_2"))
+        mp = monitor_params(controller)
+        driving = mp.F_deadzone + mp.F_margin
+        for r in result.rows:
+            t = r[0] - step             # row k: the command applied over [t_{k-1}, t_k]
+            if t >= plant.fault_time - 1e-9 and abs(r[iF]) >= driving \
+                    and _calls_on(plant.fault, bool(r[i1]), bool(r[i2])):
+                exercised = t
+                break
+    return MonitoredRun(code, t_fault, "", plant.fault,
+                        plant.fault_time if plant.fault != "none" else math.nan, summary["parked"],
+                        summary["sim_time"], exercised, summary)
 
 
 def _calls_on(fault, brake_1, brake_2):
