@@ -45,6 +45,7 @@ from .cosim.execution import WallClockLimit
 from .errors import ConfigError, CosimError
 from .fmu.build import DEFAULT_OUT
 from .model import ControllerParams, PlantParams, SensorParams
+from .model.interface import CONTROLLER_PARAMETERS, PLANT_PARAMETERS
 from .record import CsvWriter
 
 RESULTS = "results.csv"
@@ -92,8 +93,17 @@ def _number(value, where):
     return float(value)
 
 
+#: sweep columns of String parameters: a text value or a list of texts (a grid)
+_TEXT_COLUMNS = frozenset(f"{unit}.{v.name}" for unit, table in (("plant", PLANT_PARAMETERS),
+                                                                 ("controller", CONTROLLER_PARAMETERS))
+                          for v in table if v.type == "String")
+
+
 def _axis(column, value, section=None):
     where = f"sweep file: {column}"
+    text = column in _TEXT_COLUMNS      # a String parameter (the plant's fault)
+    if text and isinstance(value, str):
+        return Axis(column, "fixed", (value,))
     if isinstance(value, dict) and "times" in value:
         value = dict(value)
         ref = value.pop("times")
@@ -107,6 +117,8 @@ def _axis(column, value, section=None):
     if isinstance(value, list):
         if not value:
             raise ConfigError(f"{where} is an empty list; give at least one value")
+        if text and all(isinstance(v, str) for v in value):
+            return Axis(column, "grid", tuple(value))
         return Axis(column, "grid", tuple(_number(v, where) for v in value))
     if isinstance(value, dict):
         keys = set(value)
@@ -490,7 +502,10 @@ def read_results(path):
             elif v in ("True", "False"):
                 d[k] = v == "True"
             else:
-                d[k] = float(v)
+                try:
+                    d[k] = float(v)
+                except ValueError:
+                    d[k] = v        # a text parameter swept (plant.fault)
         d["id"] = int(d["id"])
         out.append(d)
     return out

@@ -239,3 +239,22 @@ def test_a_stall_that_a_stuck_brake_or_a_dead_drive_explains_is_probed_with_both
     assert probe and {abs(r[i]) for r in probe} == {2.5}
     dead, _ = _exp1(fault="drive_off")
     assert dead["fault"] == "drive_off" and dead["fault_time"] < 2.0 and dead["stopped_by"] == "drive fault"
+
+
+def test_a_sweep_file_takes_the_plants_fault_as_text_and_the_results_read_back(tmp_path):
+    from mamr_cosim.sweep import ResultsFile, parse_sweep, read_results
+
+    sweep = parse_sweep('[start]\nx = [0.0, 1.0]\n[plant]\nfault = ["brake_1_off", "brake_2_off"]\n'
+                        'fault_time = 0.5\n')
+    rows = sweep.manoeuvres()
+    assert sorted((r["start_x"], r["plant.fault"]) for r in rows) == [
+        (0.0, "brake_1_off"), (0.0, "brake_2_off"), (1.0, "brake_1_off"), (1.0, "brake_2_off")]
+    assert {r["plant.fault_time"] for r in rows} == {0.5}
+    fixed = parse_sweep('[plant]\nfault = "brake_2_off"\n').manoeuvres()
+    assert [r["plant.fault"] for r in fixed] == ["brake_2_off"]
+    path = tmp_path / "results.csv"
+    out = ResultsFile(path, ["id", "plant.fault", "parked"])
+    out.open()
+    out.write({"id": 0, "plant.fault": "brake_2_off", "parked": True})
+    out.close()
+    assert read_results(path) == [{"id": 0, "plant.fault": "brake_2_off", "parked": True}]
