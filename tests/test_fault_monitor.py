@@ -25,10 +25,16 @@ def test_the_fault_codes_are_the_index_of_the_plants_fault_names():
     assert FAULT_DESCRIPTION.startswith("0=none; 1=brake_1_off; 2=brake_2_off; 3=brake_1_on")
 
 
+# the scripted plant is seen noise-free, so a stalled robot repeats its pose exactly; a held
+# pose counts as rest after hold_rest (1.2 s by default, above a HIL link's timeout): these
+# rule tests take 0.25 s, the held-frame guard is tested with the HIL links
+SCRIPTED = {"hold_rest": 0.25}
+
+
 def _scripted(params, commands, h=0.01, monitor=None):
     """Drive the plant with a command script [(duration, F, b1, b2)]; the monitor watches."""
     plant = Plant(params)
-    mon = FaultMonitor(monitor)
+    mon = FaultMonitor(monitor or MonitorParams(**SCRIPTED))
     t = 0.0
     for duration, F, b1, b2 in commands:
         for _ in range(int(round(duration / h))):
@@ -80,7 +86,7 @@ def test_an_ambiguous_stall_is_resolved_by_a_probe_with_both_brakes_off():
     monitor suspects both; releasing both brakes (the probe) pivots it about wheel 1."""
     stall = [(1.0, 8.0, False, True)]
     probe = [(1.0, 5.0, False, False)]
-    never = MonitorParams(resolve_time=math.inf)
+    never = MonitorParams(resolve_time=math.inf, **SCRIPTED)
     for fault, code in (("brake_1_on", Fault.BRAKE_1_ON), ("drive_off", Fault.DRIVE_OFF)):
         mon = _scripted(PlantParams(fault=fault), stall, monitor=never)
         assert mon.fault == Fault.NONE and set(mon.suspects) == {Fault.DRIVE_OFF, Fault.BRAKE_1_ON}
@@ -169,7 +175,7 @@ def test_state_saves_and_restores_through_json_mid_stall():
 
     cmds = [(8.0, False, True)] * 120 + [(5.0, False, False)] * 80
     plant = Plant(PlantParams(fault="brake_1_on"))
-    never = MonitorParams(resolve_time=math.inf)
+    never = MonitorParams(resolve_time=math.inf, **SCRIPTED)
     a, b = FaultMonitor(never), None
     out_a, out_b = [], []
     for k, (F, b1, b2) in enumerate(cmds):

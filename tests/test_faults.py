@@ -130,7 +130,7 @@ def _exp1(units=None, **plant):
 
     units = units or {"plant": "model", "controller": "model"}
     system = SystemDescription(plant=units["plant"], controller=units["controller"],
-                               plant_parameters=plant, stop_time=30.0)
+                               plant_parameters=plant, stop_time=60.0)   # the CLI default
     return run_scenario(SCENARIOS["exp1"].runs[0], system)
 
 
@@ -199,7 +199,7 @@ def test_a_dead_drive_mid_slide_brakes_the_robot_to_rest_within_a_second():
     assert max(r[i] for r in before) == 15.0     # the drive law asked for all it had
 
 
-@pytest.mark.parametrize("fault,named_by", [("brake_1_off", 4.0), ("brake_2_off", 1.5)])
+@pytest.mark.parametrize("fault,named_by", [("brake_1_off", 6.0), ("brake_2_off", 1.5)])
 def test_exp1_parks_with_one_brake_dead_from_the_start(fault, named_by):
     """Every pivot on the remaining brake (forward one way, backward the other), free rolling
     where the sliding law would call on the dead one, halts braked by the drive."""
@@ -223,7 +223,9 @@ def test_one_brake_halt_brakes_with_the_drive_and_holds_with_the_good_brake():
     assert one_brake_halt(Fault.BRAKE_2_OFF, 0.4, 0.0, p) == (-p.K2 * 0.4, False, False)
     # a coasting pivot about the good (left) wheel: u = b omega; the good brake holds, drive against
     assert one_brake_halt(Fault.BRAKE_2_OFF, 0.087, 0.72, p) == (-p.K2 * 0.087, True, False)
-    assert one_brake_halt(Fault.BRAKE_1_OFF, -0.05, 0.0, p) == (p.K2 * 0.05, False, True)
+    # rolling straight at 5 cm/s: still the drive alone; at 2 cm/s the good (right) brake holds
+    assert one_brake_halt(Fault.BRAKE_1_OFF, -0.05, 0.0, p) == (p.K2 * 0.05, False, False)
+    assert one_brake_halt(Fault.BRAKE_1_OFF, -0.02, 0.0, p) == (p.K2 * 0.02, False, True)
     assert one_brake_halt(Fault.BRAKE_1_OFF, 0.001, 0.0, p) == (0.0, False, True)
 
 
@@ -232,13 +234,13 @@ def test_a_stall_that_a_stuck_brake_or_a_dead_drive_explains_is_probed_with_both
     drive; the controller releases both brakes with a gentle force: the stuck brake pivots the
     robot about its wheel (brake_1_on), the dead drive leaves it at rest (drive_off)."""
     stuck, result = _exp1(fault="brake_1_on")
-    assert stuck["fault"] == "brake_1_on" and 0.6 < stuck["fault_time"] < 2.0
+    assert stuck["fault"] == "brake_1_on" and 0.6 < stuck["fault_time"] < 3.0
     i = result.columns.index("controller.F_d")
     b1, b2 = result.columns.index("controller.brake_1"), result.columns.index("controller.brake_2")
     probe = [r for r in result.rows if not r[b1] and not r[b2] and r[0] < stuck["fault_time"]]
     assert probe and {abs(r[i]) for r in probe} == {2.5}
     dead, _ = _exp1(fault="drive_off")
-    assert dead["fault"] == "drive_off" and dead["fault_time"] < 2.0 and dead["stopped_by"] == "drive fault"
+    assert dead["fault"] == "drive_off" and dead["fault_time"] < 3.0 and dead["stopped_by"] == "drive fault"
 
 
 def test_a_sweep_file_takes_the_plants_fault_as_text_and_the_results_read_back(tmp_path):

@@ -16,7 +16,7 @@ choices the paper leaves open (stop point on S1, line of sight, halting).
 import enum
 import math
 
-from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, one_brake_halt, usable_brakes
+from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, degraded_params, one_brake_halt, usable_brakes
 from .fault_monitor import FaultMonitor, MonitorParams
 from .params import ControllerParams
 
@@ -127,6 +127,7 @@ class SmcController:
 
     def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),), monitor_params=None):
         self.params = params if params is not None else ControllerParams()
+        self.nominal_params = self.params      # self.params may become degraded_params of them
         self.monitor_params = monitor_params
         if not waypoints:
             raise ValueError("the controller needs at least one waypoint")
@@ -135,6 +136,7 @@ class SmcController:
 
     def reset(self):
         """Back to the start of the first leg, no rate history."""
+        self.params = self.nominal_params
         self.phase = Phase.INIT
         self.waypoint = 0
         self.parked = False
@@ -198,7 +200,7 @@ class SmcController:
         state = {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window"
                      else list(v) if isinstance(v, list) else v)
                  for k, v in self.__dict__.items()
-                 if k not in ("params", "waypoints", "monitor_params", "_monitor")}
+                 if k not in ("params", "nominal_params", "waypoints", "monitor_params", "_monitor")}
         state["_monitor"] = self._monitor.get_state()
         return state
 
@@ -215,6 +217,7 @@ class SmcController:
                 v = tuple(v)
             setattr(self, k, v)
         self.phase = Phase(self.phase)
+        self.params = degraded_params(self.fault, self.nominal_params)
 
     @property
     def target(self):
@@ -266,7 +269,8 @@ class SmcController:
             self.fault, self.fault_time = code, self._monitor.fault_time
             if code in DRIVE_FAULTS:
                 self._supervise(x, y, th)      # brake at once, in this step
-            elif code in BRAKE_OFF_FAULTS and self.phase != Phase.PARKED:
+            self.params = degraded_params(code, self.nominal_params)
+            if code in BRAKE_OFF_FAULTS and self.phase != Phase.PARKED:
                 # one brake left: halt, then plan the leg again with every pivot on it
                 self._recover = True
                 self._pivot = 0.0

@@ -10,6 +10,9 @@ docs/faults.md gives the strategies and why:
   other), and slide with both brakes off where the sliding law would call on the dead one.
 """
 
+import dataclasses
+import math
+
 from .params import Fault
 
 #: faults after which the robot can only be braked to a stop
@@ -50,6 +53,11 @@ def at_rest(monitor):
     return monitor.estimate_ready and abs(monitor.u) < p.v_rest and abs(p.b * monitor.omega) < p.v_rest
 
 
+#: below this speed the good brake holds in a one-brake halt (faster, the drive alone brakes
+#: a straight roll: the brake would yaw the robot) [m/s]
+HOLD_SPEED = 0.03
+
+
 def one_brake_halt(fault, u, omega, params):
     """The halt (both brakes on, no force, in the healthy robot) with one brake dead.
 
@@ -66,7 +74,7 @@ def one_brake_halt(fault, u, omega, params):
     u, omega : float
         Estimated forward speed [m/s] and yaw rate [rad/s].
     params : ControllerParams
-        ``K2``, ``v_stop``, ``v_coast``, ``rate_tol``, ``b``.
+        ``K2``, ``v_stop``, ``b``.
 
     Returns
     -------
@@ -74,6 +82,35 @@ def one_brake_halt(fault, u, omega, params):
         ``(F_d demand, brake_left, brake_right)`` (0 N at rest).
     """
     ok_1, ok_2 = usable_brakes(fault)
-    hold = abs(u) < params.v_coast or abs(params.b * omega) > 0.5 * abs(u)
+    hold = abs(u) < HOLD_SPEED or abs(params.b * omega) > 0.5 * abs(u)
     F = 0.0 if abs(u) < params.v_stop else -params.K2 * u
     return F, hold and ok_1, hold and ok_2
+
+
+#: with one brake the approach on S2 takes more corrections (each halt on one brake turns the
+#: robot a little): more attempts and re-plans before "no progress", and 1.5 deg accepted
+ONE_BRAKE_LIMITS = {"max_attempts": 3.0, "max_replans": 2.0}
+ONE_BRAKE_HEADING_TOL = math.radians(1.5)
+
+
+def degraded_params(fault, params):
+    """The controller's parameters with the fault ``fault`` concluded.
+
+    Parameters
+    ----------
+    fault : int
+        A :class:`~mamr_cosim.model.params.Fault` code.
+    params : ControllerParams
+        The nominal parameters.
+
+    Returns
+    -------
+    ControllerParams
+        ``params`` itself unless a brake is dead; then the limits of :data:`ONE_BRAKE_LIMITS`
+        scaled and ``park_heading_tol`` at least :data:`ONE_BRAKE_HEADING_TOL`.
+    """
+    if fault not in BRAKE_OFF_FAULTS:
+        return params
+    changes = {k: getattr(params, k) * f for k, f in ONE_BRAKE_LIMITS.items()}
+    changes["park_heading_tol"] = max(params.park_heading_tol, ONE_BRAKE_HEADING_TOL)
+    return dataclasses.replace(params, **changes)

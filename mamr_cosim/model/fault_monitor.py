@@ -137,8 +137,9 @@ class MonitorParams:
     hold_rest : float
         A pose repeated exactly is a sensor holding its last frame (a stream that paused or
         stopped), not evidence, until it has been held this long; then it is a robot at rest
-        (a noise-free sensor). Longer than the pose source's own timeout, so that a stopped
-        stream ends the run as a lost link before it can look like a stalled drive [s].
+        (a noise-free sensor). Longer than the pose source's own timeout (a HIL link's
+        ``link_timeout``, up to 1 s), so that a stopped stream ends the run as a lost link
+        before it can look like a stalled drive [s].
     """
 
     alpha: float = -0.10
@@ -177,7 +178,7 @@ class MonitorParams:
     a_lost: float = 0.5
     m_min: float = 2.0
     lost_persist: float = 0.08
-    hold_rest: float = 0.25
+    hold_rest: float = 1.2
 
     def __post_init__(self):
         for f in fields(self):
