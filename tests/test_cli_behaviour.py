@@ -74,8 +74,15 @@ def test_a_step_the_controller_is_not_tuned_for_gets_a_warning(tmp_path):
     assert "warning" not in quiet.stderr
 
 
+def _default_ctrl_c():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt_after(args, wait_for, tmp_path, delay=0.0):
-    proc = subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C as in a terminal: the command starts with SIGINT at its default even when this test
+    # runs where it is ignored (a CI script's background job), which Python and the CLI keep
+    proc = subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_ctrl_c)
     deadline = time.monotonic() + 120
     while wait_for is not None and not wait_for() and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -120,3 +127,26 @@ def test_the_printed_line_carries_the_replay_mismatches():
                "brake_switches": 485, "wall_time": 0.2, "sim_time": 13.02, "replay_mismatches": 301}
     line = _summary_line(run, summary, "runs/x")
     assert line.startswith("exp1: parked after 13.02 s") and "301 command mismatches with the log" in line
+
+
+def test_a_ctrl_c_the_command_was_started_to_ignore_stays_ignored():
+    """``nohup mamr-cosim sweep ... &`` from a script: SIGINT ignored, as Python itself leaves it."""
+    import os
+
+    from mamr_cosim.cosim import interrupt
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with interrupt.deferred():
+            assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGINT)
+            interrupt.check()                  # nothing was noted
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        with interrupt.deferred():             # at Python's default, the first Ctrl-C is noted, not raised
+            assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+            os.kill(os.getpid(), signal.SIGINT)
+            with pytest.raises(KeyboardInterrupt):
+                interrupt.check()
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -30,8 +30,11 @@ def check():
 def deferred():
     """Within the block, the first Ctrl-C is noted for :func:`check` instead of raised."""
     try:
+        if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+            # started with Ctrl-C ignored (``nohup cmd &``, a background job of a script): keep it so
+            raise ValueError
         previous = signal.signal(signal.SIGINT, _note)
-    except ValueError:            # not the main thread: leave signals alone
+    except ValueError:            # not the main thread, or ignored: leave signals alone
         yield
         return
     try:
