@@ -127,10 +127,7 @@ static void load_library(void) {
         snprintf(load_error, sizeof load_error, "fmi2 error shim: path too long");
         return;
     }
-    /* never unloaded: objects of the interpreter pythonfmu runs in (the host's own Python, under
-     * fmpy) can outlive the FMU and point into pythonfmu's library (its C callbacks); unmapped
-     * when the host freed the FMU, a later collection corrupted the heap at exit */
-    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!h) {
         snprintf(load_error, sizeof load_error, "fmi2 error shim: cannot load %s", dlerror());
         return;
@@ -153,6 +150,10 @@ static int loaded(void) {
     return handle != NULL;
 }
 
+__attribute__((destructor)) static void unload_library(void) {
+    if (handle) dlclose(handle);
+    handle = NULL;
+}
 
 /* ------------------------------------------------------------------ instances */
 typedef struct {
