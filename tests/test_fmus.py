@@ -75,7 +75,7 @@ def test_phase_enumeration_is_documented(fmus):
 
 
 STANDALONE = textwrap.dedent("""
-    import importlib.abc, math, sys
+    import importlib.abc, math, os, sys
 
     class Block(importlib.abc.MetaPathFinder):
         def find_spec(self, name, path=None, target=None):
@@ -131,6 +131,11 @@ STANDALONE = textwrap.dedent("""
             f.terminate()
             f.freeInstance()
     print(repr(done))
+    # pythonfmu's library is C++ with STB_GNU_UNIQUE symbols, so glibc never unloads it; its static
+    # destructors then run at exit, after this interpreter finalized, and now and then corrupt the
+    # heap there ("corrupted double-linked list"; README, FMUs in other tools). The run itself is over.
+    sys.stdout.flush()
+    os._exit(0)
 """)
 
 
