@@ -9,6 +9,7 @@ status and the last message the FMU logged.
 import ctypes
 import itertools
 import shutil
+import threading
 import weakref
 from pathlib import Path
 
@@ -85,12 +86,18 @@ def read_variables(path):
             for v in md.modelVariables}
 
 
+#: fmpy parses the FMI XML Schema files anew (lxml) for every model description it validates, and
+#: that is not thread-safe: two sweep threads of one worker at once got "Document is not valid XML Schema"
+_READ_LOCK = threading.Lock()
+
+
 def _model_description(path):
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"FMU not found: {path}")
     try:
-        return read_model_description(str(path))
+        with _READ_LOCK:
+            return read_model_description(str(path))
     except Exception as exc:  # fmpy raises plain Exceptions for unreadable files
         raise ConfigError(f"cannot read FMU {path}: {exc}") from None
 
