@@ -201,10 +201,7 @@ def test_a_dead_drive_mid_slide_brakes_the_robot_to_rest_within_a_second():
 
 @pytest.mark.parametrize("fault,onset,named_by", [
     ("brake_1_off", 0.0, 6.0), ("brake_1_off", 5.0, 7.0), ("brake_2_off", 5.0, 6.5),
-    pytest.param("brake_2_off", 0.0, 1.5, marks=pytest.mark.xfail(strict=True, reason=(
-        "on main's latest controller (b7a5507) the one-brake final approach on S2 ends 1.8-2.1 cm "
-        "off the line and re-plans until the time limit; it parked in 35.9 s before it"))),
-])
+    ("brake_2_off", 0.0, 1.5)])
 def test_exp1_parks_with_one_brake_dead(fault, onset, named_by):
     """Every pivot on the remaining brake (forward one way, backward the other), free rolling
     where the sliding law would call on the dead one, halts braked by the drive."""

@@ -16,7 +16,15 @@ choices the paper leaves open (stop point on S1, line of sight, halting).
 import enum
 import math
 
-from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, degraded_params, one_brake_halt, usable_brakes
+from .degraded import (
+    BRAKE_OFF_FAULTS,
+    DRIVE_FAULTS,
+    ONE_BRAKE_REST_RATE,
+    at_rest,
+    degraded_params,
+    one_brake_halt,
+    usable_brakes,
+)
 from .fault_monitor import FaultMonitor, MonitorParams
 from .params import ControllerParams
 
@@ -433,6 +441,21 @@ class SmcController:
             (self._v_w < p.v_stop and abs(self._om_w) < 0.5 * p.rate_tol and
              self._window[-1][0] - self._window[0][0] >= p.stop_window - 1e-9)
 
+    def _pivot_done(self):
+        """Whether a pivot within heading_tol has stopped turning.
+
+        With both brakes the halt locks the robot: below ``rate_tol`` is enough.  With one
+        brake a pivot about its wheel coasts on (a locked wheel is a frictionless pivot), and
+        whatever yaw rate is left when the slide begins keeps turning the robot as it speeds
+        up: 0.04 rad/s left 1.6 deg on exp1's S1, to the side the one brake cannot correct.
+        So it ends only when the monitor's least-squares yaw rate is below ONE_BRAKE_REST_RATE.
+        """
+        if self.fault not in BRAKE_OFF_FAULTS:
+            return abs(self._om) < self.params.rate_tol
+        m = self._monitor
+        return (m.estimate_ready and abs(m.omega) < ONE_BRAKE_REST_RATE
+                and abs(self._om) < self.params.rate_tol)
+
     def _usable(self, side):
         """Whether the brake on ``side`` (+1 left = Brake 1, -1 right = Brake 2) still works."""
         return usable_brakes(self.fault)[0 if side > 0.0 else 1]
@@ -519,7 +542,7 @@ class SmcController:
                 # force reversed (the same turn)
                 self._pivot = -self._pivot
             self._anchor = self._wheel_point(*self._prev_pose)
-        if abs(e) < p.heading_tol:
+        if abs(e) < p.heading_tol and self.fault not in BRAKE_OFF_FAULTS:
             return None     # within tolerance: both brakes stop the turn
         # theta'' = y_p F_d / I_p: the PD's sign follows the pivot side; saturating e bounds
         # the pivot rate near Kp e_max / Kd, so the stuck wheel holds against centripetal force
@@ -574,13 +597,15 @@ class SmcController:
         self._v_ref = v_ref
         K2 = min(p.K2, 1.2 / h) if h > 0.0 else p.K2    # a loop gain the step can carry (m >= 2 kg)
         self._coast = v_law < p.v_coast
-        if self._free or self._coast:
+        one_brake = self.fault in BRAKE_OFF_FAULTS
+        if self._free or self._coast or one_brake:
             # third state: both brakes off unless the heading needs a brake (|S| > free_band);
             # always on the last stretch before the stop point, where one brake would stick
             # and turn each drive pulse into a pivot.  A brake also engages while the robot is
             # faster than v_ref + v_band: free rolling keeps whatever speed the robot had, and
             # the time to the halt with it
-            on = abs(S) > p.free_band or v > v_ref + p.v_band
+            # (not with one brake: it would yaw the robot toward itself; the drive slows it)
+            on = abs(S) > p.free_band or (v > v_ref + p.v_band and not one_brake)
             left = on and ((S >= 0.0) if sigma > 0.0 else (S < 0.0))
             right = on and not left
         else:
@@ -610,7 +635,7 @@ class SmcController:
             else:
                 self._F_hat0 = F_hat
         self._watch_drive(v, v_ref)
-        F = self._modulated(max(F_des, 0.0), p.F_min, p.F_max)
+        F = self._modulated(F_des if one_brake and not one else max(F_des, 0.0), p.F_min, p.F_max)
         self._set(sigma * F, left, right, S, theta_d)
         return False
 
@@ -649,7 +674,7 @@ class SmcController:
         edot = self._error_rate(e)
         if self._check_slip(x, y, th):
             return True
-        if abs(e) < p.heading_tol and abs(self._om) < p.rate_tol:
+        if abs(e) < p.heading_tol and self._pivot_done():
             psi = wrap_angle(psi)
             self._line = (psi, xf, yf)
             delta = wrap_angle(psi - thf)
@@ -695,7 +720,7 @@ class SmcController:
         edot = self._error_rate(e)
         if self._check_slip(x, y, th):
             return True
-        if abs(e) < p.heading_tol and abs(self._om) < p.rate_tol:
+        if abs(e) < p.heading_tol and self._pivot_done():
             xf, yf, thf, _ = self.target
             e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
             self._sigma = -_sgn(e_c) if abs(e_c) > p.position_tol else self._sigma

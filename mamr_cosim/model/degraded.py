@@ -87,6 +87,9 @@ def one_brake_halt(fault, u, omega, params):
     return F, hold and ok_1, hold and ok_2
 
 
+#: a pivot on one brake ends below this yaw rate (the monitor's estimate) [rad/s]
+ONE_BRAKE_REST_RATE = 0.01
+
 #: with one brake the approach on S2 takes more corrections (each halt on one brake turns the
 #: robot a little): more attempts and re-plans before "no progress", and 1.5 deg accepted
 ONE_BRAKE_LIMITS = {"max_attempts": 3.0, "max_replans": 2.0}
