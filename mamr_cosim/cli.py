@@ -198,9 +198,10 @@ def cmd_sweep(args):
     rows = read_results(report.results)
     parked = sum(1 for r in rows if r["parked"])
     errors = sum(1 for r in rows if r["error"])
+    faults = sum(1 for r in rows if r["fault"] not in ("", "none"))
     rate = f", {report.rate:.1f} manoeuvres/s on {report.workers} workers" if report.ran else ""
     print(f"{len(rows)} of {report.total} manoeuvres done ({report.ran} now{rate}): {parked} parked, "
-          f"{errors} with an error; results in {report.results}"
+          f"{faults} with a fault concluded, {errors} with an error; results in {report.results}"
           + ("" if args.no_plots else f", figures in {out / 'figures'}"), flush=True)
     return 0
 

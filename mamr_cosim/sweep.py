@@ -66,8 +66,8 @@ UNIT_KINDS = ("fmu", "model")
 DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y": 0.0, "deg": 0.0}}
 
 OUTCOME_COLUMNS = ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
-                   "final_deg", "sim_time", "brake_switches", "phases", "stopped_by", "setup", "setup_time",
-                   "run_time", "cpu_time", "worker", "error")
+                   "final_deg", "sim_time", "brake_switches", "phases", "stopped_by", "fault", "fault_time",
+                   "setup", "setup_time", "run_time", "cpu_time", "worker", "error")
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -429,8 +429,9 @@ def run_manoeuvre(m, job):
                time_to_park=summary["time_to_park"] if summary["time_to_park"] is not None else "",
                final_x=fx, final_y=fy, final_deg=fdeg, sim_time=summary["sim_time"],
                brake_switches=summary["brake_switches"], phases=">".join(summary["phases"]),
-               stopped_by=summary["stopped_by"], setup=setup, setup_time=setup_time, run_time=run_time,
-               cpu_time=cpu_time)
+               stopped_by=summary["stopped_by"], fault=summary["fault"],
+               fault_time=summary["fault_time"] if summary["fault_time"] is not None else "",
+               setup=setup, setup_time=setup_time, run_time=run_time, cpu_time=cpu_time)
     return row
 
 
@@ -490,7 +491,7 @@ def read_results(path):
     """``results.csv`` as a list of dicts with numbers parsed (``None`` for empty cells)."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    text = {"phases", "stopped_by", "setup", "worker", "error"}
+    text = {"phases", "stopped_by", "fault", "setup", "worker", "error"}
     out = []
     for r in rows:
         d = {}

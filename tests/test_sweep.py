@@ -215,6 +215,13 @@ def test_run_manoeuvre_rows_match_the_runner_and_carry_errors(fmus, monkeypatch)
     for key in ("position_error", "heading_error_deg", "time_to_park", "brake_switches", "sim_time"):
         assert row[key] == summary[key]
     assert row["position_error"] < 0.02 and 5.0 < row["time_to_park"] < 30.0
+    assert row["fault"] == "none" and row["fault_time"] == ""
+
+    # the controller's conclusion about an injected fault is in the row (issue 14)
+    dead = sw.run_manoeuvre(_manoeuvre(6, (0.0, 1.0, 30.0), **{"plant.fault": "drive_off",
+                                                               "plant.fault_time": 5.0}), job)
+    assert dead["fault"] == "drive_off" and 5.0 < dead["fault_time"] < 6.0
+    assert dead["stopped_by"] == "drive fault" and dead["parked"] is False
 
     bad = sw.run_manoeuvre(_manoeuvre(1, (0.0, 1.0, 30.0), **{"plant.mu_k": 0.95, "plant.mu_s": 0.9}), job)
     assert "mu_s must be >= mu_k" in bad["error"]
