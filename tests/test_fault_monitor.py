@@ -3,6 +3,7 @@ no false alarm on fault-free runs, ideal or with the rig's delays and a noisy, l
 
 import math
 import random
+from pathlib import Path
 
 import pytest
 
@@ -155,6 +156,32 @@ def test_no_false_alarm_on_the_nine_paper_runs(sensor):
         for real in ({}, RIG):
             m = monitored_run(run, PlantParams(**real), sensor, stop_time=40.0)
             assert m.fault == Fault.NONE, (run.name, real, m.evidence)
+
+
+def test_a_spin_braked_on_unequal_wheels_is_not_a_stuck_drive():
+    """Manoeuvre 153 of examples/robustness.toml with params/rig.toml: a light robot on weak,
+    unequal brakes spins at 4.7 rad/s on a backward slide; halted by both brakes, its wheels
+    slide opposite ways and the stronger one's friction speeds the centre up backward
+    (0.41 m/s^2): not a force of the drive (it was named drive_stuck at 11.52 s)."""
+    from mamr_cosim.model import ControllerParams
+    from mamr_cosim.model.sensor import SensorParams
+    from mamr_cosim.params_file import load_params
+    from mamr_cosim.scenarios import ScenarioRun
+
+    rig = load_params(Path(__file__).parents[1] / "params" / "rig.toml")
+    plant = PlantParams(**dict(rig["plant"], m=3.2658195819950278, mu_k_1=0.38143760888227574,
+                               mu_s_1=0.4899096784498045, mu_k_2=0.21338715201882047,
+                               mu_s_2=0.2264576512544842, brake_delay_on=0.02676037929465681,
+                               brake_delay_off=0.008784213899657198))
+    sensor = SensorParams(**dict(rig["sensor"], latency=0.013847629258436134, noise_xy=9.35343714295277e-05,
+                                 noise_theta=0.0005246318829123706))
+    gains = ControllerParams(lambda1=1.7188028944144396, lambda2=1.9419664238209875, Kp=17.732305412788158,
+                             Kd=8.256001372839998, K1=44.52264943539763, K2=31.427474792677458)
+    run = ScenarioRun("m153", (6.370672570876032, 2.968948070183009, -28.831157902978333),
+                      ((0.0, 0.0, 104.28644149664109, 0),))
+    m = monitored_run(run, plant, sensor, gains, step=0.045, stop_time=60.0)
+    assert m.fault == Fault.NONE, (m.summary["fault"], m.fault_time)
+    assert m.parked
 
 
 def test_no_false_alarm_over_a_seeded_envelope_of_fault_free_manoeuvres():

@@ -492,7 +492,12 @@ class FaultMonitor:
                 found[code] = (f"drive {lo:+.2f}..{hi:+.2f} N (mean {mean:+.2f}) against the motion "
                                f"(u {u:+.3f} m/s{', a braked wheel sliding' if sliding else ''}): "
                                f"does not decelerate it ({speeding:+.2f} m/s^2)")
-            if moving and (idle or against) and speeding > p.a_stuck and _DRIVE_STUCK not in found:
+            # (only while both wheels move the way the robot does: a braked wheel's friction
+            # opposes its own ground speed, so in a spin about a point between the wheels
+            # (|b omega| > |u|) two unequal frictions push the centre either way)
+            one_way = min(u * v1, u * v2, u * (u0 - b * om0), u * (u0 + b * om0)) > 0.0
+            if moving and (idle or against) and one_way and speeding > p.a_stuck \
+                    and _DRIVE_STUCK not in found:
                 what = "zero" if idle else f"{lo:+.2f}..{hi:+.2f} N"
                 found[_DRIVE_STUCK] = f"drive {what}: accelerates at {a:+.2f} m/s^2 (u {u:+.3f} m/s)"
             # a steady slide under one brake at a time: the force balances the friction; later,
