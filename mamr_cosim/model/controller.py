@@ -680,6 +680,8 @@ class SmcController:
             delta = wrap_angle(psi - thf)
             # CoM lands on the final line after pivoting about the wheel at y_p
             y_p = -self._sigma * p.b * _sgn(delta)
+            if not self._usable(_sgn(y_p)):
+                y_p = -y_p      # one brake left: the final pivot is on it (_pivot_force)
             half = max(-_MAX_HALF_TURN, min(_MAX_HALF_TURN, 0.5 * delta))
             self._s_pivot = -p.alpha + y_p * math.tan(half)
             # a lateral offset l from S1 lands the CoM l cos(Delta) off the final line; moving
