@@ -262,3 +262,107 @@ def test_a_sweep_file_takes_the_plants_fault_as_text_and_the_results_read_back(t
     out.write({"id": 0, "plant.fault": "brake_2_off", "parked": True})
     out.close()
     assert read_results(path) == [{"id": 0, "plant.fault": "brake_2_off", "parked": True}]
+
+
+# ------------------------------------------------------------------ a brake stuck on (stuck_brake.py)
+def test_a_slide_on_both_brakes_runs_straight_on_equal_wheels_and_curves_on_unequal_ones():
+    """The strategy's premise, closed form: sliding on both brakes (one stuck) with F_max the
+    robot gains (F - 2 mu_k m g / 3) / m and keeps its heading; with unequal wheels it turns
+    toward the stronger one at omega = b (mu_1 - mu_2) g / (3 |alpha| u)."""
+    p = Plant(PlantParams(fault="brake_1_on"))
+    p.u = 0.3
+    for _ in range(50):
+        p.step(15.0, True, True, 0.01)
+    assert p.u == pytest.approx(0.3 + 0.5 * (15.0 - 2 * 0.7 * 3.0 * G / 3) / 3.0, abs=1e-6)
+    assert p.theta == 0.0 and p.y == 0.0
+    unequal = PlantParams(fault="brake_1_on", mu_k_1=0.7, mu_s_1=0.9, mu_k_2=0.63, mu_s_2=0.81)
+    p = Plant(unequal)
+    p.u = 0.5
+    for _ in range(300):
+        p.step((0.7 + 0.63) * 3.0 * G / 3, True, True, 0.01)
+    assert p.omega == pytest.approx(0.12 * 0.07 * G / (3 * 0.10 * p.u), rel=0.05)
+
+
+def test_the_stuck_wheels_goal_puts_the_centre_on_the_target_after_the_last_pivot():
+    """A pivot about the stuck wheel keeps its ground point (the plant), and with that point at
+    target_wheel(target) the centre is at the target once the heading is theta_f."""
+    import math
+    import random
+
+    from mamr_cosim.model import ControllerParams
+    from mamr_cosim.model.params import Fault
+    from mamr_cosim.model.stuck_brake import StuckBrakeDriver, wheel_point
+
+    rng = random.Random(4)
+    for fault, side in ((Fault.BRAKE_1_ON, 1.0), (Fault.BRAKE_2_ON, -1.0)):
+        d = StuckBrakeDriver(fault, ControllerParams())
+        for _ in range(20):
+            target = (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-math.pi, math.pi))
+            wx, wy = d.target_wheel(target)
+            # the body point (alpha, side b) from the centre, rotated by theta_f
+            c, s = math.cos(target[2]), math.sin(target[2])
+            assert wx - (c * -0.10 - s * side * 0.12) == pytest.approx(target[0], abs=1e-12)
+            assert wy - (s * -0.10 + c * side * 0.12) == pytest.approx(target[1], abs=1e-12)
+        plant = Plant(PlantParams(fault=FAULTS[fault]), 0.3, -0.2, 0.4)
+        w0 = wheel_point(plant.x, plant.y, plant.theta, side, -0.10, 0.12)
+        for k in range(100):      # a pivot pushed forward below the stuck wheel's grip, coasting
+            plant.step(4.0 if k < 40 else 0.0, side > 0, side < 0, 0.01)
+        assert side * (plant.theta - 0.4) == pytest.approx(1.2474, abs=1e-3)   # forward: toward it
+        w1 = wheel_point(plant.x, plant.y, plant.theta, side, -0.10, 0.12)
+        assert math.hypot(w1[0] - w0[0], w1[1] - w0[1]) < 1e-9
+
+
+@pytest.mark.parametrize("fault", ["brake_1_on", "brake_2_on"])
+@pytest.mark.parametrize("onset", [0.0, 5.0])
+def test_exp1_parks_with_a_brake_stuck_on(fault, onset):
+    """Pivots about the stuck wheel, launches, slides on both brakes, parks (issue 14 asks
+    5 cm and 5 deg; 9.6-13.9 mm and 0.34 deg measured)."""
+    summary, result = _exp1(fault=fault, fault_time=onset)
+    assert summary["fault"] == fault and onset < summary["fault_time"] < onset + 2.5
+    assert summary["parked"] and summary["stopped_by"] == "condition"
+    assert summary["position_error"] < 0.02 and abs(summary["heading_error_deg"]) < 2.0
+    assert summary["time_to_park"] < 25.0
+    # after the detection the stuck brake is never commanded off (nothing could turn about
+    # the other wheel), and the robot slid on both brakes
+    stuck = result.columns.index("controller.brake_1" if fault == "brake_1_on" else "controller.brake_2")
+    other = result.columns.index("controller.brake_2" if fault == "brake_1_on" else "controller.brake_1")
+    F = result.columns.index("controller.F_d")
+    after = [r for r in result.rows if r[0] > summary["fault_time"] + 1e-9]
+    assert after and all(r[stuck] for r in after)
+    assert any(r[other] and r[F] > 13.0 for r in after)
+
+
+def test_a_drive_too_weak_to_slide_on_both_brakes_stops_with_the_reason():
+    """6 kg: 2 mu_s N = 35 N and even the launch (one wheel's 17.7 N) is out of reach of 15 N."""
+    summary, result = _exp1(fault="brake_1_on", m=6.0)
+    assert summary["fault"] == "brake_1_on" and not summary["parked"]
+    assert summary["stopped_by"] == "controller: drive too weak for the friction"
+    last = dict(zip(result.columns, result.rows[-1], strict=True))
+    assert abs(last["plant.u"]) < 1e-3 and abs(last["plant.omega"]) < 1e-2
+    assert last["controller.brake_1"] and last["controller.brake_2"] and last["controller.F_d"] == 0.0
+
+
+def test_the_stuck_brake_leg_round_trips_through_json_mid_slide():
+    import json
+    import math
+
+    from mamr_cosim.model import SmcController
+
+    def run(ctrl, plant, t0, t1, h=0.01):
+        out = []
+        for k in range(int(round(t0 / h)), int(round(t1 / h))):
+            cmd = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
+            out.append((cmd, int(ctrl.phase)))
+            plant.step(*cmd, h)
+        return out
+
+    params = PlantParams(fault="brake_2_on")
+    plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
+    head = run(ctrl, plant, 0.0, 6.0)
+    assert ctrl.fault == 4 and ctrl._stuck_driver.stage == "slide" and head[-1][1] == 2
+    saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
+    first = run(ctrl, plant, 6.0, 9.0)
+    again, plant2 = SmcController(), Plant(params)
+    again.set_state(saved[0])
+    plant2.set_state(saved[1])
+    assert run(again, plant2, 6.0, 9.0) == first

@@ -27,6 +27,7 @@ from .degraded import (
 )
 from .fault_monitor import FaultMonitor, MonitorParams
 from .params import ControllerParams
+from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
 
 _PI = math.pi
 # the pivot start point diverges as the final turn approaches 180 deg; cap the half turn
@@ -201,6 +202,8 @@ class SmcController:
         self.fault = 0         # Fault code the monitor concluded (0: none)
         self.fault_time = NO_FAULT_TIME
         self._monitor = FaultMonitor(self.monitor_params or monitor_params(self.params))
+        self._stuck_driver = None   # StuckBrakeDriver once a brake is concluded stuck on
+        self._stuck_kind = ""       # what the driver asked for last
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
@@ -208,14 +211,21 @@ class SmcController:
         state = {k: (int(v) if isinstance(v, Phase) else [tuple(w) for w in v] if k == "_window"
                      else list(v) if isinstance(v, list) else v)
                  for k, v in self.__dict__.items()
-                 if k not in ("params", "nominal_params", "waypoints", "monitor_params", "_monitor")}
+                 if k not in ("params", "nominal_params", "waypoints", "monitor_params", "_monitor",
+                              "_stuck_driver")}
         state["_monitor"] = self._monitor.get_state()
+        state["_stuck_driver"] = self._stuck_driver.get_state() if self._stuck_driver else None
         return state
 
     def set_state(self, state):
         """Restore a dict from :meth:`get_state`."""
         state = dict(state)
         self._monitor.set_state(state.pop("_monitor"))
+        stuck = state.pop("_stuck_driver")
+        self._stuck_driver = None
+        if stuck is not None:
+            self._stuck_driver = StuckBrakeDriver(state["fault"], self.nominal_params)
+            self._stuck_driver.set_state(stuck)
         for k, v in state.items():
             if k == "_window":
                 v = [tuple(w) for w in v]
@@ -254,6 +264,9 @@ class SmcController:
             self._begin_leg(x, y, theta)
         if not self._supervise(x, y, theta):
             for _ in range(6):
+                if self._stuck_driver is not None and self.phase != Phase.PARKED:
+                    self._stuck_leg(t, x, y, theta)     # a brake stuck on: docs/faults.md
+                    break
                 handler = _HANDLERS[self.phase]
                 if handler(self, t, x, y, theta):
                     break
@@ -278,6 +291,13 @@ class SmcController:
             if code in DRIVE_FAULTS:
                 self._supervise(x, y, th)      # brake at once, in this step
             self.params = degraded_params(code, self.nominal_params)
+            if code in BRAKE_ON_FAULTS and self.phase != Phase.PARKED:
+                # one brake stuck on: halt on both, then pivots about it and slides on both
+                self._stuck_driver = StuckBrakeDriver(code, self.nominal_params)
+                self._recover = True
+                self._pivot = 0.0
+                self._anchor = None
+                self._supervise(x, y, th)
             if code in BRAKE_OFF_FAULTS and self.phase != Phase.PARKED:
                 # one brake left: halt, then plan the leg again with every pivot on it
                 self._recover = True
@@ -356,7 +376,7 @@ class SmcController:
             self._recover = True
             self._replans += 1
         if not self._recover and self.phase in (Phase.SLIDE_S1, Phase.STOP_S2) and not self._halting \
-                and abs(wrap_angle(self.theta_d - th)) > p.heading_lost:
+                and self._stuck_driver is None and abs(wrap_angle(self.theta_d - th)) > p.heading_lost:
             # the sliding law has lost the heading (a light robot on weak brakes spun round):
             # it cannot come back from there; halt and plan the leg again
             self._recover = True
@@ -457,7 +477,13 @@ class SmcController:
                 and abs(self._om) < self.params.rate_tol)
 
     def _usable(self, side):
-        """Whether the brake on ``side`` (+1 left = Brake 1, -1 right = Brake 2) still works."""
+        """Whether the brake on ``side`` (+1 left = Brake 1, -1 right = Brake 2) can act alone.
+
+        A dead brake cannot; with a brake stuck on only that one can (the other's wheel is
+        never the only one held: a pivot is about the stuck wheel).
+        """
+        if self.fault in BRAKE_ON_FAULTS:
+            return (side > 0.0) == (self.fault == BRAKE_ON_FAULTS[0])
         return usable_brakes(self.fault)[0 if side > 0.0 else 1]
 
     def _set(self, F, left, right, S, theta_d):
@@ -497,6 +523,12 @@ class SmcController:
 
     def _begin_leg(self, x, y, th):
         p = self.params
+        if self._stuck_driver is not None:
+            self._stuck_driver.replan()
+            self._stuck_kind = ""
+            self._enter(Phase.REACH_S1)
+            self._pivot = 0.0
+            return
         xf, yf, thf, direction = self.target
         dx, dy = xf - x, yf - y
         lateral = -math.sin(thf) * dx + math.cos(thf) * dy
@@ -666,6 +698,45 @@ class SmcController:
             self._a_hat = _clamp(v0 * v0 / (2.0 * d), 0.3, 3.0 * self.params.a_halt)
 
     # ------------------------------------------------------------------ phases
+    def _stuck_leg(self, t, x, y, th):
+        """A brake stuck on: the commands :class:`~.stuck_brake.StuckBrakeDriver` asks for."""
+        p = self.params
+        d = self._stuck_driver
+        kind, F, heading = d.update(t, x, y, th, self._u, self._stopped(), self._dt, self.target)
+        phase = {"pivot": Phase.REACH_S2 if d.stage == "final" else Phase.REACH_S1,
+                 "launch": Phase.SLIDE_S1, "drive": Phase.SLIDE_S1, "halt": Phase.SLIDE_S1}.get(kind)
+        if kind != self._stuck_kind or (phase is not None and phase != self.phase):
+            if phase is not None and (phase != self.phase or kind == "pivot"):
+                self._enter(phase)
+                self._pivot = 0.0
+            self._stuck_kind = kind
+        side = 1.0 if self.fault == BRAKE_ON_FAULTS[0] else -1.0
+        if kind == "pivot":
+            e = wrap_angle(heading - th)
+            edot = self._error_rate(e)
+            if self._check_slip(x, y, th):
+                return
+            self._set_pivot(self._pivot_force(e, edot), edot + p.lambda1 * e, heading)
+        elif kind == "launch":
+            self._set(F, side > 0.0, side < 0.0, 0.0, heading)
+        elif kind == "drive":
+            # on both brakes the robot slides straight (equal wheels) or curves toward the
+            # stronger one; the stuck brake alone yaws it toward the stuck wheel: used where the
+            # sliding surface asks for that turn (the other way nothing turns it: docs/faults.md)
+            e = wrap_angle(heading - th)
+            S = self._surface(e, self._error_rate(e), p.lambda1)
+            alone = side * S > p.free_band
+            self._set(0.5 * F if alone else F, side > 0.0 or not alone, side < 0.0 or not alone, S, heading)
+        elif kind == "parked":
+            self._set(0.0, True, True, 0.0, self.target[2])
+            self._arrive(t)
+        else:
+            self._set(0.0, True, True, 0.0, self.theta_d)
+            if kind == "no progress":
+                self.stop_reason = 3
+            elif kind == "too weak":
+                self.stop_reason = 1
+
     def _reach_s1(self, t, x, y, th):
         p = self.params
         xf, yf, thf, _ = self.target
