@@ -93,7 +93,8 @@ class StuckBrakeDriver:
         self.F_both = min(params.F_max, 2.0 * params.F_slide)   # adapted force that holds a slide [N]
         self.halt_from = None      # (x, y, v) where the halt began
         self.launch_wheel = (0.0, 0.0)
-        self.legs = 0
+        self.legs = 0              # legs toward this goal so far
+        self.goal = None           # the target the legs are for
 
     def get_state(self):
         """All state as plain values."""
@@ -148,6 +149,8 @@ class StuckBrakeDriver:
         dx, dy = fx - wx, fy - wy
         dist = math.hypot(dx, dy)
         if self.stage == "aim":
+            if self.goal != tuple(target[:3]):
+                self.goal, self.legs = tuple(target[:3]), 0     # a new waypoint
             if dist <= STUCK_WHEEL_TOL:
                 self.stage = "final"
             elif self.legs >= MAX_LEGS:
