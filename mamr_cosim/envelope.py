@@ -164,7 +164,7 @@ class _EnvelopeObserver(Observer):
             self.stopped_by = "parked"
             return "parked"
         reason = int(reason or 0)
-        if reason and abs(u) < 1e-6 and abs(om) < 1e-6:
+        if reason:      # reported once the robot is at rest (runner.ControllerStop ends the run)
             self.stopped_by = STOP_REASONS.get(reason, str(reason))
             return "stopped"
         if k == self.n_steps:

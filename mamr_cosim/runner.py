@@ -48,11 +48,25 @@ def tuning_warnings(system):
     return lines
 
 
-class FaultStop(Observer):
-    """Ends the run once the controller has braked the robot to rest after a drive fault.
+def stop_label(reason):
+    """The run's ``stopped_by`` for the controller's ``stop_reason`` (nonzero).
 
-    Its ``stop_reason`` is then "drive fault" (:data:`~mamr_cosim.model.controller.DRIVE_FAULT_STOP`),
-    and the run's ``stopped_by`` says so.  Runs without a ``stop_reason`` output are not affected.
+    ``"drive fault"`` for :data:`~mamr_cosim.model.controller.DRIVE_FAULT_STOP`, else
+    ``"controller: <reason>"`` (:data:`~mamr_cosim.model.controller.STOP_REASONS`).
+    """
+    reason = int(reason)
+    if reason == DRIVE_FAULT_STOP:
+        return STOP_REASONS[DRIVE_FAULT_STOP]
+    return f"controller: {STOP_REASONS.get(reason, reason)}"
+
+
+class ControllerStop(Observer):
+    """Ends the run once the controller has given up, the robot at rest on both brakes.
+
+    The controller reports its ``stop_reason`` (a drive fault, a drive too weak for the
+    friction, a pivot wheel that cannot hold, no progress) only once the robot is at rest;
+    the run's ``stopped_by`` is then :func:`stop_label` of it.  Runs without a
+    ``stop_reason`` output are not affected.
     """
 
     def started(self, execution):
@@ -67,15 +81,15 @@ class FaultStop(Observer):
         self._i = execution.columns.index(col) - 1 if col in execution.columns else None
 
     def stepped(self, execution):
-        """``"drive fault"`` once the controller reports it.
+        """:func:`stop_label` of the ``stop_reason`` once the controller reports one.
 
         Parameters
         ----------
         execution : Execution
             The running execution.
         """
-        if self._i is not None and execution.values[self._i] == DRIVE_FAULT_STOP:
-            return STOP_REASONS[DRIVE_FAULT_STOP]
+        if self._i is not None and execution.values[self._i]:
+            return stop_label(execution.values[self._i])
         return None
 
 
@@ -221,7 +235,7 @@ def _run(run, system, out, progress, execution, observers):
         extra.insert(0, CsvRecorder(out / "trajectory.csv"))
     if progress:
         extra.append(ProgressBar(system.stop_time))
-    extra.append(FaultStop())
+    extra.append(ControllerStop())
     wall = time.perf_counter()
     try:
         result = execution.run(system.stop_time, run_parameters(run, system), observers=extra,
@@ -253,10 +267,10 @@ def _run(run, system, out, progress, execution, observers):
 
 
 def _stopped_by(result, last):
-    """The execution's reason, or the controller's ``stop_reason`` when it gave up (issue 12)."""
+    """The execution's reason; a ``stop_reason`` the run did not end on (a user's controller) too."""
     reason = int(last.get("controller.stop_reason", 0) or 0)
-    if reason and result.stopped_by not in ("condition", STOP_REASONS[DRIVE_FAULT_STOP]):
-        return f"controller: {STOP_REASONS.get(reason, reason)}"
+    if reason and result.stopped_by != stop_label(reason) and result.stopped_by != "condition":
+        return stop_label(reason)
     return result.stopped_by
 
 

@@ -93,9 +93,10 @@ def _interrupt_after(args, wait_for, tmp_path, delay=0.0):
 
 
 def test_ctrl_c_mid_run_ends_with_130_one_line_and_the_record(fmu_dir, tmp_path):
-    # a tolerance it never meets keeps the run going for 3000 s of simulated time
+    # a tolerance it never meets, and no limit on the corrections (else after max_attempts it
+    # stops with "no progress" and the run ends), keeps the run going for 3000 s of simulated time
     args = ["run", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path), "--t-stop", "3000",
-            "--set", "controller.position_tol=1e-9"]
+            "--set", "controller.position_tol=1e-9", "--set", "controller.max_attempts=1e9"]
     csv = tmp_path / "exp1" / "trajectory.csv"
     rc, err = _interrupt_after(args, lambda: csv.exists() and csv.stat().st_size > 20000, tmp_path)
     assert rc == 130, err
@@ -111,7 +112,8 @@ def test_ctrl_c_mid_run_ends_with_130_one_line_and_the_record(fmu_dir, tmp_path)
 @pytest.mark.parametrize("delay", [0.0, 0.15, 0.4])
 def test_ctrl_c_at_start_up_says_interrupted_and_no_record(tmp_path, delay):
     rc, err = _interrupt_after(["run", "--plant", "model", "--controller", "model", "--out", str(tmp_path),
-                                "--t-stop", "100000", "--set", "controller.position_tol=1e-9"],
+                                "--t-stop", "100000", "--set", "controller.position_tol=1e-9",
+                                "--set", "controller.max_attempts=1e9"],
                                None, tmp_path, delay)
     if rc == 130:
         assert "Traceback" not in err and err.strip().startswith("mamr-cosim: interrupted")

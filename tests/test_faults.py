@@ -337,6 +337,7 @@ def test_a_drive_too_weak_to_slide_on_both_brakes_stops_with_the_reason():
     summary, result = _exp1(fault="brake_1_on", m=6.0)
     assert summary["fault"] == "brake_1_on" and not summary["parked"]
     assert summary["stopped_by"] == "controller: drive too weak for the friction"
+    assert summary["sim_time"] < 10.0        # the run ends there, not at the 60 s limit
     last = dict(zip(result.columns, result.rows[-1], strict=True))
     assert abs(last["plant.u"]) < 1e-3 and abs(last["plant.omega"]) < 1e-2
     assert last["controller.brake_1"] and last["controller.brake_2"] and last["controller.F_d"] == 0.0

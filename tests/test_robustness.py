@@ -115,6 +115,30 @@ def test_supervisor_halts_a_robot_that_is_too_fast():
     assert ctrl.stop_reason == 0
 
 
+def test_a_stop_reason_is_reported_only_once_the_robot_is_at_rest():
+    # giving up at 0.4 m/s: both brakes, no force at once; stop_reason when it has stopped
+    plant = Plant(PlantParams(), 0.0, 0.0, 0.0)
+    plant.u = 0.4
+    ctrl = SmcController(ControllerParams(), [(5.0, 0.0, 0.0, 0)])
+    h = 0.01
+    for k in range(3):          # the controller sees it move
+        plant.step(*ctrl.update(k * h, plant.x, plant.y, plant.theta, h), h)
+        plant.u = 0.4
+    ctrl._give_up(3)
+    reported = None
+    for k in range(3, 100):
+        F, left, right = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
+        assert (F, left, right) == (0.0, True, True)
+        if ctrl.stop_reason and reported is None:
+            reported = k
+            assert abs(plant.u) < ControllerParams().v_stop
+        if reported is None:
+            assert ctrl.stop_reason == 0
+        plant.step(F, left, right, h)
+    # 0.4 m/s on both brakes (2 mu_k g / 3 = 4.58 m/s^2) stops in 0.087 s; then the rate window
+    assert reported is not None and 9 <= reported <= 25 and ctrl.stop_reason == 3
+
+
 def test_a_pivot_that_cannot_hold_stops_with_a_reason():
     # no static friction to speak of: the pivot wheel slides under any force the drive gives
     man = Manoeuvre(plant={"mu_k": 0.02, "mu_s": 0.02}, stop_time=120.0)

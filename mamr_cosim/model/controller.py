@@ -150,6 +150,7 @@ class SmcController:
         self.waypoint = 0
         self.parked = False
         self.stop_reason = 0
+        self._stopping = 0     # a stop reason waiting for the robot to come to rest
         self.F_d = 0.0
         self.brake_left = True
         self.brake_right = True
@@ -355,11 +356,13 @@ class SmcController:
         if self.stop_reason:
             self._set(0.0, True, True, 0.0, self.theta_d)
             return True
-        if self.fault in DRIVE_FAULTS:
-            # the drive is lost (or stuck): both brakes until the robot is at rest, then stop
+        # the drive lost (or stuck), or the controller gave up: both brakes, no force, and the
+        # reason is reported once the robot is at rest (the run ends there: runner.ControllerStop)
+        pending = DRIVE_FAULT_STOP if self.fault in DRIVE_FAULTS else self._stopping
+        if pending:
             self._set(0.0, True, True, 0.0, self.theta_d)
             if self._stopped() or at_rest(self._monitor):
-                self.stop_reason = DRIVE_FAULT_STOP
+                self.stop_reason = pending
             return True
         if self.phase == Phase.PARKED:
             return False
@@ -386,11 +389,16 @@ class SmcController:
             if self._stopped():
                 self._recover = False
                 if self._replans > p.max_replans:
-                    self.stop_reason = 3
+                    self._give_up(3)
                 else:
                     self._begin_leg(x, y, th)
             return True
         return False
+
+    def _give_up(self, reason):
+        """Stop for good: both brakes and no force from now, ``stop_reason`` once at rest."""
+        self._stopping = reason
+        self._set(0.0, True, True, self.S, self.theta_d)
 
     def _wheel_point(self, x, y, th):
         """Ground point of the pivot wheel (body (alpha, y_p)) for the measured pose."""
@@ -419,7 +427,7 @@ class SmcController:
             w = 0 if self._pivot > 0.0 else 1
             cap = self._F_pivot
             if max(cap) <= p.F_pivot_min + 1e-9 and self._slips > 8:
-                self.stop_reason = 2
+                self._give_up(2)
             cap[w] = max(p.F_pivot_min, p.slip_factor * min(cap[w], abs(self.F_d) or cap[w]))
             self._settle = True
             self._set(0.0, True, True, self.S, self.theta_d)
@@ -733,9 +741,9 @@ class SmcController:
         else:
             self._set(0.0, True, True, 0.0, self.theta_d)
             if kind == "no progress":
-                self.stop_reason = 3
+                self._give_up(3)
             elif kind == "too weak":
-                self.stop_reason = 1
+                self._give_up(1)
 
     def _reach_s1(self, t, x, y, th):
         p = self.params
@@ -827,7 +835,7 @@ class SmcController:
             # at rest, both brakes) instead of re-approaching until the time limit
             self._attempts += 1
             if self._attempts > p.max_attempts:
-                self.stop_reason = 3
+                self._give_up(3)
                 self._set(0.0, True, True, S, theta_d)
                 return True
         if abs(e) > (p.via_heading_tol if via else p.park_heading_tol):
