@@ -274,41 +274,30 @@ def load_frames_log(path, name=None, params=None):
         None when the log's samples do not carry the device's pose.
     """
     from .hil import protocol as P
+    from .hil.link import frame_log_error, read_frame_log
 
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"cannot read frame log '{path}': {exc.strerror}") from None
-    decoder = P.FrameDecoder()
     commands = {}
     telemetry = []          # (device time [us, unwrapped], message)
     samples = []            # (telemetry index, (x, y, theta))
     wrap = 0
     last_ts = None
-    for n, line in enumerate(lines, 1):
-        if not line or line.startswith("#"):
-            continue
-        parts = line.split(" ")
-        try:
-            kind = parts[1]
-            if kind == "tx":
-                m = P.decode_frame(bytes.fromhex(parts[2]))
-                if m.type == P.COMMAND:
-                    commands[m.seq] = m.fields["F_d"]
-            elif kind == "rx":
-                for m in decoder.feed(bytes.fromhex(parts[2])):
-                    if m.type != P.TELEMETRY:
-                        continue
-                    if last_ts is not None and m.timestamp < last_ts and last_ts - m.timestamp > 1 << 31:
-                        wrap += 1 << 32
-                    last_ts = m.timestamp
-                    telemetry.append((m.timestamp + wrap, m))
-            elif kind == "sample":
-                values = [float(v) for v in parts[3:6]]
-                samples.append((len(telemetry) - 1, tuple(values)))
-        except (IndexError, ValueError) as exc:
-            raise ConfigError(f"frame log '{path}' line {n} is not a frame log line ({exc})") from None
+    for n, kind, data in read_frame_log(path):
+        if kind == "tx":
+            if data.type == P.COMMAND:
+                commands[data.seq] = data.fields["F_d"]
+        elif kind == "rx":
+            for m in data:
+                if m.type != P.TELEMETRY:
+                    continue
+                if last_ts is not None and m.timestamp < last_ts and last_ts - m.timestamp > 1 << 31:
+                    wrap += 1 << 32
+                last_ts = m.timestamp
+                telemetry.append((m.timestamp + wrap, m))
+        elif kind == "sample":
+            if len(data[1]) < 3:
+                raise frame_log_error(path, n, "a sample needs x y theta")
+            samples.append((len(telemetry) - 1, tuple(data[1][:3])))
     if len(samples) < 3 or not telemetry:
         raise ConfigError(f"frame log '{path}' holds fewer than 3 samples")
     for i, pose in samples:

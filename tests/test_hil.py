@@ -422,3 +422,41 @@ def test_bytes_the_reader_holds_are_pending_not_a_lost_link():
         assert not link.pending()
     finally:
         link.close()
+
+
+def test_the_frame_log_reads_back_what_the_link_wrote(tmp_path):
+    """One reader of frames.log for the replay and the calibration: frames decoded (a
+    telemetry split across two reads is one frame), samples and notes in order, and a
+    bad line refused by number."""
+    from mamr_cosim.errors import ConfigError
+    from mamr_cosim.hil.clock import SimulatedClock
+    from mamr_cosim.hil.link import FrameLog, read_frame_log
+
+    path = tmp_path / "frames.log"
+    log = FrameLog(path, ["url loop://"], clock=SimulatedClock())
+    cmd = P.message(P.COMMAND, seq=7, timestamp=0, F_d=2.5, brakes=P.BRAKE_1)
+    log.write("tx", P.encode(cmd).hex())
+    tm = P.encode(P.message(P.TELEMETRY, seq=3, timestamp=123456, x=1.0, y=-0.5, theta=0.25,
+                            wheel_speed_1=0.0, wheel_speed_2=0.0, status=P.ST_POSE_VALID, last_seq=7))
+    log.write("rx", tm[:9].hex())
+    log.write("rx", tm[9:].hex())
+    log.write("sample", "0 1.0 -0.5 0.25 0 0 0 0")
+    log.write("note", "stopped at t=1.00 s")
+    log.close()
+    events = list(read_frame_log(path))
+    assert [k for _, k, _ in events] == ["tx", "rx", "rx", "sample", "note"]
+    assert events[0][2].type == P.COMMAND and events[0][2].seq == 7
+    assert events[0][2].fields == {"F_d": 2.5, "brakes": P.BRAKE_1}
+    assert events[1][2] == []                     # the first half completes no frame
+    (m,) = events[2][2]
+    assert (m.type, m.seq, m.timestamp, m.fields["last_seq"]) == (P.TELEMETRY, 3, 123456, 7)
+    assert (m.fields["x"], m.fields["y"], m.fields["theta"]) == (1.0, -0.5, 0.25)
+    assert events[3][2] == (0, [1.0, -0.5, 0.25, 0.0, 0.0, 0.0, 0.0])
+    assert events[4][2] == "stopped at t=1.00 s"
+    assert events[3][0] == 6                      # line numbers count the two header lines
+    with open(path, "a") as f:
+        f.write("2.000000 sample x 1 2\n")
+    with pytest.raises(ConfigError, match=r"frames.log' line 8 is not a frame log line"):
+        list(read_frame_log(path))
+    with pytest.raises(ConfigError, match="cannot read frame log"):
+        list(read_frame_log(tmp_path / "missing.log"))

@@ -68,6 +68,60 @@ class FrameLog:
             self._file.close()
 
 
+def read_frame_log(path):
+    """The events of a :class:`FrameLog` file, in order, with the received bytes decoded.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``frames.log``.
+
+    Yields
+    ------
+    tuple
+        ``(line, kind, data)``: the line number, and for ``tx`` the decoded frame written,
+        for ``rx`` the list of frames the bytes completed (one decoder over the whole
+        stream, as the link read it), for ``sample`` ``(K, [x, y, theta, ...])``, for
+        ``note`` its text.  ``msg`` lines (the log's own decoding) are skipped.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, or a line is not a frame log line (its number in the
+        message).  A consumer that refuses a line's content raises
+        :func:`frame_log_error` with the same number.
+    """
+    try:
+        lines = open(path).read().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"cannot read frame log '{path}': {exc.strerror}") from None
+    decoder = P.FrameDecoder()
+    for n, line in enumerate(lines, 1):
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split(" ")
+        try:
+            kind = parts[1]
+            if kind == "tx":
+                data = P.decode_frame(bytes.fromhex(parts[2]))
+            elif kind == "rx":
+                data = list(decoder.feed(bytes.fromhex(parts[2])))
+            elif kind == "sample":
+                data = (int(parts[2]), [float(v) for v in parts[3:]])
+            elif kind == "note":
+                data = " ".join(parts[2:])
+            else:
+                continue
+        except (IndexError, ValueError) as exc:
+            raise frame_log_error(path, n, exc) from None
+        yield n, kind, data
+
+
+def frame_log_error(path, line, why):
+    """The one-line error for line ``line`` of the frame log ``path``."""
+    return ConfigError(f"frame log '{path}' line {line} is not a frame log line ({why})")
+
+
 class Link:
     """A framed message link over a pyserial port, read by a background thread.
 

@@ -14,48 +14,36 @@ from ..errors import ConfigError, CosimError
 from ..model.interface import PLANT_OUTPUT_NAMES
 from . import protocol as P
 from .adapter import SerialPlantUnit
+from .link import frame_log_error, read_frame_log
 
 
 def read_log(path):
     """Parse a frame log: (samples, commands, decoded messages, notes).
 
-    ``samples[k]`` are the outputs at communication point k, ``commands[k]`` the first
-    COMMAND written after sample k (None if the run ended there).
+    ``samples[k]`` are the outputs at communication point k with the latest TELEMETRY
+    before them, ``commands[k]`` the first COMMAND written after sample k (None if the
+    run ended there).
     """
     samples, commands, notes, decoded = [], [], [], []
-    decoder = P.FrameDecoder()
-    try:
-        lines = open(path).read().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"cannot read frame log '{path}': {exc.strerror}") from None
     latest = None
-    for n, line in enumerate(lines, 1):
-        if not line or line.startswith("#"):
-            continue
-        parts = line.split(" ")
-        try:
-            kind = parts[1]
-            if kind == "rx":
-                for m in decoder.feed(bytes.fromhex(parts[2])):
-                    decoded.append(m)
-                    if m.type == P.TELEMETRY:
-                        latest = m
-            elif kind == "tx":
-                m = P.decode_frame(bytes.fromhex(parts[2]))
-                if m.type == P.COMMAND and len(commands) < len(samples) and len(samples):
-                    commands.append(m)
-            elif kind == "sample":
-                k = int(parts[2])
-                values = [float(v) for v in parts[3:3 + len(PLANT_OUTPUT_NAMES)]]
-                if k != len(samples) or len(values) != len(PLANT_OUTPUT_NAMES):
-                    raise ValueError("samples out of order")
-                samples.append((values, latest))
-                while len(commands) < len(samples) - 1:
-                    commands.append(None)
-            elif kind == "note":
-                notes.append(" ".join(parts[2:]))
-        except (IndexError, ValueError) as exc:
-            raise ConfigError(f"frame log '{path}' line {n} is not a frame log line ({exc})") from None
+    for n, kind, data in read_frame_log(path):
+        if kind == "rx":
+            decoded.extend(data)
+            for m in data:
+                if m.type == P.TELEMETRY:
+                    latest = m
+        elif kind == "tx":
+            if data.type == P.COMMAND and len(commands) < len(samples) and len(samples):
+                commands.append(data)
+        elif kind == "sample":
+            k, values = data[0], data[1][:len(PLANT_OUTPUT_NAMES)]
+            if k != len(samples) or len(values) != len(PLANT_OUTPUT_NAMES):
+                raise frame_log_error(path, n, "samples out of order")
+            samples.append((values, latest))
+            while len(commands) < len(samples) - 1:
+                commands.append(None)
+        elif kind == "note":
+            notes.append(data)
     if not samples:
         raise ConfigError(f"frame log '{path}' holds no samples; is it a HIL frame log?")
     while len(commands) < len(samples):
