@@ -26,6 +26,7 @@ from .degraded import (
     usable_brakes,
 )
 from .fault_monitor import FaultMonitor, MonitorParams
+from .geometry import body_point, wrap_angle
 from .params import ControllerParams
 from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
 
@@ -64,14 +65,6 @@ PROBE_FORCE = 2.5
 #: the ``fault_time`` output while no fault has been concluded [s]
 NO_FAULT_TIME = -1.0
 STOP_REASON_DESCRIPTION = "; ".join(f"{k}={v or 'running or parked'}" for k, v in STOP_REASONS.items())
-
-
-def wrap_angle(a):
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(a + _PI, 2.0 * _PI)
-    if a <= 0.0:
-        a += 2.0 * _PI
-    return a - _PI
 
 
 def _sgn(v):
@@ -402,10 +395,7 @@ class SmcController:
 
     def _wheel_point(self, x, y, th):
         """Ground point of the pivot wheel (body (alpha, y_p)) for the measured pose."""
-        p = self.params
-        y_p = self._pivot * p.b
-        c, s = math.cos(th), math.sin(th)
-        return x + c * p.alpha - s * y_p, y + s * p.alpha + c * y_p
+        return body_point(x, y, th, self.params.alpha, self._pivot * self.params.b)
 
     def _check_slip(self, x, y, th):
         """True while the pivot is settling after a slip (both brakes, no drive)."""

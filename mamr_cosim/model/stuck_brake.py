@@ -8,23 +8,25 @@ With brake ``i`` stuck on the robot has two motions left (docs/faults.md, "A bra
   > ``F_max`` = 15 N on the nominal robot), but once the wheels slide their kinetic friction
   ``2 mu_k N`` = 13.7 N is below it: the robot slides straight (equal frictions put no yaw
   moment on it).  A *launch* gets it sliding: ``F_max`` with the other brake off until the
-  stuck wheel's ground point has slid ``LAUNCH_SLIP``, then both brakes (forward only: pushed backward the
-  stuck wheel, behind the centre, holds and the robot spins about it).  The launch yaws the robot toward
-  the stuck wheel; the yaw decays as the robot speeds up (the axle's
-  ``m alpha u omega`` term) and adds up to ~19 deg on the nominal robot.
+  stuck wheel's ground point has slid ``LAUNCH_SLIP``, then both brakes (forward only:
+  pushed backward the stuck wheel, behind the centre, holds and the robot spins about it).
+  The launch yaws the robot toward the stuck wheel; the yaw decays as the robot speeds up
+  (the axle's ``m alpha u omega`` term) and adds up to ~19 deg on the nominal robot.
 
 Plan, in terms of the stuck wheel's ground point ``W`` (it does not move in a pivot): after a
 final pivot about it to the target heading the centre is at the target exactly when
 ``W = W_f = target + R(theta_f) (alpha, y_i)``.  So: pivot about ``W`` to face ``W_f``
-(forward), less the launch yaw learnt from the last launch;
-launch; slide on both brakes with a speed law on the distance left; halt (drive off, both
-brakes: ``2 mu_k g / 3`` = 4.6 m/s^2); repeat from rest until ``W`` is within
+(forward), less the launch yaw learnt from the last launch; launch; slide on both brakes
+with a speed law on the distance left; halt (drive off, both brakes: ``2 mu_k g / 3`` =
+4.6 m/s^2); repeat from rest until ``W`` is within
 ``STUCK_WHEEL_TOL`` of ``W_f``; then the final pivot.  Each repetition starts at rest, so
 the learnt launch yaw and halting deceleration improve the next one.
 """
 
 import math
 
+from .geometry import body_point
+from .geometry import wrap_angle as _wrap
 from .params import Fault
 
 #: faults that leave one brake engaged for good
@@ -48,13 +50,6 @@ MAX_LEGS = 8
 _PI = math.pi
 
 
-def _wrap(a):
-    a = math.fmod(a + _PI, 2.0 * _PI)
-    if a <= 0.0:
-        a += 2.0 * _PI
-    return a - _PI
-
-
 def stuck_side(fault):
     """+1 when Brake 1 (left, ``y_r = +b``) is stuck on, -1 for Brake 2."""
     return 1.0 if fault == Fault.BRAKE_1_ON else -1.0
@@ -62,8 +57,7 @@ def stuck_side(fault):
 
 def wheel_point(x, y, th, side, alpha, b):
     """Ground point of the wheel at body ``(alpha, side b)`` for the pose ``(x, y, th)``."""
-    c, s = math.cos(th), math.sin(th)
-    return x + c * alpha - s * side * b, y + s * alpha + c * side * b
+    return body_point(x, y, th, alpha, side * b)
 
 
 class StuckBrakeDriver:
