@@ -367,3 +367,22 @@ def test_the_stuck_brake_leg_round_trips_through_json_mid_slide():
     again.set_state(saved[0])
     plant2.set_state(saved[1])
     assert run(again, plant2, 6.0, 9.0) == first
+
+
+def test_the_stall_probe_pushes_one_way_so_a_stuck_brake_is_not_taken_for_a_dead_drive():
+    """Capture-volume start (0, 1.5, 135 deg), Brake 1 stuck: the probe (both brakes off)
+    pivots the robot about the stuck wheel; the pivot law's demand then flipped sign every
+    0.1-0.2 s and the probe with it, no force held long enough to judge, and after 1 s the
+    stall was called drive_off (a stop). The probe keeps the direction it began with."""
+    from mamr_cosim.runner import run_scenario
+    from mamr_cosim.scenarios import ScenarioRun
+    from mamr_cosim.system import SystemDescription
+
+    system = SystemDescription(plant="model", controller="model", plant_parameters={"fault": "brake_1_on"},
+                               stop_time=60.0)
+    summary, result = run_scenario(ScenarioRun("cv166", (0.0, 1.5, 135.0), ((2.0, 0.0, 0.0, 0),)), system)
+    assert summary["fault"] == "brake_1_on" and summary["fault_time"] < 3.0
+    assert summary["parked"] and summary["position_error"] < 0.02
+    i, b1, b2 = (result.columns.index(f"controller.{n}") for n in ("F_d", "brake_1", "brake_2"))
+    probe = [r[i] for r in result.rows if not r[b1] and not r[b2] and r[0] < summary["fault_time"]]
+    assert probe and len({f for f in probe}) == 1 and abs(probe[0]) == 2.5

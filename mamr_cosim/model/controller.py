@@ -198,6 +198,7 @@ class SmcController:
         self._monitor = FaultMonitor(self.monitor_params or monitor_params(self.params))
         self._stuck_driver = None   # StuckBrakeDriver once a brake is concluded stuck on
         self._stuck_kind = ""       # what the driver asked for last
+        self._probe_sign = 0.0      # direction of the stall probe while it runs (0: none)
 
     # state save/restore (all internal state, plain values)
     def get_state(self):
@@ -267,8 +268,14 @@ class SmcController:
         if self._monitor.suspects and not self.fault:
             # an ambiguous stall (a dead drive, or the other brake stuck on): both brakes off
             # with a drive force tell them apart (a stuck brake pivots the robot about itself)
-            # (gently: a pivot about the stuck wheel must stay below the monitor's spin limit)
-            self._set(PROBE_FORCE * _sgn(self.F_d), False, False, self.S, self.theta_d)
+            # (gently: a pivot about the stuck wheel must stay below the monitor's spin limit;
+            # one direction throughout: the pivot law's demand flips as a stuck brake turns the
+            # robot, and a probe pushing to and fro never holds a force the monitor can judge)
+            if not self._probe_sign:
+                self._probe_sign = _sgn(self.F_d)
+            self._set(PROBE_FORCE * self._probe_sign, False, False, self.S, self.theta_d)
+        else:
+            self._probe_sign = 0.0
         self._watch_faults(t, x, y, theta)
         return self.F_d, self.brake_left, self.brake_right
 
