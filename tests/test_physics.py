@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mamr_cosim.model import ParameterError, Plant, PlantParams, motor_force
+from mamr_cosim.model import ParameterError, Plant, PlantParams, motor_force, wrap_angle
 from mamr_cosim.model.plant import solve_two_contacts
 
 P = PlantParams()
@@ -403,3 +403,76 @@ def test_a_delay_between_substeps_takes_effect_at_the_next_substep():
     while late.u != 0.0:
         late.step(0.0, True, True, 0.01)
     assert late.x - ideal.x == pytest.approx(u0 * 0.013, abs=1e-12)
+
+
+def axle_midpoint(plant):
+    c, s = math.cos(plant.theta), math.sin(plant.theta)
+    a = plant.params.alpha
+    return plant.x + c * a, plant.y + s * a
+
+
+# the geometry of turning in place (docs/controller.md, "Turning in place"): a forward pivot
+# about the left wheel and a backward pivot about the right wheel, both turning left, then
+# the same to the right, and straight rolls with both brakes off
+_PIVOT_SEQUENCE = [(4.0, True, False, 0.5), (0.0, True, True, 0.2), (-4.0, False, True, 0.5),
+                   (3.0, False, False, 0.3), (-4.0, True, False, 0.4), (0.0, True, True, 0.2),
+                   (4.0, False, True, 0.6), (-3.0, False, False, 0.2), (0.0, True, True, 0.3)]
+
+
+def test_axle_midpoint_never_moves_sideways():
+    # the axle constraint: the body point (alpha, 0) has no lateral velocity, so over every
+    # substep (a constant twist: an arc) it moves along the chord at the mean heading
+    plant = Plant(P, 0.2, -0.1, 0.3)
+    worst, moved = 0.0, 0.0
+    for F, left, right, T in _PIVOT_SEQUENCE:
+        for _ in range(round(T / P.substep)):
+            m0, th0 = axle_midpoint(plant), plant.theta
+            plant.step(F, left, right, P.substep)
+            m1, th1 = axle_midpoint(plant), plant.theta
+            mid = th0 + 0.5 * wrap_angle(th1 - th0)
+            dx, dy = m1[0] - m0[0], m1[1] - m0[1]
+            worst = max(worst, abs(-math.sin(mid) * dx + math.cos(mid) * dy))
+            moved += math.hypot(dx, dy)
+    assert moved > 0.1
+    assert worst <= 1e-12
+
+
+def test_lateral_offset_from_a_fixed_point_grows_with_the_turn():
+    # in the body frame, the CoM's offset (a, l) from a fixed ground point obeys
+    # dl/dtheta = -alpha - a whatever the drive does: a turn of Theta in one direction
+    # shifts l by -alpha Theta unless the CoM is on average -alpha ahead of the point
+    plant = Plant(P, 0.0, 0.0, 0.0)
+
+    def offset():
+        c, s = math.cos(plant.theta), math.sin(plant.theta)
+        return c * plant.x + s * plant.y, -s * plant.x + c * plant.y
+
+    a0, l0 = offset()
+    integral = turned = 0.0
+    for F, left, right, T in _PIVOT_SEQUENCE:
+        for _ in range(round(T / P.substep)):
+            a_before, th0 = offset()[0], plant.theta
+            plant.step(F, left, right, P.substep)
+            a_after, dth = offset()[0], wrap_angle(plant.theta - th0)
+            integral += (-P.alpha - 0.5 * (a_before + a_after)) * dth
+            turned += abs(dth)
+    a1, l1 = offset()
+    assert turned > 2.0 and plant.u == 0.0
+    assert l1 - l0 == pytest.approx(integral, abs=1e-6)
+
+
+@pytest.mark.parametrize("left", [True, False])
+def test_com_after_a_pivot_is_the_closed_form(left):
+    # pivoting about the wheel at body a_i = (alpha, y_i) from (C, theta) to theta':
+    # C' = C + (R(theta) - R(theta')) a_i  (the ground point P = C + R(theta) a_i stays)
+    plant = Plant(P, 0.1, 0.2, -0.7)
+    y_i = P.b if left else -P.b
+    c0, th0 = (plant.x, plant.y), plant.theta
+    for _ in range(60):
+        plant.step(4.0 if left else -4.0, left, not left, 0.01)
+    th1 = plant.theta
+    assert th1 - th0 > 0.2                 # both turn left: forward on the left, backward on the right
+    expect_x = c0[0] + (math.cos(th0) - math.cos(th1)) * P.alpha - (math.sin(th0) - math.sin(th1)) * y_i
+    expect_y = c0[1] + (math.sin(th0) - math.sin(th1)) * P.alpha + (math.cos(th0) - math.cos(th1)) * y_i
+    assert plant.x == pytest.approx(expect_x, abs=1e-9)
+    assert plant.y == pytest.approx(expect_y, abs=1e-9)

@@ -72,8 +72,11 @@ def test_turn_in_place_parks():
     assert out["max_line_distance"] <= 0.55
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: a turn in place still pivots about one wheel "
-                                       "and re-approaches (0.52 m), not back and forth on the brakes")
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 12: a turn in place still pivots about one wheel and re-approaches (0.52 m). No turn "
+    "that only ever turns one way can stay within 5 cm: dl/dtheta = -alpha - a bounds it below by "
+    "-alpha Theta / (Theta + 1) = 7.6 cm at 180 deg (9.4 cm parking within lateral_tol); 5 cm needs "
+    "turning back and forth, >= 6 rad of pivots in all (docs/controller.md, 'Turning in place')"))
 def test_turn_in_place_stays_within_a_few_centimetres():
     out = simulate(CASES["turn_180_in_place"])
     assert parks(out) and out["max_line_distance"] <= 0.05
