@@ -67,13 +67,66 @@ def test_target_ten_metres_ahead_does_not_overshoot():
 def test_turn_in_place_parks():
     out = simulate(CASES["turn_180_in_place"])
     assert parks(out), out
-    # a 180 deg pivot about one wheel swings the CoM 0.31 m, then the approach point on the
-    # final line approach_distance away: 0.52 m at most
-    assert out["max_line_distance"] <= 0.55
+    # before: a 180 deg pivot about one wheel swung the CoM 0.31 m, then the approach point on
+    # the final line approach_distance away: 0.52 m.  Now a slide puts the axle midpoint on the
+    # target and pivots on alternating wheels turn about it: 0.117 m (a one-way turn cannot
+    # stay below -alpha - lateral_tol / pi = 0.094 m, docs/controller.md)
+    assert out["max_line_distance"] <= 0.125
+    assert out["max_speed"] < 0.2
+    assert out["time_to_park"] < 20.0
+
+
+#: turns in place (start, target) with a few centimetres of offset, and their measured
+#: largest distance from the start-target segment (in-process, 10 ms, 2026-12-16)
+TURNS_IN_PLACE = [((0.0, 0.0, 0.0), (0.0, 0.0, 90.0), 0.117),
+                  ((0.0, 0.0, 0.0), (0.0, 0.0, 135.0), 0.117),
+                  ((0.0, 0.0, 0.0), (0.0, 0.0, -170.0), 0.117),
+                  ((0.03, -0.02, 10.0), (0.0, 0.0, 100.0), 0.101),
+                  ((-0.02, 0.03, -30.0), (0.0, 0.0, 105.0), 0.118),
+                  ((0.02, 0.02, 0.0), (0.0, 0.0, -170.0), 0.119),
+                  ((0.0, 0.0, 45.0), (0.03, 0.0, -135.0), 0.124)]
+
+
+@pytest.mark.parametrize("start,target,line", TURNS_IN_PLACE)
+def test_large_heading_changes_in_place_stay_near_the_start(start, target, line):
+    out = simulate(Manoeuvre(start=start, waypoints=(target + (0,),)))
+    assert parks(out), out
+    # measured: 4.3-13.0 mm, at most 0.41 deg, 9.8-18.4 s
+    assert out["position_error"] <= 0.015 and abs(out["heading_error_deg"]) <= 1.0
+    assert out["max_line_distance"] == pytest.approx(line, abs=0.005)
+    assert out["time_to_park"] < 20.0
+
+
+@pytest.mark.parametrize("start,target,line", TURNS_IN_PLACE[2:5])
+def test_turns_in_place_on_the_rig_stay_near_the_start(start, target, line):
+    # the rig's motor, brake delays, rolling resistance and 120 Hz mocap with latency and noise
+    man = Manoeuvre(start=start, waypoints=(target + (0,),), plant=RIG_PLANT, latency=0.008,
+                    noise_pos=0.0002, noise_deg=0.11, frame_rate=120.0, seed=1)
+    out = simulate(man)
+    assert parks(out), out
+    # measured: 2.2-14.4 mm, at most 0.57 deg, 0.105-0.123 m, 12.8-18.9 s
+    assert out["position_error"] <= 0.018 and abs(out["heading_error_deg"]) <= 1.0
+    assert out["max_line_distance"] <= 0.13
+    assert out["time_to_park"] < 25.0
+
+
+@pytest.mark.parametrize("rig", [False, True])
+def test_turn_in_place_raises_no_fault_alarm(rig):
+    # the fault monitor watches every command: pivots on alternating wheels and the slides
+    # between them are no brake or drive fault
+    from mamr_cosim.envelope import manoeuvre_system
+    from mamr_cosim.runner import run_scenario
+
+    man = Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),),
+                    plant=RIG_PLANT if rig else {})
+    system, run = manoeuvre_system(man)
+    summary, _ = run_scenario(run, system.replace(stop_when="controller.parked"))
+    assert summary["parked"]
+    assert summary["fault"] == "none"
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 12: a turn in place still pivots about one wheel and re-approaches (0.52 m). No turn "
+    "issue 12: a turn in place about the axle midpoint strays 0.117 m (before: 0.52 m). No turn "
     "that only ever turns one way can stay within 5 cm: dl/dtheta = -alpha - a bounds it below by "
     "-alpha Theta / (Theta + 1) = 7.6 cm at 180 deg (9.4 cm parking within lateral_tol); 5 cm needs "
     "turning back and forth, >= 6 rad of pivots in all (docs/controller.md, 'Turning in place')"))

@@ -35,6 +35,14 @@ _PI = math.pi
 _MAX_HALF_TURN = math.radians(80.0)
 # a pose held unchanged this long means rest, not a sensor between frames [s]
 _HOLD_REST = 0.05
+# turning in place (docs/controller.md, "Turning in place"): a target closer than _TURN_RADIUS
+# [m], and less than _TURN_LATERAL [m] beside the heading, with a heading change above
+# _TURN_MIN is reached by pivots of at most _TURN_STEP about alternating wheels with the axle
+# midpoint held on the target
+_TURN_RADIUS = 0.2
+_TURN_LATERAL = 0.05
+_TURN_MIN = math.radians(30.0)
+_TURN_STEP = math.radians(10.0)
 
 
 class Phase(enum.IntEnum):
@@ -162,6 +170,10 @@ class SmcController:
         self._halting = False
         self._hold_until = 0.0
         self._detour = None    # approach point on the final line when the target is too close
+        self._turning = 0.0    # turning in place toward the final heading: +1 left, -1 right, 0 not
+        self._turn_pivot = False  # pivoting (not sliding the axle midpoint back) in that turn
+        self._turn_goal = 0.0  # heading goal of the current pivot of the turn in place [rad]
+        self._turn_wait = False   # between two pivots of the turn in place: both brakes until stopped
         # adaptation and supervision (docs/controller.md, "Robustness")
         self._t = 0.0
         self._window = []      # (t, x, y, theta) over the last stop_window
@@ -534,6 +546,11 @@ class SmcController:
             self._enter(Phase.REACH_S1)
             self._pivot = 0.0
             return
+        if self._detour is None:
+            # (not with a failed actuator: the degraded modes plan their own legs)
+            if not self.fault and self._start_turn(x, y, th):
+                return
+            self._turning = 0.0
         xf, yf, thf, direction = self.target
         dx, dy = xf - x, yf - y
         lateral = -math.sin(thf) * dx + math.cos(thf) * dy
@@ -568,6 +585,108 @@ class SmcController:
                 self._sigma = 1.0 if turns[1.0] <= turns[-1.0] + 1e-9 else -1.0
             self._enter(Phase.REACH_S1)
         self._pivot = 0.0
+
+    def _start_turn(self, x, y, th):
+        """Turn in place when the target is within _TURN_RADIUS and the heading far off.
+
+        The axle midpoint ``M = C + R(theta) (alpha, 0)`` never moves sideways, so the CoM
+        cannot turn in place; the closest a one-way turn stays is with ``M`` on the target
+        (the CoM ``-alpha`` ahead of it).  First a straight slide puts ``M`` on the target
+        along the heading, then pivots of at most _TURN_STEP on alternating wheels (each
+        chosen so that ``M`` stays nearest the target) turn to the final heading, and S2
+        slides the CoM back onto the target.  True when it took the leg over.
+        """
+        p = self.params
+        xf, yf, thf, _ = self.target
+        e = wrap_angle(thf - th)
+        c, s = math.cos(th), math.sin(th)
+        going = self._turning != 0.0      # a turn under way goes on down to heading_tol
+        # the axle midpoint can be put on the target only along the heading: the offset
+        # beside it must be small (a turn about a point beside the target ends beside the line)
+        beside = -s * (x - xf) + c * (y - yf)
+        if math.hypot(xf - x, yf - y) >= _TURN_RADIUS or abs(beside) >= _TURN_LATERAL \
+                or abs(e) <= (p.heading_tol if going else _TURN_MIN):
+            return False
+        self._turning = _sgn(e)
+        self._turn_pivot = False
+        shift = -p.alpha - (c * (x - xf) + s * (y - yf))
+        # between pivots the midpoint is slid back only when it strayed (one wheel left to
+        # pivot on, after a slip, moves it the same way at every pivot)
+        if abs(shift) > (_TURN_LATERAL / 2.0 if going else 2.0 * p.position_tol):
+            # a straight slide on the current heading (a detour target on its own line)
+            self._detour = (x + shift * c, y + shift * s, th, 0)
+            # its desired heading is the current one (the supervisor's heading_lost check
+            # reads theta_d before the STOP_S2 law sets it)
+            self.theta_d = th
+            self._begin_leg(x, y, th)
+            return True
+        self._turn_pivot = True
+        self._enter(Phase.REACH_S2)
+        self._next_turn_pivot(x, y, th)
+        return True
+
+    def _next_turn_pivot(self, x, y, th):
+        """Plan the next pivot of the turn in place: its heading goal and its wheel."""
+        p = self.params
+        xf, yf, thf, _ = self.target
+        e = wrap_angle(thf - th)
+        d = _sgn(e)
+        goal = thf if abs(e) <= _TURN_STEP else th + d * _TURN_STEP
+        remaining = abs(wrap_angle(thf - goal))
+        best = None
+        for wheel in (1.0, -1.0):
+            # C' = C + (R(theta) - R(goal)) a_i about the wheel at a_i = (alpha, wheel b)
+            y_i = wheel * p.b
+            cx = x + (math.cos(th) - math.cos(goal)) * p.alpha - (math.sin(th) - math.sin(goal)) * y_i
+            cy = y + (math.sin(th) - math.sin(goal)) * p.alpha + (math.cos(th) - math.cos(goal)) * y_i
+            mx, my = cx + p.alpha * math.cos(goal) - xf, cy + p.alpha * math.sin(goal) - yf
+            lat = -math.sin(thf) * mx + math.cos(thf) * my
+            # the lateral error from the final line matters more as the turn nears its end
+            cost = mx * mx + my * my + 4.0 * lat * lat / (1.0 + remaining)
+            if best is None or cost < best[0]:
+                best = (cost, wheel)
+        self._turn_goal = wrap_angle(goal)
+        self._sigma = best[1] * d      # forward about the left wheel turns left (pivot = sigma sgn e)
+        self._pivot = 0.0
+        self._anchor = None
+        self._e_prev = None
+        self._edot = None
+        self._e_int = 0.0
+        self._turn_wait = False
+
+    def _turn_in_place(self, t, x, y, th):
+        """One step of the turn in place (phase REACH_S2); False once it hands over to STOP_S2."""
+        p = self.params
+        thf = self.target[2]
+        if self._turn_wait:
+            self._set(0.0, True, True, 0.0, self._turn_goal)
+            if not self._stopped():
+                return True
+            self._turn_wait = False
+            if abs(wrap_angle(thf - th)) < p.heading_tol:
+                self._turning = 0.0
+                self._turn_pivot = False
+                xf, yf = self.target[:2]
+                e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
+                self._sigma = -_sgn(e_c)
+                self._enter(Phase.STOP_S2)
+                return False
+            # the next pivot, or first a slide that puts the axle midpoint back on the target
+            self._begin_leg(x, y, th)
+            return False
+        e = wrap_angle(self._turn_goal - th)
+        edot = self._error_rate(e)
+        if self._check_slip(x, y, th):
+            return True
+        last = self._turn_goal == wrap_angle(thf)
+        # intermediate pivots end within via_heading_tol: the next one is planned from the
+        # heading reached, so their errors do not add up
+        if abs(e) < (p.heading_tol if last else p.via_heading_tol) and abs(self._om) < p.rate_tol:
+            self._turn_wait = True
+            self._set(0.0, True, True, 0.0, self._turn_goal)
+            return True
+        self._set_pivot(self._pivot_force(e, edot), edot + p.lambda2 * e, self._turn_goal)
+        return True
 
     def _pivot_force(self, e, edot):
         p = self.params
@@ -794,6 +913,8 @@ class SmcController:
 
     def _reach_s2(self, t, x, y, th):
         p = self.params
+        if self._turning and self._turn_pivot:
+            return self._turn_in_place(t, x, y, th)
         e = wrap_angle(self.target[2] - th)
         edot = self._error_rate(e)
         if self._check_slip(x, y, th):
