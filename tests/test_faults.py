@@ -159,31 +159,33 @@ def test_the_fmu_and_the_in_process_controller_report_the_same_fault_at_the_same
     assert model_result.rows[-1][i] == 5 and model_result.rows[-1][j] == model["fault_time"]
 
 
+def _closed_loop(ctrl, plant, t0, t1, h=0.01):
+    """Controller and plant in a loop from t0 to t1: the commands, phase and fault of each step."""
+    out = []
+    for k in range(int(round(t0 / h)), int(round(t1 / h))):
+        cmd = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
+        out.append((cmd, int(ctrl.phase), ctrl.fault, ctrl.fault_time))
+        plant.step(*cmd, h)
+    return out
+
+
 def test_the_controller_state_with_its_monitor_round_trips_through_json_mid_detection():
     import json
     import math
 
     from mamr_cosim.model import SmcController
 
-    def run(ctrl, plant, t0, t1, h=0.01):
-        out = []
-        for k in range(int(round(t0 / h)), int(round(t1 / h))):
-            cmd = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
-            out.append((cmd, ctrl.fault, ctrl.fault_time))
-            plant.step(*cmd, h)
-        return out
-
     params = PlantParams(fault="drive_off", fault_time=5.0)
     plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
-    run(ctrl, plant, 0.0, 5.2)       # the fault began, not yet concluded
+    _closed_loop(ctrl, plant, 0.0, 5.2)       # the fault began, not yet concluded
     assert ctrl.fault == 0 and ctrl.monitor.estimate_ready
     saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
-    first = run(ctrl, plant, 5.2, 7.0)
+    first = _closed_loop(ctrl, plant, 5.2, 7.0)
     again, plant2 = SmcController(), Plant(params)
     again.set_state(saved[0])
     plant2.set_state(saved[1])
-    assert run(again, plant2, 5.2, 7.0) == first
-    assert first[-1][1] == 5
+    assert _closed_loop(again, plant2, 5.2, 7.0) == first
+    assert first[-1][2] == 5
 
 
 def test_a_dead_drive_mid_slide_brakes_the_robot_to_rest_within_a_second():
@@ -349,24 +351,16 @@ def test_the_stuck_brake_leg_round_trips_through_json_mid_slide():
 
     from mamr_cosim.model import SmcController
 
-    def run(ctrl, plant, t0, t1, h=0.01):
-        out = []
-        for k in range(int(round(t0 / h)), int(round(t1 / h))):
-            cmd = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
-            out.append((cmd, int(ctrl.phase)))
-            plant.step(*cmd, h)
-        return out
-
     params = PlantParams(fault="brake_2_on")
     plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
-    head = run(ctrl, plant, 0.0, 6.0)
+    head = _closed_loop(ctrl, plant, 0.0, 6.0)
     assert ctrl.fault == 4 and ctrl._stuck_driver.stage == "slide" and head[-1][1] == 2
     saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
-    first = run(ctrl, plant, 6.0, 9.0)
+    first = _closed_loop(ctrl, plant, 6.0, 9.0)
     again, plant2 = SmcController(), Plant(params)
     again.set_state(saved[0])
     plant2.set_state(saved[1])
-    assert run(again, plant2, 6.0, 9.0) == first
+    assert _closed_loop(again, plant2, 6.0, 9.0) == first
 
 
 def test_the_stall_probe_pushes_one_way_so_a_stuck_brake_is_not_taken_for_a_dead_drive():
