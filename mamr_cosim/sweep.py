@@ -746,7 +746,8 @@ def _row_of(future, m, report):
     Only what running the manoeuvre gave is a row: the worker's row (it carries an
     FMU error itself), or an exception of the task (``status == "error"``: raised by
     :func:`run_manoeuvre`, or ``KilledWorker`` after the workers running it died
-    repeatedly).  A cancelled task, a result lost with the connection to the
+    repeatedly, or the outcome of running it again after the worker that had finished it
+    died before the result was fetched).  A cancelled task, a result lost with the connection to the
     scheduler, or a failure to fetch it leaves the manoeuvre without a row, for
     ``--resume`` to run.
     """
@@ -755,9 +756,9 @@ def _row_of(future, m, report):
         row["error"] = _describe(future.exception())
         return row
     try:
-        if future.status != "finished":
-            future.result()  # raises why: e.g. FutureCancelledError (scheduler-connection-lost)
-            raise RuntimeError(f"task status {future.status!r}")
+        # a task that finished on a worker killed before its result was fetched is run again
+        # (status "pending" or "lost" now): result() waits for that outcome; a cancelled one
+        # raises why (e.g. FutureCancelledError: scheduler-connection-lost)
         return future.result()
     except (Exception, asyncio.CancelledError) as exc:
         reason = getattr(exc, "reason", None)  # FutureCancelledError: e.g. scheduler-connection-lost

@@ -486,6 +486,10 @@ def test_only_what_a_task_gave_is_a_row():
     killed = sw._row_of(_Done("error", RuntimeError("worker died\nthree times")), m, report)
     assert killed["id"] == 7 and killed["error"] == "RuntimeError: worker died three times"
     assert sw._row_of(_Done("finished", row={"id": 7, "error": ""}), m, report) == {"id": 7, "error": ""}
+    # reported done, then its worker was killed before the result was fetched: Dask runs it
+    # again ("lost", "pending"), and that outcome is the row (CI once raised 'task status')
+    for again in ("lost", "pending"):
+        assert sw._row_of(_Done(again, row={"id": 7, "error": ""}), m, report) == {"id": 7, "error": ""}
     for exc in (CancelledError("manoeuvre-x-7"), OSError("in <TCP>: Stream is closed")):
         with pytest.raises(sw.SweepAborted, match=r"after 5 of 10 manoeuvres: manoeuvre 7 .*the 5 "):
             sw._row_of(_Done("cancelled", exc), m, report)
