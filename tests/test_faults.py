@@ -169,8 +169,23 @@ def _closed_loop(ctrl, plant, t0, t1, h=0.01):
     return out
 
 
-def test_the_controller_state_with_its_monitor_round_trips_through_json_mid_detection():
+def _same_after_a_json_round_trip(ctrl, plant, params, t0, t1):
+    """Save both states at t0 (the controller's through JSON), run on to t1, restore into new
+    objects and run again: the same steps. Returns the first run's."""
     import json
+
+    from mamr_cosim.model import SmcController
+
+    saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
+    first = _closed_loop(ctrl, plant, t0, t1)
+    again, plant2 = SmcController(), Plant(params)
+    again.set_state(saved[0])
+    plant2.set_state(saved[1])
+    assert _closed_loop(again, plant2, t0, t1) == first
+    return first
+
+
+def test_the_controller_state_with_its_monitor_round_trips_through_json_mid_detection():
     import math
 
     from mamr_cosim.model import SmcController
@@ -179,12 +194,7 @@ def test_the_controller_state_with_its_monitor_round_trips_through_json_mid_dete
     plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
     _closed_loop(ctrl, plant, 0.0, 5.2)       # the fault began, not yet concluded
     assert ctrl.fault == 0 and ctrl.monitor.estimate_ready
-    saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
-    first = _closed_loop(ctrl, plant, 5.2, 7.0)
-    again, plant2 = SmcController(), Plant(params)
-    again.set_state(saved[0])
-    plant2.set_state(saved[1])
-    assert _closed_loop(again, plant2, 5.2, 7.0) == first
+    first = _same_after_a_json_round_trip(ctrl, plant, params, 5.2, 7.0)
     assert first[-1][2] == 5
 
 
@@ -346,7 +356,6 @@ def test_a_drive_too_weak_to_slide_on_both_brakes_stops_with_the_reason():
 
 
 def test_the_stuck_brake_leg_round_trips_through_json_mid_slide():
-    import json
     import math
 
     from mamr_cosim.model import SmcController
@@ -355,12 +364,7 @@ def test_the_stuck_brake_leg_round_trips_through_json_mid_slide():
     plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
     head = _closed_loop(ctrl, plant, 0.0, 6.0)
     assert ctrl.fault == 4 and ctrl._stuck_driver.stage == "slide" and head[-1][1] == 2
-    saved = json.loads(json.dumps(ctrl.get_state())), plant.get_state()
-    first = _closed_loop(ctrl, plant, 6.0, 9.0)
-    again, plant2 = SmcController(), Plant(params)
-    again.set_state(saved[0])
-    plant2.set_state(saved[1])
-    assert _closed_loop(again, plant2, 6.0, 9.0) == first
+    _same_after_a_json_round_trip(ctrl, plant, params, 6.0, 9.0)
 
 
 def test_the_stall_probe_pushes_one_way_so_a_stuck_brake_is_not_taken_for_a_dead_drive():
