@@ -266,14 +266,6 @@ def _run(run, system, out, progress, execution, observers):
     return summary, result
 
 
-def _stopped_by(result, last):
-    """The execution's reason; a ``stop_reason`` the run did not end on (a user's controller) too."""
-    reason = int(last.get("controller.stop_reason", 0) or 0)
-    if reason and result.stopped_by != stop_label(reason) and result.stopped_by != "condition":
-        return stop_label(reason)
-    return result.stopped_by
-
-
 def summarize(result, run, wall_time):
     """The run summary the CLI prints with ``--json``.
 
@@ -330,7 +322,7 @@ def summarize(result, run, wall_time):
         "wall_time": wall_time,
         "phases": phases,
         "brake_switches": switches,
-        "stopped_by": _stopped_by(result, get),
+        "stopped_by": result.stopped_by,
         "fault": FAULTS[code] if 0 <= code < len(FAULTS) else str(code),
         "fault_time": get["controller.fault_time"] if code else None,
         "csv": str(result.csv_path) if result.csv_path else None,

@@ -105,19 +105,6 @@ def test_relative_quantities_a_step_and_the_sensor_per_manoeuvre():
         assert abs(n - round(n)) < 1e-6
 
 
-@pytest.mark.parametrize("text, words", [
-    ("[sweep]\nseed = 1\n[plant]\nmu_s = {uniform = [1, 2], times = 'friction'}\n", ["times", "[plant]"]),
-    ("[sweep]\nseed = 1\n[plant]\nmu_s = {uniform = [1, 2], times = 'mu_k'}\n", ["absolute axis"]),
-    ("[plant]\nmu_k = 0.5\nmu_s = {times = 'mu_k'}\n", ["sweep file: plant.mu_s"]),
-    ("[sweep]\nstep = [0.01, 0.0]\n", ["sweep.step must be positive"]),
-])
-def test_relative_and_step_axis_errors(text, words):
-    with pytest.raises(ConfigError) as err:
-        sw.parse_sweep(text)
-    for w in words:
-        assert w in str(err.value)
-
-
 def test_examples_are_within_their_budgets():
     small = sw.load_sweep(SMALL)
     assert 40 <= len(small) <= 50
@@ -137,6 +124,11 @@ def test_examples_are_within_their_budgets():
     ("[start]\nx = []\n", ["empty"]),
     ("[start]\nx = 'one'\n", ["finite number"]),
     ("[start\nx = 1\n", ["TOML"]),
+    # relative axes and the step axis
+    ("[sweep]\nseed = 1\n[plant]\nmu_s = {uniform = [1, 2], times = 'friction'}\n", ["times", "[plant]"]),
+    ("[sweep]\nseed = 1\n[plant]\nmu_s = {uniform = [1, 2], times = 'mu_k'}\n", ["absolute axis"]),
+    ("[plant]\nmu_k = 0.5\nmu_s = {times = 'mu_k'}\n", ["sweep file: plant.mu_s"]),
+    ("[sweep]\nstep = [0.01, 0.0]\n", ["sweep.step must be positive"]),
 ])
 def test_sweep_file_errors_name_the_problem(text, words):
     with pytest.raises(ConfigError) as err:
