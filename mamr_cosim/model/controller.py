@@ -170,6 +170,7 @@ class SmcController:
         self._halting = False
         self._hold_until = 0.0
         self._detour = None    # approach point on the final line when the target is too close
+        self._staged = False   # that approach point was reached: a closer target needs no new one
         self._turning = 0.0    # turning in place toward the final heading: +1 left, -1 right, 0 not
         self._turn_pivot = False  # pivoting (not sliding the axle midpoint back) in that turn
         self._turn_goal = 0.0  # heading goal of the current pivot of the turn in place [rad]
@@ -546,6 +547,12 @@ class SmcController:
             self._enter(Phase.REACH_S1)
             self._pivot = 0.0
             return
+        if self._detour is not None and not self._turning and math.hypot(
+                self._detour[0] - x, self._detour[1] - y) < 0.5 * p.approach_distance:
+            # the approach point is a staging point: near it the leg goes to the waypoint (a
+            # bearing to a point a few cm away swings round as the pivot moves the CoM)
+            self._detour = None
+            self._staged = True
         if self._detour is None:
             # (not with a failed actuator: the degraded modes plan their own legs)
             if not self.fault and self._start_turn(x, y, th):
@@ -558,7 +565,10 @@ class SmcController:
         heading_off = abs(wrap_angle(th - thf))
         aligned = heading_off <= p.via_heading_tol
         on_line = abs(lateral) < p.line_tol and (aligned or math.hypot(dx, dy) < p.position_tol)
-        if not on_line and self._detour is None and math.hypot(dx, dy) < p.approach_distance:
+        # (from the approach point, half that: the target is approach_distance away there, and
+        # a leg that began a hair inside it went to a new approach point at the same place)
+        near = (0.5 if self._staged else 1.0) * p.approach_distance
+        if not on_line and self._detour is None and math.hypot(dx, dy) < near:
             # too close for S1 (pivoting would swing the bearing round): first go to a point on
             # the final line, approach_distance from the target on the robot's side, then in
             side = 1.0 if along <= 0.0 else -1.0
@@ -948,6 +958,11 @@ class SmcController:
         via = self._detour is None and self.waypoint < len(self.waypoints) - 1
         accept = (abs(e) <= (p.via_heading_tol if via else p.park_heading_tol)
                   and abs(lateral) <= p.lateral_tol and abs(e_c) <= p.position_tol)
+        staging = self._detour is not None and not self._turning
+        if staging:
+            # an approach point needs no precision: the leg from it plans from where it halted
+            self._arrive(t)
+            return False
         if not accept:
             # a bounded number of corrections per waypoint, then a reasoned stop (the robot
             # at rest, both brakes) instead of re-approaching until the time limit
@@ -971,9 +986,11 @@ class SmcController:
     def _arrive(self, t):
         if self._detour is not None:
             self._detour = None
+            self._staged = not self._turning
             self._begin_leg(*self._prev_pose)
             return
         self._attempts = 0
+        self._staged = False
         self._enter(Phase.PARKED)
         if self.waypoint >= len(self.waypoints) - 1:
             self.parked = True
