@@ -43,6 +43,10 @@ _TURN_RADIUS = 0.2
 _TURN_LATERAL = 0.05
 _TURN_MIN = math.radians(30.0)
 _TURN_STEP = math.radians(10.0)
+# above v_max + _OVERSPEED v_guard the sliding law's drive pushes no more (docs/controller.md)
+_OVERSPEED = 0.25
+# backward cruise speed, as a fraction of v_max, once a backward slide lost its heading
+_BACK_SLOW = 0.5
 
 
 class Phase(enum.IntEnum):
@@ -171,6 +175,7 @@ class SmcController:
         self._hold_until = 0.0
         self._detour = None    # approach point on the final line when the target is too close
         self._staged = False   # that approach point was reached: a closer target needs no new one
+        self._no_back = False  # a backward slide lost its heading at this waypoint: slower backward
         self._turning = 0.0    # turning in place toward the final heading: +1 left, -1 right, 0 not
         self._turn_pivot = False  # pivoting (not sliding the axle midpoint back) in that turn
         self._turn_goal = 0.0  # heading goal of the current pivot of the turn in place [rad]
@@ -394,9 +399,12 @@ class SmcController:
         if not self._recover and self.phase in (Phase.SLIDE_S1, Phase.STOP_S2) and not self._halting \
                 and self._stuck_driver is None and abs(wrap_angle(self.theta_d - th)) > p.heading_lost:
             # the sliding law has lost the heading (a light robot on weak brakes spun round):
-            # it cannot come back from there; halt and plan the leg again
+            # it cannot come back from there; halt and plan the leg again (when it was backward,
+            # backward legs at this waypoint cruise slower: backward sliding is yaw-unstable,
+            # more so at speed; a forward-only rule parked fewer, its final pivots larger)
             self._recover = True
             self._replans += 1
+            self._no_back = self._no_back or self._sigma < 0.0
         if self._recover:
             self._set(0.0, True, True, 0.0, self.theta_d)
             if self._stopped():
@@ -759,7 +767,8 @@ class SmcController:
         # the loop holds (not one left by the last brake pulse, which a coast would keep until
         # the halt, so that the whole rest of the run shifted in time with it)
         v_law = max(dist, 0.0) * p.K1 / p.K2
-        v_ref = min(max(v_law, p.v_coast), p.v_max, self._v_ref + p.a_ramp * h)
+        v_top = _BACK_SLOW * p.v_max if self._no_back and sigma < 0.0 else p.v_max
+        v_ref = min(max(v_law, p.v_coast), v_top, self._v_ref + p.a_ramp * h)
         self._v_ref = v_ref
         K2 = min(p.K2, 1.2 / h) if h > 0.0 else p.K2    # a loop gain the step can carry (m >= 2 kg)
         self._coast = v_law < p.v_coast
@@ -800,6 +809,10 @@ class SmcController:
                 self._F_hat = F_hat
             else:
                 self._F_hat0 = F_hat
+        if v > p.v_max + _OVERSPEED * p.v_guard:
+            # above cruise the drive pushes no more: one compensation for two wheels of unequal
+            # friction (0.97 against 0.25) drove the robot on the weaker brake to 0.8 m/s
+            F_des = min(F_des, 0.0)
         self._watch_drive(v, v_ref)
         F = self._modulated(F_des if one_brake and not one else max(F_des, 0.0), p.F_min, p.F_max)
         self._set(sigma * F, left, right, S, theta_d)
@@ -991,6 +1004,7 @@ class SmcController:
             return
         self._attempts = 0
         self._staged = False
+        self._no_back = False
         self._enter(Phase.PARKED)
         if self.waypoint >= len(self.waypoints) - 1:
             self.parked = True
