@@ -285,15 +285,16 @@ def test_unequal_wheels_with_the_rig_sensor_park():
 
 
 def test_endless_re_approaches_end_in_a_reasoned_stop():
-    # a light robot on two weak, unequal wheels (sweep manoeuvre 278): its halts keep missing
-    # the final line; after max_attempts corrections the controller stops, robot at rest
-    man = Manoeuvre(start=(7.17, 9.58, -157.26), waypoints=((0.0, 0.0, 128.26, 0),),
-                    plant={"m": 2.239, "mu_k_1": 0.3543, "mu_s_1": 0.9409, "mu_k_2": 0.4741,
-                           "mu_s_2": 0.7633, "brake_delay_on": 0.0292, "brake_delay_off": 0.0122},
-                    controller={"lambda1": 1.5225, "lambda2": 2.2453, "Kp": 17.4838, "Kd": 8.3523,
-                                "K1": 47.7725, "K2": 35.3517}, stop_time=120.0)
+    # a parking tolerance no halt can meet (the pivots end within heading_tol = 0.5 deg): every
+    # halt on S2 is a correction, and after max_attempts of them the controller stops with the
+    # robot at rest (before max_attempts, sweep robots whose halts kept missing the final line
+    # re-approached until the time limit)
+    man = Manoeuvre(start=(0.0, 1.0, 30.0), waypoints=((2.0, 0.0, 0.0, 0),),
+                    controller={"park_heading_tol": 1e-5, "max_attempts": 4.0}, stop_time=120.0)
     out = simulate(man)
     assert not out["parked"]
     assert out["stopped_by"] == STOP_REASONS[3]
-    assert out["sim_time"] < 100.0
+    # exp1 parks at 9.9 s; the corrections start from there and are quick (nothing to slide)
+    assert 9.8 < out["sim_time"] < 15.0
+    assert out["position_error"] < 0.01
     assert out["max_speed"] < ControllerParams().v_max + ControllerParams().v_guard

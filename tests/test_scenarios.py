@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from mamr_cosim.model import Phase
+from mamr_cosim.model import ControllerParams, Phase
 from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import SCENARIOS
 from mamr_cosim.system import SystemDescription
@@ -55,10 +55,13 @@ def test_first_experiment_visits_the_paper_phases_with_the_paper_brakes(fmu_syst
     assert brakes(Phase.PARKED) == {(1, 1)}
     assert d["controller.F_d"][-1] == 0.0
     # the paper's effort plot: F_d bounded below by the dead zone while reaching and sliding
+    # (0 only above the cruise speed, where the drive stops pushing: docs/controller.md)
     F = d["controller.F_d"]
     sliding = phase == int(Phase.SLIDE_S1)
     driving = sliding & ((b1 + b2) == 1)
-    assert (abs(F[driving]) >= 2.0 - 1e-12).all()
+    v_max = ControllerParams().v_max
+    assert ((abs(F[driving]) >= 2.0 - 1e-12) | ((F[driving] == 0.0) & (d["plant.u"][driving] > v_max))).all()
+    assert (F[driving] == 0.0).sum() < 0.1 * driving.sum()
     # heading converges to the S1 angle atan2(0 - y, 2 - x) before sliding starts
     first_slide = int(sliding.argmax())
     x, y, th = d["plant.x"][first_slide], d["plant.y"][first_slide], d["plant.theta"][first_slide]

@@ -468,6 +468,21 @@ class SmcController:
             self._edot += a * (wrap_angle(e - prev) / span - self._edot)
         return self._edot
 
+    def _slide_rate(self, e):
+        """Error rate of the S1 sliding law: in the free-rolling state the monitor's
+        least-squares yaw rate (over its window), not the filtered difference over one step.
+
+        Rolling free, a brake engages only when |S| leaves free_band; at a 5 ms step 0.25 deg
+        of heading noise put the difference's noise far beyond it, and every engagement of a
+        brake the drive cannot beat held a 5.7 kg robot to 0.08 m/s (the time limit at 11 m).
+        (On S2, short and final, the one-step rate: with the window there one more manoeuvre
+        of examples/robustness.toml missed.)
+        """
+        edot = self._error_rate(e)
+        if self._free and self._monitor.estimate_ready:
+            return -self._monitor.omega
+        return edot
+
     def _enter(self, phase):
         self.phase = phase
         self._e_prev = None
@@ -590,7 +605,11 @@ class SmcController:
             # aligned within the parking tolerance: slide at once (the S2 law trims the
             # heading on the way); a pivot of a few tenths of a degree first would shift
             # the whole leg in time by a hair-trigger decision on heading_tol
-            slide = heading_off <= p.via_heading_tol and abs(along) > p.position_tol
+            # (with one brake, through the pivot: it ends only once the yaw has stopped, and a
+            # slide begun at 0.05 rad/s turned the robot 4 deg in 0.4 m to the side that brake
+            # cannot correct)
+            slide = heading_off <= p.via_heading_tol and abs(along) > p.position_tol \
+                and self.fault not in BRAKE_OFF_FAULTS
             self._enter(Phase.STOP_S2 if slide else Phase.REACH_S2)
         else:
             bearing = math.atan2(dy, dx)
@@ -919,8 +938,7 @@ class SmcController:
         lateral = -s * rx + c * ry
         theta_d = wrap_angle(psi - self._sigma * math.atan(lateral / p.lookahead))
         e = wrap_angle(theta_d - th)
-        edot = self._error_rate(e)
-        S = self._surface(e, edot, p.lambda1)
+        S = self._surface(e, self._slide_rate(e), p.lambda1)
         corr = _clamp(lateral * self._cot, -p.pivot_shift_max, p.pivot_shift_max)
         if self._sigma * (self._s_pivot - corr - along) * p.K1 < p.v_coast * p.K2:
             # the last stretch rolls free, its heading held only within free_band: the shift
