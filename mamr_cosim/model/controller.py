@@ -987,8 +987,14 @@ class SmcController:
         # halted: accept, correct the heading, start the leg again from here, or slide again
         e = wrap_angle(thf - th)
         via = self._detour is None and self.waypoint < len(self.waypoints) - 1
+        # (the distance too, from the poses of the last stop_window at rest: lateral_tol and
+        # position_tol together reach 20.6 mm at the corner, and with 0.9 mm of noise one
+        # frame's luck parked a sweep robot 20.5 mm off)
+        w = self._window
+        mx, my = sum(q[1] for q in w) / len(w), sum(q[2] for q in w) / len(w)
         accept = (abs(e) <= (p.via_heading_tol if via else p.park_heading_tol)
-                  and abs(lateral) <= p.lateral_tol and abs(e_c) <= p.position_tol)
+                  and abs(lateral) <= p.lateral_tol and abs(e_c) <= p.position_tol
+                  and math.hypot(mx - xf, my - yf) <= p.lateral_tol)
         staging = self._detour is not None and not self._turning
         if staging:
             # an approach point needs no precision: the leg from it plans from where it halted
@@ -1010,6 +1016,8 @@ class SmcController:
         elif abs(e_c) > p.position_tol:
             self._sigma = -_sgn(e_c)
             self._enter(Phase.STOP_S2)
+        elif not accept:
+            self._begin_leg(x, y, th)     # within both, but too far at the corner
         else:
             self._arrive(t)
         return False
