@@ -478,7 +478,7 @@ class SmcController:
         (On S2, short and final, the one-step rate: with the window there one more manoeuvre
         of examples/robustness.toml missed.)
         """
-        edot = self._error_rate(e)
+        edot = self._error_rate(e)     # (always: its filter runs on for when the state ends)
         if self._free and self._monitor.estimate_ready:
             return -self._monitor.omega
         return edot
