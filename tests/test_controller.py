@@ -75,6 +75,28 @@ def test_pivot_start_point_puts_the_com_on_the_final_line():
     assert abs(plant.y) < 1e-3                     # the CoM is on the final line y = 0
 
 
+def test_an_intermediate_waypoint_is_reached_by_the_final_pivot_without_a_creep():
+    # before: exp5's final pivot landed the CoM 12.7 cm past B (on the final line, by design
+    # for a final target) and a creep back at v_coast turned 4 mm of landing scatter into
+    # 0.04 s of the second leg's start: 20 mm at 0.5 m/s for +-0.1 % of a gain
+    p = ControllerParams()
+    plant = Plant(PlantParams(), 0.0, 1.0, math.radians(30.0))
+    ctrl = SmcController(p, [(2.0, 0.0, 0.0, 1), (0.0, 0.0, 0.0, -1)])
+    pivot = None
+    for k in range(2000):
+        F, left, right = ctrl.update(k * 0.01, plant.x, plant.y, plant.theta, 0.01)
+        if ctrl.phase == Phase.REACH_S2:
+            pivot = (k * 0.01, plant.x, plant.y)      # the last step of the final pivot
+        if ctrl.phase == Phase.PARKED:
+            break
+        plant.step(F, left, right, 0.01)
+    assert ctrl.phase == Phase.PARKED and ctrl.waypoint == 0 and not ctrl.parked
+    t, x, y = pivot
+    assert math.hypot(x - 2.0, y) < 0.5 * p.position_tol    # the pivot ended on B
+    assert math.hypot(plant.x - x, plant.y - y) < 1e-3        # and the robot stayed there
+    assert k * 0.01 - t < 0.2
+
+
 def test_controller_parameters_are_validated():
     with pytest.raises(ParameterError, match="parameter Kp must be positive"):
         ControllerParams(Kp=-1.0)

@@ -20,13 +20,10 @@ def test_a_tenth_of_a_percent_moves_the_first_experiment_little(unit, name):
         assert dt <= 0.5
 
 
-@pytest.mark.parametrize("unit,name", [
-    pytest.param("controller", "Kd", marks=pytest.mark.xfail(strict=True, reason=(
-        "not met since the integral sliding surfaces (issue 12): Kd +0.1 % ends exp5's first "
-        "leg 0.07 s later and its second leg runs 40 mm off at equal times"))),
-    ("plant", "m")])
+@pytest.mark.parametrize("unit,name", [("controller", "Kd"), ("plant", "m"), ("plant", "I")])
 def test_three_point_parking_second_leg_does_not_shift_in_time(unit, name):
-    # before: a re-pivot at B decided on a hair moved exp5's second leg by 400 mm
+    # before: a re-pivot at B decided on a hair moved exp5's second leg by 400 mm; then the
+    # creep back to B at v_coast after the final pivot (Kd -0.1 %: 23.3 mm, I -0.1 %: 23.2 mm)
     for _, _, _, dpos, dt in sensitivity(paper_runs()["exp5"], params=((unit, name),)):
         assert dpos <= 0.020
         assert dt <= 0.5

@@ -47,6 +47,8 @@ _TURN_STEP = math.radians(10.0)
 _OVERSPEED = 0.25
 # backward cruise speed, as a fraction of v_max, once a backward slide lost its heading
 _BACK_SLOW = 0.5
+# time constant of the position plan on the last stretch before landing on a waypoint [s]
+_PLAN_TIME = 0.2
 
 
 class Phase(enum.IntEnum):
@@ -210,6 +212,9 @@ class SmcController:
         self._s_int = 0.0      # integral of the sliding law's heading error [rad s]
         self._corr = None      # shift of the final pivot's start for the lateral offset [m]
         self._coast = False    # rolling free on the last stretch before a stop point
+        self._landing = False  # this leg's final pivot lands the CoM on its intermediate waypoint
+        self._landed = False   # ... and it did, within the tolerances: halt there, no slide on S2
+        self._plan = None      # (t, d) where that leg's last stretch began: its position plan
         # actuator faults (issue 14, docs/faults.md): the monitor beside the control law
         self.fault = 0         # Fault code the monitor concluded (0: none)
         self.fault_time = NO_FAULT_TIME
@@ -494,6 +499,8 @@ class SmcController:
         self._s_int = 0.0
         self._corr = None
         self._coast = False
+        self._landed = False
+        self._plan = None
         self._v_ref = max(0.0, self._sigma * self._u)
 
     def _stopped(self):
@@ -564,6 +571,7 @@ class SmcController:
 
     def _begin_leg(self, x, y, th):
         p = self.params
+        self._landing = False
         if self._stuck_driver is not None:
             self._stuck_driver.replan()
             self._stuck_kind = ""
@@ -583,6 +591,11 @@ class SmcController:
             self._turning = 0.0
         xf, yf, thf, direction = self.target
         dx, dy = xf - x, yf - y
+        # an intermediate waypoint far enough away is reached by landing the final pivot on it
+        # (a closer one as a final target is: the approach logic below plans those)
+        self._landing = (self._detour is None and not self._turning
+                         and self.waypoint < len(self.waypoints) - 1
+                         and math.hypot(dx, dy) >= 2.0 * p.approach_distance)
         lateral = -math.sin(thf) * dx + math.cos(thf) * dy
         along = math.cos(thf) * dx + math.sin(thf) * dy
         heading_off = abs(wrap_angle(th - thf))
@@ -787,10 +800,22 @@ class SmcController:
         # the halt, so that the whole rest of the run shifted in time with it)
         v_law = max(dist, 0.0) * p.K1 / p.K2
         v_top = _BACK_SLOW * p.v_max if self._no_back and sigma < 0.0 else p.v_max
-        v_ref = min(max(v_law, p.v_coast), v_top, self._v_ref + p.a_ramp * h)
+        self._coast = v_law < p.v_coast
+        if self._coast and self._landing and self.phase == Phase.SLIDE_S1:
+            # the last stretch before the pivot that lands on an intermediate waypoint follows
+            # a position plan at v_coast from where it began: the next leg starts when this one
+            # ends, and a speed loop keeps the distance each brake pulse loses (0.04 s at 0.1 m/s
+            # for 4 mm, 20 mm at 0.5 m/s on the next leg)
+            if self._plan is None:
+                self._plan = (self._t, dist)
+            t_c, d_c = self._plan
+            d_plan = max(d_c - p.v_coast * (self._t - t_c), 0.0)
+            v_law = _clamp(p.v_coast + (dist - d_plan) / _PLAN_TIME, 0.5 * p.v_coast, 1.5 * p.v_coast)
+            v_ref = min(v_law, v_top, self._v_ref + p.a_ramp * h)
+        else:
+            v_ref = min(max(v_law, p.v_coast), v_top, self._v_ref + p.a_ramp * h)
         self._v_ref = v_ref
         K2 = min(p.K2, 1.2 / h) if h > 0.0 else p.K2    # a loop gain the step can carry (m >= 2 kg)
-        self._coast = v_law < p.v_coast
         one_brake = self.fault in BRAKE_OFF_FAULTS
         if self._free or self._coast or one_brake:
             # third state: both brakes off unless the heading needs a brake (|S| > free_band);
@@ -903,22 +928,60 @@ class SmcController:
             elif kind == "too weak":
                 self._give_up(1)
 
-    def _reach_s1(self, t, x, y, th):
+    def _final_wheel(self, psi):
+        """Body y of the wheel the final pivot from heading ``psi`` to the target's turns about."""
+        p = self.params
+        y_p = -self._sigma * p.b * _sgn(wrap_angle(psi - self.target[2]))
+        return -y_p if not self._usable(_sgn(y_p)) else y_p   # one brake left: the pivot is on it
+
+    def _landing_point(self, psi):
+        """Where the final pivot from heading ``psi`` must start to land the CoM on the target.
+
+        A pivot about the wheel at body ``a`` turns the robot rigidly about its ground point:
+        from ``(C1, psi)`` to ``theta_f`` the CoM ends at ``C1 + (R(psi) - R(theta_f)) a``.
+        """
         p = self.params
         xf, yf, thf, _ = self.target
-        psi = math.atan2(yf - y, xf - x) + (0.0 if self._sigma > 0.0 else _PI)
+        ax, ay = p.alpha, self._final_wheel(psi)
+        dx = (math.cos(psi) - math.cos(thf)) * ax - (math.sin(psi) - math.sin(thf)) * ay
+        dy = (math.sin(psi) - math.sin(thf)) * ax + (math.cos(psi) - math.cos(thf)) * ay
+        return xf - dx, yf - dy
+
+    def _s1_aim(self, x, y):
+        """Heading of the S1 line from ``(x, y)`` and the point it runs to (target or landing point)."""
+        xf, yf = self.target[:2]
+        back = 0.0 if self._sigma > 0.0 else _PI
+        psi = math.atan2(yf - y, xf - x) + back
+        if not self._landing:
+            return psi, xf, yf
+        for _ in range(4):      # the landing point moves little with psi: a few fixed-point steps
+            px, py = self._landing_point(psi)
+            psi = math.atan2(py - y, px - x) + back
+        return psi, px, py
+
+    def _reach_s1(self, t, x, y, th):
+        p = self.params
+        thf = self.target[2]
+        psi = self._s1_aim(x, y)[0]
         e = wrap_angle(psi - th)
         edot = self._error_rate(e)
         if self._check_slip(x, y, th):
             return True
         if abs(e) < p.heading_tol and self._pivot_done():
             psi = wrap_angle(psi)
-            self._line = (psi, xf, yf)
             delta = wrap_angle(psi - thf)
+            if self._landing:
+                # an intermediate waypoint: the S1 line runs to where the final pivot starts
+                # so that it lands the CoM on the waypoint (no creep back to it on S2)
+                self._line = (psi,) + self._landing_point(psi)
+                self._s_pivot = 0.0
+                self._cot = 0.0
+                self._enter(Phase.SLIDE_S1)
+                return False
+            xf, yf = self.target[:2]
+            self._line = (psi, xf, yf)
             # CoM lands on the final line after pivoting about the wheel at y_p
-            y_p = -self._sigma * p.b * _sgn(delta)
-            if not self._usable(_sgn(y_p)):
-                y_p = -y_p      # one brake left: the final pivot is on it (_pivot_force)
+            y_p = self._final_wheel(psi)
             half = max(-_MAX_HALF_TURN, min(_MAX_HALF_TURN, 0.5 * delta))
             self._s_pivot = -p.alpha + y_p * math.tan(half)
             # a lateral offset l from S1 lands the CoM l cos(Delta) off the final line; moving
@@ -965,6 +1028,10 @@ class SmcController:
             e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
             self._sigma = -_sgn(e_c) if abs(e_c) > p.position_tol else self._sigma
             self._enter(Phase.STOP_S2)
+            lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
+            # the pivot landed on the intermediate waypoint: halt where it is (a creep of a few
+            # millimetres at v_coast would turn the landing's scatter into the next leg's time)
+            self._landed = self._landing and abs(e_c) <= p.position_tol and abs(lateral) <= p.lateral_tol
             return False
         self._set_pivot(self._pivot_force(e, edot), edot + p.lambda2 * e, self.target[2])
         return True
@@ -982,7 +1049,7 @@ class SmcController:
         e_d = wrap_angle(theta_d - th)
         edot = self._error_rate(e_d)
         S = self._surface(e_d, edot, p.lambda2)
-        if not self._drive(-self._sigma * e_c, S, theta_d):
+        if not self._drive(0.0 if self._landed else -self._sigma * e_c, S, theta_d):
             return True
         # halted: accept, correct the heading, start the leg again from here, or slide again
         e = wrap_angle(thf - th)
