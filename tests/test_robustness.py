@@ -5,28 +5,22 @@ import math
 
 import pytest
 
-from mamr_cosim.envelope import CASES, Manoeuvre, paper_runs, parks, sensitivity, simulate
+from mamr_cosim.envelope import CASES, SENSITIVITY, Manoeuvre, paper_runs, parks, sensitivity, simulate
 from mamr_cosim.model import STOP_REASONS, ControllerParams, Phase, Plant, PlantParams, SmcController
 
 
-@pytest.mark.parametrize("unit,name", [("controller", "Kp"), ("controller", "K1"),
-                                       ("plant", "m"), ("plant", "mu_k")])
-def test_a_tenth_of_a_percent_moves_the_first_experiment_little(unit, name):
-    # before: Kp = 16.001 moved exp1 by 400 mm (a re-approach decided on a hair)
-    rows = sensitivity(paper_runs()["exp1"], params=((unit, name),))
-    assert len(rows) == 2
-    for _, _, _, dpos, dt in rows:
-        assert dpos <= 0.020
-        assert dt <= 0.5
-
-
-@pytest.mark.parametrize("unit,name", [("controller", "Kd"), ("plant", "m"), ("plant", "I")])
-def test_three_point_parking_second_leg_does_not_shift_in_time(unit, name):
-    # before: a re-pivot at B decided on a hair moved exp5's second leg by 400 mm; then the
-    # creep back to B at v_coast after the final pivot (Kd -0.1 %: 23.3 mm, I -0.1 %: 23.2 mm)
-    for _, _, _, dpos, dt in sensitivity(paper_runs()["exp5"], params=((unit, name),)):
-        assert dpos <= 0.020
-        assert dt <= 0.5
+@pytest.mark.parametrize("run", sorted(paper_runs()))
+def test_a_tenth_of_a_percent_of_any_parameter_moves_a_paper_run_little(run):
+    # issue 12's bound, every paper run, each of the 6 gains and m, I, mu_k, mu_s, alpha, b by
+    # +-0.1 %: at most 20 mm between the two paths at equal times, 0.5 s in time to park.
+    # Before: Kp = 16.001 moved exp1 by 400 mm (a re-approach decided on a hair), a re-pivot
+    # at B moved exp5's second leg by 400 mm, then the creep back to B at v_coast after the
+    # final pivot moved it 23.3 mm (Kd -0.1 %); now exp5's worst is 15.6 mm, the others 8.4 mm
+    rows = sensitivity(paper_runs()[run])
+    assert len(rows) == 2 * len(SENSITIVITY)
+    worst = max(rows, key=lambda r: r[3])
+    assert worst[3] <= 0.020, worst
+    assert max(r[4] for r in rows) <= 0.5
 
 
 def test_low_friction_parks_without_running_away():
