@@ -721,8 +721,15 @@ class _Problem:
         for i, r in enumerate(runs):
             self.segs.extend(_segments(r, i, segment))
         self.P = len(self.fit)
+        self.pairs = [pair for pair in _FRICTION_PAIRS if pair[1] in self.fit]
+        # a fitted static coefficient is fitted as its excess over the kinetic one, bounded at 0:
+        # fitted as itself, an optimiser that stepped below mu_k met a flat cost there (the
+        # projection in values()) and a robot with mu_s = mu_k "did not determine mu_s"
+        self.excess = {s_name: k_name for k_name, s_name in self.pairs}
         x0 = [self.base[n] for n in self.fit]
         self.scale = [abs(v) if v != 0.0 else 1.0 for v in x0]
+        x0 = [v - self._kinetic(self.base, n) if n in self.excess else v
+              for n, v in zip(self.fit, x0, strict=True)]
         self.z0_params = [v / s for v, s in zip(x0, self.scale, strict=True)]
         self.states0 = [_initial_state(runs[s.run], s) for s in self.segs]
         # residual layout: per segment, its samples, 3 rows each
@@ -732,7 +739,6 @@ class _Problem:
             self.row0.append(n)
             n += 3 * (s.c - s.a)
         self.n_res = n
-        self.pairs = [pair for pair in _FRICTION_PAIRS if pair[1] in self.fit]
         self.w_pos = [1e3] * len(runs)           # 1 / sigma: 1 mm and 10 mrad to begin with
         self.w_head = [1e2] * len(runs)
         self.last_good = None
@@ -760,7 +766,29 @@ class _Problem:
         values = dict(self.base)
         for n, v, s in zip(self.fit, zp, self.scale, strict=True):
             values[n] = float(v) * s
+        for s_name in self.excess:
+            values[s_name] += self._kinetic(values, s_name)
         return values
+
+    def _kinetic(self, values, s_name):
+        """The kinetic coefficient a static one pairs with (a per-wheel one unset: the common one)."""
+        k_name = self.excess[s_name]
+        return values[k_name] if values[k_name] != UNSET else values["mu_k"]
+
+    def value_jacobian(self):
+        """d(fitted parameter values) / d(scaled fit variables), P x P.
+
+        The scale on the diagonal; a static coefficient also moves with its kinetic one
+        when that is fitted (it is the kinetic one plus the fitted excess).
+        """
+        import numpy as np
+
+        T = np.diag(np.array(self.scale, dtype=float))
+        for s_name, k_name in self.excess.items():
+            k = k_name if k_name in self.fit else "mu_k" if self.base[k_name] == UNSET else None
+            if k in self.fit:
+                T[self.fit.index(s_name), self.fit.index(k)] = self.scale[self.fit.index(k)]
+        return T
 
     def shortfalls(self, values):
         """Per fitted static coefficient, how far it lies below its kinetic one (0 when not)."""
@@ -774,7 +802,8 @@ class _Problem:
         return PlantParams(**self.values(zp))
 
     def bounds(self):
-        """Lower/upper bounds: a parameter whose model refuses negative values stays >= 0."""
+        """Lower/upper bounds: a parameter whose model refuses negative values stays >= 0, and so
+        does a static coefficient's excess over its kinetic one."""
         import numpy as np
 
         lo = np.full(self.P + 5 * len(self.segs), -np.inf)
@@ -782,7 +811,7 @@ class _Problem:
         for j, n in enumerate(self.fit):
             try:
                 PlantParams(**{**self.base, n: -1e-9 * self.scale[j]})
-                negative_ok = True
+                negative_ok = n not in self.excess      # (an excess over mu_k is >= 0)
             except ParameterError:
                 negative_ok = False
             if not negative_ok:
@@ -1057,8 +1086,9 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         nfev += res.nfev
         if res.status > 0 and np.all(np.isfinite(res.x)):
             base = dict(base)
-            for j, n in enumerate(fit):
-                base[n] = float(res.x[j]) * short.scale[j]
+            found = short.values(res.x[:short.P])
+            for n in fit:
+                base[n] = found[n]
     prob = _Problem(runs, fit, base, segment)
     z = prob.z0()
     lo, hi = prob.bounds()
@@ -1093,10 +1123,12 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
     if np.all(np.isfinite(cov)):
         f = np.array(prob.nonsmooth_factors(z, s2, M, bases, q))
         cov = cov * np.outer(f, f)
-    scale = np.array(prob.scale)
+    T = prob.value_jacobian()      # the variables' covariance as the parameters'
+    if np.all(np.isfinite(cov)):
+        cov = T @ cov @ T.T
     projected = prob.values(z[:prob.P])
     values = [float(projected[n]) for n in fit]
-    stds = np.sqrt(np.diag(cov)) * scale
+    stds = np.sqrt(np.diag(cov))
     bad = [n for n, mii in zip(fit, np.diag(M), strict=True) if not mii > 0]
     if bad:
         raise ConfigError(f"the runs do not determine {', '.join(bad)} (no effect on the poses); drop it "
@@ -1105,7 +1137,8 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
               for n, v, s in zip(fit, values, stds, strict=True)]
     warnings = []
     if prob.correlation is not None:
-        corr = prob.correlation.tolist()
+        X = T @ prob.correlation @ T.T
+        corr = (X / np.outer(np.sqrt(np.diag(X)), np.sqrt(np.diag(X)))).tolist()
         warnings.append("the runs determine only a combination of the fitted parameters: no intervals")
     else:
         corr = (cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))).tolist()
@@ -1115,9 +1148,10 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
                 warnings.append(f"{fit[i]} and {fit[j]} are correlated {corr[i][j]:+.3f}: these runs cannot "
                                 "tell them apart (fix one with --params, or add runs that excite them apart)")
     for p in fitted:
-        lo_j = lo[fit.index(p.name)]
-        if lo_j == 0.0 and p.value <= 1e-9 * prob.scale[fit.index(p.name)]:
-            warnings.append(f"{p.name} ended on its bound 0; its interval is not meaningful")
+        j = fit.index(p.name)
+        if lo[j] == 0.0 and z[j] <= 1e-9:
+            edge = f"{prob.excess[p.name]} (static = kinetic)" if p.name in prob.excess else "0"
+            warnings.append(f"{p.name} ended on its bound {edge}; its interval is not meaningful")
     rms_after, sims_after = prob.per_run_rms(z)
     best = prob.params(z[:prob.P])
     start = make_params(start_values)

@@ -170,11 +170,34 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     result = C.calibrate([C.load_csv(path)], ["mu_k", "mu_s", "I"], params=start)
     for p in result.parameters:
         assert abs(p.value - TRUTH[p.name]) <= p.half_width, p
-    # the projection itself: a static coefficient below the kinetic one is raised to it
+    # mu_s is fitted as its excess over mu_k, bounded at 0 (z0: 0.74 - 0.55 over mu_s's scale)
     prob = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
-    values = prob.values([0.6 / prob.scale[0], 0.5 / prob.scale[1]])
+    assert prob.bounds()[0][1] == 0.0
+    assert prob.z0()[1] * prob.scale[1] == pytest.approx(result.values["mu_s"] - result.values["mu_k"])
+    values = prob.values([0.6 / prob.scale[0], 0.1 / prob.scale[1]])
+    assert (values["mu_k"], values["mu_s"]) == (0.6, pytest.approx(0.7))
+    # and a negative excess (the bound's finite differences step there) is raised to mu_k
+    values = prob.values([0.6 / prob.scale[0], -0.1 / prob.scale[1]])
     assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
     assert prob.residuals(prob.z0())[0] != 1e6
+
+
+def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_path):
+    """mu_s = mu_k is a valid robot: the fit finds it, mu_s within its interval.
+
+    Before mu_s was fitted as its excess over mu_k, the optimiser ended below mu_k, where the
+    projection makes the cost flat in mu_s, and the calibration stopped with "the runs do not
+    determine mu_s" (also a real-time identify run in CI, whose noise put the fit there).
+    """
+    truth = {"mu_k": 0.55, "mu_s": 0.55, "I": 0.065}
+    path = _synthetic_csv(tmp_path / "identify.csv", identify_schedule(), truth)
+    result = C.calibrate([C.load_csv(path)], ["mu_k", "mu_s", "I"])
+    got = {p.name: p for p in result.parameters}
+    for name in ("mu_k", "I"):
+        assert abs(got[name].value - truth[name]) < 0.01 * truth[name], got[name]
+        assert abs(got[name].value - truth[name]) <= got[name].half_width, got[name]
+    assert got["mu_s"].value >= got["mu_k"].value
+    assert abs(got["mu_s"].value - truth["mu_s"]) <= got["mu_s"].half_width
 
 
 def test_the_realistic_plant_parameters_are_fittable_by_name(tmp_path):
