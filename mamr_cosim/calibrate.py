@@ -710,10 +710,19 @@ class CalibrationResult:
                 "model_evaluations": self.nfev, "wall_time": self.wall_time, "message": self.message}
 
 
+def _check_converged(res, nfev):
+    """A one-line error when a least-squares run did not converge."""
+    import numpy as np
+
+    if res.status <= 0 or not np.all(np.isfinite(res.x)):
+        raise ConfigError(f"the fit did not converge ({res.message.rstrip('.')}, {nfev} evaluations); "
+                          "fit fewer parameters, start nearer (--params), or record a run that excites them")
+
+
 class _Problem:
     """The least-squares problem over (scaled parameters, segment states)."""
 
-    def __init__(self, runs, fit, base, segment):
+    def __init__(self, runs, fit, base, segment, excess=False):
         self.runs = runs
         self.fit = list(fit)
         self.base = dict(base)
@@ -722,10 +731,9 @@ class _Problem:
             self.segs.extend(_segments(r, i, segment))
         self.P = len(self.fit)
         self.pairs = [pair for pair in _FRICTION_PAIRS if pair[1] in self.fit]
-        # a fitted static coefficient is fitted as its excess over the kinetic one, bounded at 0:
-        # fitted as itself, an optimiser that stepped below mu_k met a flat cost there (the
-        # projection in values()) and a robot with mu_s = mu_k "did not determine mu_s"
-        self.excess = {s_name: k_name for k_name, s_name in self.pairs}
+        # with ``excess`` a fitted static coefficient is the fit variable mu_s - mu_k, bounded at
+        # 0 (calibrate() refits so when the fit ended below mu_k, on the flat side of values())
+        self.excess = {s_name: k_name for k_name, s_name in self.pairs} if excess else {}
         x0 = [self.base[n] for n in self.fit]
         self.scale = [abs(v) if v != 0.0 else 1.0 for v in x0]
         x0 = [v - self._kinetic(self.base, n) if n in self.excess else v
@@ -1086,7 +1094,7 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         nfev += res.nfev
         if res.status > 0 and np.all(np.isfinite(res.x)):
             base = dict(base)
-            found = short.values(res.x[:short.P])
+            found = short._raw_values(res.x[:short.P])
             for n in fit:
                 base[n] = found[n]
     prob = _Problem(runs, fit, base, segment)
@@ -1105,10 +1113,7 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         res = least_squares(prob.residuals, z, jac_sparsity=sparsity, bounds=(lo, hi), x_scale="jac",
                             diff_step=steps, max_nfev=max_nfev, method="trf")
         nfev += res.nfev
-        if res.status <= 0 or not np.all(np.isfinite(res.x)):
-            raise ConfigError(f"the fit did not converge ({res.message.rstrip('.')}, {nfev} evaluations); "
-                              "fit fewer parameters, start nearer (--params), "
-                              "or record a run that excites them")
+        _check_converged(res, nfev)
         z = res.x
         if npass == 0:
             prob.set_weights(z)
@@ -1116,6 +1121,20 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         if prev_cost - res.cost < 0.5:       # half a unit of chi^2: no longer worth another pass
             break
         prev_cost = res.cost
+    if any(prob.shortfalls(prob._raw_values(z[:prob.P]))):
+        # the fit ended with a static coefficient below its kinetic one, where values() makes
+        # the cost flat in it (its Jacobian column zero: a robot with mu_s = mu_k, or a noisy
+        # real-time run, "did not determine mu_s"): refit from there with each static one as
+        # its excess over the kinetic one, bounded at 0, the segment states and weights kept
+        edge = _Problem(runs, fit, {**prob.base, **prob.values(z[:prob.P])}, segment, excess=True)
+        edge.w_pos, edge.w_head = prob.w_pos, prob.w_head
+        lo, hi = edge.bounds()
+        z = np.clip(np.concatenate([np.array(edge.z0_params, dtype=float), z[prob.P:]]), lo, hi)
+        res = least_squares(edge.residuals, z, jac_sparsity=edge.sparsity(), bounds=(lo, hi), x_scale="jac",
+                            diff_step=steps, max_nfev=max_nfev, method="trf")
+        nfev += res.nfev
+        _check_converged(res, nfev)
+        z, prob = res.x, edge
     cov, s2, dof, M, bases = prob.covariance(res.jac, res.fun)
     from scipy.stats import t as student_t
 

@@ -170,8 +170,8 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     result = C.calibrate([C.load_csv(path)], ["mu_k", "mu_s", "I"], params=start)
     for p in result.parameters:
         assert abs(p.value - TRUTH[p.name]) <= p.half_width, p
-    # mu_s is fitted as its excess over mu_k, bounded at 0 (z0: 0.74 - 0.55 over mu_s's scale)
-    prob = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
+    # the refit's variables: mu_s as its excess over mu_k, bounded at 0 (z0: mu_s - mu_k over the scale)
+    prob = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT, excess=True)
     assert prob.bounds()[0][1] == 0.0
     assert prob.z0()[1] * prob.scale[1] == pytest.approx(result.values["mu_s"] - result.values["mu_k"])
     values = prob.values([0.6 / prob.scale[0], 0.1 / prob.scale[1]])
@@ -180,13 +180,19 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     values = prob.values([0.6 / prob.scale[0], -0.1 / prob.scale[1]])
     assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
     assert prob.residuals(prob.z0())[0] != 1e6
+    # the fit's own variables: mu_s itself, raised to mu_k where the optimiser moves it below
+    plain = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
+    zp = [0.6 / plain.scale[0], 0.5 / plain.scale[1]]
+    values = plain.values(zp)
+    assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
+    assert plain.shortfalls(plain._raw_values(zp)) == [pytest.approx(0.1)]   # what calibrate() refits on
 
 
 def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_path):
     """mu_s = mu_k is a valid robot: the fit finds it, mu_s within its interval.
 
-    Before mu_s was fitted as its excess over mu_k, the optimiser ended below mu_k, where the
-    projection makes the cost flat in mu_s, and the calibration stopped with "the runs do not
+    The optimiser ends below mu_k, where the projection makes the cost flat in mu_s; before the
+    refit with mu_s as its excess over mu_k the calibration stopped there with "the runs do not
     determine mu_s" (also a real-time identify run in CI, whose noise put the fit there).
     """
     truth = {"mu_k": 0.55, "mu_s": 0.55, "I": 0.065}
