@@ -342,10 +342,13 @@ class FaultMonitor:
         if len(poses) < 3 or poses[-1][0] - poses[0][0] < p.window - 0.5 * (poses[1][0] - poses[0][0]) - _EPS:
             return False
         n = len(poses)
-        tm = sum(q[0] for q in poses) / n
-        xm = sum(q[1] for q in poses) / n
-        ym = sum(q[2] for q in poses) / n
-        thm = sum(q[3] for q in poses) / n
+        tm = xm = ym = thm = 0.0        # (one pass, the same sums in the same order as sum())
+        for tk, xk, yk, thk in poses:
+            tm += tk
+            xm += xk
+            ym += yk
+            thm += thk
+        tm, xm, ym, thm = tm / n, xm / n, ym / n, thm / n
         stt = sxt = syt = stht = 0.0
         for tk, xk, yk, thk in poses:
             dt = tk - tm
@@ -382,11 +385,23 @@ class FaultMonitor:
             return None
         lo, hi, small, total, n = math.inf, -math.inf, math.inf, 0.0, 0
         patterns = set()
-        for k, (tk, F, pat) in enumerate(cmds):
-            if tk < start - _EPS and k > 0:
+        first, oldest, last = True, start - _EPS, None
+        # (comparisons, not min/max calls, and a pattern added when it changes: this runs over
+        # ~100 commands at every step, and was a third of a whole in-process run)
+        for tk, F, pat in cmds:
+            if tk < oldest and not first:
                 continue
-            patterns.add(pat)
-            lo, hi, small = min(lo, F), max(hi, F), min(small, abs(F))
+            first = False
+            if pat != last:
+                patterns.add(pat)
+                last = pat
+            if F < lo:
+                lo = F
+            if F > hi:
+                hi = F
+            a = abs(F)
+            if a < small:
+                small = a
             total += F
             n += 1
         pattern = cmds[-1][2] if len(patterns) == 1 else None
