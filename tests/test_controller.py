@@ -128,3 +128,14 @@ def _park_in_process(start, target=(2.0, 0.0, 0.0), T=40.0):
 def test_awkward_starts_near_the_target_park(start):
     parked, err, heading = _park_in_process(start)
     assert parked and err <= 0.02 and abs(heading) <= 2.0, (start, err, heading)
+
+
+def test_line_offsets_are_along_and_left_of_the_line():
+    from mamr_cosim.model.geometry import body_point, line_offsets
+
+    # the line through (1, 2) heading +90 deg: a point 0.3 m ahead of it and 0.2 m to its right
+    along, lateral = line_offsets(1.2, 2.3, 1.0, 2.0, math.pi / 2)
+    assert along == pytest.approx(0.3, abs=1e-12) and lateral == pytest.approx(-0.2, abs=1e-12)
+    # the inverse of body_point for the line's own pose
+    x, y = body_point(1.0, 2.0, 0.7, -0.4, 0.15)
+    assert line_offsets(x, y, 1.0, 2.0, 0.7) == (pytest.approx(-0.4), pytest.approx(0.15))

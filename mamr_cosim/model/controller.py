@@ -26,7 +26,7 @@ from .degraded import (
     usable_brakes,
 )
 from .fault_monitor import FaultMonitor, MonitorParams
-from .geometry import body_point, wrap_angle
+from .geometry import body_point, line_offsets, wrap_angle
 from .params import ControllerParams
 from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
 
@@ -596,8 +596,8 @@ class SmcController:
         self._landing = (self._detour is None and not self._turning
                          and self.waypoint < len(self.waypoints) - 1
                          and math.hypot(dx, dy) >= 2.0 * p.approach_distance)
-        lateral = -math.sin(thf) * dx + math.cos(thf) * dy
-        along = math.cos(thf) * dx + math.sin(thf) * dy
+        e_c, e_l = line_offsets(x, y, xf, yf, thf)
+        lateral, along = -e_l, -e_c        # of the target from the robot
         heading_off = abs(wrap_angle(th - thf))
         aligned = heading_off <= p.via_heading_tol
         on_line = abs(lateral) < p.line_tol and (aligned or math.hypot(dx, dy) < p.position_tol)
@@ -717,7 +717,7 @@ class SmcController:
                 self._turning = 0.0
                 self._turn_pivot = False
                 xf, yf = self.target[:2]
-                e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
+                e_c = line_offsets(x, y, xf, yf, thf)[0]
                 self._sigma = -_sgn(e_c)
                 self._enter(Phase.STOP_S2)
                 return False
@@ -1025,10 +1025,9 @@ class SmcController:
             return True
         if abs(e) < p.heading_tol and self._pivot_done():
             xf, yf, thf, _ = self.target
-            e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
+            e_c, lateral = line_offsets(x, y, xf, yf, thf)
             self._sigma = -_sgn(e_c) if abs(e_c) > p.position_tol else self._sigma
             self._enter(Phase.STOP_S2)
-            lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
             # the pivot landed on the intermediate waypoint: halt where it is (a creep of a few
             # millimetres at v_coast would turn the landing's scatter into the next leg's time)
             self._landed = self._landing and abs(e_c) <= p.position_tol and abs(lateral) <= p.lateral_tol
@@ -1039,8 +1038,7 @@ class SmcController:
     def _stop_s2(self, t, x, y, th):
         p = self.params
         xf, yf, thf, _ = self.target
-        e_c = math.cos(thf) * (x - xf) + math.sin(thf) * (y - yf)
-        lateral = -math.sin(thf) * (x - xf) + math.cos(thf) * (y - yf)
+        e_c, lateral = line_offsets(x, y, xf, yf, thf)
         # line of sight on the final line, blended out continuously over the last
         # approach_distance so that the robot arrives with the final heading
         d0 = 0.25 * p.approach_distance
@@ -1054,6 +1052,10 @@ class SmcController:
         # halted: accept, correct the heading, start the leg again from here, or slide again
         e = wrap_angle(thf - th)
         via = self._detour is None and self.waypoint < len(self.waypoints) - 1
+        if self._detour is not None and not self._turning:
+            # an approach point needs no precision: the leg from it plans from where it halted
+            self._arrive(t)
+            return False
         # (the distance too, from the poses of the last stop_window at rest: lateral_tol and
         # position_tol together reach 20.6 mm at the corner, and with 0.9 mm of noise one
         # frame's luck parked a sweep robot 20.5 mm off)
@@ -1062,11 +1064,6 @@ class SmcController:
         accept = (abs(e) <= (p.via_heading_tol if via else p.park_heading_tol)
                   and abs(lateral) <= p.lateral_tol and abs(e_c) <= p.position_tol
                   and math.hypot(mx - xf, my - yf) <= p.lateral_tol)
-        staging = self._detour is not None and not self._turning
-        if staging:
-            # an approach point needs no precision: the leg from it plans from where it halted
-            self._arrive(t)
-            return False
         if not accept:
             # a bounded number of corrections per waypoint, then a reasoned stop (the robot
             # at rest, both brakes) instead of re-approaching until the time limit
