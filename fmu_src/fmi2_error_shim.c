@@ -15,6 +15,9 @@
  * with status fmi2Error or fmi2Fatal always reach the host's logger (as in the FMI reference
  * FMUs), others only with logging on and, when the host named categories, in one of them.
  * A message is forwarded unchanged, as the argument of a "%s" format.
+ *
+ * Before pythonfmu's library, the shim loads the Python runtime it needs (load_python below), so
+ * a host with an empty environment needs no LD_PRELOAD.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -113,9 +116,76 @@ static void *handle;
 static char load_error[4200];
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 
+/* pythonfmu's library embeds CPython but is not linked to libpython: its Python C API symbols
+ * must be loaded, globally, before it is.  A Python host has them already; any other host (a C
+ * program, a modelling tool started from a desktop menu) gets them here, from the first of
+ *   1. $MAMR_COSIM_LIBPYTHON (an override, for a Python that lives elsewhere),
+ *   2. PYTHON_LIBRARY, the libpython this FMU was built with (a -D define, its absolute path),
+ *   3. PYTHON_SONAME (e.g. "libpython3.11.so.1.0"), found by the dynamic loader's search,
+ * that loads.  When none does, the reason names each one tried and what the loader said. */
+#ifndef PYTHON_LIBRARY
+#define PYTHON_LIBRARY ""
+#endif
+#ifndef PYTHON_SONAME
+#define PYTHON_SONAME "libpython" PYTHON_VERSION ".so.1.0"
+#endif
+#ifndef PYTHON_HOME
+#define PYTHON_HOME ""
+#endif
+#define LIBPYTHON_OVERRIDE "MAMR_COSIM_LIBPYTHON"
+
+/* HOME (its first len characters) holds lib/pythonX.Y/encodings of the Python pythonfmu embeds */
+static int is_python_home(const char *home, int len) {
+    char path[4096];
+    if (snprintf(path, sizeof path, "%.*s/lib/python%s/encodings/__init__.py", len, home, PYTHON_VERSION) >=
+        (int)sizeof path)
+        return 0;
+    FILE *f = fopen(path, "r");
+    if (!f) return 0;
+    fclose(f);
+    return 1;
+}
+
+/* A runtime this shim loaded does not know its home when the host is not a Python (a Python
+ * installed outside the system prefix then finds 'encodings' but not its extension modules):
+ * unless the host set PYTHONHOME, it is the home of the Python the FMU was built with, when that
+ * Python is still there. */
+static void default_python_home(void) {
+    const char *home = getenv("PYTHONHOME");
+    if ((home && *home) || !*PYTHON_HOME || !is_python_home(PYTHON_HOME, (int)strlen(PYTHON_HOME))) return;
+    setenv("PYTHONHOME", PYTHON_HOME, 0);
+}
+
+static int load_python(void) {
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) return 1; /* a Python host, or loaded before */
+    const char *override = getenv(LIBPYTHON_OVERRIDE);
+    const char *candidates[3] = {override && *override ? override : NULL, *PYTHON_LIBRARY ? PYTHON_LIBRARY : NULL,
+                                 PYTHON_SONAME};
+    const char *labels[3] = {"$" LIBPYTHON_OVERRIDE, "built with", "loader search"};
+    size_t used = (size_t)snprintf(load_error, sizeof load_error,
+                                   "fmi2 error shim: cannot load the Python " PYTHON_VERSION " runtime (tried");
+    for (int i = 0; i < 3; i++) {
+        if (!candidates[i]) continue;
+        if (dlopen(candidates[i], RTLD_NOW | RTLD_GLOBAL)) {
+            load_error[0] = '\0';
+            default_python_home();
+            return 1;
+        }
+        const char *why = dlerror();
+        if (used < sizeof load_error)
+            used += (size_t)snprintf(load_error + used, sizeof load_error - used, " %s %s: %s;", labels[i],
+                                     candidates[i], why ? why : "unknown error");
+    }
+    if (used < sizeof load_error)
+        snprintf(load_error + used, sizeof load_error - used,
+                 " set " LIBPYTHON_OVERRIDE " to a libpython" PYTHON_VERSION " or see 'mamr-cosim fmu-env')");
+    return 0;
+}
+
 static void load_library(void) {
     Dl_info info;
     char path[4096];
+    if (!load_python()) return;
     if (!dladdr((void *)&load_library, &info) || !info.dli_fname) {
         snprintf(load_error, sizeof load_error, "fmi2 error shim: cannot find its own path");
         return;
@@ -207,15 +277,7 @@ static int python_home_ok(char *why, size_t size) {
     if (!home || !*home) return 1;
     const char *colon = strchr(home, ':'); /* "prefix:exec_prefix": the library is under prefix */
     int len = colon ? (int)(colon - home) : (int)strlen(home);
-    char path[4096];
-    if (snprintf(path, sizeof path, "%.*s/lib/python%s/encodings/__init__.py", len, home, PYTHON_VERSION) <
-            (int)sizeof path) {
-        FILE *f = fopen(path, "r");
-        if (f) {
-            fclose(f);
-            return 1;
-        }
-    }
+    if (is_python_home(home, len)) return 1;
     snprintf(why, size,
              "PYTHONHOME=%s is not a Python %s home (no %.*s/lib/python%s/encodings); unset PYTHONHOME or "
              "set it to the prefix of the Python %s installation (see 'mamr-cosim fmu-env')",

@@ -212,6 +212,121 @@ def test_a_c_host_with_a_wrong_pythonhome_gets_null_and_the_reason(fmus, tmp_pat
     assert f"PYTHONHOME={wrong} is not a Python {version} home" in log and "encodings" in log
 
 
+# ---------------------------------------------------------------- a C host with nothing set up
+# (constant inputs per FMU, by variable name; the outputs printed after each step)
+_EMPTY_ENV_CASES = {
+    "MamrPlant": ({"F_d": 6.0, "brake_1": True}, ["x", "y", "theta", "u", "omega"]),
+    "SmcController": ({"x": 0.0, "y": 1.0, "theta": 0.5}, ["F_d", "brake_1", "brake_2", "phase", "S"]),
+    "MocapSensor": ({"x_true": 0.3, "y_true": -0.2, "theta_true": 0.1}, ["x", "y", "theta", "frame_age"]),
+}
+_SPEC = {("input", "Real"): "r", ("input", "Boolean"): "b",
+         ("output", "Real"): "R", ("output", "Boolean"): "B", ("output", "Integer"): "I"}
+
+
+def _compile_host(tmp_path, name):
+    host = tmp_path / name
+    src = Path(__file__).parent / "c_host" / f"{name}.c"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-O1", "-o", str(host), str(src), "-ldl"],
+                   check=True)
+    return host
+
+
+def _unpack(fmu, dest):
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(dest)
+    return dest
+
+
+def _fmpy_steps(fmu, inputs, outputs, steps):
+    """The same constant-input stepping in fmpy, printed as the C host prints it."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    var = {v.name: v for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fmpy")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    lines = []
+    for k in range(steps):
+        for name, value in inputs.items():
+            vr = [var[name].valueReference]
+            (slave.setBoolean if var[name].type == "Boolean" else slave.setReal)(vr, [value])
+        slave.doStep(k * H, H)
+        row = []
+        for name in outputs:
+            vr = [var[name].valueReference]
+            kind = var[name].type
+            get = {"Real": slave.getReal, "Boolean": slave.getBoolean, "Integer": slave.getInteger}[kind]
+            got = get(vr)[0]
+            row.append(f"{got:.17g}" if kind == "Real" else str(int(got)))
+        lines.append(" ".join(row))
+    slave.terminate()
+    slave.freeInstance()
+    return lines
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or not sys.platform.startswith("linux"),
+                    reason="needs gcc on Linux")
+@pytest.mark.parametrize("name", sorted(_EMPTY_ENV_CASES))
+def test_a_c_host_with_an_empty_environment_steps_each_fmu_as_fmpy_does(fmu_dir, tmp_path, name):
+    """No LD_PRELOAD, no PYTHONHOME: the FMU's shim loads the Python runtime itself (issue 20)."""
+    from fmpy import read_model_description
+
+    fmu = fmu_dir / f"{name}.fmu"
+    assert has_error_shim(fmu)
+    md = read_model_description(str(fmu))
+    var = {v.name: v for v in md.modelVariables}
+    inputs, outputs = _EMPTY_ENV_CASES[name]
+    specs = [f"{_SPEC['input', var[n].type]}:{var[n].valueReference}={float(v)}" for n, v in inputs.items()]
+    specs += [f"{_SPEC['output', var[n].type]}:{var[n].valueReference}" for n in outputs]
+    steps = 30
+    host = _compile_host(tmp_path, "fmi2_steps")
+    unpacked = _unpack(fmu, tmp_path / name)
+    command = [str(host), str(unpacked), name, md.guid, str(steps), *specs]
+    run = subprocess.run(["env", "-i", "PATH=/usr/bin:/bin", *command], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr
+    got = [line.split(" ", 2)[2] for line in run.stdout.splitlines() if line.startswith("step ")]
+    assert len(got) == steps
+    assert got == _fmpy_steps(fmu, inputs, outputs, steps)  # bit for bit (%.17g)
+    assert run.stdout.splitlines()[-1] == "terminate ok, freed"
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or not sys.platform.startswith("linux"),
+                    reason="needs gcc on Linux")
+def test_a_shim_that_finds_no_python_runtime_names_each_one_it_tried(fmus, tmp_path):
+    """The shim compiled with a libpython that is gone and a soname no loader finds, and an
+    override that does not exist: instantiation fails with one line naming all three."""
+    from fmpy import read_model_description
+
+    from mamr_cosim.fmu.build import PYTHONFMU_SUFFIX, shim_source
+
+    unpacked = _unpack(fmus["plant"], tmp_path / "MamrPlant")
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    shim = unpacked / "binaries" / "linux64" / "MamrPlant.so"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-fPIC", "-shared", "-fvisibility=hidden",
+                    f'-DPYTHONFMU_LIBRARY="MamrPlant{PYTHONFMU_SUFFIX}"', f'-DPYTHON_VERSION="{version}"',
+                    f'-DPYTHON_LIBRARY="{tmp_path}/gone/libpython{version}.so.1.0"',
+                    '-DPYTHON_SONAME="libpython-nowhere.so.1.0"', f'-DPYTHON_HOME="{tmp_path}/gone"',
+                    "-o", str(shim), str(shim_source()), "-ldl", "-lpthread"], check=True)
+    host = _compile_host(tmp_path, "fmi2_steps")
+    md = read_model_description(str(fmus["plant"]))
+    run = subprocess.run(["env", "-i", "PATH=/usr/bin:/bin", f"MAMR_COSIM_LIBPYTHON={tmp_path}/no/lib.so",
+                          str(host), str(unpacked), "MamrPlant", md.guid, "1"],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 1 and run.stderr.strip() == "fmi2Instantiate failed"
+    [log] = [line for line in run.stdout.splitlines() if line.startswith("log MamrPlant fatal")]
+    assert f"cannot load the Python {version} runtime" in log
+    assert f"$MAMR_COSIM_LIBPYTHON {tmp_path}/no/lib.so:" in log
+    assert f"built with {tmp_path}/gone/libpython{version}.so.1.0:" in log
+    assert "loader search libpython-nowhere.so.1.0:" in log
+    assert "set MAMR_COSIM_LIBPYTHON" in log
+
+
 # ---------------------------------------------------------------- model description and metadata
 def test_model_descriptions_are_honest(fmus):
     from fmpy import read_model_description

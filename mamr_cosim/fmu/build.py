@@ -10,8 +10,12 @@ fmpy's ``validate_fmu``.
 On Linux with gcc, ``binaries/linux64/<modelIdentifier>.so`` is a small C shim
 (``fmu_src/fmi2_error_shim.c``) in front of pythonfmu's library, which ships beside it as
 ``<modelIdentifier>_pythonfmu.so``: a call during which the slave logged an error returns
-fmi2Error (pythonfmu alone returns fmi2Discard or fmi2OK).  Without gcc, and always for
-the Windows binary, the FMU carries pythonfmu's library alone.
+fmi2Error (pythonfmu alone returns fmi2Discard or fmi2OK).  The shim also loads the Python
+runtime (globally) before pythonfmu's library, which is not linked to libpython: from
+``$MAMR_COSIM_LIBPYTHON``, else the libpython this build ran on, else the loader's search for
+its soname; so a C host started with an empty environment loads the FMU with no set-up.
+Without gcc, and always for the Windows binary, the FMU carries pythonfmu's library alone
+(then a host needs ``mamr-cosim fmu-env``).
 """
 
 import hashlib
@@ -25,7 +29,7 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
-from ..errors import CosimError
+from ..errors import ConfigError, CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
 SLAVE_BASE = "fmu_src.slave_base"
@@ -241,6 +245,23 @@ def has_error_shim(fmu):
                    for n in z.namelist())
 
 
+def _libpython_defines():
+    """The shim's defines for loading the Python runtime itself: this Python's libpython (its
+    absolute path and its soname, for the loader's search) and its home; none for a Python
+    without a shared libpython."""
+    import sysconfig
+
+    from .env import libpython
+
+    try:
+        path = libpython()
+    except ConfigError:
+        return []
+    soname = sysconfig.get_config_var("INSTSONAME") or path.name
+    return [f'-DPYTHON_LIBRARY="{path}"', f'-DPYTHON_SONAME="{soname}"',
+            f'-DPYTHON_HOME="{Path(sys.base_prefix)}"']
+
+
 def compile_shim(model_identifier, dest, gcc="gcc"):
     """Compile ``fmi2_error_shim.c`` for ``model_identifier`` into ``dest``; check its exports."""
     import ctypes
@@ -248,6 +269,7 @@ def compile_shim(model_identifier, dest, gcc="gcc"):
     cmd = [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
            "-fvisibility=hidden", f'-DPYTHONFMU_LIBRARY="{model_identifier}{PYTHONFMU_SUFFIX}"',
            f'-DPYTHON_VERSION="{sys.version_info.major}.{sys.version_info.minor}"',
+           *_libpython_defines(),
            "-o", str(dest), str(shim_source()), "-ldl", "-lpthread"]
     run = subprocess.run(cmd, capture_output=True, text=True)
     if run.returncode != 0:

@@ -12,7 +12,9 @@ starts must find its standard library.  So a host that is not Python needs
   package in ``resources/``, and the model uses the standard library only.
 
 :func:`export_lines` gives the shell lines for the current machine; they are enough
-for a host started with ``env -i``.
+for a host started with ``env -i``.  On Linux with gcc the FMU's shim loads the runtime and
+sets the home itself (from the Python the FMU was built with, or ``$MAMR_COSIM_LIBPYTHON``),
+so these lines are for hosts whose Python lives elsewhere and for FMUs built without the shim.
 """
 
 import os
