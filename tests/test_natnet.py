@@ -51,12 +51,19 @@ def _lm_bytes(m):
         + struct.pack("<f", residual)
 
 
-def sdk_frame(major, minor, frame_number=4711):
-    """A NAT_FRAMEOFDATA datagram laid out as the SDK reads it."""
+FRAME_SECTIONS = ["marker set", "unlabeled marker", "rigid body", "skeleton", "asset", "labeled marker",
+                  "force plate", "device"]
+
+
+def sdk_frame(major, minor, frame_number=4711, oversize=None):
+    """A NAT_FRAMEOFDATA datagram laid out as the SDK reads it; with ``oversize`` (a section name
+    of FRAME_SECTIONS), that section's byte count (4.1) says 4 bytes more than it holds."""
     sized = (major, minor) >= (4, 1)
+    names = iter(FRAME_SECTIONS if sized else [n for n in FRAME_SECTIONS if n != "asset"])
 
     def sec(count, body):
-        return _i(count) + (_i(len(body)) if sized else b"") + body
+        extra = 4 if next(names) == oversize else 0
+        return _i(count) + (_i(len(body) + extra) if sized else b"") + body
 
     out = _i(frame_number)
     out += sec(1, b"all\0" + _i(2) + struct.pack("<fff", 1, 2, 3) + struct.pack("<fff", 4, 5, 6))
@@ -168,6 +175,34 @@ def test_model_definitions_layout(version):
     assert d.rigid_bodies[0].markers[1][4] == ("M2" if version[0] >= 4 else "")
     assert d.marker_sets == [("MAMR", ["M1", "M2"])]
     assert d.skipped == (1 if sized else 0) and d.complete
+
+
+@pytest.mark.parametrize("what", FRAME_SECTIONS)
+def test_a_section_whose_byte_count_is_wrong_is_a_decode_error_naming_it(what):
+    """4.1 gives each frame section its size in bytes; the SDK skips by it, so a size that is 4
+    bytes too large must not be decoded as if it were right."""
+    good = N.decode_frame(sdk_frame(4, 1), (4, 1))
+    assert good.frame_number == 4711
+    bad = sdk_frame(4, 1, oversize=what)
+    assert len(bad) == len(sdk_frame(4, 1))
+    with pytest.raises(N.NatNetDecodeError, match=f"^{what} section is "):
+        N.decode_frame(bad, (4, 1))
+    # the first section's size sits right after the frame number and the count (packet offset 12)
+    if what == "marker set":
+        assert struct.unpack_from("<i", bad, 12)[0] == struct.unpack_from("<i", sdk_frame(4, 1), 12)[0] + 4
+
+
+def test_a_model_definition_whose_byte_count_is_wrong_is_a_decode_error():
+    rb = b"MAMR\0" + _i(1) + _i(-1) + struct.pack("<fff", 0, 0, 0) + _i(0)
+    for extra, ok in ((0, True), (4, False), (-4, False)):
+        body = _i(1) + _i(1) + _i(len(rb) + extra) + rb + (b"\0" * 8)
+        packet = struct.pack("<HH", 5, len(body)) + body
+        if ok:
+            assert [r.name for r in N.decode_model_definitions(packet, (4, 1)).rigid_bodies] == ["MAMR"]
+        else:
+            with pytest.raises(N.NatNetDecodeError, match=f"data set of type 1 is {len(rb)} bytes, its size "
+                                                          f"says {len(rb) + extra}"):
+                N.decode_model_definitions(packet, (4, 1))
 
 
 # -- axes and calibration -----------------------------------------------------------------
