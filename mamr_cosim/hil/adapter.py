@@ -19,6 +19,7 @@ from ..model.interface import PLANT_INPUTS, PLANT_OUTPUT_NAMES, PLANT_OUTPUTS, P
 from . import protocol as P
 from .clock import WALL_CLOCK
 from .link import FrameLog, Link, open_serial
+from .port_lock import claim_port
 
 #: a step whose command leaves more than this fraction of a period late is a deadline miss
 DEADLINE_SLACK = 0.5
@@ -136,6 +137,7 @@ class SerialPlantUnit(Unit):
         self.log_path = log_path
         self.link = None
         self._last_link = None
+        self._claim = None
         self.log = None
         self.capabilities = 0
         self._reset_stats()
@@ -193,13 +195,17 @@ class SerialPlantUnit(Unit):
         self._hello_fields(opts["period"])          # out-of-range link settings fail before the port opens
         self._b = float(parameters.get("b", PlantParams.b))
         self._reset_stats()
-        if self.log_path is not None:
-            self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"],
-                                self.clock)
+        # a port another run or program holds is refused here: nothing opened, nothing written
+        # (not even the frame log, which may be that run's)
+        self._claim = claim_port(self.url)
         try:
+            if self.log_path is not None:
+                self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"],
+                                    self.clock)
             self.link = Link(self.url, opts["baudrate"], self.log, self.clock, self.open_port)
         except BaseException:
             self._discard_log()        # the port did not open: no frame crossed it, leave no empty log
+            self._release_port()
             raise
         self._period = opts["period"]
         self._handshake(self._period)
@@ -435,13 +441,19 @@ class SerialPlantUnit(Unit):
             except OSError:
                 pass
 
+    def _release_port(self):
+        claim, self._claim = self._claim, None
+        if claim is not None:
+            claim.release()
+
     def stop(self):
-        """Command the safe state (if the device can still hear), read its counters, close."""
+        """Command the safe state (if the device can still hear), read its counters, close, free the port."""
         link = self.link
         if link is None:
             if self.log is not None:        # started no link (or stopped already): only the log to close
                 self.log.close()
                 self.log = None
+            self._release_port()
             return
         self.link = None
         self._last_link = link
@@ -452,6 +464,7 @@ class SerialPlantUnit(Unit):
             pass
         finally:
             link.close()
+            self._release_port()
             self.pose_source.stop()
             if self.log is not None:
                 self.log.write("note", f"closed; host counters {self.link_stats()}")

@@ -5,6 +5,7 @@ import threading
 from ..errors import ConfigError, CosimError
 from . import protocol as P
 from .clock import WALL_CLOCK
+from .port_lock import busy_error, device_path
 
 #: pyserial read timeout of the reader thread [s]; bounds how long close() waits
 READ_TIMEOUT = 0.02
@@ -20,14 +21,24 @@ def _register_handlers():
 
 
 def open_serial(url, baudrate=250000):
-    """``serial.serial_for_url`` with every read and write bounded by a timeout."""
+    """``serial.serial_for_url`` with every read and write bounded by a timeout.
+
+    A local device is opened with ``exclusive=True``: pyserial takes an ``flock`` on it before
+    it changes any setting, and a port another process has locked is refused
+    (:class:`~mamr_cosim.hil.port_lock.PortInUse`, naming the holder).  The package's own
+    lock is :func:`~mamr_cosim.hil.port_lock.claim_port`, taken before this.
+    """
     import serial
 
     _register_handlers()
+    local = {"exclusive": True} if device_path(url) is not None else {}
     try:
         return serial.serial_for_url(url, baudrate=int(baudrate), timeout=READ_TIMEOUT,
-                                     write_timeout=WRITE_TIMEOUT)
+                                     write_timeout=WRITE_TIMEOUT, **local)
     except (serial.SerialException, OSError, ValueError) as exc:
+        busy = busy_error(url, exc) if local else None
+        if busy is not None:
+            raise busy from None
         msg = " ".join(str(exc).split())
         raise ConfigError(f"cannot open serial port '{url}': {msg}; give a device path or a pyserial URL "
                           f"(socket://HOST:PORT, loop://, vrobot://) or an .fmu file") from None
