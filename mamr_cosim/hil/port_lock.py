@@ -324,11 +324,7 @@ def claim_port(url, command=None):
         os.close(fd)
         if exc.errno not in (errno.EAGAIN, errno.EWOULDBLOCK):
             raise ConfigError(f"cannot lock '{path}': {exc.strerror}") from None
-        if not (info and isinstance(info.get("pid"), int) and _alive(info["pid"])):
-            info = None        # not written yet, or a forked child of its writer holds it
-        who = describe(info["pid"], info.get("command")) if info else "another mamr-cosim run"
-        since = f" since {info['since']}" if info and info.get("since") else ""
-        raise PortInUse(url, who + since) from None
+        raise PortInUse(url, _holder_text(info)) from None
     claim = PortClaim(url, device, fd)
     try:
         # the holder's name first (a dead holder's is taken over), then the other programs' locks
@@ -341,6 +337,34 @@ def claim_port(url, command=None):
         claim.release()
         raise
     return claim
+
+
+def check_port(url):
+    """Refuse the port ``url`` names now if another run or program holds it (a claim is not taken).
+
+    What :func:`claim_port` refuses, for a command line to check right after it has read its
+    arguments, before it loads the rest of a system, so that a second run fails at once (the
+    run's claim, when the plant unit starts, stays the binding one).
+
+    Raises
+    ------
+    PortInUse
+    """
+    device = device_path(url)
+    if device is None:
+        return
+    info = holder(url)
+    if info is not None:
+        raise PortInUse(str(url), _holder_text(info))
+    _refuse_other_programs(str(url), device)
+
+
+def _holder_text(info):
+    """``pid N (command) since T`` of a lock's holder record (None: not written yet)."""
+    if not (info and isinstance(info.get("pid"), int) and _alive(info["pid"])):
+        return "another mamr-cosim run"      # not written yet, or a forked child of its writer holds it
+    since = f" since {info['since']}" if info.get("since") else ""
+    return describe(info["pid"], info.get("command")) + since
 
 
 def _refuse_other_programs(url, device):
