@@ -139,25 +139,28 @@ def holder(url):
     -------
     dict or None
         ``{"pid", "command", "since", "device"}`` of the holding run; None when the port is
-        free (or not a local device).  A lock file whose holder died reads as free.
+        free (or not a local device).  A lock file whose holder died reads as free.  The lock is
+        looked up in ``/proc/locks``, not tried: asking never makes a claim fail.
     """
     device = device_path(url)
     if device is None:
         return None
     path = lock_path(device)
+    pids = flock_holders(path)
+    if not pids:
+        return None
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
-    except FileNotFoundError:
-        return None
+    except OSError:
+        fd = None
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return _read_holder(fd) or {"pid": None, "command": None, "since": None, "device": device}
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return None
+        info = _read_holder(fd) if fd is not None else None
     finally:
-        os.close(fd)
+        if fd is not None:
+            os.close(fd)
+    if info is None or info.get("pid") not in pids:      # not written yet
+        info = {"pid": pids[0], "command": process_command(pids[0]), "since": None, "device": device}
+    return info
 
 
 def _read_holder(fd):
@@ -168,10 +171,10 @@ def _read_holder(fd):
     return info if isinstance(info, dict) else None
 
 
-def flock_holders(device):
-    """Pids ``/proc/locks`` shows holding an ``flock`` on the file at ``device``."""
+def flock_holders(path):
+    """Pids ``/proc/locks`` shows holding an ``flock`` on the file at ``path``."""
     try:
-        st = os.stat(device)
+        st = os.stat(path)
         lines = Path("/proc/locks").read_text().splitlines()
     except OSError:
         return []
@@ -320,11 +323,10 @@ def claim_port(url, command=None):
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as exc:
-        info = _read_holder(fd) if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK) else None
         os.close(fd)
         if exc.errno not in (errno.EAGAIN, errno.EWOULDBLOCK):
             raise ConfigError(f"cannot lock '{path}': {exc.strerror}") from None
-        raise PortInUse(url, _holder_text(info)) from None
+        raise PortInUse(url, _holder_text(holder(url))) from None
     claim = PortClaim(url, device, fd)
     try:
         # the holder's name first (a dead holder's is taken over), then the other programs' locks
@@ -360,9 +362,9 @@ def check_port(url):
 
 
 def _holder_text(info):
-    """``pid N (command) since T`` of a lock's holder record (None: not written yet)."""
-    if not (info and isinstance(info.get("pid"), int) and _alive(info["pid"])):
-        return "another mamr-cosim run"      # not written yet, or a forked child of its writer holds it
+    """``pid N (command) since T`` of what :func:`holder` found (None: released meanwhile)."""
+    if info is None:
+        return "another mamr-cosim run"
     since = f" since {info['since']}" if info.get("since") else ""
     return describe(info["pid"], info.get("command")) + since
 
