@@ -10,6 +10,7 @@ exits 2 within a second or so with one line naming the port and A, and A parks.
 
 import json
 import os
+import resource
 import select
 import shutil
 import signal
@@ -208,10 +209,12 @@ def test_the_port_is_released_at_the_end_of_a_run(pty, end):
     assert holder(pty) is None and lock_path(os.path.realpath(pty)).read_text() == ""
 
 
-def _second_run(cmd, pty):
-    t0 = time.perf_counter()
+def _second_run(cmd):
+    """Run B: (CompletedProcess, wall time [s], CPU time [s], load average during it)."""
+    r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
     b = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
-    return b, time.perf_counter() - t0
+    dt, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
+    return b, dt, r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, os.getloadavg()[0]
 
 
 def _wait_holder(pty, pid, timeout=60):
@@ -224,28 +227,31 @@ def _wait_holder(pty, pid, timeout=60):
     raise AssertionError(f"run A did not claim {pty} within {timeout} s")
 
 
-def _check_refusal(b, dt, pty, a, tmp_path):
+def _check_refusal(b, dt, cpu, load, pty, a, tmp_path):
     err = b.stderr.strip()
     assert b.returncode == 2 and b.stdout == "" and "\n" not in err, err
     assert err.startswith(f"mamr-cosim: error: serial port '{pty}' is in use by pid {a.pid} "
                           f"(mamr-cosim run exp1 --plant {pty} "), err
     assert not (tmp_path / "b" / "exp1" / "frames.log").exists()
-    # the whole of B, interpreter start, imports and the controller FMU's start included: 0.5-0.85 s
-    # beside A and the robot on this 2-core box at load 2-4; 2.9 s once with the PIL harness (a core
-    # of its own) and other jobs at load 4.4, when B gets little CPU
-    assert dt < 5.0, dt
+    # the whole of B, interpreter start, imports and the controller FMU's start included, waits for
+    # nothing: 0.4-0.6 s of CPU.  Its wall time is that on a machine with a core for it (0.5-0.85 s
+    # beside A and the robot at load 2-4 on this 2-core box); at load 20 it was 6-12 s
+    assert cpu < 1.0, cpu
+    if load < os.cpu_count():
+        assert dt < 1.0, dt
 
 
-def _check_a_parked(a, pty):
+def _check_a_undisturbed(a, pty):
     """A ran to its end undisturbed (no link fault, the robot confirmed safe) and parked."""
     out, err = a.communicate(timeout=120)
     assert a.returncode in (0, 1) and out, err[-500:]          # 1: did not park
     s = json.loads(out.splitlines()[-1])
     link = s["link"]
-    assert s["stopped_by"] in ("condition", "time limit"), s["stopped_by"]
+    assert not s["stopped_by"].startswith("error"), s["stopped_by"]      # a stop reason is no fault
     assert link["bad_frames"] == 0 and link["safe_confirmed"] is True, link
     # parking needs a host that keeps its deadlines (as in test_hil.py): judged whenever it did; at
-    # load 6 on this box the PIL run once missed them and chattered to the time limit
+    # load 6-25 on this box A missed half of them and ended "not parked" (time limit, "controller:
+    # no progress", "drive too weak for the friction"), its link clean and its robot safe
     steps = link["steps"]
     if (s["deadline_misses"] <= 0.05 * steps and link["stale_samples"] <= 0.4 * steps) or s["parked"]:
         assert s["parked"] and s["position_error"] < 0.05 and abs(s["heading_error_deg"]) < 5.0, s
@@ -267,10 +273,11 @@ def test_a_second_run_on_the_virtual_robots_port_is_refused_and_the_first_parks(
                              stderr=subprocess.PIPE, text=True)
         _wait_holder(pty, a.pid)
         time.sleep(2.0)                                    # A is in its manoeuvre
-        b, dt = _second_run([*run, "--out", str(tmp_path / "b")], pty)
-        s = _check_a_parked(a, pty)
-    print(f"\nrun B refused in {dt:.3f} s: {b.stderr.strip()}\n{_a_line(s)}")
-    _check_refusal(b, dt, pty, a, tmp_path)
+        b, dt, cpu, load = _second_run([*run, "--out", str(tmp_path / "b")])
+        s = _check_a_undisturbed(a, pty)
+    print(f"\nrun B refused in {dt:.3f} s ({cpu:.3f} s CPU, load {load:.1f}): {b.stderr.strip()}\n"
+          f"{_a_line(s)}")
+    _check_refusal(b, dt, cpu, load, pty, a, tmp_path)
     # B sent nothing: the robot was armed once (A's handshake), and went safe once (A's end)
     events = [json.loads(line) for line in open(vr["events"])]
     assert [e["event"] for e in events].count("armed") == 1, events
@@ -292,10 +299,11 @@ def test_a_second_run_on_the_pil_pty_is_refused_and_the_first_parks(tmp_path, fm
                              stderr=subprocess.PIPE, text=True)
         _wait_holder(pty, a.pid)
         time.sleep(2.0)
-        b, dt = _second_run([*run, "--out", str(tmp_path / "b")], pty)
-        s = _check_a_parked(a, pty)
+        b, dt, cpu, load = _second_run([*run, "--out", str(tmp_path / "b")])
+        s = _check_a_undisturbed(a, pty)
     finally:
         pil.send_signal(signal.SIGINT)
         pil.communicate(timeout=20)
-    print(f"\nPIL: run B refused in {dt:.3f} s: {b.stderr.strip()}\n{_a_line(s)}")
-    _check_refusal(b, dt, pty, a, tmp_path)
+    print(f"\nPIL: run B refused in {dt:.3f} s ({cpu:.3f} s CPU, load {load:.1f}): {b.stderr.strip()}\n"
+          f"{_a_line(s)}")
+    _check_refusal(b, dt, cpu, load, pty, a, tmp_path)
