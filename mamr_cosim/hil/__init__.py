@@ -4,6 +4,7 @@
 - :mod:`.device`: the device logic the firmware runs (handshake, fail-safe)
 - :mod:`.virtual`: the device emulator on a pseudo-terminal
 - :mod:`.link`, :mod:`.adapter`: the host side, a master unit paced to the wall clock
+- :mod:`.port_lock`: one run per robot, a port in use refused before a byte is sent
 - :mod:`.replay`: a logged run as a plant unit
 - :mod:`.natnet`, :mod:`.natnet_pose`, :mod:`.natnet_server`: the pose from OptiTrack
   Motive over NatNet, and a Motive emulator (docs/rig.md)
