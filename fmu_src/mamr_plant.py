@@ -3,10 +3,11 @@
 from fmu_src.slave_base import RobustSlave, register
 from mamr_cosim.model import Plant, PlantParams
 from mamr_cosim.model.interface import PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMETERS, read_plant
+from mamr_cosim.model.params import PLANT, POSE
 
-_POSE = ("x0", "y0", "theta0")
-_PHYSICAL = tuple(v.name for v in PLANT_PARAMETERS if v.name not in _POSE)
-_TEXT = tuple(v.name for v in PLANT_PARAMETERS if v.type == "String")
+_POSE = POSE.names
+_PHYSICAL = PLANT.names
+_TEXT = tuple(p.name for p in PLANT if p.type == "String")
 
 
 class MamrPlant(RobustSlave):
@@ -16,17 +17,15 @@ class MamrPlant(RobustSlave):
     description = ("MAMR plant: omni drive wheel and two ON/OFF-braked wheels, Coulomb "
                    "friction by velocity-level time stepping")
     units = {v.name: v.unit for v in (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS) if v.unit}
-    initial_dependencies = {"x": ("x0",), "y": ("y0",), "theta": ("theta0",)}
+    # each pose output starts at its start-pose parameter
+    initial_dependencies = {out: (start,) for out, start in zip(("x", "y", "theta"), POSE.names, strict=True)}
     finite_reals = (*(v.name for v in PLANT_PARAMETERS if v.type == "Real"), "F_d")
     finite_inputs = ("F_d",)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = PlantParams()
-        for name in _PHYSICAL:
-            setattr(self, name, getattr(defaults, name))
-        for name in _POSE:
-            setattr(self, name, 0.0)
+        for name, value in (PLANT + POSE).defaults().items():
+            setattr(self, name, value)
         self.F_d, self.brake_1, self.brake_2 = 0.0, False, False
         for v in PLANT_OUTPUTS:
             setattr(self, v.name, 0.0)

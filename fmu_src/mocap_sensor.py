@@ -1,13 +1,13 @@
 """MocapSensor: FMI 2.0 co-simulation wrapper of mamr_cosim.model.MocapSensor."""
 
-from dataclasses import fields
-
 from fmu_src.slave_base import RobustSlave, register
 from mamr_cosim.model import MocapSensor as SensorModel
 from mamr_cosim.model import SensorParams
 from mamr_cosim.model.interface import SENSOR_INPUTS, SENSOR_OUTPUTS, SENSOR_PARAMETERS, read_sensor
+from mamr_cosim.model.params import SENSOR
 
-_REALS = tuple(f.name for f in fields(SensorParams) if f.name != "seed")
+_REALS = tuple(p.name for p in SENSOR if p.type == "Real")
+_INTEGERS = tuple(p.name for p in SENSOR if p.type == "Integer")
 
 
 class MocapSensor(RobustSlave):
@@ -23,16 +23,16 @@ class MocapSensor(RobustSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = SensorParams()
-        for f in fields(SensorParams):
-            setattr(self, f.name, getattr(defaults, f.name))
+        for name, value in SENSOR.defaults().items():
+            setattr(self, name, value)
         for v in (*SENSOR_INPUTS, *SENSOR_OUTPUTS):
             setattr(self, v.name, 0 if v.type == "Integer" else 0.0)
         register(self, (*SENSOR_PARAMETERS, *SENSOR_INPUTS, *SENSOR_OUTPUTS))
         self._time = 0.0
 
     def _make_model(self):
-        params = SensorParams(**{name: float(getattr(self, name)) for name in _REALS}, seed=int(self.seed))
+        params = SensorParams(**{name: float(getattr(self, name)) for name in _REALS},
+                              **{name: int(getattr(self, name)) for name in _INTEGERS})
         # before the first frame the sensor shows its inputs' values at initialisation
         return SensorModel(params, float(self.x_true), float(self.y_true), float(self.theta_true))
 

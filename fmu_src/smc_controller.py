@@ -1,9 +1,7 @@
 """SmcController: FMI 2.0 co-simulation wrapper of mamr_cosim.model.SmcController."""
 
-from dataclasses import fields
-
 from fmu_src.slave_base import RobustSlave, register
-from mamr_cosim.model import PHASE_DESCRIPTION, ControllerParams, controller_from_settings
+from mamr_cosim.model import PHASE_DESCRIPTION, controller_from_settings
 from mamr_cosim.model.controller import NO_FAULT_TIME
 from mamr_cosim.model.interface import (
     CONTROLLER_INPUTS,
@@ -12,8 +10,9 @@ from mamr_cosim.model.interface import (
     DEFAULT_TARGET_VALUES,
     read_controller,
 )
+from mamr_cosim.model.params import CONTROLLER, WAYPOINTS
 
-_GAINS = tuple(f.name for f in fields(ControllerParams))
+_GAINS = CONTROLLER.names
 
 
 class SmcController(RobustSlave):
@@ -30,10 +29,9 @@ class SmcController(RobustSlave):
         super().__init__(**kwargs)
         for name, value in DEFAULT_TARGET_VALUES.items():
             setattr(self, name, value)
-        self.waypoints = ""
-        defaults = ControllerParams()
-        for name in _GAINS:
-            setattr(self, name, getattr(defaults, name))
+        self.waypoints = WAYPOINTS.default
+        for name, value in CONTROLLER.defaults().items():
+            setattr(self, name, value)
         self.x, self.y, self.theta = 0.0, 0.0, 0.0
         self.F_d, self.S, self.theta_d = 0.0, 0.0, 0.0
         self.brake_1, self.brake_2, self.parked = True, True, False

@@ -45,10 +45,12 @@ def _parse_set(items):
 
 def _settings(args):
     """Parameters by unit: the ``--params`` file (checked), then ``--set`` on top."""
-    from .params_file import load_params, merge_params
+    from .params_file import check_settings, load_params, merge_params
 
     base = load_params(args.params) if getattr(args, "params", None) else {}
-    return merge_params(base, _parse_set(args.set))
+    settings = merge_params(base, _parse_set(args.set))
+    check_settings(settings)
+    return settings
 
 
 def _with_sensor(system, settings, args, fmu_dir):

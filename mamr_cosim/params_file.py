@@ -18,21 +18,32 @@ file and the section.
 """
 
 import difflib
-from dataclasses import fields
 from pathlib import Path
 
 from .errors import ConfigError
 from .model import ControllerParams, ParameterError, PlantParams, SensorParams
+from .model.params import POSE, TARGET, WAYPOINTS, table_of
 
 # section -> the parameter set of the standard unit of that name
 UNIT_PARAMETERS = {"plant": PlantParams, "controller": ControllerParams, "sensor": SensorParams}
+# section -> every parameter the standard unit's FMU has (a manoeuvre's pose and target too)
+UNIT_TABLES = {"plant": table_of(PlantParams) + POSE,
+               "controller": TARGET + (WAYPOINTS,) + table_of(ControllerParams),
+               "sensor": table_of(SensorParams)}
+_TYPES = {p.name: p.type for table in UNIT_TABLES.values() for p in table}
 # parameters whose value is text, not a number
-TEXT_PARAMETERS = {f.name for cls in UNIT_PARAMETERS.values() for f in fields(cls) if f.type in (str, "str")}
+TEXT_PARAMETERS = {name for name, kind in _TYPES.items() if kind == "String"}
 
 
 def parameter_names(unit):
-    """Names a section may hold: the fields of ``UNIT_PARAMETERS[unit]``."""
-    return [f.name for f in fields(UNIT_PARAMETERS[unit])]
+    """Names a section may hold: the fields of ``UNIT_PARAMETERS[unit]``.
+
+    Parameters
+    ----------
+    unit : str
+        A section of :data:`UNIT_PARAMETERS`.
+    """
+    return list(table_of(UNIT_PARAMETERS[unit]).names)
 
 
 def _toml():
@@ -62,7 +73,8 @@ def parse_params(text, source="<params>", units=None):
     Returns
     -------
     dict
-        Section -> {parameter name -> float (int for ``seed``)}, in the file's order.
+        Section -> {parameter name -> float (as given for an Integer parameter such as
+        ``seed``)}, in the file's order.
 
     Raises
     ------
@@ -97,7 +109,7 @@ def parse_params(text, source="<params>", units=None):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{source}: [{section}] {name} must be a number (got {value!r})")
-            out[section][name] = value if name == "seed" else float(value)
+            out[section][name] = value if _TYPES.get(name) == "Integer" else float(value)
     return out
 
 
@@ -129,6 +141,39 @@ def check_params(params, source="<params>"):
         except ParameterError as exc:
             raise ConfigError(f"{source}: [{unit}] {exc}") from None
         except TypeError as exc:     # a name that is not a field: a caller's table
+            raise ConfigError(f"{source}: [{unit}] {exc}") from None
+
+
+def check_settings(params, source="--set"):
+    """Check ``--set``-style values of the standard units against their declared bounds.
+
+    Every value whose name a standard unit declares (:data:`UNIT_TABLES`, the start pose
+    and target included) is checked on its own, then the unit's parameter set is built
+    from its values (the checks between parameters, ``mu_s >= mu_k``).  Names a unit does
+    not declare are left to the unit (a user's FMU in that role has its own).
+
+    Parameters
+    ----------
+    params : dict
+        ``{unit: {name: value}}``.
+    source : str
+        Where the values came from, for messages.
+
+    Raises
+    ------
+    ConfigError
+        ``--set: [plant] parameter m must be positive (got -1.0)``.
+    """
+    for unit, values in params.items():
+        table = UNIT_TABLES.get(unit)
+        if table is None:
+            continue
+        try:
+            table.check(values)
+            if all(name in table for name in values):
+                own = table_of(UNIT_PARAMETERS[unit])
+                UNIT_PARAMETERS[unit](**{n: v for n, v in values.items() if n in own})
+        except ParameterError as exc:
             raise ConfigError(f"{source}: [{unit}] {exc}") from None
 
 

@@ -1,16 +1,18 @@
 """The variables of each unit, one table each: what the FMU wrappers declare, the
 in-process units offer and the serial adapter answers with.
 
+The parameters are those declared in :mod:`mamr_cosim.model.params` (name, unit,
+description, tunable), in their declaration order.
+
 Each entry is a :class:`Variable`; outputs also name how the value is read off the
 model object (``read``), so the slave's ``_publish``, the in-process unit's
 ``get_outputs`` and the adapter share one list.
 """
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from .controller import DEFAULT_TARGET, NO_FAULT_TIME, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
-from .params import FAULT_DESCRIPTION, ControllerParams, PlantParams
-from .sensor import SensorParams
+from .controller import NO_FAULT_TIME, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
+from .params import CONTROLLER, FAULT_DESCRIPTION, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
 
 
 @dataclass(frozen=True)
@@ -41,44 +43,19 @@ class Variable:
     tunable: bool = False
 
 
-def _param(name, unit, text, tunable=False, type_="Real"):
-    return Variable(name, type_, "parameter", unit, text, tunable)
+def parameter_variables(table):
+    """The FMU parameters of a :class:`~mamr_cosim.model.parameter.ParameterTable` (or of Parameters).
+
+    Parameters
+    ----------
+    table : iterable of Parameter
+        The declarations (:mod:`mamr_cosim.model.params`).
+    """
+    return tuple(Variable(p.name, p.type, "parameter", p.unit, p.description, p.tunable) for p in table)
 
 
 # ------------------------------------------------------------------ plant
-_PLANT_PARAMETER_TEXT = {
-    "m": ("kg", "total mass"),
-    "I": ("kg.m2", "yaw inertia about the centre of mass"),
-    "alpha": ("m", "body x of the braked-wheel axle (negative: behind the CoM)"),
-    "b": ("m", "half track; Brake 1 (left) at y_r=+b, Brake 2 (right) at y_r=-b"),
-    "mu_k": ("", "kinetic friction coefficient of a braked wheel (both, unless mu_k_1, mu_k_2 set)"),
-    "mu_s": ("", "static friction coefficient of a braked wheel (>= mu_k; both, unless mu_s_1, mu_s_2 set)"),
-    "g": ("m/s2", "gravity"),
-    "F_max": ("N", "drive force saturation"),
-    "F_deadzone": ("N", "drive commands of smaller magnitude give no force"),
-    "substep": ("s", "largest integration substep"),
-    "v_noload": ("m/s", "drive no-load speed: force available along the motion falls linearly "
-                        "to 0 at this speed; 0: no limit"),
-    "tau_motor": ("s", "time constant of the first-order lag of the drive force; 0: instant"),
-    "brake_delay_on": ("s", "delay from a brake-on command to the brake gripping"),
-    "brake_delay_off": ("s", "delay from a brake-off command to the brake letting go"),
-    "mu_k_1": ("", "kinetic friction of the Brake 1 (left) wheel; -1: use mu_k"),
-    "mu_s_1": ("", "static friction of the Brake 1 (left) wheel; -1: use mu_s"),
-    "mu_k_2": ("", "kinetic friction of the Brake 2 (right) wheel; -1: use mu_k"),
-    "mu_s_2": ("", "static friction of the Brake 2 (right) wheel; -1: use mu_s"),
-    "c_roll": ("", "rolling resistance of a wheel whose brake is off (force c_roll m g / 3)"),
-    "fault": ("", "actuator fault: none, brake_1_off, brake_2_off, brake_1_on, brake_2_on, drive_off, "
-                  "drive_stuck (the force of the moment it failed)"),
-    "fault_time": ("s", "when the fault begins, from the start of the run"),
-}
-# may change between steps (floor and drive conditions), e.g. in a branched run
-PLANT_TUNABLE = ("mu_k", "mu_s", "mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll", "F_max", "F_deadzone")
-PLANT_PARAMETERS = tuple(
-    _param(f.name, *_PLANT_PARAMETER_TEXT[f.name], tunable=f.name in PLANT_TUNABLE,
-           type_="String" if f.type in (str, "str") else "Real")
-    for f in fields(PlantParams)
-) + (_param("x0", "m", "initial x"), _param("y0", "m", "initial y"),
-     _param("theta0", "rad", "initial heading"))
+PLANT_PARAMETERS = parameter_variables(PLANT + POSE)
 PLANT_INPUTS = (
     Variable("F_d", "Real", "input", "N", "drive force command along x_r"),
     Variable("brake_1", "Boolean", "input", "", "Brake 1 (left wheel) on"),
@@ -105,48 +82,9 @@ def read_plant(plant):
 
 
 # ------------------------------------------------------------------ controller
-_GAIN_UNITS = {
-    "lambda1": "1/s", "lambda2": "1/s", "Kp": "N/rad", "Kd": "N.s/rad", "K1": "N/m",
-    "K2": "N.s/m", "F_slide": "N", "F_min": "N", "F_max": "N", "F_reach_max": "N",
-    "v_max": "m/s", "a_halt": "m/s2", "lookahead": "m", "approach_distance": "m",
-    "pivot_error_max": "rad", "alpha": "m", "b": "m",
-    "heading_tol": "rad", "park_heading_tol": "rad", "via_heading_tol": "rad", "rate_tol": "rad/s",
-    "position_tol": "m",
-    "halt_margin": "m", "v_stop": "m/s", "line_tol": "m", "hold_time": "s", "rate_filter": "s",
-    "v_guard": "m/s", "slip_dist": "m", "slip_factor": "", "F_pivot_min": "N", "adapt_time": "s",
-    "free_band": "rad/s", "lateral_tol": "m", "max_replans": "", "stop_window": "s",
-    "a_ramp": "m/s2", "brake_dwell": "s", "v_coast": "m/s", "pivot_shift_max": "m",
-    "pivot_integral_time": "s", "pivot_band": "rad", "v_band": "m/s", "omega_guard": "rad/s",
-    "heading_lost": "rad", "max_attempts": "", "slide_integral_time": "s", "slide_integral_max": "rad",
-}
-
-
-def _gain_descriptions():
-    """First line of each parameter's entry in the ControllerParams docstring."""
-    lines = (ControllerParams.__doc__ or "").splitlines()
-    out = {}
-    for i, line in enumerate(lines):
-        names = [n.strip() for n in line.split(":")[0].split(",")]
-        if ":" in line and all(n in _GAIN_UNITS for n in names) and i + 1 < len(lines):
-            for n in names:
-                out[n] = lines[i + 1].strip()
-    return out
-
-
-_GAIN_TEXT = _gain_descriptions()
-CONTROLLER_TARGET = (
-    _param("x_f", "m", "target x"), _param("y_f", "m", "target y"),
-    _param("theta_f", "rad", "target heading"),
-)
-DEFAULT_TARGET_VALUES = dict(zip(("x_f", "y_f", "theta_f"), DEFAULT_TARGET, strict=True))
-CONTROLLER_PARAMETERS = CONTROLLER_TARGET + (
-    _param("waypoints", "", "targets 'x,y,deg[,fwd|back];...' in metres and degrees; "
-           "overrides x_f, y_f, theta_f when set", type_="String"),
-) + tuple(
-    # gains may change between steps (tunable), e.g. in a branched run
-    _param(f.name, _GAIN_UNITS.get(f.name, ""), _GAIN_TEXT.get(f.name, f.name), tunable=True)
-    for f in fields(ControllerParams)
-)
+CONTROLLER_TARGET = parameter_variables(TARGET)
+DEFAULT_TARGET_VALUES = TARGET.defaults()
+CONTROLLER_PARAMETERS = parameter_variables((*TARGET, WAYPOINTS, *CONTROLLER))
 CONTROLLER_INPUTS = (
     Variable("x", "Real", "input", "m", "measured x"),
     Variable("y", "Real", "input", "m", "measured y"),
@@ -177,17 +115,7 @@ def read_controller(c):
 
 
 # ------------------------------------------------------------------ motion-capture sensor
-_SENSOR_PARAMETER_TEXT = {
-    "frame_rate": ("Hz", "frames per second; frame k is taken at t = k / frame_rate"),
-    "latency": ("s", "age of the pose a frame shows when it is taken"),
-    "noise_xy": ("m", "standard deviation of the position noise, each axis"),
-    "noise_theta": ("rad", "standard deviation of the heading noise"),
-    "drop_probability": ("", "probability that a frame is lost (the previous value is kept)"),
-    "seed": ("", "seed of the noise and drop sequence"),
-}
-SENSOR_PARAMETERS = tuple(
-    _param(f.name, *_SENSOR_PARAMETER_TEXT[f.name], type_="Integer" if f.name == "seed" else "Real")
-    for f in fields(SensorParams))
+SENSOR_PARAMETERS = parameter_variables(SENSOR)
 SENSOR_INPUTS = (
     Variable("x_true", "Real", "input", "m", "true x of the centre of mass (from the plant)"),
     Variable("y_true", "Real", "input", "m", "true y of the centre of mass (from the plant)"),

@@ -13,9 +13,8 @@ sequence frame by frame.
 
 import math
 import random
-from dataclasses import dataclass, fields
 
-from .params import ParameterError, check_value
+from .params import SensorParams
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -30,47 +29,6 @@ def _wrap(a):
     if a > _PI or a <= -_PI:
         a = math.atan2(math.sin(a), math.cos(a))
     return a
-
-
-@dataclass(frozen=True)
-class SensorParams:
-    """Parameters of the motion-capture sensor.
-
-    Parameters
-    ----------
-    frame_rate : float
-        Frames per second; frame k is taken at t = k / frame_rate [Hz].
-    latency : float
-        Age of the pose a frame shows when it is taken [s].
-    noise_xy : float
-        Standard deviation of the position noise, each axis [m].
-    noise_theta : float
-        Standard deviation of the heading noise [rad].
-    drop_probability : float
-        Probability that a frame is lost (the previous value is kept) [-].
-    seed : int
-        Seed of the noise and drop sequence.
-    """
-
-    frame_rate: float = 120.0
-    latency: float = 0.0
-    noise_xy: float = 0.0
-    noise_theta: float = 0.0
-    drop_probability: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "seed":
-                if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-                    raise ParameterError(f"parameter seed must be an integer (got {value!r})")
-            elif f.name == "frame_rate":
-                check_value(f.name, value, lambda v: v > 0, "positive")
-            elif f.name == "drop_probability":
-                check_value(f.name, value, lambda v: 0 <= v < 1, "in [0, 1)")
-            else:
-                check_value(f.name, value, lambda v: v >= 0, "zero or positive")
 
 
 class MocapSensor:
