@@ -18,11 +18,16 @@ docs/controller.md).
 
 import math
 import random
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from .cosim.execution import Observer
 from .model import ControllerParams, PlantParams, wrap_angle
 from .model.controller import STOP_REASONS, Phase
+from .model.params import CONTROLLER, PLANT, SENSOR
+
+# the friction pairs sample_envelope draws: one per wheel, or the common pair
+_FRICTION_DRAWS = {True: ((PLANT.mu_k_1, PLANT.mu_s_1), (PLANT.mu_k_2, PLANT.mu_s_2)),
+                   False: ((PLANT.mu_k, PLANT.mu_s),)}
 
 
 @dataclass
@@ -43,17 +48,18 @@ class Manoeuvre:
         Communication step [s].
     stop_time : float
         Simulated-time limit [s].
-    brake_on_delay, brake_off_delay : float
+    brake_delay_on, brake_delay_off : float
         Time from a brake command to the brake gripping (releasing) [s]: the plant's
-        ``brake_delay_on`` / ``brake_delay_off`` unless ``plant`` sets those.
+        parameters of these names unless ``plant`` sets them.
     latency : float
         Age of the pose the controller receives [s] (the model MocapSensor).
-    noise_pos, noise_deg : float
-        Standard deviation of the pose noise [m], [deg].
+    noise_xy, noise_theta : float
+        Standard deviation of the pose noise [m], [rad].
     seed : int
         Seed of the noise.
     frame_rate : float
-        Frame rate of the sensor [Hz]; 0 = no sensor unless latency or noise is set (then 120).
+        Frame rate of the sensor [Hz]; 0 = no sensor unless latency or noise is set (then the
+        sensor's default).
     """
 
     start: tuple = (0.0, 1.0, 30.0)
@@ -62,11 +68,11 @@ class Manoeuvre:
     controller: dict = field(default_factory=dict)
     step: float = 0.01
     stop_time: float = 60.0
-    brake_on_delay: float = 0.0
-    brake_off_delay: float = 0.0
+    brake_delay_on: float = 0.0
+    brake_delay_off: float = 0.0
     latency: float = 0.0
-    noise_pos: float = 0.0
-    noise_deg: float = 0.0
+    noise_xy: float = 0.0
+    noise_theta: float = 0.0
     seed: int = 0
     frame_rate: float = 0.0
 
@@ -78,7 +84,8 @@ def _segment_distance(px, py, ax, ay, bx, by):
     return math.hypot(px - ax - s * dx, py - ay - s * dy)
 
 
-_PLANT_FIELDS = {f.name for f in fields(PlantParams)}
+# the sensor parameters a Manoeuvre carries as its own fields (same names as the sensor's)
+_SENSOR_FIELDS = (SENSOR.frame_rate, SENSOR.latency, SENSOR.noise_xy, SENSOR.noise_theta, SENSOR.seed)
 
 
 class _EnvelopeObserver(Observer):
@@ -197,19 +204,19 @@ def manoeuvre_system(man):
     from .system import SystemDescription, with_sensor
 
     plant = dict(man.plant)
-    plant.setdefault("brake_delay_on", man.brake_on_delay)
-    plant.setdefault("brake_delay_off", man.brake_off_delay)
+    for p in (PLANT.brake_delay_on, PLANT.brake_delay_off):
+        plant.setdefault(p.name, getattr(man, p.name))
     h = man.step
     n_steps = int(round(man.stop_time / h))
     system = SystemDescription(units={"plant": "model", "controller": "model"},
                                parameters={"plant": plant, "controller": dict(man.controller)},
                                step=h, stop_time=(n_steps + 1) * h, stop_when=None)
     x0, y0, d0 = man.start
-    if man.latency > 0.0 or man.noise_pos > 0.0 or man.noise_deg > 0.0 or man.frame_rate:
+    if man.latency > 0.0 or man.noise_xy > 0.0 or man.noise_theta > 0.0 or man.frame_rate:
+        sensor = {p.name: getattr(man, p.name) for p in _SENSOR_FIELDS}
+        sensor[SENSOR.frame_rate.name] = man.frame_rate or SENSOR.frame_rate.default
         system = with_sensor(system, "model", {
-            "frame_rate": man.frame_rate or 120.0, "latency": man.latency, "noise_xy": man.noise_pos,
-            "noise_theta": math.radians(man.noise_deg), "seed": man.seed,
-            "x_true": x0, "y_true": y0, "theta_true": math.radians(d0)})
+            **sensor, "x_true": x0, "y_true": y0, "theta_true": math.radians(d0)})
     waypoints = tuple(tuple(float(v) for v in w[:3]) + (int(w[3]) if len(w) > 3 else 0,)
                       for w in man.waypoints)
     run = ScenarioRun("envelope", tuple(float(v) for v in man.start), waypoints)
@@ -269,7 +276,8 @@ def parks(out, pos_tol=0.02, deg_tol=2.0):
 
 
 #: gains the envelope varies by +-25 %
-GAINS = ("lambda1", "lambda2", "Kp", "Kd", "K1", "K2")
+GAINS = tuple(p.name for p in (CONTROLLER.lambda1, CONTROLLER.lambda2, CONTROLLER.Kp, CONTROLLER.Kd,
+                               CONTROLLER.K1, CONTROLLER.K2))
 
 
 def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
@@ -282,20 +290,14 @@ def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
     any target heading.  ``per_wheel=False`` draws one friction pair for both wheels.
     """
     rng = random.Random(seed)
-    per_wheel = per_wheel and "mu_k_1" in _PLANT_FIELDS
     base = ControllerParams()
     out = []
     for i in range(n):
-        plant = {"m": rng.uniform(2.0, 6.0)}
-        if per_wheel:
-            for w in ("1", "2"):
-                mk = rng.uniform(0.2, 1.0)
-                plant[f"mu_k_{w}"] = mk
-                plant[f"mu_s_{w}"] = mk * rng.uniform(1.0, 1.3)
-        else:
+        plant = {PLANT.m.name: rng.uniform(2.0, 6.0)}
+        for k, s in _FRICTION_DRAWS[bool(per_wheel)]:
             mk = rng.uniform(0.2, 1.0)
-            plant["mu_k"] = mk
-            plant["mu_s"] = mk * rng.uniform(1.0, 1.3)
+            plant[k.name] = mk
+            plant[s.name] = mk * rng.uniform(1.0, 1.3)
         ctrl = {g: getattr(base, g) * rng.uniform(0.75, 1.25) for g in GAINS}
         r = 10.0 * math.sqrt(rng.random())
         bearing = rng.uniform(-math.pi, math.pi)
@@ -304,9 +306,9 @@ def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
         out.append(Manoeuvre(
             start=start, waypoints=(target,), plant=plant, controller=ctrl,
             step=rng.randint(5, 50) / 1000.0, stop_time=stop_time,
-            brake_on_delay=rng.uniform(0.0, 0.03), brake_off_delay=rng.uniform(0.0, 0.03),
-            latency=rng.uniform(0.0, 0.02), noise_pos=rng.uniform(0.0, 0.001),
-            noise_deg=rng.uniform(0.0, 0.3), seed=i))
+            brake_delay_on=rng.uniform(0.0, 0.03), brake_delay_off=rng.uniform(0.0, 0.03),
+            latency=rng.uniform(0.0, 0.02), noise_xy=rng.uniform(0.0, 0.001),
+            noise_theta=math.radians(rng.uniform(0.0, 0.3)), seed=i))
     return out
 
 
@@ -336,14 +338,15 @@ def _perturbed(man, unit, name, factor):
         m.plant[name] = m.plant.get(name, getattr(PlantParams(), name)) * factor
     else:
         m.controller[name] = m.controller.get(name, getattr(ControllerParams(), name)) * factor
-    if unit == "plant" and name == "mu_k":
-        m.plant.setdefault("mu_s", PlantParams().mu_s)
+    if unit == "plant" and name == PLANT.mu_k.name:
+        m.plant.setdefault(PLANT.mu_s.name, PLANT.mu_s.default)
     return m
 
 
 #: parameters the sensitivity check varies by +-0.1 %
 SENSITIVITY = (("controller", g) for g in GAINS)
-SENSITIVITY = tuple(SENSITIVITY) + tuple(("plant", n) for n in ("m", "I", "mu_k", "mu_s", "alpha", "b"))
+SENSITIVITY = tuple(SENSITIVITY) + tuple(("plant", p.name) for p in (PLANT.m, PLANT.I, PLANT.mu_k, PLANT.mu_s,
+                                                                     PLANT.alpha, PLANT.b))
 
 
 def sensitivity(man, params=SENSITIVITY, rel=1e-3):
@@ -359,7 +362,7 @@ def sensitivity(man, params=SENSITIVITY, rel=1e-3):
     for unit, name in params:
         for sign in (1.0, -1.0):
             m = _perturbed(man, unit, name, 1.0 + sign * rel)
-            if unit == "plant" and m.plant.get("mu_s", 1e9) < m.plant.get("mu_k", 0.0):
+            if unit == "plant" and m.plant.get(PLANT.mu_s.name, 1e9) < m.plant.get(PLANT.mu_k.name, 0.0):
                 continue
             out = simulate(m, record=True)
             dt = (abs(out["time_to_park"] - ref["time_to_park"])
@@ -501,12 +504,12 @@ def main(argv=None):
 
 #: the failure cases of issue 12, in-process
 CASES = {
-    "low_friction_exp1": Manoeuvre(plant={"mu_k": 0.2, "mu_s": 0.25}),
-    "heavy_m6": Manoeuvre(plant={"m": 6.0}),
+    "low_friction_exp1": Manoeuvre(plant=PLANT.values(mu_k=0.2, mu_s=0.25)),
+    "heavy_m6": Manoeuvre(plant=PLANT.values(m=6.0)),
     "target_10m_ahead": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((10.0, 0.0, 0.0, 0),)),
     "turn_180_in_place": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),)),
-    "low_friction_heavy": Manoeuvre(plant={"mu_k": 0.2, "mu_s": 0.2, "m": 6.0}),
-    "high_friction_heavy": Manoeuvre(plant={"mu_k": 1.0, "mu_s": 1.3, "m": 6.0}),
+    "low_friction_heavy": Manoeuvre(plant=PLANT.values(mu_k=0.2, mu_s=0.2, m=6.0)),
+    "high_friction_heavy": Manoeuvre(plant=PLANT.values(mu_k=1.0, mu_s=1.3, m=6.0)),
 }
 
 

@@ -92,7 +92,7 @@ def test_large_heading_changes_in_place_stay_near_the_start(start, target, line)
 def test_turns_in_place_on_the_rig_stay_near_the_start(start, target, line):
     # the rig's motor, brake delays, rolling resistance and 120 Hz mocap with latency and noise
     man = Manoeuvre(start=start, waypoints=(target + (0,),), plant=RIG_PLANT, latency=0.008,
-                    noise_pos=0.0002, noise_deg=0.11, frame_rate=120.0, seed=1)
+                    noise_xy=0.0002, noise_theta=math.radians(0.11), frame_rate=120.0, seed=1)
     out = simulate(man)
     assert parks(out), out
     # measured: 2.2-14.4 mm, at most 0.57 deg, 0.105-0.123 m, 12.8-18.9 s
@@ -128,13 +128,13 @@ def test_turn_in_place_stays_within_a_few_centimetres():
 
 @pytest.mark.parametrize("delay", [0.0, 0.03])
 def test_brake_delays_and_coarse_step_still_park(delay):
-    man = Manoeuvre(step=0.05, brake_on_delay=delay, brake_off_delay=delay)
+    man = Manoeuvre(step=0.05, brake_delay_on=delay, brake_delay_off=delay)
     out = simulate(man)
     assert parks(out), out
 
 
 def test_noisy_late_pose_still_parks():
-    man = Manoeuvre(latency=0.02, noise_pos=0.001, noise_deg=0.3, seed=3)
+    man = Manoeuvre(latency=0.02, noise_xy=0.001, noise_theta=math.radians(0.3), seed=3)
     out = simulate(man)
     assert parks(out), out
 
@@ -217,7 +217,7 @@ def test_envelope_runs_through_the_one_run_function():
     from mamr_cosim.envelope import manoeuvre_system
     from mamr_cosim.runner import run_scenario
 
-    man = Manoeuvre(latency=0.01, noise_pos=0.0005, seed=5)
+    man = Manoeuvre(latency=0.01, noise_xy=0.0005, seed=5)
     out = simulate(man, record=True)
     system, run = manoeuvre_system(man)
     assert system.order == ("sensor", "controller", "plant")
@@ -268,7 +268,7 @@ def test_unequal_wheels_with_the_rig_sensor_park():
     man = Manoeuvre(start=(-6.5, 0.4, 73.0), waypoints=((0.0, 0.0, 19.5, 0),),
                     plant={**RIG_PLANT, "m": 5.4, "mu_k_1": 0.74, "mu_s_1": 0.95, "mu_k_2": 0.31,
                            "mu_s_2": 0.89},
-                    latency=0.008, noise_pos=0.0002, noise_deg=0.11, frame_rate=120.0, seed=1)
+                    latency=0.008, noise_xy=0.0002, noise_theta=math.radians(0.11), frame_rate=120.0, seed=1)
     out = simulate(man)
     assert parks(out), out
     assert out["time_to_park"] < 30.0

@@ -218,6 +218,23 @@ class ParameterTable:
         """The names, in declaration order."""
         return tuple(self._by_name)
 
+    def values(self, **values):
+        """``values`` as a dict, each name checked to be one of this table's (the values are not).
+
+        Parameters
+        ----------
+        **values
+            Parameter name -> value.
+
+        Raises
+        ------
+        AttributeError
+            For a name the table does not declare.
+        """
+        for name in values:
+            getattr(self, name)
+        return values
+
     def defaults(self):
         """Name -> default value."""
         return {p.name: p.default for p in self._parameters}

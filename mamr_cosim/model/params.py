@@ -266,3 +266,92 @@ TARGET = ParameterTable((
 #: the controller FMU's waypoint string (overrides the target when set)
 WAYPOINTS = Parameter("waypoints", "", "", "targets 'x,y,deg[,fwd|back];...' in metres and degrees; "
                       "overrides x_f, y_f, theta_f when set", type="String")
+
+
+def _threshold(default, unit, description, bounds=POSITIVE):
+    return param(default, unit, description, bounds)
+
+
+@parameter_set("Thresholds of the fault monitor (docs/faults.md argues each value).")
+class MonitorParams:
+    alpha: float = _threshold(-0.10, "m", "body x of the braked-wheel axle the controller assumes", ANY)
+    b: float = _threshold(0.12, "m", "half track the controller assumes")
+    F_deadzone: float = _threshold(1.5, "N", "drive dead zone the controller assumes", NON_NEGATIVE)
+    F_margin: float = _threshold(0.5, "N", "a drive command counts as driving when |F_d| >= F_deadzone + "
+                                 "F_margin", NON_NEGATIVE)
+    window: float = _threshold(0.2, "s", "length of the least-squares window of the velocity estimate")
+    accel_span: float = _threshold(0.2, "s", "time between the two velocity estimates whose difference is "
+                                   "the acceleration")
+    settle: float = _threshold(0.08, "s", "time a command pattern must have been held before the velocity "
+                               "windows may count: brake delay + motor lag + mocap latency", NON_NEGATIVE)
+    persist: float = _threshold(0.15, "s", "time the evidence of a brake or drive-stuck rule must hold "
+                                "without a break")
+    stall_persist: float = _threshold(0.15, "s", "time the robot must stay at rest under a drive command "
+                                      "before a stall counts")
+    resolve_time: float = _threshold(1.0, "s", "an ambiguous stall (drive off, or the other brake stuck on) "
+                                     "not resolved by other evidence within this time is concluded as "
+                                     "drive_off; inf: never",
+                                     Bounds(0.0, low_open=True, special=math.inf, allowed="positive or inf"))
+    v_move: float = _threshold(0.03, "m/s", "speed above which the robot (a wheel) moves")
+    v_rest: float = _threshold(0.012, "m/s", "speed below which the robot counts as at rest (u and b omega)")
+    pivot_ratio: float = _threshold(0.08, "", "a wheel is at rest in a pivot when its speed is below v_rest "
+                                    "+ pivot_ratio times the other wheel's")
+    yaw_min: float = _threshold(0.2, "rad/s", "yaw rate below which the robot does not turn (rolls straight, "
+                                "with straight_ratio)")
+    yaw_gain_min: float = _threshold(0.15, "rad/s", "change of that yaw rate over accel_span below which the "
+                                     "brake gives no torque")
+    a_stuck: float = _threshold(0.2, "m/s2", "acceleration along a motion with no drive command (or against "
+                                "the command) above which the drive is stuck")
+    straight_ratio: float = _threshold(0.25, "", "the robot rolls straight when |b omega| < straight_ratio "
+                                       "|u| (and |omega| < yaw_min)")
+    a_brake: float = _threshold(0.3, "m/s2", "deceleration against a drive command above which both wheels "
+                                "brake")
+    a_roll: float = _threshold(0.15, "m/s2", "acceleration along the drive above which a straight roll under "
+                               "one commanded brake means no brake grips (F_d >= 2 N on a 6 kg robot gives "
+                               ">= 0.28 m/s^2)")
+    a_brake_idle: float = _threshold(0.5, "m/s2", "with no drive and one brake commanded, a straight "
+                                     "deceleration above this means both wheels brake (one sliding brake "
+                                     "alone would yaw the robot)")
+    m_max: float = _threshold(6.0, "kg", "heaviest robot the monitor allows for")
+    c_roll_max: float = _threshold(0.02, "", "largest rolling resistance of a free wheel it allows for",
+                                   NON_NEGATIVE)
+    F_max: float = _threshold(15.0, "N", "the drive's force limit, as the plant's")
+    v_noload: float = _threshold(0.0, "m/s", "the drive's no-load speed, as the plant's (0: no speed "
+                                 "limit)", NON_NEGATIVE)
+    g: float = _threshold(9.81, "m/s2", "gravity")
+    spin_max: float = _threshold(3.0, "rad/s", "above this yaw rate the robot spins (a runaway, where the "
+                                 "gyroscopic coupling moves the instantaneous centre of rotation anywhere): "
+                                 "no brake is judged")
+    pivot_spin_max: float = _threshold(2.0, "rad/s", "pivots about the wheel whose brake is commanded off "
+                                       "count only below this yaw rate: a slippery robot sliding backward on "
+                                       "one brake yaws up toward 3 rad/s, and its free wheel then passes "
+                                       "through rest for a while")
+    F_against: float = _threshold(3.0, "N", "smallest |F_d| against the motion for the drive-off test while "
+                                  "moving")
+    a_against: float = _threshold(0.08, "m/s2", "a drive force against the motion that decelerates it by "
+                                  "less than this is not acting")
+    v_cruise: float = _threshold(0.1, "m/s", "speed above which a steady slide under the drive is a cruise: "
+                                 "the force that holds it balances the friction")
+    a_steady: float = _threshold(0.15, "m/s2", "a cruise's acceleration stays below this")
+    cruise_age: float = _threshold(1.0, "s", "how long a cruise's force stays the reference of the "
+                                   "lost-drive rule")
+    F_rise: float = _threshold(2.0, "N", "the lost-drive rule needs the mean drive force over the last "
+                               "accel_span this much above the cruise's")
+    a_lost: float = _threshold(0.5, "m/s2", "deceleration along that raised drive force above which the "
+                               "force does not reach the ground (drive_off); at least what both brakes "
+                               "gripping, each with the friction the cruise force balanced, would give the "
+                               "lightest robot")
+    m_min: float = _threshold(2.0, "kg", "lightest robot the monitor allows for")
+    lost_persist: float = _threshold(0.08, "s", "time the lost-drive evidence must hold")
+    hold_rest: float = _threshold(1.2, "s", "a pose repeated exactly is a sensor holding its last frame (a "
+                                  "stream that paused or stopped), not evidence, until it has been held this "
+                                  "long; then it is a robot at rest (a noise-free sensor). Longer than the "
+                                  "pose source's own timeout (a HIL link's link_timeout, up to 1 s), so that "
+                                  "a stopped stream ends the run as a lost link before it can look like a "
+                                  "stalled drive")
+
+    def __post_init__(self):
+        check_fields(self)
+
+
+MONITOR = table_of(MonitorParams)
