@@ -29,12 +29,12 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .model import ParameterError, Plant, PlantParams
-from .model.params import UNSET
+from .model.params import FRICTION_PAIRS, PLANT, POSE, UNSET
 
 #: columns of a plain CSV log (docs/calibration.md)
 CSV_COLUMNS = ("time", "F_d", "brake_1", "brake_2", "x", "y", "theta")
 #: (kinetic, static) friction coefficients the plant requires in that order: common, Brake 1, Brake 2
-_FRICTION_PAIRS = (("mu_k", "mu_s"), ("mu_k_1", "mu_s_1"), ("mu_k_2", "mu_s_2"))
+_FRICTION_PAIRS = tuple((k.name, s.name) for k, s in FRICTION_PAIRS)
 #: default segment length of the multiple shooting [s]
 SEGMENT = 1.0
 #: pose telemetry of the HIL adapter is sampled this long before each communication point [s]
@@ -604,7 +604,7 @@ def replay(run, unit, parameters=None):
         (x, y, theta) per sample.
     """
     x0, y0, th0 = run.pose[0]
-    unit.start(run.t[0], {**(parameters or {}), "x0": x0, "y0": y0, "theta0": th0})
+    unit.start(run.t[0], {**(parameters or {}), **dict(zip(POSE.names, (x0, y0, th0), strict=True))})
     try:
         unit.bind(["F_d", "brake_1", "brake_2"], ["x", "y", "theta"])
         out = [tuple(unit.get_outputs())]
@@ -781,7 +781,7 @@ class _Problem:
     def _kinetic(self, values, s_name):
         """The kinetic coefficient a static one pairs with (a per-wheel one unset: the common one)."""
         k_name = self.excess[s_name]
-        return values[k_name] if values[k_name] != UNSET else values["mu_k"]
+        return values[k_name] if values[k_name] != UNSET else values[PLANT.mu_k.name]
 
     def value_jacobian(self):
         """d(fitted parameter values) / d(scaled fit variables), P x P.
@@ -793,7 +793,7 @@ class _Problem:
 
         T = np.diag(np.array(self.scale, dtype=float))
         for s_name, k_name in self.excess.items():
-            k = k_name if k_name in self.fit else "mu_k" if self.base[k_name] == UNSET else None
+            k = k_name if k_name in self.fit else PLANT.mu_k.name if self.base[k_name] == UNSET else None
             if k in self.fit:
                 T[self.fit.index(s_name), self.fit.index(k)] = self.scale[self.fit.index(k)]
         return T
@@ -802,7 +802,7 @@ class _Problem:
         """Per fitted static coefficient, how far it lies below its kinetic one (0 when not)."""
         out = []
         for k_name, s_name in self.pairs:
-            mu_k = values[k_name] if values[k_name] != UNSET else values["mu_k"]
+            mu_k = values[k_name] if values[k_name] != UNSET else values[PLANT.mu_k.name]
             out.append(max(0.0, mu_k - values[s_name]) if values[s_name] != UNSET else 0.0)
         return out
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from .cosim.units import Unit, Variable, input_positions
 from .errors import ConfigError
 from .model import ParameterError, Phase
+from .model.params import PLANT, WAYPOINTS
 from .model.schedule import SCHEDULES
 
 
@@ -66,7 +67,8 @@ class ScheduleControllerUnit(Unit):
 
     can_reset = True
     _VARIABLES = (
-        Variable("waypoints", "String", "parameter", "", "ignored (the schedule does not steer to a target)"),
+        Variable(WAYPOINTS.name, "String", "parameter", "",
+                 "ignored (the schedule does not steer to a target)"),
         Variable("x", "Real", "input", "m"), Variable("y", "Real", "input", "m"),
         Variable("theta", "Real", "input", "rad"),
         Variable("F_d", "Real", "output", "N", "drive-force command"),
@@ -104,7 +106,7 @@ class ScheduleControllerUnit(Unit):
             For any other parameter name.
         """
         for k in parameters:
-            if k != "waypoints":
+            if k != WAYPOINTS.name:
                 raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
         self._t0 = float(start_time)
         self._reset()
@@ -243,7 +245,7 @@ def cmd_run_schedule(args):
     run = ScenarioRun(args.scenario, start, (tuple(start) + (0,),))
     plant_params = _plant_settings(args.set)
     if args.substep is not None:
-        plant_params["substep"] = args.substep
+        plant_params[PLANT.substep.name] = args.substep
     defaults = SystemDescription(units={})
     step = defaults.step if args.step is None else args.step
     t_stop = defaults.stop_time if args.t_stop is None else args.t_stop

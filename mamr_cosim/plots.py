@@ -40,15 +40,14 @@ def _target(run_dir):
 
 def _geometry(run_dir):
     """The run's axle position and half track (plant parameters in system.json, else defaults)."""
-    from .model import PlantParams
+    from .model.params import PLANT
 
     params = {}
     try:
         params = json.loads((run_dir / "system.json").read_text())["system"]["parameters"].get("plant", {})
     except (OSError, KeyError, ValueError, TypeError):
         pass
-    defaults = PlantParams()
-    return float(params.get("alpha", defaults.alpha)), float(params.get("b", defaults.b))
+    return tuple(float(params.get(p.name, p.default)) for p in (PLANT.alpha, PLANT.b))
 
 
 def _shade_phases(ax, t, phase):

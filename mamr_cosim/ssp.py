@@ -21,7 +21,8 @@ from pathlib import Path
 
 from .cosim.fmi import read_variables
 from .errors import ConfigError
-from .model import DEFAULT_TARGET, parse_waypoints
+from .model import parse_waypoints
+from .model.params import POSE, TARGET, WAYPOINTS
 from .runner import run_parameters
 from .scenarios import ScenarioRun
 from .system import SystemDescription
@@ -193,11 +194,11 @@ def _read_ssp(path, extract_dir):
         experiment = root.find("ssd:DefaultExperiment", NS)
     stop_time = float(experiment.get("stopTime", 60.0)) if experiment is not None else 60.0
     plant, controller = params["plant"], params["controller"]
-    start = (plant.get("x0", 0.0), plant.get("y0", 0.0), math.degrees(plant.get("theta0", 0.0)))
-    text = controller.get("waypoints", "")
+    x0, y0, theta0 = (plant.get(p.name, p.default) for p in POSE)
+    start = (x0, y0, math.degrees(theta0))
+    text = controller.get(WAYPOINTS.name, WAYPOINTS.default)
     points = parse_waypoints(text) if text.strip() else [
-        tuple(controller.get(k, d) for k, d in zip(("x_f", "y_f", "theta_f"), DEFAULT_TARGET, strict=True))
-        + (0,)]
+        tuple(controller.get(p.name, p.default) for p in TARGET) + (0,)]
     run = ScenarioRun(root.get("name") or path.stem, start,
                       tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
     description = SystemDescription(

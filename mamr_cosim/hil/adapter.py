@@ -14,8 +14,8 @@ from pathlib import Path
 
 from ..cosim.units import Unit, Variable, input_positions
 from ..errors import ConfigError, CosimError
-from ..model import PlantParams
 from ..model.interface import PLANT_INPUTS, PLANT_OUTPUT_NAMES, PLANT_OUTPUTS, PLANT_PARAMETERS
+from ..model.params import PLANT, POSE
 from . import protocol as P
 from .clock import WALL_CLOCK
 from .link import FrameLog, Link, open_serial
@@ -179,8 +179,8 @@ class SerialPlantUnit(Unit):
                 raise ConfigError(f"unit '{self.name}' has no parameter named '{k}'")
             if k in opts:
                 opts[k] = float(v)
-            elif k in ("x0", "y0", "theta0"):
-                pose[("x0", "y0", "theta0").index(k)] = float(v)
+            elif k in POSE:
+                pose[POSE.names.index(k)] = float(v)
             else:
                 self.ignored_parameters[k] = v     # physics of the real robot is not ours to set
         for k in ("link_timeout", "connect_timeout", "period", "baudrate", "resend_interval"):
@@ -191,7 +191,7 @@ class SerialPlantUnit(Unit):
                 raise ConfigError(f"{self.name}.{k} must be a number >= 0 (got {opts[k]})")
         self.opts = opts
         self._hello_fields(opts["period"])          # out-of-range link settings fail before the port opens
-        self._b = float(parameters.get("b", PlantParams.b))
+        self._b = float(parameters.get(PLANT.b.name, PLANT.b.default))
         self._reset_stats()
         if self.log_path is not None:
             self.log = FrameLog(self.log_path, [f"url {self.url}", f"parameters {dict(parameters)}"],

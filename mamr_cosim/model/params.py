@@ -355,3 +355,6 @@ class MonitorParams:
 
 
 MONITOR = table_of(MonitorParams)
+
+#: (kinetic, static) friction coefficients of the plant, paired: common, Brake 1, Brake 2
+FRICTION_PAIRS = ((PLANT.mu_k, PLANT.mu_s), (PLANT.mu_k_1, PLANT.mu_s_1), (PLANT.mu_k_2, PLANT.mu_s_2))

@@ -13,7 +13,7 @@ See docs/physics.md for the derivation and the checks.
 
 import math
 
-from .params import PlantParams
+from .params import POSE, PlantParams
 
 _cos = math.cos
 # rounding allowance on the sign conditions of a sliding contact [m/s]
@@ -117,7 +117,7 @@ class Plant:
         The brakes take the first command :meth:`step` gets without delay (the robot was
         standing with its brakes as first commanded).
         """
-        for name, v in (("x0", x0), ("y0", y0), ("theta0", theta0)):
+        for name, v in zip(POSE.names, (x0, y0, theta0), strict=True):
             if not math.isfinite(v):
                 raise ValueError(f"initial pose {name} must be finite (got {v!r})")
         self.x, self.y, self.theta = float(x0), float(y0), float(theta0)
