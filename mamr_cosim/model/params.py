@@ -25,7 +25,11 @@ from .parameter import (
     table_of,
 )
 
-__all__ = ["ParameterError", "check_value", "table_of"]
+__all__ = [
+    "CONTROLLER", "FAULTS", "FAULT_DESCRIPTION", "FRICTION_PAIRS", "MONITOR", "PLANT", "POSE", "SENSOR",
+    "TARGET", "UNSET", "WAYPOINTS", "ControllerParams", "Fault", "MonitorParams", "ParameterError",
+    "PlantParams", "SensorParams", "check_value", "table_of",
+]
 
 # a per-wheel friction coefficient with this value takes the common mu_k or mu_s
 UNSET = -1.0
