@@ -406,3 +406,20 @@ def test_c_harness_fails_on_a_wrong_vector(c_harness, tmp_path):
     r = subprocess.run([str(c_harness), str(bad)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 1
     assert r.stdout.strip().endswith("181 vectors, 2 failures")
+
+
+def test_the_outputs_a_telemetry_status_says_the_device_applies():
+    """Safe, or no command since arming: motor off, both brakes on; else the last force, the brake bits."""
+    armed = P.ST_ARMED | P.ST_COMMANDED
+    assert P.applied_outputs(armed, 4.5) == (4.5, False, False)
+    assert P.applied_outputs(armed | P.ST_BRAKE_1, -2) == (-2.0, True, False)
+    assert P.applied_outputs(armed | P.ST_BRAKE_2 | P.ST_POSE_VALID, 1.0) == (1.0, False, True)
+    assert P.applied_outputs(P.ST_ARMED | P.ST_BRAKE_1, 4.5) == (0.0, True, True)      # not commanded yet
+    assert P.applied_outputs(armed | P.ST_SAFE, 4.5) == (0.0, True, True)
+    assert P.applied_outputs(armed | P.ST_SAFE | P.ST_WATCHDOG, 4.5) == (0.0, True, True)
+    assert isinstance(P.applied_outputs(armed, 3)[0], float)
+
+
+def test_a_telemetry_pose_is_the_robots_only_with_its_status_bit():
+    assert P.pose_valid(P.ST_POSE_VALID | P.ST_ARMED) is True
+    assert P.pose_valid(0xFF & ~P.ST_POSE_VALID) is False

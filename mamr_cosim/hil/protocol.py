@@ -96,6 +96,45 @@ def default_watchdog_us(period_us):
     """The device's watchdog timeout [us] for a HELLO that leaves it at 0."""
     return max(DEFAULT_WATCHDOG_US, DEFAULT_WATCHDOG_PERIODS * period_us)
 
+
+def pose_valid(status):
+    """Whether a TELEMETRY with ``status`` carries the robot's own pose (``ST_POSE_VALID``).
+
+    Parameters
+    ----------
+    status : int
+        TELEMETRY.status.
+
+    Returns
+    -------
+    bool
+    """
+    return bool(status & ST_POSE_VALID)
+
+
+def applied_outputs(status, last_force):
+    """The motor force and brakes the device applies while its TELEMETRY reports ``status``.
+
+    In the latched safe state, or before the first command since arming, the motor is off
+    and both brakes are on; otherwise the device holds its last command's force and the
+    brakes the status bits name.
+
+    Parameters
+    ----------
+    status : int
+        TELEMETRY.status.
+    last_force : float
+        F_d of the last command the device acted on (TELEMETRY.last_seq) [N].
+
+    Returns
+    -------
+    tuple
+        ``(F_d, brake_1, brake_2)``: float, bool, bool.
+    """
+    if status & ST_SAFE or not status & ST_COMMANDED:
+        return 0.0, True, True
+    return float(last_force), bool(status & ST_BRAKE_1), bool(status & ST_BRAKE_2)
+
 # capabilities bits (BOOT, HELLO_ACK)
 CAP_WHEEL_SPEEDS = 0x01
 CAP_POSE = 0x02

@@ -70,7 +70,7 @@ class ReplayPlantUnit(Unit):
         for k, (values, tm) in enumerate(self.samples):
             if tm is None:
                 raise ConfigError(f"frame log '{self.path}': sample {k} precedes any telemetry")
-            if tm.fields["status"] & P.ST_POSE_VALID:
+            if P.pose_valid(tm.fields["status"]):
                 pose = [tm.fields[n] for n in ("x", "y", "theta")]
                 if any(abs(a - b) > 1e-12 for a, b in zip(pose, values[:3], strict=False)):
                     raise ConfigError(f"frame log '{self.path}': sample {k} does not match its telemetry")
