@@ -4,7 +4,7 @@
 
 The logs are synthetic ``identify`` runs (the model with mu_k = 0.55, mu_s = 0.74,
 I = 0.065, 1 mm and 0.3 deg of seeded pose noise, each run from another seed), so no
-real-time run is needed.  Printed per case: wall time of :func:`mamr_cosim.calibrate.calibrate`,
+real-time run is needed.  Printed per case: wall time of :func:`mamr_cosim.calibration.calibrate`,
 model evaluations, and the largest error of a fitted value in units of its 95 % half width.
 
 ``--hil`` also runs the Must-show of issue 13 end to end and prints its numbers: a
@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mamr_cosim import calibrate as C
+from mamr_cosim import calibration as C
 from mamr_cosim.model import Plant, PlantParams
 from mamr_cosim.model.schedule import identify_schedule
 
@@ -50,7 +50,7 @@ def synthetic_run(seed, h=0.01):
         g = rng.gauss
         poses.append((p.x + g(0, 1e-3), p.y + g(0, 1e-3), p.theta + g(0, math.radians(0.3))))
         p.step(*c, h)
-    return C._build(f"identify seed {seed}", "synthetic", times, cmd, poses, 0.0, {})
+    return C.build_run(f"identify seed {seed}", "synthetic", times, cmd, poses, 0.0, {})
 
 
 def case(runs, fit):

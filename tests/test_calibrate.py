@@ -12,7 +12,8 @@ from contextlib import contextmanager
 
 import pytest
 
-from mamr_cosim import calibrate as C
+from mamr_cosim import calibration as C
+from mamr_cosim.calibration.problem import Problem
 from mamr_cosim.errors import ConfigError
 from mamr_cosim.identify import ScheduleControllerUnit
 from mamr_cosim.model import Plant, PlantParams
@@ -171,7 +172,7 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     for p in result.parameters:
         assert abs(p.value - TRUTH[p.name]) <= p.half_width, p
     # the refit's variables: mu_s as its excess over mu_k, bounded at 0 (z0: mu_s - mu_k over the scale)
-    prob = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT, excess=True)
+    prob = Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT, excess=True)
     assert prob.bounds()[0][1] == 0.0
     assert prob.z0()[1] * prob.scale[1] == pytest.approx(result.values["mu_s"] - result.values["mu_k"])
     values = prob.values([0.6 / prob.scale[0], 0.1 / prob.scale[1]])
@@ -181,11 +182,11 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
     assert prob.residuals(prob.z0())[0] != 1e6
     # the fit's own variables: mu_s itself, raised to mu_k where the optimiser moves it below
-    plain = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
+    plain = Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
     zp = [0.6 / plain.scale[0], 0.5 / plain.scale[1]]
     values = plain.values(zp)
     assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
-    assert plain.shortfalls(plain._raw_values(zp)) == [pytest.approx(0.1)]   # what calibrate() refits on
+    assert plain.shortfalls(plain.raw_values(zp)) == [pytest.approx(0.1)]   # what calibrate() refits on
 
 
 def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_path):

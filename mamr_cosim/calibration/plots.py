@@ -3,7 +3,7 @@
 import math
 from pathlib import Path
 
-from .plots import PAPER_STYLE
+from ..plots import PAPER_STYLE
 
 
 def _xy(poses):
@@ -29,7 +29,7 @@ def plot_calibration(result, out_path):
     Parameters
     ----------
     result : CalibrationResult
-        From :func:`mamr_cosim.calibrate.calibrate`.
+        From :func:`mamr_cosim.calibration.calibrate`.
     out_path : str or Path
         PNG file to write (its folder is created).
 
