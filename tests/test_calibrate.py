@@ -11,8 +11,10 @@ import time
 from contextlib import contextmanager
 
 import pytest
+from scipy.stats import t as student_t
 
 from mamr_cosim import calibration as C
+from mamr_cosim.calibration.intervals import t_quantile
 from mamr_cosim.calibration.problem import Problem
 from mamr_cosim.errors import ConfigError
 from mamr_cosim.identify import ScheduleControllerUnit
@@ -233,6 +235,35 @@ def test_parameters_the_runs_cannot_tell_apart_are_warned_about(tmp_path):
     # their product is what the hard stops measure: 0.6 * 9.81
     mu, g = (p.value for p in result.parameters)
     assert mu * g == pytest.approx(0.6 * 9.81, rel=0.01)
+
+
+def test_the_t_quantile_of_a_95_percent_interval():
+    """Student's t at 0.975 (tables): 12.706 for 1 degree of freedom, 3.182 for 3, 1.960 for many."""
+    assert t_quantile(1) == pytest.approx(12.7062047, rel=1e-7)
+    assert t_quantile(3) == pytest.approx(3.1824463, rel=1e-7)
+    assert t_quantile(30) == pytest.approx(2.0422725, rel=1e-7)
+    assert t_quantile(10**7) == pytest.approx(1.9599640, rel=1e-6)
+
+
+def test_interval_half_width_is_the_t_quantile_times_the_standard_deviation(tmp_path):
+    """A 95 % interval's half width is t(0.975, dof) standard deviations, dof = residuals - variables.
+
+    Three residuals per pose, less the fitted parameters and the five states of each segment.
+    """
+    s = CommandSchedule([(0.4, 6.0, False, False), (0.4, 0.0, True, True), (0.4, -6.0, False, False),
+                         (0.4, 0.0, True, True)])
+    path = _synthetic_csv(tmp_path / "s.csv", s, {"mu_k": 0.6})
+    result = C.calibrate([C.load_csv(path)], ["mu_k", "m"])
+    run = result.runs[0]
+    assert (run.samples, run.segments) == (161, 2)
+    assert result.dof == 3 * 161 - 2 - 5 * 2
+    q = student_t.ppf(0.975, result.dof)
+    assert q == pytest.approx(1.96501, abs=1e-5)
+    for p in result.parameters:
+        assert 0.0 < p.std < 0.01 * p.value, p
+        assert p.half_width == pytest.approx(q * p.std, rel=1e-12), p
+        assert result.to_json()["parameters"][result.parameters.index(p)]["ci95"] == pytest.approx(
+            [p.value - q * p.std, p.value + q * p.std], rel=1e-12)
 
 
 def test_fit_errors(tmp_path):
