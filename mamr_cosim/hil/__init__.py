@@ -6,7 +6,9 @@
 - :mod:`.link`, :mod:`.adapter`: the host side, a master unit paced to the wall clock
 - :mod:`.replay`: a logged run as a plant unit
 - :mod:`.natnet`, :mod:`.natnet_pose`, :mod:`.natnet_server`: the pose from OptiTrack
-  Motive over NatNet, and a Motive emulator (docs/rig.md)
+  Motive over NatNet, and a Motive emulator (docs/rig.md); the pose source's parts in
+  :mod:`.natnet_url`, :mod:`.natnet_client`, :mod:`.natnet_tracker`, :mod:`.motive_frame`
+  and :mod:`.mocap_check`
 """
 
 from .adapter import PoseSource, SerialPlantUnit, TelemetryPose

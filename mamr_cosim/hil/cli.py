@@ -211,7 +211,7 @@ def _seconds(v):
 
 
 def cmd_mocap_check(args):
-    from .natnet_pose import mocap_check
+    from .mocap_check import mocap_check
 
     r = mocap_check(args.url, _seconds(args.seconds))
     if args.json:
@@ -237,7 +237,7 @@ def cmd_mocap_check(args):
 def cmd_calibrate_pose(args):
     import math
 
-    from .natnet_pose import calibrate_pose
+    from .mocap_check import calibrate_pose
 
     try:
         x, y, deg = (float(v) for v in args.at.split(","))

@@ -11,7 +11,7 @@ latency (each frame leaves ``latency`` seconds after its mid-exposure time, and 
 timestamps say so).
 
 The plane pose (x, y, theta) is turned into Motive's frame with the same axis map the
-client uses (:func:`mamr_cosim.hil.natnet_pose.plane_to_motive`).
+client uses (:func:`mamr_cosim.hil.motive_frame.plane_to_motive`).
 """
 
 import heapq
@@ -22,7 +22,7 @@ import threading
 import time
 
 from . import natnet as N
-from .natnet_pose import plane_to_motive
+from .motive_frame import plane_to_motive
 
 
 class NatNetServer:
