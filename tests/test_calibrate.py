@@ -140,6 +140,7 @@ def test_bad_csv_logs(tmp_path, text, message):
 
 
 # ------------------------------------------------------------------------------ the fit
+@pytest.mark.slow
 def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
     """Synthetic identify run, 1 mm and 0.3 deg pose noise: within 5 %, the 95 % intervals cover the truth."""
     path = _synthetic_csv(tmp_path / "identify.csv", identify_schedule(), TRUTH)
@@ -161,6 +162,7 @@ def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
     assert load_params(out)["plant"] == {p.name: p.value for p in result.parameters}
 
 
+@pytest.mark.slow
 def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     """Started at mu_s = mu_k, the fit must not stop at the edge of the valid plants.
 
@@ -191,6 +193,7 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     assert plain.shortfalls(plain.raw_values(zp)) == [pytest.approx(0.1)]   # what calibrate() refits on
 
 
+@pytest.mark.slow
 def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_path):
     """mu_s = mu_k is a valid robot: the fit finds it, mu_s within its interval.
 
@@ -209,6 +212,7 @@ def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_
     assert abs(got["mu_s"].value - truth["mu_s"]) <= got["mu_s"].half_width
 
 
+@pytest.mark.slow
 def test_the_realistic_plant_parameters_are_fittable_by_name(tmp_path):
     """params/rig.toml as the truth: per-wheel friction, motor lag and rolling resistance by name."""
     rig = load_params("params/rig.toml")["plant"]

@@ -128,6 +128,7 @@ def hil_run(fmus, tmp_path_factory):
     return summary, result, tmp / "exp1", vr
 
 
+@pytest.mark.slow
 def test_exp1_parks_over_the_virtual_robot_in_real_time(hil_run, fmu_run):
     summary, result, out, vr = hil_run
     steps = len(result.rows) - 1
@@ -174,6 +175,7 @@ def test_exp1_parks_over_the_virtual_robot_in_real_time(hil_run, fmu_run):
             assert path_rms < 0.03
 
 
+@pytest.mark.slow
 def test_logged_run_replays_to_the_same_trajectory(hil_run, fmus, tmp_path):
     summary, result, out, _ = hil_run
     system = SystemDescription(plant=f"replay:{out / 'frames.log'}", controller=fmus["controller"],
@@ -187,6 +189,7 @@ def test_logged_run_replays_to_the_same_trajectory(hil_run, fmus, tmp_path):
     assert sum(c is not None for c in commands) == len(result.rows) - 1
 
 
+@pytest.mark.slow
 def test_replay_detects_a_different_controller(hil_run, fmus, tmp_path):
     _, _, out, _ = hil_run
     system = SystemDescription(plant=f"replay:{out / 'frames.log'}", controller=fmus["controller"],
@@ -195,6 +198,7 @@ def test_replay_detects_a_different_controller(hil_run, fmus, tmp_path):
     assert rsum["link"]["replay_mismatches"] > 10
 
 
+@pytest.mark.slow
 def test_device_that_stops_answering_ends_the_run_cleanly(tmp_path):
     # 1 s watchdog and link timeout: a loaded box stalls the host for more than 200 ms (the exact
     # times, with the default settings, are in test_hil_clock.py)

@@ -42,6 +42,7 @@ def test_the_robot_reports_no_pose_when_motion_capture_gives_it():
     assert ModelHardware(plant, lambda: 0.0).sense()[:3] == pytest.approx((1.0, 2.0, 0.5))
 
 
+@pytest.mark.slow
 def test_exp1_parks_with_the_pose_from_natnet(tmp_path, fmus):
     port = free_udp_port()
     with virtual_robot(tmp_path, "--natnet", f"127.0.0.1:{port}", "--mocap-latency", "0.005") as vr:
@@ -65,6 +66,7 @@ def test_exp1_parks_with_the_pose_from_natnet(tmp_path, fmus):
     assert acks and all(f"capabilities={P.CAP_WHEEL_SPEEDS} " in ln for ln in acks), acks
 
 
+@pytest.mark.slow
 def test_a_stream_that_stops_mid_run_ends_the_run_within_half_a_second(tmp_path, fmus):
     port = free_udp_port()
     with virtual_robot(tmp_path, "--natnet", f"127.0.0.1:{port}", "--mocap-stop-after", "3") as vr:

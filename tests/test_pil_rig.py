@@ -27,6 +27,7 @@ pytestmark = pytest.mark.skipif(
     reason="needs gcc-avr, avr-libc, arduino-core-avr and libsimavr-dev")
 
 
+@pytest.mark.slow
 def test_exp1_parks_with_the_firmware_in_simavr_and_the_pose_over_natnet(tmp_path, fmus):
     port = free_udp_port()
     proc = subprocess.Popen([*CLI, "pil", "--natnet", f"127.0.0.1:{port}"], stdout=subprocess.PIPE,
