@@ -11,8 +11,11 @@ import time
 from contextlib import contextmanager
 
 import pytest
+from scipy.stats import t as student_t
 
-from mamr_cosim import calibrate as C
+from mamr_cosim import calibration as C
+from mamr_cosim.calibration.intervals import t_quantile
+from mamr_cosim.calibration.problem import Problem
 from mamr_cosim.errors import ConfigError
 from mamr_cosim.identify import ScheduleControllerUnit
 from mamr_cosim.model import Plant, PlantParams
@@ -137,6 +140,7 @@ def test_bad_csv_logs(tmp_path, text, message):
 
 
 # ------------------------------------------------------------------------------ the fit
+@pytest.mark.slow
 def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
     """Synthetic identify run, 1 mm and 0.3 deg pose noise: within 5 %, the 95 % intervals cover the truth."""
     path = _synthetic_csv(tmp_path / "identify.csv", identify_schedule(), TRUTH)
@@ -158,6 +162,7 @@ def test_fit_recovers_the_parameters_within_their_intervals(tmp_path):
     assert load_params(out)["plant"] == {p.name: p.value for p in result.parameters}
 
 
+@pytest.mark.slow
 def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     """Started at mu_s = mu_k, the fit must not stop at the edge of the valid plants.
 
@@ -171,7 +176,7 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     for p in result.parameters:
         assert abs(p.value - TRUTH[p.name]) <= p.half_width, p
     # the refit's variables: mu_s as its excess over mu_k, bounded at 0 (z0: mu_s - mu_k over the scale)
-    prob = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT, excess=True)
+    prob = Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT, excess=True)
     assert prob.bounds()[0][1] == 0.0
     assert prob.z0()[1] * prob.scale[1] == pytest.approx(result.values["mu_s"] - result.values["mu_k"])
     values = prob.values([0.6 / prob.scale[0], 0.1 / prob.scale[1]])
@@ -181,13 +186,14 @@ def test_a_start_on_the_mu_s_equals_mu_k_edge_still_finds_the_robot(tmp_path):
     assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
     assert prob.residuals(prob.z0())[0] != 1e6
     # the fit's own variables: mu_s itself, raised to mu_k where the optimiser moves it below
-    plain = C._Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
+    plain = Problem([C.load_csv(path)], ["mu_k", "mu_s"], {**result.values}, C.SEGMENT)
     zp = [0.6 / plain.scale[0], 0.5 / plain.scale[1]]
     values = plain.values(zp)
     assert (values["mu_k"], values["mu_s"]) == (0.6, 0.6)
-    assert plain.shortfalls(plain._raw_values(zp)) == [pytest.approx(0.1)]   # what calibrate() refits on
+    assert plain.shortfalls(plain.raw_values(zp)) == [pytest.approx(0.1)]   # what calibrate() refits on
 
 
+@pytest.mark.slow
 def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_path):
     """mu_s = mu_k is a valid robot: the fit finds it, mu_s within its interval.
 
@@ -206,6 +212,7 @@ def test_a_robot_whose_static_friction_equals_its_kinetic_one_is_calibrated(tmp_
     assert abs(got["mu_s"].value - truth["mu_s"]) <= got["mu_s"].half_width
 
 
+@pytest.mark.slow
 def test_the_realistic_plant_parameters_are_fittable_by_name(tmp_path):
     """params/rig.toml as the truth: per-wheel friction, motor lag and rolling resistance by name."""
     rig = load_params("params/rig.toml")["plant"]
@@ -232,6 +239,35 @@ def test_parameters_the_runs_cannot_tell_apart_are_warned_about(tmp_path):
     # their product is what the hard stops measure: 0.6 * 9.81
     mu, g = (p.value for p in result.parameters)
     assert mu * g == pytest.approx(0.6 * 9.81, rel=0.01)
+
+
+def test_the_t_quantile_of_a_95_percent_interval():
+    """Student's t at 0.975 (tables): 12.706 for 1 degree of freedom, 3.182 for 3, 1.960 for many."""
+    assert t_quantile(1) == pytest.approx(12.7062047, rel=1e-7)
+    assert t_quantile(3) == pytest.approx(3.1824463, rel=1e-7)
+    assert t_quantile(30) == pytest.approx(2.0422725, rel=1e-7)
+    assert t_quantile(10**7) == pytest.approx(1.9599640, rel=1e-6)
+
+
+def test_interval_half_width_is_the_t_quantile_times_the_standard_deviation(tmp_path):
+    """A 95 % interval's half width is t(0.975, dof) standard deviations, dof = residuals - variables.
+
+    Three residuals per pose, less the fitted parameters and the five states of each segment.
+    """
+    s = CommandSchedule([(0.4, 6.0, False, False), (0.4, 0.0, True, True), (0.4, -6.0, False, False),
+                         (0.4, 0.0, True, True)])
+    path = _synthetic_csv(tmp_path / "s.csv", s, {"mu_k": 0.6})
+    result = C.calibrate([C.load_csv(path)], ["mu_k", "m"])
+    run = result.runs[0]
+    assert (run.samples, run.segments) == (161, 2)
+    assert result.dof == 3 * 161 - 2 - 5 * 2
+    q = student_t.ppf(0.975, result.dof)
+    assert q == pytest.approx(1.96501, abs=1e-5)
+    for p in result.parameters:
+        assert 0.0 < p.std < 0.01 * p.value, p
+        assert p.half_width == pytest.approx(q * p.std, rel=1e-12), p
+        assert result.to_json()["parameters"][result.parameters.index(p)]["ci95"] == pytest.approx(
+            [p.value - q * p.std, p.value + q * p.std], rel=1e-12)
 
 
 def test_fit_errors(tmp_path):

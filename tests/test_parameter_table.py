@@ -42,7 +42,7 @@ OTHER_MEANINGS = {
     ("mamr_cosim/runner.py", "fault_time"): "a run summary's key: when it was concluded",
     ("mamr_cosim/plots.py", "waypoints"): "the run record's list of waypoints, not the FMU's string",
     ("mamr_cosim/hil/adapter.py", "latency"): "the serial link's latency statistics",
-    ("mamr_cosim/hil/natnet_pose.py", "latency"): "the NatNet stream's latency statistics",
+    ("mamr_cosim/hil/natnet_tracker.py", "latency"): "the NatNet stream's latency statistics",
     ("mamr_cosim/hil/cli.py", "latency"): "an option of the simulated NatNet server",
     ("mamr_cosim/hil/cli.py", "seed"): "an option of the simulated NatNet server",
     ("mamr_cosim/hil/protocol_vrobot.py", "seed"): "an option of a vrobot:// URL",

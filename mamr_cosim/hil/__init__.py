@@ -7,7 +7,9 @@
 - :mod:`.port_lock`: one run per robot, a port in use refused before a byte is sent
 - :mod:`.replay`: a logged run as a plant unit
 - :mod:`.natnet`, :mod:`.natnet_pose`, :mod:`.natnet_server`: the pose from OptiTrack
-  Motive over NatNet, and a Motive emulator (docs/rig.md)
+  Motive over NatNet, and a Motive emulator (docs/rig.md); the pose source's parts in
+  :mod:`.natnet_url`, :mod:`.natnet_client`, :mod:`.natnet_tracker`, :mod:`.motive_frame`
+  and :mod:`.mocap_check`
 """
 
 from .adapter import PoseSource, SerialPlantUnit, TelemetryPose
