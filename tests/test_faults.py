@@ -358,12 +358,12 @@ def test_a_drive_too_weak_to_slide_on_both_brakes_stops_with_the_reason():
 def test_the_stuck_brake_leg_round_trips_through_json_mid_slide():
     import math
 
-    from mamr_cosim.model import SmcController
+    from mamr_cosim.model import Phase, SmcController
 
     params = PlantParams(fault="brake_2_on")
     plant, ctrl = Plant(params, 0.0, 1.0, math.radians(30.0)), SmcController()
     head = _closed_loop(ctrl, plant, 0.0, 6.0)
-    assert ctrl.fault == 4 and ctrl._stuck_driver.stage == "slide" and head[-1][1] == 2
+    assert ctrl.fault == 4 and ctrl.phase == Phase.STUCK_SLIDE and head[-1][1] == int(Phase.STUCK_SLIDE)
     _same_after_a_json_round_trip(ctrl, plant, params, 6.0, 9.0)
 
 

@@ -7,6 +7,7 @@ import pytest
 
 from mamr_cosim.envelope import CASES, SENSITIVITY, Manoeuvre, paper_runs, parks, sensitivity, simulate
 from mamr_cosim.model import STOP_REASONS, ControllerParams, Phase, Plant, PlantParams, SmcController
+from mamr_cosim.model.supervisor import give_up
 
 
 @pytest.mark.parametrize("run", sorted(paper_runs()))
@@ -148,7 +149,7 @@ def test_supervisor_halts_a_robot_that_is_too_fast():
     halt_from = stopped = None
     for k in range(300):
         F, left, right = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
-        if halt_from is None and ctrl._recover:
+        if halt_from is None and ctrl.phase == Phase.RECOVER:
             halt_from = k
             assert plant.u > ControllerParams().v_max + 0.5 * ControllerParams().v_guard
         if halt_from is not None and stopped is None:
@@ -158,7 +159,7 @@ def test_supervisor_halts_a_robot_that_is_too_fast():
                 assert (F, left, right) == (0.0, True, True)     # both brakes until it stops
         plant.step(F, left, right, h)
     assert halt_from is not None and halt_from <= 10
-    assert ctrl._replans == 1
+    assert ctrl.mode.replans == 1
     assert ctrl.stop_reason == 0
 
 
@@ -171,7 +172,7 @@ def test_a_stop_reason_is_reported_only_once_the_robot_is_at_rest():
     for k in range(3):          # the controller sees it move
         plant.step(*ctrl.update(k * h, plant.x, plant.y, plant.theta, h), h)
         plant.u = 0.4
-    ctrl._give_up(3)
+    give_up(ctrl, 3)
     reported = None
     for k in range(3, 100):
         F, left, right = ctrl.update(k * h, plant.x, plant.y, plant.theta, h)
@@ -207,7 +208,7 @@ def test_state_round_trip_keeps_the_adaptation():
     assert other.get_state() == saved
     ctrl.update(4.0, plant.x, plant.y, plant.theta, 0.01)
     assert other.get_state() == saved          # the saved state is a copy
-    assert other.phase == Phase(saved["phase"])
+    assert other.phase == Phase(saved["mode"]["phase"])
 
 
 def test_envelope_runs_through_the_one_run_function():

@@ -19,6 +19,8 @@ from .params import Fault
 DRIVE_FAULTS = (int(Fault.DRIVE_OFF), int(Fault.DRIVE_STUCK))
 #: faults that leave one working brake
 BRAKE_OFF_FAULTS = (int(Fault.BRAKE_1_OFF), int(Fault.BRAKE_2_OFF))
+#: faults that leave one brake engaged for good (docs/faults.md, "A brake stuck on")
+BRAKE_ON_FAULTS = (int(Fault.BRAKE_1_ON), int(Fault.BRAKE_2_ON))
 
 
 def usable_brakes(fault):
@@ -34,6 +36,17 @@ def usable_brakes(fault):
     tuple of bool
     """
     return fault != Fault.BRAKE_1_OFF, fault != Fault.BRAKE_2_OFF
+
+
+def usable(fault, side):
+    """Whether the brake on ``side`` (+1 left = Brake 1, -1 right = Brake 2) can act alone.
+
+    A dead brake cannot; with a brake stuck on only that one can (the other's wheel is
+    never the only one held: a pivot is about the stuck wheel).
+    """
+    if fault in BRAKE_ON_FAULTS:
+        return (side > 0.0) == (fault == BRAKE_ON_FAULTS[0])
+    return usable_brakes(fault)[0 if side > 0.0 else 1]
 
 
 def at_rest(monitor):

@@ -1,6 +1,7 @@
-"""Plane geometry the control laws share: angle wrapping and body points on the ground."""
+"""Plane geometry the control laws share: angles, signs, body points and the two wheels."""
 
 import math
+from dataclasses import dataclass
 
 _PI = math.pi
 
@@ -11,6 +12,16 @@ def wrap_angle(a):
     if a <= 0.0:
         a += 2.0 * _PI
     return a - _PI
+
+
+def sign(v):
+    """+1.0 for ``v >= 0`` (zero counts as positive), else -1.0."""
+    return 1.0 if v >= 0.0 else -1.0
+
+
+def clamp(v, lo, hi):
+    """``v`` limited to ``[lo, hi]``."""
+    return lo if v < lo else hi if v > hi else v
 
 
 def body_point(x, y, th, bx, by):
@@ -27,3 +38,35 @@ def line_offsets(x, y, xf, yf, thf):
     dx, dy = x - xf, y - yf
     c, s = math.cos(thf), math.sin(thf)
     return c * dx + s * dy, -s * dx + c * dy
+
+
+@dataclass(frozen=True)
+class Wheel:
+    """One of the two braked wheels.
+
+    Attributes
+    ----------
+    name : str
+        ``"left"`` or ``"right"``.
+    side : float
+        +1 left (body ``y = +b``), -1 right: the sign the control laws multiply by.
+    index : int
+        0 left, 1 right: the position in per-wheel pairs (``F_pivot``, usable brakes).
+    brake : str
+        The brake's variable, ``brake_1`` (left) or ``brake_2`` (right).
+    """
+
+    name: str
+    side: float
+    index: int
+    brake: str
+
+
+LEFT = Wheel("left", 1.0, 0, "brake_1")
+RIGHT = Wheel("right", -1.0, 1, "brake_2")
+WHEELS = (LEFT, RIGHT)
+
+
+def wheel(side):
+    """The wheel on ``side`` (> 0 left, else right)."""
+    return LEFT if side > 0.0 else RIGHT

@@ -25,12 +25,11 @@ the learnt launch yaw and halting deceleration improve the next one.
 
 import math
 
+from .degraded import BRAKE_ON_FAULTS  # noqa: F401  (imported from here too)
 from .geometry import body_point
 from .geometry import wrap_angle as _wrap
 from .params import Fault
 
-#: faults that leave one brake engaged for good
-BRAKE_ON_FAULTS = (int(Fault.BRAKE_1_ON), int(Fault.BRAKE_2_ON))
 #: the launch ends once the stuck wheel's ground point has slid this far [m]
 LAUNCH_SLIP = 0.005
 #: a launch that turned the robot this far about the stuck wheel without making it slide:

@@ -1,0 +1,162 @@
+"""The supervisor: guards, stop reasons and the fault monitor's conclusions, as events.
+
+It runs around the phase steps of every update (docs/controller.md, "Robustness"):
+
+* before them, :func:`supervise`: a stop reason holds the robot for good; a pending one
+  (giving up, a drive fault) holds it until at rest and then reports it; the guards
+  (too fast, spinning in a pivot, the slide's heading lost) halt it with both brakes and
+  plan the leg again from where it stopped (RECOVER);
+* inside the pivots, :func:`slipped`: a pivot wheel that did not hold;
+* after them, :func:`probe` (the stall probe that tells a dead drive from a stuck brake)
+  and :func:`watch_faults` (the monitor's conclusion -> DRIVE_FAULT or BRAKE_FAULT).
+"""
+
+import math
+
+from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, degraded_params
+from .geometry import body_point, sign, wheel, wrap_angle
+from .phases import PIVOTING, RUNNING, Event, Phase
+from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
+
+#: ``stop_reason`` output: why the controller gave up and holds the robot with both brakes
+STOP_REASONS = {
+    0: "",
+    1: "drive too weak for the friction",
+    2: "pivot wheel cannot hold",
+    3: "no progress",
+    4: "drive fault",
+}
+#: the ``stop_reason`` of a robot braked to rest after its monitor named a drive fault
+DRIVE_FAULT_STOP = 4
+#: drive force of the probe that resolves an ambiguous stall [N]
+PROBE_FORCE = 2.5
+#: the speed guard halts above v_max + v_guard (filtered) and v_max + this v_guard (windowed)
+WINDOW_GUARD = 0.5
+#: the spin guard's windowed yaw rate must exceed this fraction of omega_guard too
+WINDOW_SPIN = 0.5
+#: after this many slips with both wheels' force caps at F_pivot_min the pivot cannot hold
+MAX_SLIPS = 8
+#: a force cap within this of F_pivot_min counts as at it [N]
+CAP_TOL = 1e-9
+
+
+def give_up(c, reason):
+    """Stop for good: both brakes and no force from now, ``stop_reason`` once at rest."""
+    c.mode.stopping = reason
+    c.go(Event.GIVE_UP)
+    c.hold(c.cmd.S, c.cmd.theta_d)
+
+
+def supervise(c, x, y, th):
+    """Stop reasons and the guards; True when it set the commands itself."""
+    m = c.mode
+    if m.stop_reason:
+        c.hold(0.0, c.cmd.theta_d)
+        return True
+    # the drive lost (or stuck), or the controller gave up: both brakes, no force, and the
+    # reason is reported once the robot is at rest (the run ends there: runner.ControllerStop)
+    pending = DRIVE_FAULT_STOP if m.fault in DRIVE_FAULTS else m.stopping
+    if pending:
+        c.hold(0.0, c.cmd.theta_d)
+        if c.stopped() or at_rest(c.monitor):
+            m.stop_reason = pending
+            c.go(Event.AT_REST)
+        return True
+    if m.phase == Phase.PARKED:
+        return False
+    if m.phase in RUNNING and _guard(c, th):
+        m.replans += 1
+        c.go(Event.GUARD)
+    if m.phase == Phase.RECOVER:
+        c.hold(0.0, c.cmd.theta_d)
+        if c.stopped():
+            if m.replans > c.params.max_replans:
+                give_up(c, 3)
+            else:
+                c.begin_leg(Event.STOPPED, x, y, th)
+        return True
+    return False
+
+
+def _guard(c, th):
+    """Whether a guard trips: running away, spinning in a pivot, the slide's heading lost."""
+    p, est, phase = c.params, c.est, c.mode.phase
+    if abs(est.u) > p.v_max + p.v_guard and est.v_w > p.v_max + WINDOW_GUARD * p.v_guard:
+        # running away: halt with both brakes, then plan the leg again from where it stopped
+        return True
+    if phase in PIVOTING and abs(est.om) > p.omega_guard and abs(est.om_w) > WINDOW_SPIN * p.omega_guard:
+        # spinning (a pivot bounded near Kp e_max / Kd = 1 rad/s does not): about a stuck
+        # wheel with free rolling nothing else takes the energy out (sliding with a 50 ms
+        # step turns faster than that, and recovers)
+        return True
+    if phase in (Phase.SLIDE_S1, Phase.STOP_S2) and c.stuck is None \
+            and abs(wrap_angle(c.cmd.theta_d - th)) > p.heading_lost:
+        # the sliding law has lost the heading (a light robot on weak brakes spun round):
+        # it cannot come back from there; halt and plan the leg again (when it was backward,
+        # backward legs at this waypoint cruise slower: backward sliding is yaw-unstable,
+        # more so at speed; a forward-only rule parked fewer, its final pivots larger)
+        c.leg.no_back = c.leg.no_back or c.leg.sigma < 0.0
+        return True
+    return False
+
+
+def slipped(c, x, y, th):
+    """True when the pivot wheel slid off its anchor: a smaller force cap, then SETTLE."""
+    p, leg = c.params, c.leg
+    if leg.pivot == 0.0 or leg.anchor is None:
+        return False
+    px, py = body_point(x, y, th, p.alpha, leg.pivot * p.b)
+    if math.hypot(px - leg.anchor[0], py - leg.anchor[1]) <= p.slip_dist:
+        return False
+    # the held wheel did not hold: a smaller pivot force, after a full stop
+    c.mode.slips += 1
+    cap = c.adapt.F_pivot
+    w = wheel(leg.pivot).index
+    gave_up = max(cap) <= p.F_pivot_min + CAP_TOL and c.mode.slips > MAX_SLIPS
+    if gave_up:
+        give_up(c, 2)
+    cap[w] = max(p.F_pivot_min, p.slip_factor * min(cap[w], abs(c.cmd.F_d) or cap[w]))
+    if not gave_up:
+        c.go(Event.SLIPPED)
+    c.hold(c.cmd.S, c.cmd.theta_d)
+    return True
+
+
+def probe(c):
+    """An ambiguous stall (a dead drive, or the other brake stuck on): the probe's commands.
+
+    Both brakes off with a drive force tell them apart (a stuck brake pivots the robot
+    about itself), gently (a pivot about the stuck wheel must stay below the monitor's
+    spin limit) and one direction throughout (the pivot law's demand flips as a stuck
+    brake turns the robot, and a probe pushing to and fro never holds a force the monitor
+    can judge).
+    """
+    m = c.mode
+    if c.monitor.suspects and not m.fault:
+        if not m.probe_sign:
+            m.probe_sign = sign(c.cmd.F_d)
+        c.set(PROBE_FORCE * m.probe_sign, False, False, c.cmd.S, c.cmd.theta_d)
+    else:
+        m.probe_sign = 0.0
+
+
+def watch_faults(c, t, x, y, th):
+    """The monitor takes the measured pose and the commands just set; react to a new fault."""
+    m, cmd = c.mode, c.cmd
+    code = c.monitor.update(t, x, y, th, cmd.F_d, cmd.brake_left, cmd.brake_right)
+    if code == m.fault:
+        return
+    m.fault, m.fault_time = code, c.monitor.fault_time
+    if code in DRIVE_FAULTS:
+        c.go(Event.DRIVE_FAULT)
+        supervise(c, x, y, th)      # brake at once, in this step
+    c.params = degraded_params(code, c.nominal_params)
+    if (code in BRAKE_ON_FAULTS or code in BRAKE_OFF_FAULTS) and m.phase != Phase.PARKED:
+        # a brake stuck on: halt on both, then pivots about it and slides on both;
+        # one brake dead: halt, then plan the leg again with every pivot on the other
+        if code in BRAKE_ON_FAULTS:
+            c.stuck = StuckBrakeDriver(code, c.nominal_params)
+        c.go(Event.BRAKE_FAULT)
+        c.leg.pivot = 0.0
+        c.leg.anchor = None
+        supervise(c, x, y, th)
