@@ -69,6 +69,8 @@ def at_rest(monitor):
 #: below this speed the good brake holds in a one-brake halt (faster, the drive alone brakes
 #: a straight roll: the brake would yaw the robot) [m/s]
 HOLD_SPEED = 0.03
+#: ... and once the robot turns: the wheels' speed from the yaw (b omega) above this fraction of u
+TURNING = 0.5
 
 
 def one_brake_halt(fault, u, omega, params):
@@ -95,7 +97,7 @@ def one_brake_halt(fault, u, omega, params):
         ``(F_d demand, brake_left, brake_right)`` (0 N at rest).
     """
     ok_1, ok_2 = usable_brakes(fault)
-    hold = abs(u) < HOLD_SPEED or abs(params.b * omega) > 0.5 * abs(u)
+    hold = abs(u) < HOLD_SPEED or abs(params.b * omega) > TURNING * abs(u)
     F = 0.0 if abs(u) < params.v_stop else -params.K2 * u
     return F, hold and ok_1, hold and ok_2
 

@@ -12,15 +12,19 @@ next phase runs in the same update).
 import math
 
 from . import planner, tracker
-from .degraded import BRAKE_OFF_FAULTS, BRAKE_ON_FAULTS, ONE_BRAKE_REST_RATE
-from .geometry import body_point, line_offsets, sign, wheel, wrap_angle
+from .degraded import BRAKE_OFF_FAULTS, ONE_BRAKE_REST_RATE
+from .geometry import LEFT, RIGHT, body_point, line_offsets, sign, wheel, wrap_angle
 from .phases import PAPER, Event, Phase
-from .supervisor import give_up, slipped
+from .stuck_brake import stuck_side
+from .supervisor import NO_PROGRESS, TOO_WEAK, give_up, slipped
 
 #: a pivot wheel is chosen against the other's adapted force cap only beyond this [N]
 CAP_TOL = 1e-9
 #: a hold at a waypoint is over this much before its end time (float times) [s]
 HOLD_TOL = 1e-12
+#: the stuck-brake slide on the stuck brake alone pushes with this fraction of its force
+#: (one wheel's friction instead of two)
+ALONE_FORCE = 0.5
 
 
 # ------------------------------------------------------------------ Pivot(wheel, goal)
@@ -201,7 +205,7 @@ def slide_law(c, dist, S, theta_d):
     left, right = tracker.slide_brakes(p, S, sigma, v, v_ref, adapt.free or laws.coast or one_brake,
                                        one_brake)
     # a dead brake is never called on: free rolling instead
-    left, right = left and c.usable(1.0), right and c.usable(-1.0)
+    left, right = left and c.usable(LEFT.side), right and c.usable(RIGHT.side)
     left, right = tracker.brake_dwell(laws, t, p, left, right, c.cmd.brake_left, c.cmd.brake_right,
                                       adapt.free)
     one = left or right
@@ -280,7 +284,7 @@ def judge_halt(c, t, x, y, th, e_c, lateral, S, theta_d):
         # at rest, both brakes) instead of re-approaching until the time limit
         c.mode.attempts += 1
         if c.mode.attempts > p.max_attempts:
-            give_up(c, 3)
+            give_up(c, NO_PROGRESS)
             c.hold(S, theta_d)
             return True
     if abs(e) > heading_tol:
@@ -350,7 +354,7 @@ def stuck_leg(c, t, x, y, th):
                               or PAPER[_STUCK_PHASE[event]] != PAPER.get(phase, phase)):
         if c.go(event):
             c.leg.pivot = 0.0
-    side = 1.0 if c.mode.fault == BRAKE_ON_FAULTS[0] else -1.0
+    side = stuck_side(c.mode.fault)
     if kind == "pivot":
         e = wrap_angle(heading - th)
         if c.mode.phase in (Phase.STUCK_SETTLE, Phase.STUCK_FINAL_SETTLE):
@@ -370,9 +374,9 @@ def stuck_leg(c, t, x, y, th):
     else:
         c.hold(0.0, c.cmd.theta_d)
         if kind == "no progress":
-            give_up(c, 3)
+            give_up(c, NO_PROGRESS)
         elif kind == "too weak":
-            give_up(c, 1)
+            give_up(c, TOO_WEAK)
 
 
 def stuck_drive(c, th, F, heading, side):
@@ -387,7 +391,7 @@ def stuck_drive(c, th, F, heading, side):
     S = tracker.surface(c.laws, c.est.dt, p, e, tracker.error_rate(c.laws, c.est, e, p.rate_filter),
                         p.lambda1, c.laws.coast)
     alone = side * S > p.free_band
-    c.set(0.5 * F if alone else F, side > 0.0 or not alone, side < 0.0 or not alone, S, heading)
+    c.set(ALONE_FORCE * F if alone else F, side > 0.0 or not alone, side < 0.0 or not alone, S, heading)
 
 
 #: the step of each phase the controller dispatches to (the supervisor runs the others)

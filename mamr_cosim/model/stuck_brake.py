@@ -26,8 +26,7 @@ the learnt launch yaw and halting deceleration improve the next one.
 import math
 
 from .degraded import BRAKE_ON_FAULTS  # noqa: F401  (imported from here too)
-from .geometry import body_point
-from .geometry import wrap_angle as _wrap
+from .geometry import body_point, wrap_angle
 from .params import Fault
 
 #: the launch ends once the stuck wheel's ground point has slid this far [m]
@@ -45,6 +44,17 @@ LAUNCH_YAW_MAX = 0.6
 APPROACH_DECEL = 2.0
 #: re-plans from rest before the controller stops with "no progress"
 MAX_LEGS = 8
+#: the adapted force that holds a slide on both brakes starts at this multiple of F_slide
+#: (one brake's compensation, two wheels braked)
+BOTH_BRAKES_FORCE = 2.0
+#: a stopped slide whose adapted force reached this fraction of F_max: the drive is too weak
+WEAK_DRIVE = 0.97
+#: a halt teaches its deceleration only from above this speed [m/s] and this distance [m]
+LEARN_HALT_SPEED = 0.2
+LEARN_HALT_DIST = 1e-3
+#: the learnt halting deceleration stays within this floor [m/s^2] and multiple of a_halt
+HALT_DECEL_MIN = 0.3
+HALT_DECEL_MAX = 3.0
 
 _PI = math.pi
 
@@ -83,7 +93,8 @@ class StuckBrakeDriver:
         self.launch_yaw = LAUNCH_YAW_PRIOR
         self.launch_heading = None
         self.a_stop = params.a_halt          # learnt halting deceleration [m/s^2]
-        self.F_both = min(params.F_max, 2.0 * params.F_slide)   # adapted force that holds a slide [N]
+        # adapted force that holds a slide on both brakes [N]
+        self.F_both = min(params.F_max, BOTH_BRAKES_FORCE * params.F_slide)
         self.halt_from = None      # (x, y, v) where the halt began
         self.launch_wheel = (0.0, 0.0)
         self.legs = 0              # legs toward this goal so far
@@ -156,10 +167,10 @@ class StuckBrakeDriver:
                 psi = math.atan2(dy, dx)
                 # the launch yaws the robot toward the stuck wheel (left: counter-clockwise):
                 # aim that much short
-                self.aim = _wrap(psi - self.side * self.launch_yaw)
+                self.aim = wrap_angle(psi - self.side * self.launch_yaw)
                 self.stage = "pivot"
         if self.stage == "pivot":
-            if abs(_wrap(self.aim - th)) < p.heading_tol and stopped:
+            if abs(wrap_angle(self.aim - th)) < p.heading_tol and stopped:
                 self.stage = "launch"
                 self.launch_heading = th
                 self.launch_wheel = (wx, wy)
@@ -170,14 +181,14 @@ class StuckBrakeDriver:
             # turns the robot; measured on the pose, not on lagging rate estimates)
             slid = math.hypot(wx - self.launch_wheel[0], wy - self.launch_wheel[1])
             if slid < LAUNCH_SLIP:
-                if abs(_wrap(th - self.launch_heading)) > LAUNCH_TURN_MAX:
+                if abs(wrap_angle(th - self.launch_heading)) > LAUNCH_TURN_MAX:
                     return "too weak", 0.0, th      # F_max cannot break the stuck wheel loose
                 return "launch", self.sigma * p.F_max, self.aim
             self.stage = "slide"
         if self.stage == "slide":
             along = self.sigma * (dx * math.cos(th) + dy * math.sin(th))
             v = self.sigma * u
-            if stopped and self.F_both >= 0.97 * p.F_max:
+            if stopped and self.F_both >= WEAK_DRIVE * p.F_max:
                 return "too weak", 0.0, th      # F_max cannot keep both wheels sliding
             if along - max(v, 0.0) * (v / (2.0 * self.a_stop) + dt) <= 0.0:
                 self.stage = "halt"
@@ -196,7 +207,7 @@ class StuckBrakeDriver:
             self.stage = "aim"
             return self.update(t, x, y, th, u, stopped, dt, target)
         if self.stage == "final":
-            if abs(_wrap(target[2] - th)) < p.heading_tol and stopped:
+            if abs(wrap_angle(target[2] - th)) < p.heading_tol and stopped:
                 self.stage = "done"
             else:
                 return "pivot", None, target[2]
@@ -206,12 +217,13 @@ class StuckBrakeDriver:
         """The launch's yaw and the halt's deceleration, for the next leg."""
         if self.launch_heading is not None:
             # (bounded: a slide that curved on unequal wheels is not a launch to aim short by)
-            yaw = _wrap(th - self.launch_heading) * self.side * self.sigma
+            yaw = wrap_angle(th - self.launch_heading) * self.side * self.sigma
             self.launch_yaw = min(LAUNCH_YAW_MAX, max(-LAUNCH_YAW_MAX, yaw))
             self.launch_heading = None
         if self.halt_from is not None:
             x0, y0, v0 = self.halt_from
             d = math.hypot(x - x0, y - y0)
-            if v0 > 0.2 and d > 1e-3:
-                self.a_stop = min(3.0 * self.params.a_halt, max(0.3, v0 * v0 / (2.0 * d)))
+            if v0 > LEARN_HALT_SPEED and d > LEARN_HALT_DIST:
+                a_max = HALT_DECEL_MAX * self.params.a_halt
+                self.a_stop = min(a_max, max(HALT_DECEL_MIN, v0 * v0 / (2.0 * d)))
             self.halt_from = None

@@ -26,6 +26,8 @@ STOP_REASONS = {
     3: "no progress",
     4: "drive fault",
 }
+#: the ``stop_reason`` of each cause (keys of STOP_REASONS)
+TOO_WEAK, PIVOT_SLIPS, NO_PROGRESS = 1, 2, 3
 #: the ``stop_reason`` of a robot braked to rest after its monitor named a drive fault
 DRIVE_FAULT_STOP = 4
 #: drive force of the probe that resolves an ambiguous stall [N]
@@ -71,7 +73,7 @@ def supervise(c, x, y, th):
         c.hold(0.0, c.cmd.theta_d)
         if c.stopped():
             if m.replans > c.params.max_replans:
-                give_up(c, 3)
+                give_up(c, NO_PROGRESS)
             else:
                 c.begin_leg(Event.STOPPED, x, y, th)
         return True
@@ -114,7 +116,7 @@ def slipped(c, x, y, th):
     w = wheel(leg.pivot).index
     gave_up = max(cap) <= p.F_pivot_min + CAP_TOL and c.mode.slips > MAX_SLIPS
     if gave_up:
-        give_up(c, 2)
+        give_up(c, PIVOT_SLIPS)
     cap[w] = max(p.F_pivot_min, p.slip_factor * min(cap[w], abs(c.cmd.F_d) or cap[w]))
     if not gave_up:
         c.go(Event.SLIPPED)
