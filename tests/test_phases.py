@@ -232,38 +232,38 @@ CASES = {
         lambda: (robot(Ph.STOPPED, (1.0, 0.0, 0.0), mode={"stop_reason": 3}, concluding=5), (1.0, 0.0, 0.0)),
         [(Ph.STOPPED, E.DRIVE_FAULT, Ph.STOPPED)], Ph.STOPPED, (0.0, True, True)),
     "stuck: the aim pivot slipped": (
-        lambda: (robot(Ph.STUCK_PIVOT, (0.0, 1.0, 0.5), fault=3, stuck={"stage": "pivot", "aim": 0.0},
+        lambda: (robot(Ph.STUCK_PIVOT, (0.0, 1.0, 0.5), fault=3, stuck={"aim": 0.0},
                leg={"pivot": 1.0, "anchor": FAR}), (0.0, 1.0, 0.5)),
         [(Ph.STUCK_PIVOT, E.SLIPPED, Ph.STUCK_SETTLE)], Ph.STUCK_SETTLE, (0.0, True, True)),
     "stuck: settled after the slip": (
-        lambda: (robot(Ph.STUCK_SETTLE, (0.0, 1.0, 0.5), fault=3, stuck={"stage": "pivot", "aim": 0.0},
+        lambda: (robot(Ph.STUCK_SETTLE, (0.0, 1.0, 0.5), fault=3, stuck={"aim": 0.0},
                leg={"pivot": 1.0, "anchor": FAR}), (0.0, 1.0, 0.5)),
         [(Ph.STUCK_SETTLE, E.STOPPED, Ph.STUCK_PIVOT)], Ph.STUCK_PIVOT, (0.0, True, True)),
     "stuck: the final pivot slipped": (
-        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.5), fault=3, stuck={"stage": "final"},
+        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.5), fault=3,
                leg={"pivot": 1.0, "anchor": FAR}), stuck_pose(0.5)),
         [(Ph.STUCK_FINAL, E.SLIPPED, Ph.STUCK_FINAL_SETTLE)], Ph.STUCK_FINAL_SETTLE, (0.0, True, True)),
     "stuck: settled after the final slip": (
-        lambda: (robot(Ph.STUCK_FINAL_SETTLE, stuck_pose(0.5), fault=3, stuck={"stage": "final"},
+        lambda: (robot(Ph.STUCK_FINAL_SETTLE, stuck_pose(0.5), fault=3,
                leg={"pivot": 1.0, "anchor": FAR}), stuck_pose(0.5)),
         [(Ph.STUCK_FINAL_SETTLE, E.STOPPED, Ph.STUCK_FINAL)], Ph.STUCK_FINAL, (0.0, True, True)),
     "stuck: halted where the final pivot starts": (
-        lambda: (robot(Ph.STUCK_HALT, stuck_pose(0.5), fault=3, stuck={"stage": "halt"}), stuck_pose(0.5)),
+        lambda: (robot(Ph.STUCK_HALT, stuck_pose(0.5), fault=3, stuck={}), stuck_pose(0.5)),
         [(Ph.STUCK_HALT, E.FINAL_PIVOT, Ph.STUCK_FINAL)], Ph.STUCK_FINAL, None),
     "stuck: aimed and at rest: the launch": (
-        lambda: (robot(Ph.STUCK_PIVOT, (0.0, 0.0, 0.0), fault=3, stuck={"stage": "pivot", "aim": 0.0}),
+        lambda: (robot(Ph.STUCK_PIVOT, (0.0, 0.0, 0.0), fault=3, stuck={"aim": 0.0}),
          (0.0, 0.0, 0.0)),
         [(Ph.STUCK_PIVOT, E.LAUNCH, Ph.STUCK_LAUNCH)], Ph.STUCK_LAUNCH, (P.F_max, True, False)),
     "stuck: the stuck wheel slides: the slide on both brakes": (
         lambda: (robot(Ph.STUCK_LAUNCH, (0.0, 0.0, 0.0), speed=0.3, fault=3,
-               stuck={"stage": "launch", "launch_wheel": FAR, "launch_heading": 0.0}), (0.0, 0.0, 0.0)),
+               stuck={"launch_wheel": FAR, "launch_heading": 0.0}), (0.0, 0.0, 0.0)),
         [(Ph.STUCK_LAUNCH, E.DRIVE, Ph.STUCK_SLIDE)], Ph.STUCK_SLIDE, (P.F_max, True, True)),
     "stuck: near the goal: the halt": (
-        lambda: (robot(Ph.STUCK_SLIDE, (1.99, 0.0, 0.0), speed=0.3, fault=3, stuck={"stage": "slide"}),
+        lambda: (robot(Ph.STUCK_SLIDE, (1.99, 0.0, 0.0), speed=0.3, fault=3),
          (1.99, 0.0, 0.0)),
         [(Ph.STUCK_SLIDE, E.HALT, Ph.STUCK_HALT)], Ph.STUCK_HALT, (0.0, True, True)),
     "stuck: the final pivot done: parked": (
-        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.0), fault=3, stuck={"stage": "final"}), stuck_pose(0.0)),
+        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.0), fault=3), stuck_pose(0.0)),
         [(Ph.STUCK_FINAL, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
 }
 

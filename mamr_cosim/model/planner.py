@@ -55,8 +55,7 @@ def plan_leg(c, x, y, th):
     leg = c.leg
     leg.landing = False
     if c.stuck is not None:
-        c.stuck.replan()
-        return Event.START_STUCK
+        return Event.START_STUCK      # the stuck-brake leg begins at STUCK_AIM
     if leg.approach is not None and not leg.turning and math.hypot(
             leg.approach[0] - x, leg.approach[1] - y) < STAGING_FRACTION * p.approach_distance:
         # the approach point is a staging point: near it the leg goes to the waypoint (a

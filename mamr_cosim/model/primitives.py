@@ -14,7 +14,7 @@ import math
 from . import planner, tracker
 from .degraded import BRAKE_OFF_FAULTS, ONE_BRAKE_REST_RATE
 from .geometry import LEFT, RIGHT, body_point, line_offsets, sign, wheel, wrap_angle
-from .phases import PAPER, Event, Phase
+from .phases import Event, Phase
 from .stuck_brake import stuck_side
 from .supervisor import NO_PROGRESS, TOO_WEAK, give_up, slipped
 
@@ -331,33 +331,28 @@ def parked(c, t, x, y, th):
 
 
 # ------------------------------------------------------------------ a brake stuck on
-#: the stuck-brake leg's answer (and, for a pivot, whether it is the final one) -> its event
-_STUCK_EVENTS = {("pivot", False): Event.AIM_PIVOT, ("pivot", True): Event.FINAL_PIVOT,
-                 ("launch", False): Event.LAUNCH, ("drive", False): Event.DRIVE,
-                 ("halt", False): Event.HALT}
-#: what each stuck-brake phase asked the driver for
-_STUCK_KIND = {Phase.STUCK_PIVOT: "pivot", Phase.STUCK_SETTLE: "pivot", Phase.STUCK_FINAL: "pivot",
-               Phase.STUCK_FINAL_SETTLE: "pivot", Phase.STUCK_LAUNCH: "launch",
-               Phase.STUCK_SLIDE: "drive", Phase.STUCK_HALT: "halt"}
-_STUCK_PHASE = {Event.AIM_PIVOT: Phase.STUCK_PIVOT, Event.FINAL_PIVOT: Phase.STUCK_FINAL,
-                Event.LAUNCH: Phase.STUCK_LAUNCH, Event.DRIVE: Phase.STUCK_SLIDE,
-                Event.HALT: Phase.STUCK_HALT}
+#: the stuck-brake leg's stage reached -> the event that enters it
+_STUCK_EVENTS = {Phase.STUCK_PIVOT: Event.AIM_PIVOT, Phase.STUCK_FINAL: Event.FINAL_PIVOT,
+                 Phase.STUCK_LAUNCH: Event.LAUNCH, Phase.STUCK_SLIDE: Event.DRIVE,
+                 Phase.STUCK_HALT: Event.HALT}
+#: a settle is its pivot's stage to the leg
+_SETTLED = {Phase.STUCK_SETTLE: Phase.STUCK_PIVOT, Phase.STUCK_FINAL_SETTLE: Phase.STUCK_FINAL}
+#: the answers that are a stage's motion (the others: parked, or giving up)
+_MOTIONS = frozenset({"pivot", "launch", "drive", "halt"})
 
 
 def stuck_leg(c, t, x, y, th):
-    """A brake stuck on: the commands :class:`~.stuck_brake.StuckBrakeDriver` asks for."""
-    d = c.stuck
-    kind, F, heading = d.update(t, x, y, th, c.est.u, c.stopped(), c.est.dt, c.target)
-    event = _STUCK_EVENTS.get((kind, d.stage == "final"))
+    """A brake stuck on: the stage :class:`~.stuck_brake.StuckBrakeDriver` reaches and its commands."""
     phase = c.mode.phase
-    if event is not None and (kind != _STUCK_KIND.get(phase, "")
-                              or PAPER[_STUCK_PHASE[event]] != PAPER.get(phase, phase)):
-        if c.go(event):
+    stage = _SETTLED.get(phase, phase)
+    stage, kind, F, heading = c.stuck.update(stage, t, x, y, th, c.est.u, c.stopped(), c.est.dt, c.target)
+    if kind in _MOTIONS and stage != _SETTLED.get(phase, phase):
+        if c.go(_STUCK_EVENTS[stage]):
             c.leg.pivot = 0.0
     side = stuck_side(c.mode.fault)
     if kind == "pivot":
         e = wrap_angle(heading - th)
-        if c.mode.phase in (Phase.STUCK_SETTLE, Phase.STUCK_FINAL_SETTLE):
+        if c.mode.phase in _SETTLED:
             settle(c, e)
             return
         edot = tracker.error_rate(c.laws, c.est, e, c.params.rate_filter)

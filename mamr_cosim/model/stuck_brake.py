@@ -28,6 +28,7 @@ import math
 from .degraded import BRAKE_ON_FAULTS  # noqa: F401  (imported from here too)
 from .geometry import body_point, wrap_angle
 from .params import Fault
+from .phases import Phase
 
 #: the launch ends once the stuck wheel's ground point has slid this far [m]
 LAUNCH_SLIP = 0.005
@@ -70,7 +71,7 @@ def wheel_point(x, y, th, side, alpha, b):
 
 
 class StuckBrakeDriver:
-    """The plan above as a small state machine; the controller supplies rates and rest.
+    """The plan above: its stages are the controller's STUCK_ phases; it keeps what it learns.
 
     Parameters
     ----------
@@ -81,13 +82,13 @@ class StuckBrakeDriver:
         ``adapt_time``, ``a_halt``, ``heading_tol``, ``park_heading_tol``.
     """
 
-    #: stages, in order of a leg
-    STAGES = ("aim", "pivot", "launch", "slide", "halt", "final", "done")
+    #: stages (phases of the controller), in order of a leg
+    STAGES = (Phase.STUCK_AIM, Phase.STUCK_PIVOT, Phase.STUCK_LAUNCH, Phase.STUCK_SLIDE,
+              Phase.STUCK_HALT, Phase.STUCK_FINAL, Phase.PARKED)
 
     def __init__(self, fault, params):
         self.side = stuck_side(fault)
         self.params = params
-        self.stage = "aim"
         self.sigma = 1.0           # +1 forward leg
         self.aim = 0.0             # heading to pivot to before the launch [rad]
         self.launch_yaw = LAUNCH_YAW_PRIOR
@@ -110,20 +111,19 @@ class StuckBrakeDriver:
         for k, v in state.items():
             setattr(self, k, tuple(v) if isinstance(v, list) else v)
 
-    def replan(self):
-        """From rest: plan a leg again (after a halt of the supervisor or a new waypoint)."""
-        self.stage = "aim"
-
     def target_wheel(self, target):
         """Where the stuck wheel must stand for the final pivot to put the centre on ``target``."""
         xf, yf, thf = target[:3]
         return wheel_point(xf, yf, thf, self.side, self.params.alpha, self.params.b)
 
-    def update(self, t, x, y, th, u, stopped, dt, target):
-        """Commands for ``[t, t + dt]``.
+    def update(self, stage, t, x, y, th, u, stopped, dt, target):
+        """The leg's next stage and the commands for ``[t, t + dt]``.
 
         Parameters
         ----------
+        stage : Phase
+            The stage the leg is in: ``STUCK_AIM`` (a leg begins), ``STUCK_PIVOT``,
+            ``STUCK_LAUNCH``, ``STUCK_SLIDE``, ``STUCK_HALT`` or ``STUCK_FINAL``.
         t : float
             Time [s].
         x, y, th : float
@@ -140,78 +140,88 @@ class StuckBrakeDriver:
         Returns
         -------
         tuple
-            ``(kind, F, heading)``: ``kind`` is ``"pivot"`` (``F`` is ``None``: the
-            controller's pivot law about the stuck wheel to ``heading``), ``"drive"``
-            (``F`` with both brakes, or half of it with the stuck brake alone where the
-            heading needs a turn toward the stuck wheel; ``heading`` is the bearing of the
-            wheel's goal), ``"launch"`` (``F`` with the other brake off),
-            ``"halt"`` (both brakes, no force), ``"parked"``, ``"no progress"`` or ``"too weak"``.
+            ``(stage, kind, F, heading)``: the stage reached (``PARKED`` once the final
+            pivot is done) and what it asks for.  ``kind`` is ``"pivot"`` (``F`` is
+            ``None``: the controller's pivot law about the stuck wheel to ``heading``),
+            ``"drive"`` (``F`` with both brakes, or half of it with the stuck brake alone
+            where the heading needs a turn toward the stuck wheel; ``heading`` is the
+            bearing of the wheel's goal), ``"launch"`` (``F`` with the other brake off),
+            ``"halt"`` (both brakes, no force), ``"parked"``, ``"no progress"`` or
+            ``"too weak"``.
         """
         p = self.params
         wx, wy = wheel_point(x, y, th, self.side, p.alpha, p.b)
         fx, fy = self.target_wheel(target)
         dx, dy = fx - wx, fy - wy
-        dist = math.hypot(dx, dy)
-        if self.stage == "aim":
-            if self.goal != tuple(target[:3]):
-                self.goal, self.legs = tuple(target[:3]), 0     # a new waypoint
-            if dist <= STUCK_WHEEL_TOL:
-                self.stage = "final"
-            elif self.legs >= MAX_LEGS:
-                return "no progress", 0.0, th
-            else:
-                self.legs += 1
-                # forward legs only: pushed backward the stuck wheel (behind the centre,
-                # alpha < 0) holds at F_max and the robot spins about it instead of sliding
-                self.sigma = 1.0
-                psi = math.atan2(dy, dx)
-                # the launch yaws the robot toward the stuck wheel (left: counter-clockwise):
-                # aim that much short
-                self.aim = wrap_angle(psi - self.side * self.launch_yaw)
-                self.stage = "pivot"
-        if self.stage == "pivot":
+        if stage == Phase.STUCK_AIM:
+            stage = self._aim(target, dx, dy)
+            if stage == Phase.STUCK_AIM:
+                return stage, "no progress", 0.0, th
+        if stage == Phase.STUCK_PIVOT:
             if abs(wrap_angle(self.aim - th)) < p.heading_tol and stopped:
-                self.stage = "launch"
+                stage = Phase.STUCK_LAUNCH
                 self.launch_heading = th
                 self.launch_wheel = (wx, wy)
             else:
-                return "pivot", None, self.aim
-        if self.stage == "launch":
+                return stage, "pivot", None, self.aim
+        if stage == Phase.STUCK_LAUNCH:
             # until the stuck wheel itself slides: its ground point moves (a pivot about it only
             # turns the robot; measured on the pose, not on lagging rate estimates)
             slid = math.hypot(wx - self.launch_wheel[0], wy - self.launch_wheel[1])
             if slid < LAUNCH_SLIP:
                 if abs(wrap_angle(th - self.launch_heading)) > LAUNCH_TURN_MAX:
-                    return "too weak", 0.0, th      # F_max cannot break the stuck wheel loose
-                return "launch", self.sigma * p.F_max, self.aim
-            self.stage = "slide"
-        if self.stage == "slide":
-            along = self.sigma * (dx * math.cos(th) + dy * math.sin(th))
-            v = self.sigma * u
-            if stopped and self.F_both >= WEAK_DRIVE * p.F_max:
-                return "too weak", 0.0, th      # F_max cannot keep both wheels sliding
-            if along - max(v, 0.0) * (v / (2.0 * self.a_stop) + dt) <= 0.0:
-                self.stage = "halt"
-                self.halt_from = (x, y, v)
-            else:
-                v_ref = min(p.v_max, math.sqrt(2.0 * APPROACH_DECEL * along))
-                err = v_ref - v
-                F = self.F_both + p.K2 * err
-                if dt > 0.0:
-                    self.F_both = min(p.F_max, max(0.0, self.F_both + p.K2 / p.adapt_time * err * dt))
-                return "drive", self.sigma * min(p.F_max, max(0.0, F)), math.atan2(dy, dx)
-        if self.stage == "halt":
+                    return stage, "too weak", 0.0, th      # F_max cannot break the stuck wheel loose
+                return stage, "launch", self.sigma * p.F_max, self.aim
+            stage = Phase.STUCK_SLIDE
+        if stage == Phase.STUCK_SLIDE:
+            answer = self._slide(x, y, th, u, stopped, dt, dx, dy)
+            if answer is not None:
+                return (stage,) + answer
+            stage = Phase.STUCK_HALT
+        if stage == Phase.STUCK_HALT:
             if not stopped:
-                return "halt", 0.0, th
+                return stage, "halt", 0.0, th
             self._learn(x, y, th)
-            self.stage = "aim"
-            return self.update(t, x, y, th, u, stopped, dt, target)
-        if self.stage == "final":
-            if abs(wrap_angle(target[2] - th)) < p.heading_tol and stopped:
-                self.stage = "done"
-            else:
-                return "pivot", None, target[2]
-        return "parked", 0.0, th
+            return self.update(Phase.STUCK_AIM, t, x, y, th, u, stopped, dt, target)
+        if stage == Phase.STUCK_FINAL:
+            if not (abs(wrap_angle(target[2] - th)) < p.heading_tol and stopped):
+                return stage, "pivot", None, target[2]
+        return Phase.PARKED, "parked", 0.0, th
+
+    def _aim(self, target, dx, dy):
+        """A leg begins: the final pivot when the wheel is at its goal, else aim a launch at it."""
+        if self.goal != tuple(target[:3]):
+            self.goal, self.legs = tuple(target[:3]), 0     # a new waypoint
+        if math.hypot(dx, dy) <= STUCK_WHEEL_TOL:
+            return Phase.STUCK_FINAL
+        if self.legs >= MAX_LEGS:
+            return Phase.STUCK_AIM
+        self.legs += 1
+        # forward legs only: pushed backward the stuck wheel (behind the centre,
+        # alpha < 0) holds at F_max and the robot spins about it instead of sliding
+        self.sigma = 1.0
+        psi = math.atan2(dy, dx)
+        # the launch yaws the robot toward the stuck wheel (left: counter-clockwise):
+        # aim that much short
+        self.aim = wrap_angle(psi - self.side * self.launch_yaw)
+        return Phase.STUCK_PIVOT
+
+    def _slide(self, x, y, th, u, stopped, dt, dx, dy):
+        """The slide on both brakes: ``(kind, F, heading)``, or None when the halt begins."""
+        p = self.params
+        along = self.sigma * (dx * math.cos(th) + dy * math.sin(th))
+        v = self.sigma * u
+        if stopped and self.F_both >= WEAK_DRIVE * p.F_max:
+            return "too weak", 0.0, th      # F_max cannot keep both wheels sliding
+        if along - max(v, 0.0) * (v / (2.0 * self.a_stop) + dt) <= 0.0:
+            self.halt_from = (x, y, v)
+            return None
+        v_ref = min(p.v_max, math.sqrt(2.0 * APPROACH_DECEL * along))
+        err = v_ref - v
+        F = self.F_both + p.K2 * err
+        if dt > 0.0:
+            self.F_both = min(p.F_max, max(0.0, self.F_both + p.K2 / p.adapt_time * err * dt))
+        return "drive", self.sigma * min(p.F_max, max(0.0, F)), math.atan2(dy, dx)
 
     def _learn(self, x, y, th):
         """The launch's yaw and the halt's deceleration, for the next leg."""
