@@ -16,7 +16,7 @@ from mamr_cosim.model.controller import monitor_params
 from mamr_cosim.model.degraded import BRAKE_ON_FAULTS, degraded_params
 from mamr_cosim.model.fault_monitor import FaultMonitor
 from mamr_cosim.model.geometry import body_point
-from mamr_cosim.model.phases import ROWS, TABLE, Event, Phase, TransitionError, next_phase
+from mamr_cosim.model.phases import ROWS, STUCK, TABLE, Event, Phase, TransitionError, next_phase
 from mamr_cosim.model.stuck_brake import StuckBrakeDriver
 
 P = ControllerParams()
@@ -254,6 +254,12 @@ CASES = {
         lambda: (robot(Ph.STUCK_PIVOT, (0.0, 0.0, 0.0), fault=3, stuck={"aim": 0.0}),
          (0.0, 0.0, 0.0)),
         [(Ph.STUCK_PIVOT, E.LAUNCH, Ph.STUCK_LAUNCH)], Ph.STUCK_LAUNCH, (P.F_max, True, False)),
+    "stuck: a leg that begins aimed and at rest launches at once": (
+        lambda: (robot(Ph.STUCK_AIM, (0.0, 0.0, 0.0), fault=3), (0.0, 0.0, 0.0)),
+        [(Ph.STUCK_AIM, E.LAUNCH, Ph.STUCK_LAUNCH)], Ph.STUCK_LAUNCH, (P.F_max, True, False)),
+    "stuck: halted at rest, aimed: the next launch": (
+        lambda: (robot(Ph.STUCK_HALT, (0.0, 0.0, 0.0), fault=3), (0.0, 0.0, 0.0)),
+        [(Ph.STUCK_HALT, E.LAUNCH, Ph.STUCK_LAUNCH)], Ph.STUCK_LAUNCH, (P.F_max, True, False)),
     "stuck: the stuck wheel slides: the slide on both brakes": (
         lambda: (robot(Ph.STUCK_LAUNCH, (0.0, 0.0, 0.0), speed=0.3, fault=3,
                stuck={"launch_wheel": FAR, "launch_heading": 0.0}), (0.0, 0.0, 0.0)),
@@ -286,13 +292,23 @@ def test_one_update_of_a_phase(name):
 
 
 def test_the_cases_reach_every_row_of_the_table():
+    """Every row, from at least one of the phases it leaves (the rows of the stuck-brake leg,
+    one per stage left, count as one per event: any stage may lead to any other)."""
     reached = set()
     for case in CASES.values():
         c, _ = run(case)
         reached.update((a, e) for a, e, _ in c.transitions)
-    missing = [(tuple(p.name for p in sources), event.name) for sources, event, _, _ in ROWS
+    rows = {}
+    for sources, event, target, _ in ROWS:
+        key = (event, target) if target in STUCK and event != E.START_STUCK else (event, sources)
+        rows.setdefault(key, set()).update(sources)
+    missing = [(event.name, sorted(p.name for p in sources)) for (event, _), sources in rows.items()
                if not any((p, event) in reached for p in sources)]
     assert missing == []
+    # and with the fresh rule of each: a stuck stage's primitive is new where the paper's phase
+    # changes or a pivot begins (a halt going over into the next launch keeps the memory)
+    assert TABLE[(Ph.STUCK_AIM, E.LAUNCH)] == (Ph.STUCK_LAUNCH, True)
+    assert TABLE[(Ph.STUCK_HALT, E.LAUNCH)] == (Ph.STUCK_LAUNCH, False)
 
 
 def test_what_the_cases_also_show():

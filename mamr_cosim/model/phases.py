@@ -103,14 +103,18 @@ class Event(enum.Enum):
 
 
 P, E = Phase, Event
-_ARRIVING = (P.HALT_S2, P.STUCK_AIM, P.STUCK_HALT, P.STUCK_FINAL, P.STUCK_FINAL_SETTLE)
+_ARRIVING = (P.HALT_S2, *sorted(STUCK))     # (the stuck-brake leg: at the end of any stage)
 
 
-def _stuck(sources, event, target):
-    # the stuck-brake leg: a new primitive begins where the paper's phase changes or a pivot
-    # begins (a launch going over into the slide, the slide into its halt, keep the memory)
-    fresh = any(PAPER[s] != PAPER[target] for s in sources) or target in (P.STUCK_PIVOT, P.STUCK_FINAL)
-    return sources, event, target, fresh
+def _stuck(event, target):
+    # the stuck-brake leg: one update may pass through several stages (a halt at rest aims
+    # the next launch, an aim already at its heading and at rest launches at once), so any
+    # stage may lead to any other; a new primitive begins where the paper's phase changes
+    # or a pivot begins (a launch going over into the slide, the slide into its halt, keep
+    # the memory)
+    settled = {P.STUCK_SETTLE: P.STUCK_PIVOT, P.STUCK_FINAL_SETTLE: P.STUCK_FINAL}
+    return tuple(((s,), event, target, PAPER[s] != PAPER[target] or target in (P.STUCK_PIVOT, P.STUCK_FINAL))
+                 for s in sorted(STUCK) if settled.get(s, s) != target)
 
 
 #: (phases left, event, phase entered, fresh): every phase change there is
@@ -153,11 +157,11 @@ ROWS = (
     ((P.STUCK_SETTLE,), E.STOPPED, P.STUCK_PIVOT, False),
     ((P.STUCK_FINAL,), E.SLIPPED, P.STUCK_FINAL_SETTLE, False),
     ((P.STUCK_FINAL_SETTLE,), E.STOPPED, P.STUCK_FINAL, False),
-    _stuck((P.STUCK_AIM, P.STUCK_HALT), E.AIM_PIVOT, P.STUCK_PIVOT),
-    _stuck((P.STUCK_AIM, P.STUCK_HALT), E.FINAL_PIVOT, P.STUCK_FINAL),
-    _stuck((P.STUCK_PIVOT, P.STUCK_SETTLE), E.LAUNCH, P.STUCK_LAUNCH),
-    _stuck((P.STUCK_LAUNCH,), E.DRIVE, P.STUCK_SLIDE),
-    _stuck((P.STUCK_LAUNCH, P.STUCK_SLIDE), E.HALT, P.STUCK_HALT),
+    *_stuck(E.AIM_PIVOT, P.STUCK_PIVOT),
+    *_stuck(E.FINAL_PIVOT, P.STUCK_FINAL),
+    *_stuck(E.LAUNCH, P.STUCK_LAUNCH),
+    *_stuck(E.DRIVE, P.STUCK_SLIDE),
+    *_stuck(E.HALT, P.STUCK_HALT),
 )
 
 #: (phase, event) -> (phase entered, fresh)
