@@ -34,6 +34,11 @@ TURN_RADIUS = 0.2
 TURN_LATERAL = 0.05
 TURN_MIN = math.radians(30.0)
 TURN_STEP = math.radians(10.0)
+#: a turn begins with a slide that puts the axle midpoint on the target when it is more than
+#: this many position_tol off it; between the turn's pivots, when it strayed more than
+#: TURN_RESLIDE [m] (a slide for every millimetre would double the time of the turn)
+TURN_START_SHIFT = 2.0
+TURN_RESLIDE = TURN_LATERAL / 2.0
 #: weight of the lateral error from the final line in the choice of a turn's pivot wheel
 #: (it matters more as the turn nears its end: divided by 1 + the heading left [rad])
 TURN_LATERAL_WEIGHT = 4.0
@@ -151,7 +156,7 @@ def start_turn(c, x, y, th):
     shift = -p.alpha - (cs * (x - xf) + sn * (y - yf))
     # between pivots the midpoint is slid back only when it strayed (one wheel left to
     # pivot on, after a slip, moves it the same way at every pivot)
-    if abs(shift) > (TURN_LATERAL / 2.0 if going else 2.0 * p.position_tol):
+    if abs(shift) > (TURN_RESLIDE if going else TURN_START_SHIFT * p.position_tol):
         # a straight slide on the current heading (an approach target on its own line)
         leg.approach = (x + shift * cs, y + shift * sn, th, 0)
         # its desired heading is the current one (the supervisor's heading_lost check
@@ -268,6 +273,8 @@ def s1_stop_distance(c, x, y):
 
 #: the line of sight on S2 is blended out over the last (this fraction of) approach_distance
 S2_BLEND = 0.25
+#: its lookahead is at most this many blend lengths (a short one on the last stretch)
+S2_LOOKAHEAD = 2.0
 
 
 def s2_heading(c, e_c, lateral):
@@ -275,4 +282,5 @@ def s2_heading(c, e_c, lateral):
     p = c.params
     d0 = S2_BLEND * p.approach_distance
     w = clamp((abs(e_c) - d0) / d0, 0.0, 1.0)
-    return wrap_angle(c.target[2] - w * c.leg.sigma * math.atan(lateral / min(p.lookahead, 2.0 * d0)))
+    lookahead = min(p.lookahead, S2_LOOKAHEAD * d0)
+    return wrap_angle(c.target[2] - w * c.leg.sigma * math.atan(lateral / lookahead))

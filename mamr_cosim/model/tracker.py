@@ -37,6 +37,11 @@ HALT_DECEL_MIN = 0.3
 HALT_DECEL_MAX = 3.0
 #: a sigma-delta pulse is due once the remainder reaches this fraction of one pulse
 PULSE_THRESHOLD = 0.5
+#: the stop window spans at least this many communication steps (two poses to difference)
+MIN_WINDOW_STEPS = 2.0
+#: over the stop window the yaw rate must stay below this fraction of rate_tol (the window's
+#: mean rate is steadier than the filtered one, so the limit is tighter)
+WINDOW_RATE_FRACTION = 0.5
 
 
 # ------------------------------------------------------------------ estimates
@@ -74,7 +79,7 @@ def windowed_rates(est, t, x, y, th, stop_window):
     """Speed and yaw rate over the last ``stop_window``: robust to pose noise."""
     w = est.window
     w.append((t, x, y, th))
-    span = max(stop_window, 2.0 * est.dt)
+    span = max(stop_window, MIN_WINDOW_STEPS * est.dt)
     while len(w) > 2 and w[1][0] <= t - span + TIME_TOL:
         w.pop(0)
     t0, x0, y0, th0 = w[0]
@@ -89,7 +94,7 @@ def windowed_rates(est, t, x, y, th, stop_window):
 def stopped(est, p):
     """Whether the robot is at rest: by the filtered rates, or over a full window."""
     return (abs(est.u) < p.v_stop and abs(est.om) < p.rate_tol) or \
-        (est.v_w < p.v_stop and abs(est.om_w) < 0.5 * p.rate_tol and
+        (est.v_w < p.v_stop and abs(est.om_w) < WINDOW_RATE_FRACTION * p.rate_tol and
          est.window[-1][0] - est.window[0][0] >= p.stop_window - TIME_TOL)
 
 
