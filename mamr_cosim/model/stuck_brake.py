@@ -119,35 +119,16 @@ class StuckBrakeDriver:
     def update(self, stage, t, x, y, th, u, stopped, dt, target):
         """The leg's next stage and the commands for ``[t, t + dt]``.
 
-        Parameters
-        ----------
-        stage : Phase
-            The stage the leg is in: ``STUCK_AIM`` (a leg begins), ``STUCK_PIVOT``,
-            ``STUCK_LAUNCH``, ``STUCK_SLIDE``, ``STUCK_HALT`` or ``STUCK_FINAL``.
-        t : float
-            Time [s].
-        x, y, th : float
-            Measured pose.
-        u : float
-            Estimated forward speed [m/s].
-        stopped : bool
-            The controller's rest test.
-        dt : float
-            Communication step [s].
-        target : tuple
-            ``(x_f, y_f, theta_f, ...)`` of the active waypoint.
-
-        Returns
-        -------
-        tuple
-            ``(stage, kind, F, heading)``: the stage reached (``PARKED`` once the final
-            pivot is done) and what it asks for.  ``kind`` is ``"pivot"`` (``F`` is
-            ``None``: the controller's pivot law about the stuck wheel to ``heading``),
-            ``"drive"`` (``F`` with both brakes, or half of it with the stuck brake alone
-            where the heading needs a turn toward the stuck wheel; ``heading`` is the
-            bearing of the wheel's goal), ``"launch"`` (``F`` with the other brake off),
-            ``"halt"`` (both brakes, no force), ``"parked"``, ``"no progress"`` or
-            ``"too weak"``.
+        ``stage`` is the phase the leg is in (``STUCK_AIM``: a leg begins; ``STUCK_PIVOT``,
+        ``STUCK_LAUNCH``, ``STUCK_SLIDE``, ``STUCK_HALT``, ``STUCK_FINAL``); ``u`` the
+        estimated speed [m/s], ``stopped`` the controller's rest test, ``target`` the active
+        waypoint ``(x_f, y_f, theta_f, ...)``.  Returns ``(stage, kind, F, heading)``: the
+        stage reached (``PARKED`` once the final pivot is done) and what it asks for:
+        ``"pivot"`` (``F`` None: the pivot law about the stuck wheel to ``heading``),
+        ``"launch"`` (``F`` with the other brake off), ``"drive"`` (``F`` with both brakes,
+        or half of it on the stuck one alone where the heading needs that turn; ``heading``
+        the bearing of the wheel's goal), ``"halt"``, ``"parked"``, ``"no progress"`` or
+        ``"too weak"``.
         """
         p = self.params
         wx, wy = wheel_point(x, y, th, self.side, p.alpha, p.b)
