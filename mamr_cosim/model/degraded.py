@@ -19,6 +19,8 @@ from .params import Fault
 DRIVE_FAULTS = (int(Fault.DRIVE_OFF), int(Fault.DRIVE_STUCK))
 #: faults that leave one working brake
 BRAKE_OFF_FAULTS = (int(Fault.BRAKE_1_OFF), int(Fault.BRAKE_2_OFF))
+#: faults that leave one brake engaged for good (docs/faults.md, "A brake stuck on")
+BRAKE_ON_FAULTS = (int(Fault.BRAKE_1_ON), int(Fault.BRAKE_2_ON))
 
 
 def usable_brakes(fault):
@@ -34,6 +36,17 @@ def usable_brakes(fault):
     tuple of bool
     """
     return fault != Fault.BRAKE_1_OFF, fault != Fault.BRAKE_2_OFF
+
+
+def usable(fault, side):
+    """Whether the brake on ``side`` (+1 left = Brake 1, -1 right = Brake 2) can act alone.
+
+    A dead brake cannot; with a brake stuck on only that one can (the other's wheel is
+    never the only one held: a pivot is about the stuck wheel).
+    """
+    if fault in BRAKE_ON_FAULTS:
+        return (side > 0.0) == (fault == BRAKE_ON_FAULTS[0])
+    return usable_brakes(fault)[0 if side > 0.0 else 1]
 
 
 def at_rest(monitor):
@@ -56,6 +69,8 @@ def at_rest(monitor):
 #: below this speed the good brake holds in a one-brake halt (faster, the drive alone brakes
 #: a straight roll: the brake would yaw the robot) [m/s]
 HOLD_SPEED = 0.03
+#: ... and once the robot turns: the wheels' speed from the yaw (b omega) above this fraction of u
+TURNING = 0.5
 
 
 def one_brake_halt(fault, u, omega, params):
@@ -82,7 +97,7 @@ def one_brake_halt(fault, u, omega, params):
         ``(F_d demand, brake_left, brake_right)`` (0 N at rest).
     """
     ok_1, ok_2 = usable_brakes(fault)
-    hold = abs(u) < HOLD_SPEED or abs(params.b * omega) > 0.5 * abs(u)
+    hold = abs(u) < HOLD_SPEED or abs(params.b * omega) > TURNING * abs(u)
     F = 0.0 if abs(u) < params.v_stop else -params.K2 * u
     return F, hold and ok_1, hold and ok_2
 
