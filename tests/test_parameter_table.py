@@ -46,7 +46,8 @@ OTHER_MEANINGS = {
     ("mamr_cosim/hil/cli.py", "latency"): "an option of the simulated NatNet server",
     ("mamr_cosim/hil/cli.py", "seed"): "an option of the simulated NatNet server",
     ("mamr_cosim/hil/protocol_vrobot.py", "seed"): "an option of a vrobot:// URL",
-    ("mamr_cosim/model/controller.py", "b"): "the waypoint direction 'b' (back)",
+    ("mamr_cosim/model/waypoints.py", "b"): "the waypoint direction 'b' (back)",
+    ("mamr_cosim/model/state.py", "window"): "the controller state's pose window, a field of its estimates",
     ("mamr_cosim/model/fault_monitor.py", "fault"): "a key of the monitor's saved state",
     ("mamr_cosim/model/fault_monitor.py", "fault_time"): "a key of the monitor's saved state",
 }
@@ -58,7 +59,6 @@ PENDING = {
     "mamr_cosim/cli.py": {"substep"},
     "mamr_cosim/cosim/units.py": {"x0", "y0", "theta0", "waypoints", "seed"},
     "mamr_cosim/runner.py": {"substep", "x0", "y0", "theta0", "waypoints"},
-    "mamr_cosim/model/controller.py": {"fault", "waypoints"},
     "mamr_cosim/model/degraded.py": {"max_attempts", "max_replans", "park_heading_tol"},
     "mamr_cosim/model/fault_monitor.py": {"alpha", "resolve_time", "settle", "F_margin", "F_deadzone",
                                           "v_noload", "c_roll_max"},
