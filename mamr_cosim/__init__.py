@@ -20,16 +20,20 @@ _EXPORTS = {
     # FMUs
     "DEFAULT_FMU_DIR": "api", "fmu_paths": "api", "build_fmus": "api", "ensure_fmus": "api",
     # systems and units
-    "SystemDescription": "system", "CONNECTIONS": "system", "default_system": "api",
-    "with_changes": "api", "make_unit": "system", "with_params": "api", "with_sensor": "system",
-    "load_params": "params_file", "ModelSensorUnit": "cosim.units",
-    "Unit": "cosim.units", "Variable": "cosim.units", "ModelPlantUnit": "cosim.units",
-    "ModelControllerUnit": "cosim.units", "FmuUnit": "cosim.fmi",
+    "SystemDescription": "parking.system", "CONNECTIONS": "parking.roles", "default_system": "api",
+    "with_changes": "api", "make_unit": "parking.unit_spec", "unit_kind": "parking.unit_spec",
+    "with_params": "api", "with_sensor": "parking.system",
+    "load_params": "params_file", "ModelSensorUnit": "parking.model_units",
+    "Unit": "cosim.units", "Variable": "cosim.units", "ModelPlantUnit": "parking.model_units",
+    "ModelControllerUnit": "parking.model_units", "FmuUnit": "cosim.fmi",
     # scenarios and runs
-    "SCENARIOS": "scenarios", "manoeuvre": "api", "scenario_runs": "api",
-    "simulate": "api", "iter_simulate": "api", "run_scenario": "runner", "Simulation": "api",
+    "SCENARIOS": "parking.scenarios", "Manoeuvre": "parking.manoeuvre", "manoeuvre": "api",
+    "scenario_runs": "api", "simulate": "api", "iter_simulate": "api", "run_scenario": "parking.run",
+    "execute": "parking.run", "Outcome": "parking.outcome", "Simulation": "api",
     "Execution": "cosim.execution", "Connection": "cosim.execution", "RunResult": "cosim.execution",
     "Observer": "cosim.execution", "CsvRecorder": "cosim.execution", "BranchingRun": "cosim.branch",
+    "Manipulator": "cosim.manipulators", "StopWhen": "cosim.manipulators",
+    "InputOverride": "cosim.manipulators", "WallClockLimit": "cosim.manipulators",
     # results
     "read_trajectory": "api", "write_csv": "api", "plot": "api",
     # regression check

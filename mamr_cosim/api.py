@@ -1,10 +1,12 @@
 """The Python API for master scripts: FMUs, systems, runs and their results.
 
-Everything here is re-exported by :mod:`mamr_cosim`; the command line is a thin
-layer over these functions.  A system is a :class:`~mamr_cosim.runner.SystemDescription`
+Everything here is re-exported by :mod:`mamr_cosim`.  Like the command line, it is a
+thin layer over the parking layer (:mod:`mamr_cosim.parking`: roles, unit specs, one
+manoeuvre, one outcome, the run function).  A system is a
+:class:`~mamr_cosim.parking.system.SystemDescription`
 (which unit fills the plant and the controller slot, how they are connected,
 their parameters, the communication step and the coupling); a run is a
-:class:`~mamr_cosim.scenarios.ScenarioRun` (start pose and waypoints).
+:class:`~mamr_cosim.parking.manoeuvre.Manoeuvre` (start pose and waypoints).
 """
 
 from dataclasses import dataclass, field
@@ -12,10 +14,11 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .fmu.build import DEFAULT_OUT as DEFAULT_FMU_DIR
+from .parking.manoeuvre import Manoeuvre
+from .parking.run import execute
+from .parking.scenarios import SCENARIOS, Scenario, get_scenario
+from .parking.system import SystemDescription, default_units
 from .record import CsvWriter
-from .runner import run_scenario
-from .scenarios import SCENARIOS, Scenario, ScenarioRun, get_scenario
-from .system import SystemDescription, default_units
 
 
 def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
@@ -149,7 +152,7 @@ def with_params(system, params, sensor=None):
     SystemDescription
     """
     from .params_file import load_params
-    from .system import with_sensor
+    from .parking.system import with_sensor
 
     if isinstance(params, (str, Path)):
         values = load_params(params)
@@ -184,18 +187,10 @@ def manoeuvre(start, *waypoints, name="custom"):
 
     Returns
     -------
-    ScenarioRun
+    Manoeuvre
+        :meth:`Manoeuvre.of <mamr_cosim.parking.manoeuvre.Manoeuvre.of>`.
     """
-    if len(start) != 3:
-        raise ConfigError(f"start pose must be (x, y, deg), got {start!r}")
-    if not waypoints:
-        raise ConfigError("a manoeuvre needs at least one waypoint")
-    points = []
-    for w in waypoints:
-        if len(w) not in (3, 4) or (len(w) == 4 and w[3] not in (-1, 0, 1)):
-            raise ConfigError(f"waypoint must be (x, y, deg[, direction +1/-1/0]), got {w!r}")
-        points.append(tuple(float(v) for v in w[:3]) + (int(w[3]) if len(w) == 4 else 0,))
-    return ScenarioRun(str(name), tuple(float(v) for v in start), tuple(points))
+    return Manoeuvre.of(start, *waypoints, name=name)
 
 
 def scenario_runs(scenario):
@@ -203,23 +198,23 @@ def scenario_runs(scenario):
 
     Parameters
     ----------
-    scenario : str, Scenario, ScenarioRun or iterable of ScenarioRun
+    scenario : str, Scenario, Manoeuvre or iterable of Manoeuvre
         A name from :data:`SCENARIOS` (``"exp1"`` ... ``"exp5"``), a scenario,
         one run, or several runs.
 
     Returns
     -------
-    tuple of ScenarioRun
+    tuple of Manoeuvre
     """
     if isinstance(scenario, str):
         return tuple(get_scenario(scenario).runs)
     if isinstance(scenario, Scenario):
         return tuple(scenario.runs)
-    if isinstance(scenario, ScenarioRun):
+    if isinstance(scenario, Manoeuvre):
         return (scenario,)
     runs = tuple(scenario)
-    if not runs or not all(isinstance(r, ScenarioRun) for r in runs):
-        raise ConfigError("scenario must be a name, a Scenario, or ScenarioRun objects "
+    if not runs or not all(isinstance(r, Manoeuvre) for r in runs):
+        raise ConfigError("scenario must be a name, a Scenario, or Manoeuvre objects "
                           f"(known names: {', '.join(SCENARIOS)})")
     return runs
 
@@ -230,20 +225,20 @@ class Simulation:
 
     Parameters
     ----------
-    run : ScenarioRun
+    run : Manoeuvre
         The manoeuvre.
     system : SystemDescription
         The system it ran on.
     summary : dict
         Final pose, position and heading error, time to park, phases, brake
-        switches, unit metadata (see :func:`mamr_cosim.runner.summarize`).
+        switches, unit metadata (see :meth:`mamr_cosim.parking.outcome.Outcome.as_summary`).
     result : RunResult
         The record: one row per communication point.
     out_dir : Path or None
         Folder holding ``trajectory.csv``, ``system.json`` and ``summary.json``.
     """
 
-    run: ScenarioRun
+    run: Manoeuvre
     system: SystemDescription
     summary: dict
     result: object
@@ -364,7 +359,7 @@ def iter_simulate(scenario="exp1", system=None, out_dir=None, progress=False):
 
     Parameters
     ----------
-    scenario : str, Scenario, ScenarioRun or iterable of ScenarioRun, optional
+    scenario : str, Scenario, Manoeuvre or iterable of Manoeuvre, optional
         What to run (default ``"exp1"``, the paper's first experiment).
     system : SystemDescription, optional
         The closed loop (default: :func:`default_system`, which builds the FMUs
@@ -386,8 +381,8 @@ def iter_simulate(scenario="exp1", system=None, out_dir=None, progress=False):
     root = Path(out_dir) if out_dir is not None else None
     for run in runs:
         run_dir = root / run.name if root is not None else None
-        summary, result = run_scenario(run, system, run_dir, progress=progress)
-        yield Simulation(run, system, summary, result, run_dir)
+        outcome, result = execute(run, system, run_dir, progress=progress)
+        yield Simulation(run, system, outcome.as_summary(), result, run_dir)
 
 
 def simulate(scenario="exp1", system=None, out_dir=None, progress=False):
@@ -395,7 +390,7 @@ def simulate(scenario="exp1", system=None, out_dir=None, progress=False):
 
     Parameters
     ----------
-    scenario : str, Scenario, ScenarioRun or iterable of ScenarioRun, optional
+    scenario : str, Scenario, Manoeuvre or iterable of Manoeuvre, optional
         What to run (default ``"exp1"``, the paper's first experiment).
     system : SystemDescription, optional
         The closed loop (default: :func:`default_system`).

@@ -243,9 +243,8 @@ def load_csv(path, lead=0.0):
 
 
 def _is_hil_slot(slot):
-    text = str(slot)
-    return not (text.endswith(".fmu") or text == "model" or text.startswith("replay:")
-                or text in ("ModelPlantUnit", "FmuUnit"))
+    from .parking.unit_spec import is_robot
+    return is_robot(str(slot))
 
 
 def load_frames_log(path, name=None, params=None):

@@ -2,7 +2,7 @@
 
 One manoeuvre is a system of in-process model units (plant ``"model"``, controller
 ``"model"`` and, when it has latency, noise or a frame rate, the model motion-capture
-sensor between them) run by :func:`mamr_cosim.runner.run_scenario`, the one run function
+sensor between them) run by :func:`mamr_cosim.parking.run.execute`, the one run function
 of every run (issue 9): Gauss-Seidel at the communication step, sensor then controller
 then plant.  The effects the ideal plant lacks are the plant's and the sensor's own
 parameters: brake engage/release delays (``brake_delay_on`` / ``brake_delay_off``),
@@ -20,14 +20,18 @@ import math
 import random
 from dataclasses import dataclass, field, fields
 
-from .cosim.execution import Observer
+from .cosim.manipulators import Manipulator
+from .defaults import STEP, STOP_TIME
 from .model import ControllerParams, PlantParams, wrap_angle
 from .model.controller import STOP_REASONS, Phase
 
 
 @dataclass
-class Manoeuvre:
-    """One manoeuvre of the envelope: start, waypoints, robot, gains and non-idealities.
+class EnvelopeCase:
+    """One case of the envelope: a manoeuvre (start, waypoints) and its robot, gains and non-idealities.
+
+    The task itself is :attr:`manoeuvre`, the one
+    :class:`~mamr_cosim.parking.manoeuvre.Manoeuvre`; the rest describes the system it runs on.
 
     Parameters
     ----------
@@ -60,8 +64,8 @@ class Manoeuvre:
     waypoints: tuple = ((2.0, 0.0, 0.0, 0),)
     plant: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
-    step: float = 0.01
-    stop_time: float = 60.0
+    step: float = STEP
+    stop_time: float = STOP_TIME
     brake_on_delay: float = 0.0
     brake_off_delay: float = 0.0
     latency: float = 0.0
@@ -69,6 +73,17 @@ class Manoeuvre:
     noise_deg: float = 0.0
     seed: int = 0
     frame_rate: float = 0.0
+
+    @property
+    def manoeuvre(self):
+        """The task: a :class:`~mamr_cosim.parking.manoeuvre.Manoeuvre` named ``"envelope"``."""
+        from .parking.manoeuvre import Manoeuvre as Task
+
+        return Task.of(self.start, *self.waypoints, name="envelope")
+
+
+#: the name the envelope case had before the manoeuvre was one description (kept for importers)
+Manoeuvre = EnvelopeCase
 
 
 def _segment_distance(px, py, ax, ay, bx, by):
@@ -81,7 +96,7 @@ def _segment_distance(px, py, ax, ay, bx, by):
 _PLANT_FIELDS = {f.name for f in fields(PlantParams)}
 
 
-class _EnvelopeObserver(Observer):
+class _EnvelopeObserver(Manipulator):
     """Tracks one manoeuvre's outcome as the execution steps it; ends the run like the controller does.
 
     Row ``k + 1`` of the execution holds the controller's outputs computed at ``t_k`` (from the
@@ -174,7 +189,7 @@ class _EnvelopeObserver(Observer):
 
 
 def manoeuvre_system(man):
-    """The :class:`~mamr_cosim.system.SystemDescription` and ScenarioRun of one manoeuvre.
+    """The :class:`~mamr_cosim.parking.system.SystemDescription` and the manoeuvre of one envelope case.
 
     Plant and controller are the in-process model units (``"model"``); with latency,
     noise or a frame rate the model motion-capture sensor sits between them
@@ -183,7 +198,7 @@ def manoeuvre_system(man):
 
     Parameters
     ----------
-    man : Manoeuvre
+    man : EnvelopeCase
         What to run.
 
     Returns
@@ -193,8 +208,7 @@ def manoeuvre_system(man):
         controller acts at the last point too) and it has no stop condition of its own:
         :func:`simulate`'s observer ends the run.
     """
-    from .scenarios import ScenarioRun
-    from .system import SystemDescription, with_sensor
+    from .parking.system import SystemDescription, with_sensor
 
     plant = dict(man.plant)
     plant.setdefault("brake_delay_on", man.brake_on_delay)
@@ -210,23 +224,20 @@ def manoeuvre_system(man):
             "frame_rate": man.frame_rate or 120.0, "latency": man.latency, "noise_xy": man.noise_pos,
             "noise_theta": math.radians(man.noise_deg), "seed": man.seed,
             "x_true": x0, "y_true": y0, "theta_true": math.radians(d0)})
-    waypoints = tuple(tuple(float(v) for v in w[:3]) + (int(w[3]) if len(w) > 3 else 0,)
-                      for w in man.waypoints)
-    run = ScenarioRun("envelope", tuple(float(v) for v in man.start), waypoints)
-    return system, run
+    return system, man.manoeuvre
 
 
 def simulate(man, record=False):
-    """Run one :class:`Manoeuvre` through the execution core; return its outcome as a dict.
+    """Run one :class:`EnvelopeCase` through the execution core; return its outcome as a dict.
 
-    The manoeuvre is a :func:`manoeuvre_system` run by :func:`~mamr_cosim.runner.run_scenario`
+    The manoeuvre is a :func:`manoeuvre_system` run by :func:`~mamr_cosim.parking.run.execute`
     (the one run function) with an observer that tracks the speed, the distance from the
     start-target line and the brake switches, and ends the run when the controller parks or
     gives up with the robot at rest.
 
     Parameters
     ----------
-    man : Manoeuvre
+    man : EnvelopeCase
         What to run.
     record : bool
         Also return the path ``(t, x, y, theta)`` at every communication point.
@@ -239,12 +250,12 @@ def simulate(man, record=False):
         target), ``stopped_by`` (``parked``, ``time limit`` or the controller's stop
         reason), ``brake_switches``, ``sim_time`` and, with ``record``, ``path``.
     """
-    from .runner import run_scenario
+    from .parking.run import execute
 
     system, run = manoeuvre_system(man)
     xf, yf, degf = run.target
     obs = _EnvelopeObserver(run.start[:2], (xf, yf), int(round(man.stop_time / man.step)), record)
-    run_scenario(run, system, observers=(obs,))
+    execute(run, system, manipulators=(obs,))
     x, y, th = obs.pose
     out = {
         "parked": obs.time_to_park is not None,
@@ -273,7 +284,7 @@ GAINS = ("lambda1", "lambda2", "Kp", "Kd", "K1", "K2")
 
 
 def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
-    """A seeded Monte Carlo sample of issue 12's envelope, as a list of :class:`Manoeuvre`.
+    """A seeded Monte Carlo sample of issue 12's envelope, as a list of :class:`EnvelopeCase`.
 
     mu_k in [0.2, 1.0], mu_s in [mu_k, 1.3 mu_k] (per wheel when the plant has
     ``mu_k_1`` etc.), mass 2-6 kg, each gain of :data:`GAINS` within +-25 %, communication
@@ -301,7 +312,7 @@ def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
         bearing = rng.uniform(-math.pi, math.pi)
         start = (r * math.cos(bearing), r * math.sin(bearing), rng.uniform(-180.0, 180.0))
         target = (0.0, 0.0, rng.uniform(-180.0, 180.0), 0)
-        out.append(Manoeuvre(
+        out.append(EnvelopeCase(
             start=start, waypoints=(target,), plant=plant, controller=ctrl,
             step=rng.randint(5, 50) / 1000.0, stop_time=stop_time,
             brake_on_delay=rng.uniform(0.0, 0.03), brake_off_delay=rng.uniform(0.0, 0.03),
@@ -311,9 +322,9 @@ def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
 
 
 def paper_runs():
-    """The nine paper runs (mamr_cosim.scenarios) as :class:`Manoeuvre` objects."""
-    from .scenarios import SCENARIOS
-    return {r.name: Manoeuvre(start=r.start, waypoints=r.waypoints)
+    """The nine paper runs (mamr_cosim.scenarios) as :class:`EnvelopeCase` objects."""
+    from .parking.scenarios import SCENARIOS
+    return {r.name: EnvelopeCase(start=r.start, waypoints=r.waypoints)
             for s in SCENARIOS.values() for r in s.runs}
 
 
@@ -501,12 +512,12 @@ def main(argv=None):
 
 #: the failure cases of issue 12, in-process
 CASES = {
-    "low_friction_exp1": Manoeuvre(plant={"mu_k": 0.2, "mu_s": 0.25}),
-    "heavy_m6": Manoeuvre(plant={"m": 6.0}),
-    "target_10m_ahead": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((10.0, 0.0, 0.0, 0),)),
-    "turn_180_in_place": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),)),
-    "low_friction_heavy": Manoeuvre(plant={"mu_k": 0.2, "mu_s": 0.2, "m": 6.0}),
-    "high_friction_heavy": Manoeuvre(plant={"mu_k": 1.0, "mu_s": 1.3, "m": 6.0}),
+    "low_friction_exp1": EnvelopeCase(plant={"mu_k": 0.2, "mu_s": 0.25}),
+    "heavy_m6": EnvelopeCase(plant={"m": 6.0}),
+    "target_10m_ahead": EnvelopeCase(start=(0.0, 0.0, 0.0), waypoints=((10.0, 0.0, 0.0, 0),)),
+    "turn_180_in_place": EnvelopeCase(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),)),
+    "low_friction_heavy": EnvelopeCase(plant={"mu_k": 0.2, "mu_s": 0.2, "m": 6.0}),
+    "high_friction_heavy": EnvelopeCase(plant={"mu_k": 1.0, "mu_s": 1.3, "m": 6.0}),
 }
 
 

@@ -1,7 +1,7 @@
 """Fault runs and their case tables (issue 14): the envelope draw, the paper runs, the rig settings.
 
 A fault run is an ordinary run with ``plant.fault`` set: :func:`monitored_run` runs a
-manoeuvre through :func:`~mamr_cosim.runner.run_scenario` on the in-process model units
+manoeuvre through :func:`~mamr_cosim.parking.run.execute` on the in-process model units
 (with the motion-capture sensor between the plant and the controller when one is given)
 and reads what the controller's fault monitor concluded from the ``controller.fault`` and
 ``controller.fault_time`` outputs.  The tests and benchmarks/bench_faults.py use it to
@@ -11,13 +11,14 @@ measure detection delays, false alarms and the degraded strategies.
 import math
 from dataclasses import asdict, dataclass
 
-from .cosim.execution import Observer
+from .cosim.manipulators import Manipulator
+from .defaults import STEP
 from .model import PlantParams, SensorParams
 from .model.controller import monitor_params
 from .model.params import FAULTS
-from .runner import run_scenario
-from .scenarios import SCENARIOS
-from .system import SystemDescription, with_sensor
+from .parking.run import execute
+from .parking.scenarios import SCENARIOS
+from .parking.system import SystemDescription, with_sensor
 
 #: the nine runs of the paper's experiments
 PAPER_RUNS = tuple(r for s in SCENARIOS.values() for r in s.runs)
@@ -77,7 +78,7 @@ class MonitoredRun:
         (``brake_i_on``), any drive command with a brake off (drive faults); with
         ``|F_d| >=`` the monitor's driving threshold [s] (nan: never).
     summary : dict
-        The run's summary (:func:`~mamr_cosim.runner.summarize`).
+        The run's summary (:meth:`~mamr_cosim.parking.outcome.Outcome.as_summary`).
     """
 
     fault: int
@@ -106,7 +107,7 @@ class MonitoredRun:
         return FAULTS[self.fault]
 
 
-class _StopAfterDetection(Observer):
+class _StopAfterDetection(Manipulator):
     """Ends a run ``after`` seconds after the controller concluded a fault."""
 
     def __init__(self, after):
@@ -124,17 +125,17 @@ class _StopAfterDetection(Observer):
         return None
 
 
-def monitored_run(run, plant=None, sensor=None, controller=None, step=0.01, stop_time=30.0,
+def monitored_run(run, plant=None, sensor=None, controller=None, step=STEP, stop_time=30.0,
                   after_detection=None):
     """Run one manoeuvre (the project's one run path) and see what the controller's monitor concluded.
 
     The system is the in-process model units (bit-identical to the FMUs), with the
     motion-capture sensor between the plant and the controller when ``sensor`` is given;
-    the run goes through :func:`~mamr_cosim.runner.run_scenario` like any other.
+    the run goes through :func:`~mamr_cosim.parking.run.execute` like any other.
 
     Parameters
     ----------
-    run : ScenarioRun
+    run : Manoeuvre
         Start pose and waypoints (metres, degrees).
     plant : PlantParams, optional
         The robot, with its fault (``fault``, ``fault_time``).
@@ -163,12 +164,12 @@ def monitored_run(run, plant=None, sensor=None, controller=None, step=0.01, stop
                                controller_parameters=asdict(controller), step=step, stop_time=stop_time)
     if sensor is not None:
         system = with_sensor(system, "model", asdict(sensor))
-    observers = () if after_detection is None else (_StopAfterDetection(after_detection),)
-    summary, result = run_scenario(run, system, observers=observers)
+    stops = () if after_detection is None else (_StopAfterDetection(after_detection),)
+    outcome, result = execute(run, system, manipulators=stops)
+    summary = outcome.as_summary()
     cols = result.columns
-    last = result.rows[-1]
-    code = int(last[cols.index("controller.fault")])
-    t_fault = last[cols.index("controller.fault_time")] if code else math.nan
+    code = outcome.fault_code
+    t_fault = outcome.fault_time if code else math.nan
     exercised = math.nan
     if plant.fault != "none":
         iF, i1, i2 = (cols.index(f"controller.{n}") for n in ("F_d", "brake_1", "brake_2"))

@@ -20,11 +20,12 @@ import zipfile
 from pathlib import Path
 
 from .cosim.fmi import read_variables
+from .defaults import COUPLING, STEP, STOP_TIME
 from .errors import ConfigError
 from .model import DEFAULT_TARGET, parse_waypoints
-from .runner import run_parameters
-from .scenarios import ScenarioRun
-from .system import SystemDescription
+from .parking.manoeuvre import Manoeuvre
+from .parking.run import run_parameters
+from .parking.system import SystemDescription
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -77,7 +78,7 @@ def _parameter_set(name, parameters, variables):
 
 
 def write_ssp(path, run, system=None):
-    """Write the closed loop of ``run`` (a ScenarioRun) with ``system``'s FMUs and settings as ``path``."""
+    """Write the closed loop of ``run`` (a Manoeuvre) with ``system``'s FMUs and settings as ``path``."""
     system = system or SystemDescription()
     path = Path(path)
     fmus = {name: Path(str(spec)) for name, spec in system.units.items()}
@@ -141,7 +142,7 @@ def read_ssp(path, extract_dir):
 
     Returns
     -------
-    (SystemDescription, ScenarioRun)
+    (SystemDescription, Manoeuvre)
     """
     try:
         return _read_ssp(Path(path), extract_dir)
@@ -191,18 +192,18 @@ def _read_ssp(path, extract_dir):
             if a.get("type") == MASTER_ANNOTATION:
                 settings = a.find("mamr:Master", NS).attrib
         experiment = root.find("ssd:DefaultExperiment", NS)
-    stop_time = float(experiment.get("stopTime", 60.0)) if experiment is not None else 60.0
+    stop_time = float(experiment.get("stopTime", STOP_TIME)) if experiment is not None else STOP_TIME
     plant, controller = params["plant"], params["controller"]
     start = (plant.get("x0", 0.0), plant.get("y0", 0.0), math.degrees(plant.get("theta0", 0.0)))
     text = controller.get("waypoints", "")
     points = parse_waypoints(text) if text.strip() else [
         tuple(controller.get(k, d) for k, d in zip(("x_f", "y_f", "theta_f"), DEFAULT_TARGET, strict=True))
         + (0,)]
-    run = ScenarioRun(root.get("name") or path.stem, start,
-                      tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
+    run = Manoeuvre(root.get("name") or path.stem, start,
+                    tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
     description = SystemDescription(
         units=slots, parameters=params, connections=connections,
         order=tuple(settings.get("order", "controller plant").split()),
-        step=float(settings.get("stepSize", 0.01)), coupling=settings.get("coupling", "gauss-seidel"),
+        step=float(settings.get("stepSize", STEP)), coupling=settings.get("coupling", COUPLING),
         stop_time=stop_time, stop_when=settings.get("stopWhen") or None)
     return description, run

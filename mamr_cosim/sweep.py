@@ -41,11 +41,13 @@ import uuid
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from .cosim.execution import WallClockLimit
+from . import defaults
+from .cosim.manipulators import WallClockLimit
 from .errors import ConfigError, CosimError
 from .fmu.build import DEFAULT_OUT
 from .model import ControllerParams, PlantParams, SensorParams
 from .model.interface import CONTROLLER_PARAMETERS, PLANT_PARAMETERS
+from .parking.outcome import ROW_COLUMNS
 from .record import CsvWriter
 
 RESULTS = "results.csv"
@@ -65,9 +67,7 @@ SWEEP_KEYS = {"name": str, "seed": int, "samples": int, "stop_time": float, "ste
 UNIT_KINDS = ("fmu", "model")
 DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y": 0.0, "deg": 0.0}}
 
-OUTCOME_COLUMNS = ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
-                   "final_deg", "sim_time", "brake_switches", "phases", "stopped_by", "fault", "fault_time",
-                   "setup", "setup_time", "run_time", "cpu_time", "worker", "error")
+OUTCOME_COLUMNS = ROW_COLUMNS + ("setup", "setup_time", "run_time", "cpu_time", "worker", "error")
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -166,9 +166,9 @@ class Sweep:
     name: str = "sweep"
     seed: int = None
     samples: int = 1
-    stop_time: float = 60.0
-    step: float = 0.01
-    coupling: str = "gauss-seidel"
+    stop_time: float = defaults.STOP_TIME
+    step: float = defaults.STEP
+    coupling: str = defaults.COUPLING
     wall_limit: float = 120.0
     units: str = "fmu"
     parameters: dict = field(default_factory=dict)   # every manoeuvre's, under the swept ones (--params)
@@ -286,7 +286,7 @@ def parse_sweep(text, source="<sweep>"):
     for key in ("stop_time", "step", "wall_limit"):
         if getattr(sweep, key) <= 0:
             raise ConfigError(f"{source}: sweep.{key} must be positive (got {getattr(sweep, key)})")
-    if sweep.coupling not in ("gauss-seidel", "jacobi"):
+    if sweep.coupling not in defaults.COUPLINGS:
         raise ConfigError(f"{source}: sweep.coupling must be gauss-seidel or jacobi (got {sweep.coupling!r})")
     if sweep.units not in UNIT_KINDS:
         raise ConfigError(f"{source}: sweep.units must be {' or '.join(UNIT_KINDS)} (got {sweep.units!r})")
@@ -328,17 +328,17 @@ class _Loop:
     """One worker thread's closed loop: its units built once, reset for every manoeuvre."""
 
     def __init__(self, job):
-        from .runner import build_execution
+        from .parking.run import build_execution
 
         self.system = _system(job, {})
         self.execution = build_execution(self.system)
 
     def run(self, m, job):
-        from .runner import run_scenario
-        from .scenarios import ScenarioRun
+        from .parking.manoeuvre import Manoeuvre
+        from .parking.run import execute
 
-        run = ScenarioRun(f"m{m['id']}", tuple(m[f"start_{k}"] for k in POSE_KEYS),
-                          (tuple(m[f"target_{k}"] for k in POSE_KEYS) + (0,),))
+        run = Manoeuvre(f"m{m['id']}", tuple(m[f"start_{k}"] for k in POSE_KEYS),
+                        (tuple(m[f"target_{k}"] for k in POSE_KEYS) + (0,),))
         swept = {}
         for col, value in m.items():
             unit, dot, name = col.partition(".")
@@ -346,15 +346,15 @@ class _Loop:
                 swept.setdefault(unit, {})[name] = value
         setup = "reset" if self.execution.started else "start"
         t0, cpu = time.perf_counter(), time.process_time()
-        summary, result = run_scenario(run, _system(job, swept), execution=self.execution,
-                                       observers=[WallClockLimit(job["wall_limit"])])
+        outcome, result = execute(run, _system(job, swept), execution=self.execution,
+                                  manipulators=[WallClockLimit(job["wall_limit"])])
         total, cpu = time.perf_counter() - t0, time.process_time() - cpu
-        return summary, setup, total - result.wall_time, result.wall_time, cpu
+        return outcome, setup, total - result.wall_time, result.wall_time, cpu
 
 
 def _job(sweep, paths):
     """What a worker needs to build its loop: units, connections, stepping, base parameters."""
-    from .system import CONNECTIONS, ORDER, SENSED_CONNECTIONS, SENSED_ORDER
+    from .parking.roles import CONNECTIONS, ORDER, SENSED_CONNECTIONS, SENSED_ORDER
 
     fmu = sweep.units == "fmu"
     units = {"controller": paths["SmcController"] if fmu else "model",
@@ -369,7 +369,8 @@ def _job(sweep, paths):
 
 
 def _system(job, swept):
-    from .system import CONNECTIONS, SystemDescription
+    from .parking.roles import CONNECTIONS
+    from .parking.system import SystemDescription
 
     parameters = {n: dict(p) for n, p in job.get("parameters", {}).items()}
     for n, values in swept.items():
@@ -418,20 +419,12 @@ def run_manoeuvre(m, job):
                 with contextlib.suppress(Exception):
                     old.execution.stop()
             loop = loops[key] = _Loop(job)
-        summary, setup, setup_time, run_time, cpu_time = loop.run(m, job)
+        outcome, setup, setup_time, run_time, cpu_time = loop.run(m, job)
     except Exception as exc:  # an FMU error, the wall-clock limit, bad parameters: a row, not a crash
         text = " ".join(str(exc).split()) or type(exc).__name__
         row.update(error=f"{type(exc).__name__}: {text}", run_time=time.perf_counter() - t0)
         return row
-    fx, fy, fdeg = summary["final_pose"]
-    row.update(parked=summary["parked"], position_error=summary["position_error"],
-               heading_error_deg=summary["heading_error_deg"],
-               time_to_park=summary["time_to_park"] if summary["time_to_park"] is not None else "",
-               final_x=fx, final_y=fy, final_deg=fdeg, sim_time=summary["sim_time"],
-               brake_switches=summary["brake_switches"], phases=">".join(summary["phases"]),
-               stopped_by=summary["stopped_by"], fault=summary["fault"],
-               fault_time=summary["fault_time"] if summary["fault_time"] is not None else "",
-               setup=setup, setup_time=setup_time, run_time=run_time, cpu_time=cpu_time)
+    row.update(outcome.as_row(), setup=setup, setup_time=setup_time, run_time=run_time, cpu_time=cpu_time)
     return row
 
 

@@ -35,8 +35,8 @@ from pathlib import Path
 
 from .api import DEFAULT_FMU_DIR, default_system, read_trajectory, simulate, with_changes, write_csv
 from .errors import ConfigError, CosimError
-from .scenarios import SCENARIOS
-from .system import with_sensor
+from .parking.scenarios import SCENARIOS
+from .parking.system import with_sensor
 
 REFERENCE_DIR = Path("tests") / "reference"
 MANIFEST = "manifest.json"

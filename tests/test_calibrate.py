@@ -13,12 +13,13 @@ from contextlib import contextmanager
 import pytest
 
 from mamr_cosim import calibrate as C
+from mamr_cosim.cosim.manipulators import StopWhen
 from mamr_cosim.errors import ConfigError
-from mamr_cosim.identify import ScheduleControllerUnit
 from mamr_cosim.model import Plant, PlantParams
 from mamr_cosim.model.params import ParameterError
 from mamr_cosim.model.schedule import CommandSchedule, identify_schedule
 from mamr_cosim.params_file import load_params
+from mamr_cosim.parking.schedule_unit import SCHEDULE_DONE, ScheduleControllerUnit
 from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import SCENARIOS, ScenarioRun
 from mamr_cosim.system import SystemDescription
@@ -83,9 +84,14 @@ def test_identify_schedule_has_every_part_the_docs_name():
 
 def test_schedule_unit_runs_through_the_master_and_stops_at_the_end(tmp_path):
     s = CommandSchedule([(0.3, 5.0, False, False), (0.2, 0.0, True, True)], "short")
-    system = SystemDescription(plant="model", controller=ScheduleControllerUnit(s), step=0.01, stop_time=5.0)
-    summary, result = run_scenario(ScenarioRun("short", (0, 0, 0), ((0, 0, 0, 0),)), system, tmp_path)
-    assert summary["parked"] and summary["sim_time"] == pytest.approx(0.5)
+    system = SystemDescription(plant="model", controller=ScheduleControllerUnit(s), step=0.01, stop_time=5.0,
+                               stop_when=None)
+    stop = [StopWhen(SCHEDULE_DONE, "schedule played")]
+    summary, result = run_scenario(ScenarioRun("short", (0, 0, 0), ((0, 0, 0, 0),)), system, tmp_path,
+                                   manipulators=stop)
+    # the schedule ends its run by a stop condition on its own output; it does not claim to park
+    assert summary["stopped_by"] == "schedule played" and not summary["parked"]
+    assert summary["sim_time"] == pytest.approx(0.5) and "controller.parked" not in result.columns
     data = result.as_arrays()
     # row k+1 holds the command of [t_k, t_k+1) (Gauss-Seidel, controller first)
     assert list(data["controller.F_d"][1:31]) == [5.0] * 30
@@ -101,7 +107,7 @@ def test_run_folder_replays_exactly_through_the_model(tmp_path):
     """A model run folder, read back with its command shift, replays to rounding."""
     s = identify_schedule()
     system = SystemDescription(plant="model", controller=ScheduleControllerUnit(s), plant_parameters=TRUTH,
-                               step=0.01, stop_time=60.0)
+                               step=0.01, stop_time=60.0, stop_when=SCHEDULE_DONE)
     run_scenario(ScenarioRun("identify", (0.5, -0.2, 10.0), ((0, 0, 0, 0),)), system, tmp_path)
     run = C.load_run(tmp_path)
     assert run.timing == "grid" and run.lead == 0.0 and run.params == TRUTH
@@ -318,7 +324,7 @@ def test_virtual_robot_identify_calibrate_then_exp1(tmp_path):
     sets = [a for k, v in TRUTH.items() for a in ("--set", f"{k}={v}")]
     with virtual_robot(*sets, "--pose-noise", "0.001", "--heading-noise", "0.3", "--seed", "3") as port:
         summary = _hil_run(port, tmp_path / "identify", "identify")
-        assert summary["parked"]                         # the schedule played to its end
+        assert summary["stopped_by"] == "schedule played"      # the schedule played to its end
         run_dir = tmp_path / "identify" / "identify"
         out = tmp_path / "robot.toml"
         r = _cli("calibrate", str(run_dir), "--fit", "mu_k,mu_s,I", "--out", str(out), "--json")

@@ -1,7 +1,10 @@
-"""The layout: no import cycle among the project's modules, no module reaching into another's
-private names, and the model package on the standard library only (it runs inside the FMUs)."""
+"""The layout: the layers import downwards only (model <- FMU slaves <- cosim <- parking <- hil,
+studies, API, CLI), no import cycle among the project's modules, no module reaching into another's
+private names, the model package on the standard library only (it runs inside the FMUs), and a
+co-simulation core that names no role or variable of this robot."""
 
 import ast
+import re
 import sys
 from pathlib import Path
 
@@ -44,9 +47,15 @@ def _imports(name, path, modules):
     return [(t, names) for t, names in found if t in modules]
 
 
+_GRAPHS = {}
+
+
 def _graph():
-    modules = _modules()
-    return modules, {name: _imports(name, path, modules) for name, path in modules.items()}
+    key = (ROOT, PACKAGES)      # the walker's own tests point ROOT at a planted package
+    if key not in _GRAPHS:
+        modules = _modules()
+        _GRAPHS[key] = modules, {name: _imports(name, path, modules) for name, path in modules.items()}
+    return _GRAPHS[key]
 
 
 def _cycles(graph):
@@ -113,3 +122,117 @@ def test_the_model_package_uses_the_standard_library_only():
                     assert a.name.split(".")[0] in sys.stdlib_module_names, f"{name} imports {a.name}"
             elif isinstance(node, ast.ImportFrom) and node.level > 1:
                 raise AssertionError(f"{name} imports from outside the model package")
+
+
+# ---------------------------------------------------------------------------- the layers
+#: each layer (lowest first) by module-name prefixes; a module may import its own layer and those below
+LAYERS = (
+    ("model", ("mamr_cosim.model", "mamr_cosim.errors", "mamr_cosim.record", "mamr_cosim.defaults")),
+    ("fmu slaves", ("fmu_src", "mamr_cosim.fmu")),
+    ("cosim", ("mamr_cosim.cosim",)),
+    ("parking", ("mamr_cosim.parking", "mamr_cosim.params_file",
+                 # compatibility modules that re-export the parking layer's names
+                 "mamr_cosim.system", "mamr_cosim.runner", "mamr_cosim.scenarios", "mamr_cosim.identify")),
+    ("top", ("mamr_cosim.hil", "mamr_cosim.sweep", "mamr_cosim.sweep_plots", "mamr_cosim.envelope",
+             "mamr_cosim.fault_check", "mamr_cosim.calibrate", "mamr_cosim.calibrate_plots",
+             "mamr_cosim.verify", "mamr_cosim.ssp", "mamr_cosim.plots", "mamr_cosim.api", "mamr_cosim.cli")),
+)
+#: the package itself only names its exports (imported on first use)
+LAYER_FREE = ("mamr_cosim",)
+
+
+def _layer(module):
+    """Index of the layer ``module`` belongs to (the longest matching prefix), None when none."""
+    best = None
+    for i, (_, prefixes) in enumerate(LAYERS):
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and (best is None or len(p) > best[1]):
+                best = (i, len(p))
+    return None if best is None else best[0]
+
+
+def _upward_imports(graph):
+    bad = []
+    for m, deps in graph.items():
+        if m in LAYER_FREE:
+            continue
+        for t, _ in deps:
+            if t == m or m.startswith(t + ".") or t in LAYER_FREE:
+                continue
+            if _layer(t) > _layer(m):
+                bad.append(f"{m} ({LAYERS[_layer(m)][0]}) imports {t} ({LAYERS[_layer(t)][0]})")
+    return sorted(set(bad))
+
+
+def test_every_module_belongs_to_a_layer():
+    modules, _ = _graph()
+    loose = sorted(m for m in modules if m not in LAYER_FREE and _layer(m) is None)
+    assert not loose, f"modules in no layer of LAYERS: {loose}"
+
+
+def test_the_layers_import_downwards_only():
+    _, graph = _graph()
+    bad = _upward_imports(graph)
+    assert not bad, "; ".join(bad)
+
+
+def test_the_command_line_runs_through_the_parking_layer_not_the_api():
+    """``mamr-cosim run`` goes cli -> parking run -> cosim: no CLI module imports the API module,
+    and nothing outside the CLI imports the CLI."""
+    _, graph = _graph()
+    cli_to_api = [m for m, deps in graph.items() if m.startswith("mamr_cosim.cli")
+                  for t, _ in deps if t == "mamr_cosim.api"]
+    assert not cli_to_api, cli_to_api
+    into_cli = [m for m, deps in graph.items() if not m.startswith("mamr_cosim.cli")
+                for t, _ in deps if t == "mamr_cosim.cli" or t.startswith("mamr_cosim.cli.")]
+    assert not into_cli, into_cli
+    run_imports = graph["mamr_cosim.cli.run"]
+    assert any(t == "mamr_cosim.parking.run" and "execute" in names for t, names in run_imports)
+
+
+def test_the_layer_check_sees_an_upward_import(tmp_path, monkeypatch):
+    """The check is not vacuous: the core importing the parking layer (inside a function) is caught."""
+    pkg = tmp_path / "mamr_cosim"
+    for sub in ("cosim", "parking"):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "cosim" / "core.py").write_text("def f():\n    from ..parking.run import execute\n")
+    (pkg / "parking" / "run.py").write_text("from ..cosim.core import f\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGES", ("mamr_cosim",))
+    _, graph = _graph()
+    assert _upward_imports(graph) == [
+        "mamr_cosim.cosim.core (cosim) imports mamr_cosim.parking.run (parking)"]
+
+
+#: what would name a role or a variable of this robot (the issue's grep of cosim/)
+ROBOT_WORDS = re.compile(r"parked|phase|brake_1|plant\.|controller\.")
+
+
+def _robot_words(folder):
+    return [f"{path.relative_to(folder)}:{n}: {line.strip()}" for path in sorted(folder.rglob("*.py"))
+            for n, line in enumerate(path.read_text().splitlines(), 1) if ROBOT_WORDS.search(line)]
+
+
+def test_the_cosim_core_names_no_role_or_variable_of_the_robot():
+    """``grep -rn "parked\\|phase\\|brake_1\\|plant\\.\\|controller\\." mamr_cosim/cosim/`` finds nothing,
+    docstrings included; nor does the core tell unit kinds by their spec strings."""
+    core = ROOT / "mamr_cosim" / "cosim"
+    assert _robot_words(core) == []
+    for path in core.rglob("*.py"):
+        text = path.read_text()
+        for spec in ('== "model"', 'endswith(".fmu")', '"replay:'):
+            assert spec not in text, f"{path.name} tells a unit kind by its spec ({spec})"
+
+
+def test_the_robot_word_check_sees_a_role(tmp_path):
+    (tmp_path / "a.py").write_text('"""Feeds a.y to b.u."""\nSTOP = "controller.parked"\n')
+    assert _robot_words(tmp_path) == ['a.py:2: STOP = "controller.parked"']
+
+
+def test_the_cosim_core_does_not_import_the_fmu_builder():
+    _, graph = _graph()
+    bad = [m for m, deps in graph.items() if m.startswith("mamr_cosim.cosim")
+           for t, _ in deps if t.startswith("mamr_cosim.fmu")]
+    assert not bad, bad

@@ -4,9 +4,10 @@ import csv
 
 import pytest
 
-from mamr_cosim.cosim.execution import CsvRecorder, Execution
-from mamr_cosim.cosim.units import ModelControllerUnit, ModelPlantUnit
+from mamr_cosim.cosim.execution import CsvRecorder, Execution, Observer
+from mamr_cosim.cosim.manipulators import InputOverride, Manipulator
 from mamr_cosim.errors import ConfigError, CosimError
+from mamr_cosim.parking.model_units import ModelControllerUnit, ModelPlantUnit
 from mamr_cosim.runner import run_parameters, run_scenario
 from mamr_cosim.scenarios import SCENARIOS
 from mamr_cosim.system import CONNECTIONS, ORDER, SystemDescription
@@ -81,6 +82,44 @@ def test_stop_condition_ends_the_run_at_the_first_true_row():
     i = res.columns.index("controller.parked")
     assert res.stopped_by == "condition"
     assert res.rows[-1][i] == 1 and not any(r[i] for r in res.rows[:-1])
+
+
+class _Says(Observer):
+    """An observer that would like the run to end at a given step: observers only observe."""
+
+    def __init__(self, k):
+        self.k = k
+
+    def stepped(self, execution):
+        return "observer" if execution.step_index == self.k else None
+
+
+class _Ends(Manipulator):
+    def __init__(self, k, reason):
+        self.k, self.reason = k, reason
+
+    def stepped(self, execution):
+        return self.reason if execution.step_index >= self.k else None
+
+
+def test_only_a_manipulator_ends_a_run_and_the_last_reason_wins():
+    params = run_parameters(RUN, SystemDescription())
+    res = _master().run(1.0, params, observers=[_Says(10)])
+    assert res.stopped_by == "time limit" and len(res.rows) == 101
+    res = _master().run(1.0, params, manipulators=[_Ends(30, "first"), _Ends(20, "second")])
+    assert res.stopped_by == "second" and res.rows[-1][0] == pytest.approx(0.2)
+    res = _master().run(1.0, params, manipulators=[_Ends(20, "second"), _Ends(20, "third")])
+    assert res.stopped_by == "third" and len(res.rows) == 21
+
+
+def test_an_input_override_holds_for_its_run_only():
+    params = run_parameters(RUN, SystemDescription())
+    m = _master()
+    held = m.run(1.0, params, manipulators=[InputOverride({"plant.F_d": 0.0})], keep_started=True)
+    i = held.columns.index("plant.x")
+    assert {r[i] for r in held.rows} == {0.0}             # no force: the robot stays where it starts
+    free = m.run(1.0, params)
+    assert free.rows[-1][i] != 0.0
 
 
 def test_a_failed_run_leaves_a_summary_saying_why(tmp_path):

@@ -256,7 +256,7 @@ def test_sensor_fmu_shows_its_inputs_start_values_before_the_first_step(sensor_f
 
 
 def test_in_process_sensor_unit_gives_the_fmu_run_bit_for_bit(fmus, sensor_fmu):
-    from mamr_cosim.cosim.units import ModelSensorUnit
+    from mamr_cosim.parking.model_units import ModelSensorUnit
 
     fmu = _loop(fmus, sensor_fmu, dict(RIG), t_stop=8.0)
     model = _loop(fmus, sensor_fmu, dict(RIG), t_stop=8.0, sensor_unit=ModelSensorUnit())
@@ -271,8 +271,8 @@ def test_in_process_sensor_unit_gives_the_fmu_run_bit_for_bit(fmus, sensor_fmu):
 
 
 def test_in_process_sensor_unit_refuses_unknown_names_and_bad_values():
-    from mamr_cosim.cosim.units import ModelSensorUnit
     from mamr_cosim.errors import ConfigError
+    from mamr_cosim.parking.model_units import ModelSensorUnit
 
     u = ModelSensorUnit()
     with pytest.raises(ConfigError, match="unit 'sensor' has no parameter named 'rate'"):

@@ -8,10 +8,9 @@ with other tunable parameters or with inputs forced to other values::
     with BranchingRun(execution, parameters) as run:
         run.advance(5.0)
         here = run.save()
-        same = run.branch(here, 60.0, stop_when="controller.parked")
-        icy = run.branch(here, 60.0, parameters={"plant": {"mu_k": 0.3, "mu_s": 0.4}},
-                         stop_when="controller.parked")
-        coast = run.branch(here, 6.0, inputs={"plant.F_d": 0.0})
+        same = run.branch(here, 20.0, stop_when="b.done")
+        other = run.branch(here, 20.0, parameters={"a": {"k": 0.3}}, stop_when="b.done")
+        held = run.branch(here, 6.0, inputs={"a.u": 0.0})
 
 Restoring the same point and running the same inputs gives bit-identical rows.  All of
 it is :meth:`Execution.save`, :meth:`Execution.restore` and :meth:`Execution.run` with
@@ -20,6 +19,7 @@ it is :meth:`Execution.save`, :meth:`Execution.restore` and :meth:`Execution.run
 
 from ..errors import ConfigError
 from .execution import SavePoint
+from .manipulators import InputOverride
 
 __all__ = ["BranchingRun", "SavePoint"]
 
@@ -75,13 +75,9 @@ class BranchingRun:
 
     # ------------------------------------------------------------ stepping
     def _run(self, stop_time, inputs, stop_when):
-        ex = self.execution
-        ex.force_inputs(inputs)
-        try:
-            result = ex.run(stop_time, stop_when=stop_when, keep_started=True, resume=True)
-        finally:
-            ex.force_inputs(None)
-        return result
+        overrides = [InputOverride(inputs)] if inputs else []
+        return self.execution.run(stop_time, stop_when=stop_when, keep_started=True, resume=True,
+                                  manipulators=overrides)
 
     def advance(self, stop_time, inputs=None, stop_when=None):
         """Run the trunk on to ``stop_time`` (or until ``stop_when`` holds); return how it stopped.

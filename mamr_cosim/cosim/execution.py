@@ -8,9 +8,11 @@ Gauss-Seidel (the default) steps the units in the given order, each on the newes
 outputs of those before it; Jacobi steps every unit on the outputs of the previous
 communication point.
 
-What a run needs beyond stepping plugs in as an :class:`Observer` (libcosim's
-observer): the in-memory and the CSV recorder, the progress bar, a wall-clock limit,
-a stop condition.  :meth:`Execution.run` is the one loop every run goes through.
+What a run needs beyond stepping plugs in: an :class:`Observer` only watches (the
+in-memory and the CSV recorder, the progress bar); a
+:class:`~mamr_cosim.cosim.manipulators.Manipulator` may act on the run (a stop condition,
+a wall-clock limit, an input override).  :meth:`Execution.run` is the one loop every run
+goes through.  The core knows no robot: units, variables and columns are names it is given.
 """
 
 import math
@@ -18,11 +20,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import ConfigError, CosimError
+from ..defaults import COUPLING, COUPLINGS, STEP
+from ..errors import ConfigError
 from ..record import CsvWriter
 from . import interrupt
+from .manipulators import InputOverride, Manipulator, StopWhen, WallClockLimit
 
-COUPLINGS = ("gauss-seidel", "jacobi")
+__all__ = ["COUPLINGS", "Connection", "CsvRecorder", "Execution", "InputOverride", "Manipulator",
+           "MemoryRecorder", "Observer", "ProgressBar", "RunResult", "SavePoint", "StopWhen",
+           "WallClockLimit"]
 
 
 @dataclass(frozen=True)
@@ -32,9 +38,9 @@ class Connection:
     Parameters
     ----------
     source : str
-        ``"unit.output"``, e.g. ``"plant.x"``.
+        ``"unit.output"``, e.g. ``"a.y"``.
     target : str
-        ``"unit.input"``, e.g. ``"controller.x"``.
+        ``"unit.input"``, e.g. ``"b.u"``.
     """
 
     source: str
@@ -42,7 +48,7 @@ class Connection:
 
     @staticmethod
     def parse(text):
-        """Parse ``"plant.x -> controller.x"`` (or a 2-sequence).
+        """Parse ``"a.y -> b.u"`` (or a 2-sequence).
 
         Parameters
         ----------
@@ -160,9 +166,11 @@ class SavePoint:
 
 # ---------------------------------------------------------------------------- observers
 class Observer:
-    """Something a run calls at its start, after every step and at its end.
+    """Something that watches a run: called at its start, after every step and at its end.
 
-    Subclasses override what they need; none of the hooks is required.
+    An observer does not change the run (what may end it or change its inputs is a
+    :class:`~mamr_cosim.cosim.manipulators.Manipulator`).  Subclasses override what they
+    need; none of the hooks is required.
     """
 
     def started(self, execution):
@@ -175,19 +183,13 @@ class Observer:
         """
 
     def stepped(self, execution):
-        """A step ended at ``execution.time``; return a reason (str) to stop the run there.
+        """A step ended at ``execution.time`` (the new row is ``execution.values``).
 
         Parameters
         ----------
         execution : Execution
             The running execution.
-
-        Returns
-        -------
-        str or None
-            A reason to stop, or None to go on.
         """
-        return None
 
     def finished(self, execution, stopped_by):
         """The run ended (also after an error: ``stopped_by`` starts with ``"error"``).
@@ -334,85 +336,6 @@ class ProgressBar(Observer):
             self._bar.close()
 
 
-class StopWhen(Observer):
-    """Stops the run at the first row where a recorded Boolean output is true.
-
-    Parameters
-    ----------
-    column : str
-        ``"unit.variable"``, one of the execution's columns.
-    """
-
-    def __init__(self, column):
-        self.column = column
-
-    def started(self, execution):
-        """Find the column.
-
-        Parameters
-        ----------
-        execution : Execution
-            The running execution.
-
-        Raises
-        ------
-        ConfigError
-            When the column is not recorded.
-        """
-        if self.column not in execution.columns:
-            raise ConfigError(f"stop condition '{self.column}' is not a recorded output")
-        self._i = execution.columns.index(self.column) - 1
-
-    def stepped(self, execution):
-        """``"condition"`` when the output is true.
-
-        Parameters
-        ----------
-        execution : Execution
-            The running execution.
-        """
-        return "condition" if execution.values[self._i] else None
-
-
-class WallClockLimit(Observer):
-    """Fails the run (:class:`CosimError`) once it has taken more than ``seconds`` of wall time.
-
-    Parameters
-    ----------
-    seconds : float or None
-        The limit; None for none.
-    """
-
-    def __init__(self, seconds):
-        self.seconds = seconds
-
-    def started(self, execution):
-        """Start the clock.
-
-        Parameters
-        ----------
-        execution : Execution
-            The running execution.
-        """
-        self._deadline = None if self.seconds is None else time.perf_counter() + self.seconds
-
-    def stepped(self, execution):
-        """Raise when the limit is passed.
-
-        Parameters
-        ----------
-        execution : Execution
-            The running execution.
-
-        Raises
-        ------
-        CosimError
-            When the run took longer than the limit.
-        """
-        if self._deadline is not None and time.perf_counter() > self._deadline:
-            raise CosimError(f"wall-clock limit of {self.seconds:g} s exceeded at t={execution.time:.2f} s")
-
-
 # ---------------------------------------------------------------------------- execution
 class Execution:
     """Steps a system of named units at a fixed communication step.
@@ -431,7 +354,7 @@ class Execution:
         ``"gauss-seidel"`` or ``"jacobi"``.
     """
 
-    def __init__(self, units, connections, order=None, step=0.01, coupling="gauss-seidel"):
+    def __init__(self, units, connections, order=None, step=STEP, coupling=COUPLING):
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
             raise ConfigError(f"communication step must be a positive number (got {step!r})")
         if coupling not in COUPLINGS:
@@ -652,8 +575,8 @@ class Execution:
         return max(0, math.ceil((stop_time - self.start_time) / self.step - 1e-9))
 
     def run(self, stop_time, parameters=None, start_time=0.0, observers=(), stop_when=None,
-            keep_started=False, resume=False):
-        """Start, step until an observer stops the run or ``stop_time``, stop; the one run loop.
+            keep_started=False, resume=False, manipulators=()):
+        """Start, step until a manipulator stops the run or ``stop_time``, stop; the one run loop.
 
         Parameters
         ----------
@@ -664,10 +587,10 @@ class Execution:
         start_time : float, optional
             t0 [s].
         observers : sequence of Observer, optional
-            Recorders, progress bar, limits; called in order.
+            Recorders, progress bar; called in order after every step.
         stop_when : str, optional
             A recorded Boolean output ("unit.variable"); the run stops at the first row
-            where it is true (a :class:`StopWhen` observer).
+            where it is true (a :class:`StopWhen` after the other manipulators).
         keep_started : bool, optional
             Leave the units started when the run ends without an error, so the next
             :meth:`run` resets them (FMUs: fmi2Reset) instead of instantiating them again.
@@ -676,6 +599,9 @@ class Execution:
             Go on from the current point of a started execution instead of starting
             (``parameters`` and ``start_time`` are then not used).  The caller owns the
             units then: they stay started, also after an error (a branch restores them).
+        manipulators : sequence of Manipulator, optional
+            Stop conditions, limits, input overrides; consulted in order after the
+            observers, at every step (the last reason given wins).
 
         Returns
         -------
@@ -687,7 +613,8 @@ class Execution:
         if stop_when and stop_when not in self.columns:
             raise ConfigError(f"stop condition '{stop_when}' is not a recorded output")
         memory = MemoryRecorder()
-        observers = [memory, *observers] + ([StopWhen(stop_when)] if stop_when else [])
+        observers = [memory, *observers]
+        manipulators = [*manipulators] + ([StopWhen(stop_when)] if stop_when else [])
         csv_path = next((o.path for o in observers if isinstance(o, CsvRecorder)), None)
         result = RunResult(self.columns, memory.rows, csv_path)
         notified = []
@@ -696,7 +623,7 @@ class Execution:
             if not resume:
                 self.start(parameters, start_time)
             result.metadata = self.metadata()
-            for o in observers:
+            for o in (*observers, *manipulators):
                 notified.append(o)
                 o.started(self)
             n_steps = self.steps_until(stop_time)
@@ -705,9 +632,11 @@ class Execution:
             while self.step_index < n_steps:
                 self.do_step()
                 interrupt.check()
-                reason = None
                 for o in observers:
-                    reason = o.stepped(self) or reason
+                    o.stepped(self)
+                reason = None
+                for m in manipulators:
+                    reason = m.stepped(self) or reason
                 if reason:
                     result.stopped_by = reason
                     break

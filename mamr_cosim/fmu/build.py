@@ -25,6 +25,7 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
+from ..defaults import STEP, STOP_TIME
 from ..errors import CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
@@ -132,8 +133,8 @@ def _unit_definitions(used):
     return node
 
 
-def complete_model_description(xml_text, units, initial_dependencies, version, stop_time=60.0,
-                               step_size=0.01):
+def complete_model_description(xml_text, units, initial_dependencies, version, stop_time=STOP_TIME,
+                               step_size=STEP):
     """Add what pythonfmu leaves out of a model description; return the new XML bytes.
 
     Parameters

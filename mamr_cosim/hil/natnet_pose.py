@@ -594,10 +594,10 @@ def pose_source_from_url(url):
 
 def plant_with_pose(spec, url, name="plant"):
     """The serial plant unit on ``spec`` (a port or pyserial URL) with the pose from ``url``."""
+    from ..parking.unit_spec import unit_kind
     from .adapter import SerialPlantUnit
-
     text = str(spec)
-    if text.endswith(".fmu") or text == "model" or text.startswith("replay:"):
+    if unit_kind(text) != "serial":
         raise ConfigError(f"--pose needs a robot as the plant (--plant PORT), not '{text}'")
     return SerialPlantUnit(text, name, pose_source=pose_source_from_url(url))
 

@@ -1,0 +1,107 @@
+"""Command line: ``mamr-cosim run | identify | scenarios | sweep | plot | verify | ...``.
+
+One module per command (:mod:`mamr_cosim.cli.run`, :mod:`~mamr_cosim.cli.identify`, ...), the
+options several share in :mod:`mamr_cosim.cli.options`.  A command calls the parking layer
+(:mod:`mamr_cosim.parking`) or a study, never the Python API module.
+
+Exit statuses: 0 done (``run``: every run parked; ``verify``: every case passed);
+1 ``run``: a run did not park, ``verify``: a case failed; 2 bad input or a failed run,
+said in one line on stderr (``MAMR_COSIM_DEBUG=1`` shows the traceback instead);
+130 interrupted (Ctrl-C).  Only errors a user can cause become one line: a bug in
+this package still ends in a traceback.
+"""
+
+import argparse
+import os
+import sys
+
+# little at import (errors.py is two classes): a Ctrl-C during start-up must land in main()
+from ..errors import ConfigError, CosimError
+from .run import summary_line as _summary_line  # noqa: F401 - the line ``run`` prints, under its old name
+
+EXIT_NOT_PARKED = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+#: options whose value is a pose, which may start with a minus sign
+POSE_OPTIONS = ("--start", "--target", "--via")
+
+
+class CliError(Exception):
+    """A user error to report in one line."""
+
+
+def build_parser():
+    """The argument parser: one subcommand per module of this package (and of hil, calibrate)."""
+    from . import export_ssp, fmu_env, identify, plot, run, scenarios, sweep, verify
+
+    parser = argparse.ArgumentParser(prog="mamr-cosim", description=(
+        "Co-simulate sliding mode parking control of the MAMR through FMI 2.0 FMUs."))
+    sub = parser.add_subparsers(dest="command", required=True)
+    for command in (run, identify, scenarios, sweep, export_ssp, fmu_env):
+        command.add_parser(sub)
+
+    from ..hil.cli import add_mocap_parsers, add_virtual_robot_parser
+    add_virtual_robot_parser(sub)
+    from ..hil.pil_cli import add_pil_parser
+    add_pil_parser(sub)
+    add_mocap_parsers(sub)
+
+    from ..calibrate import add_calibrate_parser  # issue 13: calibration from logged runs
+    add_calibrate_parser(sub)
+
+    for command in (plot, verify):
+        command.add_parser(sub)
+    return parser
+
+
+def _join_pose_values(argv):
+    """``--target -1,0.5,0`` -> ``--target=-1,0.5,0`` (argparse takes a leading minus for an option)."""
+    out = []
+    it = iter(argv)
+    for item in it:
+        if item in POSE_OPTIONS:
+            value = next(it, None)
+            out.append(item if value is None else f"{item}={value}")
+        else:
+            out.append(item)
+    return out
+
+
+def main(argv=None):
+    debug = bool(os.environ.get("MAMR_COSIM_DEBUG"))
+    try:
+        return _main(argv, debug)
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(f"mamr-cosim: interrupted{_where_records_are()}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv, debug):
+    from ..cosim import interrupt
+    from ..model import ParameterError
+
+    try:
+        args = build_parser().parse_args(_join_pose_values(sys.argv[1:] if argv is None else argv))
+        if getattr(args, "defer_ctrl_c", False):
+            with interrupt.deferred():
+                return args.func(args)
+        return args.func(args)
+    except (ConfigError, CosimError, CliError, ParameterError, OSError) as exc:
+        if debug:
+            raise
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"mamr-cosim: error: {text}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _where_records_are():
+    from ..parking.run import last_run_dir
+
+    run_dir = last_run_dir()
+    if run_dir is not None and (run_dir / "trajectory.csv").exists():
+        return f"; what was computed is in {run_dir}"
+    return ""
+
+

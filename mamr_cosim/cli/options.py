@@ -1,0 +1,86 @@
+"""Options several commands share: ``--set``, ``--params``, the stepping, the unit slots, the sensor."""
+
+from pathlib import Path
+
+from ..defaults import COUPLING, COUPLINGS, STEP, STOP_TIME
+from ..errors import ConfigError
+
+
+def parse_set(items):
+    """``unit.name=value`` items -> {unit: {name: value}} (numbers where they parse)."""
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        unit, dot, name = key.partition(".")
+        if not sep or not dot or not unit or not name:
+            raise ConfigError(f"--set '{item}' must look like unit.parameter=value, e.g. plant.mu_k=0.5")
+        try:
+            parsed = float(value)
+        except ValueError:
+            parsed = value
+        out.setdefault(unit, {})[name] = parsed
+    return out
+
+
+def settings(args):
+    """Parameters by unit: the ``--params`` file (checked), then ``--set`` on top."""
+    from ..params_file import load_params, merge_params
+
+    base = load_params(args.params) if getattr(args, "params", None) else {}
+    return merge_params(base, parse_set(args.set))
+
+
+def slot(value, fmu_dir, name):
+    """An FMU path (default: the built one ``name``.fmu in ``fmu_dir``) or another unit spec as given."""
+    from ..parking.unit_spec import unit_kind
+
+    if value is None:
+        return fmu_dir / f"{name}.fmu"
+    return Path(value) if unit_kind(value) == "fmu" else value  # else 'model', a serial port or URL
+
+
+def with_sensor(system, values, args, fmu_dir):
+    """The motion-capture sensor in the loop when asked for (``--sensor``) or configured (``[sensor]``)."""
+    from ..parking.system import with_sensor as add_sensor
+
+    spec = getattr(args, "sensor", None)
+    if spec is None and "sensor" not in values:
+        return system
+    return add_sensor(system, slot(spec, fmu_dir, "MocapSensor"), values.get("sensor", {}))
+
+
+def stepping(args, system=None):
+    """The stepping options given on the command line over ``system``'s (or the defaults)."""
+    return {"step": (system.step if system else STEP) if args.step is None else args.step,
+            "coupling": (system.coupling if system else COUPLING) if args.coupling is None else args.coupling,
+            "stop_time": (system.stop_time if system else STOP_TIME) if args.t_stop is None else args.t_stop}
+
+
+def add_parameter_options(parser):
+    """``--params FILE.toml``."""
+    parser.add_argument("--params", metavar="FILE.toml",
+                        help="parameter file: [plant], [controller], [sensor] sections (e.g. "
+                             "params/rig.toml); --set wins over it; [sensor] puts the sensor in the loop")
+
+
+def add_stepping_options(parser):
+    """``--step``, ``--t-stop``, ``--coupling``."""
+    parser.add_argument("--step", type=float, help=f"communication step [s] (default {STEP:g})")
+    parser.add_argument("--t-stop", type=float, help=f"time limit [s] (default {STOP_TIME:g})")
+    parser.add_argument("--coupling", choices=list(COUPLINGS), help=f"(default {COUPLING})")
+
+
+def add_fmu_dir_option(parser, what="where the FMUs are built"):
+    """``--fmu-dir`` (default ``build/fmus``)."""
+    from ..fmu.build import DEFAULT_OUT
+
+    parser.add_argument("--fmu-dir", default=str(DEFAULT_OUT), help=f"{what} (default %(default)s)")
+
+
+def add_pose_options(parser, start="start pose x,y,deg (metres, degrees)",
+                     target="final pose x,y,deg[,fwd|back] (negative numbers as they are)"):
+    """``--start``, ``--target``, ``--via``."""
+    parser.add_argument("--start", help=start)
+    parser.add_argument("--target", help=target)
+    parser.add_argument("--via", action="append", default=[],
+                        help="intermediate pose x,y,deg[,fwd|back] (repeatable)")

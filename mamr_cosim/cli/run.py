@@ -1,0 +1,135 @@
+"""``mamr-cosim run``: the named scenarios (or a free manoeuvre, or an SSP package) through the loop.
+
+One run goes from here to the parking layer's run function
+(:func:`mamr_cosim.parking.run.execute`), which steps the co-simulation core, and back.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError
+from . import options
+
+#: exit status when a run did not park
+EXIT_NOT_PARKED = 1
+
+
+def add_parser(sub):
+    """The ``run`` subcommand."""
+    run = sub.add_parser("run", help="run a parking scenario through the FMUs")
+    run.add_argument("scenario", nargs="?", help="scenario name (default exp1; see 'mamr-cosim scenarios'); "
+                     "'identify' is 'mamr-cosim identify'")
+    options.add_pose_options(run)
+    run.add_argument("--out", help="output folder (default runs/SCENARIO)")
+    run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
+    options.add_fmu_dir_option(run)
+    run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or "
+                     "pyserial URL (the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
+                     "(default: the built MamrPlant.fmu)")
+    run.add_argument("--pose", metavar="URL", help="pose from motion capture for a --plant robot: "
+                     "natnet://HOST[:PORT]?body=NAME_OR_ID[&...] (see docs/rig.md)")
+    run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
+    options.add_stepping_options(run)
+    run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
+    options.add_parameter_options(run)
+    run.add_argument("--sensor", help="put a motion-capture sensor between the plant and the controller: "
+                     "an .fmu or 'model' (default with a [sensor] section: the built MocapSensor.fmu)")
+    run.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                     help="set an FMU parameter, e.g. plant.mu_k=0.5 (repeatable)")
+    run.add_argument("--system", metavar="FILE.ssp",
+                     help="run an SSP package (see export-ssp) instead of a scenario")
+    run.set_defaults(func=cmd_run, defer_ctrl_c=True)
+
+
+def summary_line(run, summary, run_dir):
+    """The line ``run`` prints for one finished run."""
+    state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
+             else f"NOT parked within {summary['sim_time']:.1f} s")
+    line = (f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
+            f"heading error {summary['heading_error_deg']:+.2f} deg, "
+            f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
+    if "replay_mismatches" in summary:
+        line += f", {summary['replay_mismatches']} command mismatches with the log"
+    return line + f"; record in {run_dir}"
+
+
+def _scenario_system(args, values):
+    """The system of a named scenario's runs from the command line's unit slots and settings."""
+    from ..fmu.build import ensure_fmus
+    from ..parking.system import SystemDescription
+
+    fmu_dir = Path(args.fmu_dir)
+    plant = options.slot(args.plant, fmu_dir, "MamrPlant")
+    if args.pose:              # the rig: commands over serial, pose from motion capture
+        from ..hil import plant_with_pose
+        plant = plant_with_pose(args.plant or plant, args.pose)
+    controller = options.slot(args.controller, fmu_dir, "SmcController")
+    if args.plant is None or args.controller is None or (args.sensor is None and "sensor" in values):
+        ensure_fmus(fmu_dir)
+    system = SystemDescription(plant=plant, controller=controller,
+                               parameters={k: v for k, v in values.items() if k != "sensor"},
+                               **options.stepping(args))
+    return options.with_sensor(system, values, args, fmu_dir)
+
+
+def _ssp_system(args, values):
+    """The system and run of an SSP package, with the command line's options on top.
+
+    The package is unpacked into the run folder (``OUT/RUN/fmus``), so the record names
+    FMUs that stay.  Options the SSP run cannot honour are refused.
+    """
+    from ..ssp import read_ssp
+
+    for option, value in (("--plant", args.plant), ("--controller", args.controller), ("--pose", args.pose)):
+        if value is not None:
+            raise ConfigError(f"{option} cannot be combined with --system (the SSP package names its units)")
+    system, run = read_ssp(args.system, None)
+    name = args.scenario or run.name
+    out_root = Path(args.out) if args.out else Path("runs") / name
+    target = out_root / run.name / "fmus"
+    system, run = read_ssp(args.system, target)
+    unknown = set(values) - set(system.units)
+    if unknown:
+        raise ConfigError(f"--set names unit {', '.join(sorted(unknown))}, which {args.system} does not have "
+                          f"(units: {', '.join(system.units)})")
+    parameters = {n: {**system.parameters.get(n, {}), **values.get(n, {})} for n in system.units}
+    return system.replace(parameters=parameters, **options.stepping(args, system)), [run], name
+
+
+def cmd_run(args):
+    """Run the manoeuvres; exit status 1 when any did not park."""
+    from ..parking.manoeuvre import custom_run
+    from ..parking.run import execute, tuning_warnings
+    from ..parking.scenarios import DEFAULT_SCENARIO, get_scenario
+    from ..parking.schedule_unit import is_schedule
+
+    if is_schedule(args.scenario):     # 'run identify': the same as 'mamr-cosim identify'
+        from .identify import cmd_identify
+        return cmd_identify(args)
+    values = options.settings(args)
+    if args.system:
+        system, runs, name = _ssp_system(args, values)
+    else:
+        name = args.scenario or DEFAULT_SCENARIO
+        runs = list(get_scenario(name).runs)
+        system = _scenario_system(args, values)
+    if args.start or args.target or args.via:
+        runs = [custom_run(runs[0], args.start, args.target, args.via)]
+        name = "custom" if not args.scenario and not args.system else name
+    if args.substep is not None:
+        system = system.replace(plant_parameters={**system.plant_parameters, "substep": args.substep})
+    for line in tuning_warnings(system):
+        print(f"mamr-cosim: warning: {line}", file=sys.stderr)
+    out_root = Path(args.out) if args.out else Path("runs") / name
+    all_parked = True
+    for run in runs:
+        run_dir = out_root / run.name
+        outcome, _ = execute(run, system, run_dir, progress=not args.json)
+        summary = outcome.as_summary()
+        all_parked &= bool(summary["parked"])
+        if args.json:
+            print(json.dumps(summary), flush=True)
+        else:
+            print(summary_line(run, summary, run_dir), flush=True)
+    return 0 if all_parked else EXIT_NOT_PARKED

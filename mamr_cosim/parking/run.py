@@ -1,0 +1,296 @@
+"""The one run function: a manoeuvre on a system, its record and its outcome.
+
+Every run goes through :func:`execute` (or :func:`run_scenario`, the same with the outcome
+as its summary dict): the command line, the Python API, ``verify``, the SSP run, the sweep
+worker, the envelope and fault studies and HIL runs (the serial adapter is a unit of the
+system).  It writes ``trajectory.csv`` (as the run goes), ``system.json`` and
+``summary.json`` into the run folder, which no other run may write at the same time.
+"""
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+from ..cosim.execution import CsvRecorder, Execution, Manipulator, ProgressBar
+from ..errors import ConfigError
+from ..model import STOP_REASONS
+from ..model.controller import DRIVE_FAULT_STOP
+from .outcome import OutcomeRecorder
+from .system import SystemDescription
+
+__all__ = ["ControllerStop", "RunFolderLock", "build_execution", "execute", "last_run_dir", "run_parameters",
+           "run_scenario", "stop_label", "tuning_warnings"]
+
+#: communication steps [s] and plant substeps [s] the controller is tuned for
+TUNED_STEP = (0.005, 0.05)
+TUNED_SUBSTEP_MAX = 0.002
+
+
+def tuning_warnings(system):
+    """Lines warning about a step or substep outside what the controller is tuned for.
+
+    Parameters
+    ----------
+    system : SystemDescription
+        The system to run.
+
+    Returns
+    -------
+    list of str
+    """
+    lines = []
+    lo, hi = TUNED_STEP
+    if not lo <= system.step <= hi:
+        lines.append(f"communication step {system.step:g} s is outside {lo:g}-{hi:g} s, the range the "
+                     "controller is tuned for; it may not park")
+    substep = system.plant_parameters.get("substep")
+    if isinstance(substep, (int, float)) and substep > TUNED_SUBSTEP_MAX:
+        lines.append(f"plant substep {substep:g} s is above {TUNED_SUBSTEP_MAX:g} s; friction and pivots "
+                     "are resolved coarsely")
+    return lines
+
+
+def stop_label(reason):
+    """The run's ``stopped_by`` for the controller's ``stop_reason`` (nonzero).
+
+    ``"drive fault"`` for :data:`~mamr_cosim.model.controller.DRIVE_FAULT_STOP`, else
+    ``"controller: <reason>"`` (:data:`~mamr_cosim.model.controller.STOP_REASONS`).
+    """
+    reason = int(reason)
+    if reason == DRIVE_FAULT_STOP:
+        return STOP_REASONS[DRIVE_FAULT_STOP]
+    return f"controller: {STOP_REASONS.get(reason, reason)}"
+
+
+class ControllerStop(Manipulator):
+    """Ends the run once the controller has given up, the robot at rest on both brakes.
+
+    The controller reports its ``stop_reason`` (a drive fault, a drive too weak for the
+    friction, a pivot wheel that cannot hold, no progress) only once the robot is at rest;
+    the run's ``stopped_by`` is then :func:`stop_label` of it.  Runs without a
+    ``stop_reason`` output are not affected.
+    """
+
+    def started(self, execution):
+        """Find the controller's ``stop_reason`` column.
+
+        Parameters
+        ----------
+        execution : Execution
+            The running execution.
+        """
+        col = "controller.stop_reason"
+        self._i = execution.columns.index(col) - 1 if col in execution.columns else None
+
+    def stepped(self, execution):
+        """:func:`stop_label` of the ``stop_reason`` once the controller reports one.
+
+        Parameters
+        ----------
+        execution : Execution
+            The running execution.
+        """
+        if self._i is not None and execution.values[self._i]:
+            return stop_label(execution.values[self._i])
+        return None
+
+
+class RunFolderLock:
+    """Holds ``RUN_DIR/.lock`` (an advisory lock) while a run writes the folder.
+
+    Parameters
+    ----------
+    run_dir : Path
+        The run folder (created).
+
+    Raises
+    ------
+    ConfigError
+        When another run holds the folder.
+    """
+
+    def __init__(self, run_dir):
+        self.path = Path(run_dir) / ".lock"
+        self._fd = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise ConfigError(f"run folder {self.path.parent} is being written by another run; "
+                              "wait for it or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+            self.path.unlink(missing_ok=True)
+
+
+_LAST_RUN_DIR = [None]
+
+
+def last_run_dir():
+    """The run folder of the newest run of this process that had one (None before any)."""
+    return _LAST_RUN_DIR[0]
+
+
+def run_parameters(run, system):
+    """Parameters of every unit for one manoeuvre (radians for angles).
+
+    Parameters
+    ----------
+    run : Manoeuvre
+        Gives the plant's start pose (``x0``, ``y0``, ``theta0``) and the controller's
+        ``waypoints``.
+    system : SystemDescription
+        Its ``parameters`` are set on top (and win over the run's for the same name).
+
+    Returns
+    -------
+    dict
+        Unit name -> {parameter: value}.
+    """
+    x0, y0, deg0 = run.start
+    params = {n: {} for n in system.units}
+    params["plant"] = {"x0": x0, "y0": y0, "theta0": math.radians(deg0)}
+    params["controller"] = {"waypoints": run.waypoint_string()}
+    for n, values in system.parameters.items():
+        params.setdefault(n, {}).update(values)
+    return params
+
+
+def build_execution(system):
+    """An :class:`~mamr_cosim.cosim.execution.Execution` over the system's units.
+
+    Parameters
+    ----------
+    system : SystemDescription
+        Units, connections, order, step and coupling.
+
+    Returns
+    -------
+    Execution
+    """
+    return Execution(system.build_units(), system.connections, system.order, system.step, system.coupling)
+
+
+def execute(manoeuvre, system=None, out_dir=None, progress=False, execution=None, observers=(),
+            manipulators=()):
+    """Co-simulate one :class:`~mamr_cosim.parking.manoeuvre.Manoeuvre` on a system: the one run function.
+
+    Parameters
+    ----------
+    manoeuvre : Manoeuvre
+        Start pose and waypoints.
+    system : SystemDescription, optional
+        The closed loop (default: the FMUs in ``build/fmus``).
+    out_dir : str or Path, optional
+        Run folder: ``trajectory.csv`` (written as the run goes), ``system.json``,
+        ``summary.json`` (also after a failure), and what units keep there (a HIL frame log).
+    progress : bool, optional
+        Show a progress bar on stderr.
+    execution : Execution, optional
+        An execution of ``system`` to reuse (its units are reset, not loaded again, and
+        stay started for the next run; the caller stops it).  Default: a new one, stopped
+        at the end.
+    observers : sequence of Observer, optional
+        More observers of the run (after the recorder and before the progress bar).
+    manipulators : sequence of Manipulator, optional
+        More stop conditions or overrides (before the controller's own stop and the
+        system's ``stop_when``).
+
+    Returns
+    -------
+    tuple
+        ``(outcome, result)``: the :class:`~mamr_cosim.parking.outcome.Outcome` and the
+        :class:`~mamr_cosim.cosim.execution.RunResult`.
+    """
+    system = system or SystemDescription()
+    out = Path(out_dir) if out_dir is not None else None
+    if out is None:
+        return _run(manoeuvre, system, None, progress, execution, observers, manipulators)
+    with RunFolderLock(out):
+        _LAST_RUN_DIR[0] = out
+        return _run(manoeuvre, system, out, progress, execution, observers, manipulators)
+
+
+def run_scenario(run, system=None, out_dir=None, progress=False, execution=None, observers=(),
+                 manipulators=()):
+    """:func:`execute` with the outcome as the summary dict (``summary.json``).
+
+    Parameters
+    ----------
+    run : Manoeuvre
+        Start pose and waypoints.
+    system, out_dir, progress, execution, observers, manipulators
+        As for :func:`execute`.
+
+    Returns
+    -------
+    tuple
+        ``(summary, result)``: :meth:`Outcome.as_summary` and the
+        :class:`~mamr_cosim.cosim.execution.RunResult`.
+    """
+    outcome, result = execute(run, system, out_dir, progress, execution, observers, manipulators)
+    return outcome.as_summary(), result
+
+
+def _run(run, system, out, progress, execution, observers, manipulators):
+    keep = execution is not None
+    if execution is None:
+        execution = build_execution(system)
+    units = execution.units
+    recorder = OutcomeRecorder(run)
+    extra = [*observers, recorder]
+    if out is not None:
+        for unit in units.values():
+            if unit.uses_run_dir:
+                unit.attach_run_dir(out)
+        (out / "summary.json").unlink(missing_ok=True)
+        (out / "system.json").write_text(json.dumps(
+            {"run": run.to_json(), "system": system.to_json()}, indent=2))
+        extra.insert(0, CsvRecorder(out / "trajectory.csv"))
+    if progress:
+        extra.append(ProgressBar(system.stop_time))
+    wall = time.perf_counter()
+    try:
+        result = execution.run(system.stop_time, run_parameters(run, system), observers=extra,
+                               manipulators=[*manipulators, ControllerStop()], stop_when=system.stop_when,
+                               keep_started=keep)
+    except BaseException as exc:
+        partial = getattr(exc, "partial_result", None)
+        if out is not None and partial is not None and partial.rows:
+            # the run folder says why and when it stopped, next to the CSV that kept the rows
+            try:
+                failed = recorder.outcome(partial, time.perf_counter() - wall).as_summary()
+            except (KeyError, ValueError, IndexError, AttributeError):
+                failed = {"run": run.name, "sim_time": partial.rows[-1][0]}
+            failed["error"] = partial.stopped_by
+            (out / "summary.json").write_text(json.dumps(failed, indent=2))
+        raise
+    outcome = recorder.outcome(result, time.perf_counter() - wall)
+    outcome.extra["system"] = {"step": system.step, "coupling": system.coupling,
+                               "stop_time": system.stop_time,
+                               "parameters": {n: dict(p) for n, p in system.parameters.items()}}
+    for unit in units.values():
+        if unit.has_link_stats:
+            stats = unit.link_stats()
+            outcome.extra["link"] = stats
+            for key in ("deadline_misses", "jitter_p99_ms", "replay_mismatches"):
+                if key in stats:
+                    outcome.extra[key] = stats[key]
+    if out is not None:
+        (out / "summary.json").write_text(json.dumps(outcome.as_summary(), indent=2))
+    return outcome, result
