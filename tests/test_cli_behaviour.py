@@ -152,3 +152,21 @@ def test_a_ctrl_c_the_command_was_started_to_ignore_stays_ignored():
                 interrupt.check()
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_identify_is_a_command_and_ends_when_the_schedule_has_played(tmp_path):
+    where = ("--plant", "model", "--start", "0.5,-0.2,10", "--json")
+    out = _cli("identify", *where, "--out", str(tmp_path / "a"))
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert s["stopped_by"] == "schedule played" and not s["parked"] and s["phases"] == []
+    assert 29.0 < s["sim_time"] < 30.0 and s["start"] == [0.5, -0.2, 10.0]
+    csv = (tmp_path / "a" / "identify" / "trajectory.csv").read_text()
+    header = csv.splitlines()[0].split(",")
+    assert "controller.done" in header and "controller.parked" not in header
+    # 'run identify' is the same command
+    alias = _cli("run", "identify", *where, "--out", str(tmp_path / "b"))
+    assert alias.returncode == 0, alias.stderr
+    assert (tmp_path / "b" / "identify" / "trajectory.csv").read_text() == csv
+    wrong = _cli("run", "identify", "--plant", "model", "--target", "1,0,0", "--out", str(tmp_path / "c"))
+    assert wrong.returncode == 2 and "open loop" in _one_line_error(wrong)

@@ -29,7 +29,7 @@ def add_parser(sub):
     p.add_argument("--json", action="store_true", help="print the JSON summary on stdout")
     options.add_fmu_dir_option(p)
     options.add_stepping_options(p)
-    p.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
+    options.add_substep_option(p)
     p.add_argument("--set", action="append", default=[], metavar="plant.NAME=VALUE",
                    help="set a plant parameter, e.g. plant.watchdog=1.0 (repeatable)")
     p.set_defaults(func=cmd_identify, defer_ctrl_c=True)

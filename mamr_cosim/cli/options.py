@@ -56,6 +56,14 @@ def stepping(args, system=None):
             "stop_time": (system.stop_time if system else STOP_TIME) if args.t_stop is None else args.t_stop}
 
 
+def add_substep_option(parser):
+    """``--substep``; its default is the plant's own (:class:`~mamr_cosim.model.PlantParams`)."""
+    from ..model import PlantParams
+
+    parser.add_argument("--substep", type=float,
+                        help=f"plant integration substep [s] (default {PlantParams().substep:g})")
+
+
 def add_parameter_options(parser):
     """``--params FILE.toml``."""
     parser.add_argument("--params", metavar="FILE.toml",

@@ -31,7 +31,7 @@ def add_parser(sub):
                      "natnet://HOST[:PORT]?body=NAME_OR_ID[&...] (see docs/rig.md)")
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
     options.add_stepping_options(run)
-    run.add_argument("--substep", type=float, help="plant integration substep [s] (default 0.001)")
+    options.add_substep_option(run)
     options.add_parameter_options(run)
     run.add_argument("--sensor", help="put a motion-capture sensor between the plant and the controller: "
                      "an .fmu or 'model' (default with a [sensor] section: the built MocapSensor.fmu)")
