@@ -4,6 +4,7 @@ import csv
 
 import pytest
 
+from mamr_cosim.cosim.coupling import GaussSeidel, Jacobi
 from mamr_cosim.cosim.execution import CsvRecorder, Execution, Observer
 from mamr_cosim.cosim.manipulators import InputOverride, Manipulator
 from mamr_cosim.errors import ConfigError, CosimError
@@ -75,6 +76,28 @@ def test_jacobi_delays_the_command_by_one_step():
     assert gs.rows[1][i_f] == ja.rows[1][i_f]
     assert gs.rows[1][i_x] != ja.rows[1][i_x]
     assert ja.rows[1][i_x] == 0.0                    # first Jacobi plant step uses F_d = 0
+
+
+def test_a_coupling_is_an_algorithm_object_named_by_its_string():
+    params = run_parameters(RUN, SystemDescription())
+    by_name = _master(coupling="jacobi").run(2.0, params)
+    m = _master(coupling=Jacobi())
+    assert m.coupling == "jacobi" and m.run(2.0, params).rows == by_name.rows
+
+    class Reversed(GaussSeidel):
+        """Gauss-Seidel in the opposite order: the plant moves first, on the command of t_{k-1}."""
+
+        name = "reversed"
+
+        def step(self, plan, values, t, h):
+            super().step(plan[::-1], values, t, h)
+
+    rev = _master(coupling=Reversed()).run(2.0, params)
+    # the plant stepped first on the previous command: Jacobi's plant, Gauss-Seidel's controller order
+    i_x = rev.columns.index("plant.x")
+    assert [r[i_x] for r in rev.rows[:3]] == [r[i_x] for r in by_name.rows[:3]]
+    with pytest.raises(ConfigError, match="coupling must be one of gauss-seidel, jacobi"):
+        _master(coupling="leapfrog")
 
 
 def test_stop_condition_ends_the_run_at_the_first_true_row():

@@ -4,9 +4,9 @@ An :class:`Execution` holds the units, the connection table and the coupling.  I
 lifecycle is ``start`` (instantiate, set parameters, initialise; or reset units kept
 from an earlier run), ``step`` (one communication step), ``save``/``restore`` (every
 unit's FMU state and the table of outputs), and ``stop``.  Time is ``t0 + k h``.
-Gauss-Seidel (the default) steps the units in the given order, each on the newest
-outputs of those before it; Jacobi steps every unit on the outputs of the previous
-communication point.
+The coupling is an algorithm object (:mod:`mamr_cosim.cosim.coupling`): Gauss-Seidel (the
+default) steps the units in the given order, each on the newest outputs of those before it;
+Jacobi steps every unit on the outputs of the previous communication point.
 
 What a run needs beyond stepping plugs in: an :class:`Observer` only watches (the
 in-memory and the CSV recorder, the progress bar); a
@@ -24,6 +24,7 @@ from ..defaults import COUPLING, COUPLINGS, STEP
 from ..errors import ConfigError
 from ..record import CsvWriter
 from . import interrupt
+from .coupling import coupling as coupling_of
 from .manipulators import InputOverride, Manipulator, StopWhen, WallClockLimit
 
 __all__ = ["COUPLINGS", "Connection", "CsvRecorder", "Execution", "InputOverride", "Manipulator",
@@ -350,15 +351,15 @@ class Execution:
         Stepping order (default: the order of ``units``).
     step : float
         Communication step h [s].
-    coupling : str
-        ``"gauss-seidel"`` or ``"jacobi"``.
+    coupling : str or Coupling
+        ``"gauss-seidel"`` or ``"jacobi"``, or a :class:`~mamr_cosim.cosim.coupling.Coupling`
+        object (the algorithm that steps the units; its name is kept in :attr:`coupling`).
     """
 
     def __init__(self, units, connections, order=None, step=STEP, coupling=COUPLING):
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
             raise ConfigError(f"communication step must be a positive number (got {step!r})")
-        if coupling not in COUPLINGS:
-            raise ConfigError(f"coupling must be one of {', '.join(COUPLINGS)} (got {coupling!r})")
+        self.algorithm = coupling_of(coupling)
         self.units = dict(units)
         self.order = list(order) if order else list(self.units)
         for n in self.order:
@@ -368,7 +369,7 @@ class Execution:
             raise ConfigError(f"stepping order {self.order} must name every unit "
                               f"({', '.join(self.units)}) exactly once")
         self.step = float(step)
-        self.coupling = coupling
+        self.coupling = self.algorithm.name
         self.connections = [c if isinstance(c, Connection) else Connection.parse(c) for c in connections]
         self._plan()
         self.start_time = 0.0
@@ -484,19 +485,8 @@ class Execution:
         self._steps = [(self.units[n], self._sources[n], self._slices[n], forced.get(n)) for n in self.order]
 
     def do_step(self):
-        """One communication step from :attr:`time` in the coupling; updates :attr:`values`."""
-        t, h = self.time, self.step
-        values = self.values
-        snapshot = values[:] if self.coupling == "jacobi" else values
-        for unit, sources, (a, b), forced in self._steps:
-            if sources:
-                inputs = [snapshot[i] for i in sources]
-                if forced:
-                    for j, source in forced.items():
-                        inputs[j] = source(t) if callable(source) else source
-                unit.set_inputs(inputs)
-            unit.do_step(t, h)
-            values[a:b] = unit.get_outputs()
+        """One communication step from :attr:`time` by the coupling algorithm; updates :attr:`values`."""
+        self.algorithm.step(self._steps, self.values, self.time, self.step)
         self.step_index += 1
 
     def save(self):
