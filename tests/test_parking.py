@@ -31,8 +31,10 @@ def test_the_parser_builds_the_model_units_and_refuses_what_a_role_cannot_be():
         make_unit("obstacle", "model")
     with pytest.raises(ConfigError, match="controller: '/dev/ttyUSB0' is neither an .fmu file nor 'model'"):
         make_unit("controller", "/dev/ttyUSB0")
-    with pytest.raises(ConfigError, match="mamr-cosim pil"):
-        make_unit("plant", "pil")
+    with pytest.raises(ConfigError, match="sensor: 'pil' is neither an .fmu file nor 'model'"):
+        make_unit("sensor", "pil")
+    pil = make_unit("plant", "pil")          # nothing starts before the run does
+    assert type(pil).__name__ == "PilPlantUnit" and pil.rig is None and unit_kind(type(pil).__name__) == "pil"
 
 
 def test_one_manoeuvre_checks_and_converts():

@@ -25,8 +25,9 @@ def add_parser(sub):
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
     options.add_fmu_dir_option(run)
     run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or "
-                     "pyserial URL (the robot, e.g. the port virtual-robot prints), or replay:RUN/frames.log "
-                     "(default: the built MamrPlant.fmu)")
+                     "pyserial URL (the robot, e.g. the port virtual-robot prints), replay:RUN/frames.log, "
+                     "or pil (the firmware in simavr with the rig emulator); default: the built "
+                     "MamrPlant.fmu")
     run.add_argument("--pose", metavar="URL", help="pose from motion capture for a --plant robot: "
                      "natnet://HOST[:PORT]?body=NAME_OR_ID[&...] (see docs/rig.md)")
     run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")

@@ -6,8 +6,8 @@ A unit spec says what fills a role of the parking system:
 - ``"model"``: the in-process model of that role (:mod:`mamr_cosim.parking.model_units`);
 - a path ending in ``.fmu``: that FMU (:class:`~mamr_cosim.cosim.fmi.FmuUnit`);
 - for the plant, ``replay:LOG`` (a logged robot run played back), ``pil`` (the firmware in
-  simavr, which ``mamr-cosim pil`` starts and whose port it prints) or anything else: a serial
-  port or pyserial URL of the robot.
+  simavr with the rig emulator around it, started by the unit itself) or anything else: a
+  serial port or pyserial URL of the robot.
 
 :func:`unit_kind` names the kind of a spec (also of the class names a run folder's
 ``system.json`` records for unit objects); :func:`make_unit` builds it.  Every module that
@@ -31,10 +31,12 @@ MODEL_UNITS = {PLANT: ModelPlantUnit, CONTROLLER: ModelControllerUnit, SENSOR: M
 KINDS = ("unit", "model", "fmu", "replay", "pil", "serial")
 #: the plant kinds that are the robot or its log, as plug-ins of the HIL layer
 ROBOT_UNITS = {"serial": "mamr_cosim.hil.adapter:SerialPlantUnit",
-               "replay": "mamr_cosim.hil.replay:ReplayPlantUnit"}
+               "replay": "mamr_cosim.hil.replay:ReplayPlantUnit",
+               "pil": "mamr_cosim.hil.pil_unit:PilPlantUnit"}
 #: class names ``SystemDescription.to_json`` records for unit objects, by kind
 _RECORDED = {"ModelPlantUnit": "model", "ModelControllerUnit": "model", "ModelSensorUnit": "model",
-             "FmuUnit": "fmu", "SerialPlantUnit": "serial", "ReplayPlantUnit": "replay"}
+             "FmuUnit": "fmu", "SerialPlantUnit": "serial", "ReplayPlantUnit": "replay",
+             "PilPlantUnit": "pil"}
 REPLAY_PREFIX = "replay:"
 
 
@@ -119,8 +121,7 @@ def make_unit(name, spec):
     if name != PLANT:
         raise ConfigError(f"{name}: '{text}' is neither an .fmu file nor 'model'")
     if kind == "pil":
-        raise ConfigError("plant 'pil': start the firmware with 'mamr-cosim pil' and give the port it "
-                          "prints as --plant")
+        return _robot_unit("pil")(name)
     if kind == "replay":
         return _robot_unit("replay")(text[len(REPLAY_PREFIX):], name)
     return _robot_unit("serial")(text, name)
