@@ -2,7 +2,7 @@
 
 One manoeuvre is a system of in-process model units (plant ``"model"``, controller
 ``"model"`` and, when it has latency, noise or a frame rate, the model motion-capture
-sensor between them) run by :func:`mamr_cosim.runner.run_scenario`, the one run function
+sensor between them) run by :func:`mamr_cosim.parking.run.execute`, the one run function
 of every run (issue 9): Gauss-Seidel at the communication step, sensor then controller
 then plant.  The effects the ideal plant lacks are the plant's and the sensor's own
 parameters: brake engage/release delays (``brake_delay_on`` / ``brake_delay_off``),
@@ -20,7 +20,8 @@ import math
 import random
 from dataclasses import dataclass, field
 
-from .cosim.execution import Observer
+from .cosim.manipulators import Manipulator
+from .defaults import STEP, STOP_TIME
 from .model import ControllerParams, PlantParams, wrap_angle
 from .model.controller import STOP_REASONS, Phase
 from .model.params import CONTROLLER, PLANT, SENSOR
@@ -31,8 +32,11 @@ _FRICTION_DRAWS = {True: ((PLANT.mu_k_1, PLANT.mu_s_1), (PLANT.mu_k_2, PLANT.mu_
 
 
 @dataclass
-class Manoeuvre:
-    """One manoeuvre of the envelope: start, waypoints, robot, gains and non-idealities.
+class EnvelopeCase:
+    """One case of the envelope: a manoeuvre (start, waypoints) and its robot, gains and non-idealities.
+
+    The task itself is :attr:`manoeuvre`, the one
+    :class:`~mamr_cosim.parking.manoeuvre.Manoeuvre`; the rest describes the system it runs on.
 
     Parameters
     ----------
@@ -66,8 +70,8 @@ class Manoeuvre:
     waypoints: tuple = ((2.0, 0.0, 0.0, 0),)
     plant: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
-    step: float = 0.01
-    stop_time: float = 60.0
+    step: float = STEP
+    stop_time: float = STOP_TIME
     brake_delay_on: float = 0.0
     brake_delay_off: float = 0.0
     latency: float = 0.0
@@ -75,6 +79,17 @@ class Manoeuvre:
     noise_theta: float = 0.0
     seed: int = 0
     frame_rate: float = 0.0
+
+    @property
+    def manoeuvre(self):
+        """The task: a :class:`~mamr_cosim.parking.manoeuvre.Manoeuvre` named ``"envelope"``."""
+        from .parking.manoeuvre import Manoeuvre as Task
+
+        return Task.of(self.start, *self.waypoints, name="envelope")
+
+
+#: the name the envelope case had before the manoeuvre was one description (kept for importers)
+Manoeuvre = EnvelopeCase
 
 
 def _segment_distance(px, py, ax, ay, bx, by):
@@ -88,7 +103,7 @@ def _segment_distance(px, py, ax, ay, bx, by):
 _SENSOR_FIELDS = (SENSOR.frame_rate, SENSOR.latency, SENSOR.noise_xy, SENSOR.noise_theta, SENSOR.seed)
 
 
-class _EnvelopeObserver(Observer):
+class _EnvelopeObserver(Manipulator):
     """Tracks one manoeuvre's outcome as the execution steps it; ends the run like the controller does.
 
     Row ``k + 1`` of the execution holds the controller's outputs computed at ``t_k`` (from the
@@ -181,7 +196,7 @@ class _EnvelopeObserver(Observer):
 
 
 def manoeuvre_system(man):
-    """The :class:`~mamr_cosim.system.SystemDescription` and ScenarioRun of one manoeuvre.
+    """The :class:`~mamr_cosim.parking.system.SystemDescription` and the manoeuvre of one envelope case.
 
     Plant and controller are the in-process model units (``"model"``); with latency,
     noise or a frame rate the model motion-capture sensor sits between them
@@ -190,7 +205,7 @@ def manoeuvre_system(man):
 
     Parameters
     ----------
-    man : Manoeuvre
+    man : EnvelopeCase
         What to run.
 
     Returns
@@ -200,8 +215,7 @@ def manoeuvre_system(man):
         controller acts at the last point too) and it has no stop condition of its own:
         :func:`simulate`'s observer ends the run.
     """
-    from .scenarios import ScenarioRun
-    from .system import SystemDescription, with_sensor
+    from .parking.system import SystemDescription, with_sensor
 
     plant = dict(man.plant)
     for p in (PLANT.brake_delay_on, PLANT.brake_delay_off):
@@ -217,23 +231,20 @@ def manoeuvre_system(man):
         sensor[SENSOR.frame_rate.name] = man.frame_rate or SENSOR.frame_rate.default
         system = with_sensor(system, "model", {
             **sensor, "x_true": x0, "y_true": y0, "theta_true": math.radians(d0)})
-    waypoints = tuple(tuple(float(v) for v in w[:3]) + (int(w[3]) if len(w) > 3 else 0,)
-                      for w in man.waypoints)
-    run = ScenarioRun("envelope", tuple(float(v) for v in man.start), waypoints)
-    return system, run
+    return system, man.manoeuvre
 
 
 def simulate(man, record=False):
-    """Run one :class:`Manoeuvre` through the execution core; return its outcome as a dict.
+    """Run one :class:`EnvelopeCase` through the execution core; return its outcome as a dict.
 
-    The manoeuvre is a :func:`manoeuvre_system` run by :func:`~mamr_cosim.runner.run_scenario`
+    The manoeuvre is a :func:`manoeuvre_system` run by :func:`~mamr_cosim.parking.run.execute`
     (the one run function) with an observer that tracks the speed, the distance from the
     start-target line and the brake switches, and ends the run when the controller parks or
     gives up with the robot at rest.
 
     Parameters
     ----------
-    man : Manoeuvre
+    man : EnvelopeCase
         What to run.
     record : bool
         Also return the path ``(t, x, y, theta)`` at every communication point.
@@ -246,12 +257,12 @@ def simulate(man, record=False):
         target), ``stopped_by`` (``parked``, ``time limit`` or the controller's stop
         reason), ``brake_switches``, ``sim_time`` and, with ``record``, ``path``.
     """
-    from .runner import run_scenario
+    from .parking.run import execute
 
     system, run = manoeuvre_system(man)
     xf, yf, degf = run.target
     obs = _EnvelopeObserver(run.start[:2], (xf, yf), int(round(man.stop_time / man.step)), record)
-    run_scenario(run, system, observers=(obs,))
+    execute(run, system, manipulators=(obs,))
     x, y, th = obs.pose
     out = {
         "parked": obs.time_to_park is not None,
@@ -281,7 +292,7 @@ GAINS = tuple(p.name for p in (CONTROLLER.lambda1, CONTROLLER.lambda2, CONTROLLE
 
 
 def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
-    """A seeded Monte Carlo sample of issue 12's envelope, as a list of :class:`Manoeuvre`.
+    """A seeded Monte Carlo sample of issue 12's envelope, as a list of :class:`EnvelopeCase`.
 
     mu_k in [0.2, 1.0], mu_s in [mu_k, 1.3 mu_k] (per wheel when the plant has
     ``mu_k_1`` etc.), mass 2-6 kg, each gain of :data:`GAINS` within +-25 %, communication
@@ -303,7 +314,7 @@ def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
         bearing = rng.uniform(-math.pi, math.pi)
         start = (r * math.cos(bearing), r * math.sin(bearing), rng.uniform(-180.0, 180.0))
         target = (0.0, 0.0, rng.uniform(-180.0, 180.0), 0)
-        out.append(Manoeuvre(
+        out.append(EnvelopeCase(
             start=start, waypoints=(target,), plant=plant, controller=ctrl,
             step=rng.randint(5, 50) / 1000.0, stop_time=stop_time,
             brake_delay_on=rng.uniform(0.0, 0.03), brake_delay_off=rng.uniform(0.0, 0.03),
@@ -313,9 +324,9 @@ def sample_envelope(n, seed=12, stop_time=120.0, per_wheel=True):
 
 
 def paper_runs():
-    """The nine paper runs (mamr_cosim.scenarios) as :class:`Manoeuvre` objects."""
-    from .scenarios import SCENARIOS
-    return {r.name: Manoeuvre(start=r.start, waypoints=r.waypoints)
+    """The nine paper runs (mamr_cosim.scenarios) as :class:`EnvelopeCase` objects."""
+    from .parking.scenarios import SCENARIOS
+    return {r.name: EnvelopeCase(start=r.start, waypoints=r.waypoints)
             for s in SCENARIOS.values() for r in s.runs}
 
 
@@ -504,12 +515,12 @@ def main(argv=None):
 
 #: the failure cases of issue 12, in-process
 CASES = {
-    "low_friction_exp1": Manoeuvre(plant=PLANT.values(mu_k=0.2, mu_s=0.25)),
-    "heavy_m6": Manoeuvre(plant=PLANT.values(m=6.0)),
-    "target_10m_ahead": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((10.0, 0.0, 0.0, 0),)),
-    "turn_180_in_place": Manoeuvre(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),)),
-    "low_friction_heavy": Manoeuvre(plant=PLANT.values(mu_k=0.2, mu_s=0.2, m=6.0)),
-    "high_friction_heavy": Manoeuvre(plant=PLANT.values(mu_k=1.0, mu_s=1.3, m=6.0)),
+    "low_friction_exp1": EnvelopeCase(plant=PLANT.values(mu_k=0.2, mu_s=0.25)),
+    "heavy_m6": EnvelopeCase(plant=PLANT.values(m=6.0)),
+    "target_10m_ahead": EnvelopeCase(start=(0.0, 0.0, 0.0), waypoints=((10.0, 0.0, 0.0, 0),)),
+    "turn_180_in_place": EnvelopeCase(start=(0.0, 0.0, 0.0), waypoints=((0.0, 0.0, 180.0, 0),)),
+    "low_friction_heavy": EnvelopeCase(plant=PLANT.values(mu_k=0.2, mu_s=0.2, m=6.0)),
+    "high_friction_heavy": EnvelopeCase(plant=PLANT.values(mu_k=1.0, mu_s=1.3, m=6.0)),
 }
 
 

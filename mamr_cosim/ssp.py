@@ -20,12 +20,13 @@ import zipfile
 from pathlib import Path
 
 from .cosim.fmi import read_variables
+from .defaults import COUPLING, STEP, STOP_TIME
 from .errors import ConfigError
 from .model import parse_waypoints
 from .model.params import POSE, TARGET, WAYPOINTS
-from .runner import run_parameters
-from .scenarios import ScenarioRun
-from .system import SystemDescription
+from .parking.manoeuvre import Manoeuvre
+from .parking.run import run_parameters
+from .parking.system import SystemDescription
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -78,7 +79,7 @@ def _parameter_set(name, parameters, variables):
 
 
 def write_ssp(path, run, system=None):
-    """Write the closed loop of ``run`` (a ScenarioRun) with ``system``'s FMUs and settings as ``path``."""
+    """Write the closed loop of ``run`` (a Manoeuvre) with ``system``'s FMUs and settings as ``path``."""
     system = system or SystemDescription()
     path = Path(path)
     fmus = {name: Path(str(spec)) for name, spec in system.units.items()}
@@ -142,7 +143,7 @@ def read_ssp(path, extract_dir):
 
     Returns
     -------
-    (SystemDescription, ScenarioRun)
+    (SystemDescription, Manoeuvre)
     """
     try:
         return _read_ssp(Path(path), extract_dir)
@@ -192,18 +193,18 @@ def _read_ssp(path, extract_dir):
             if a.get("type") == MASTER_ANNOTATION:
                 settings = a.find("mamr:Master", NS).attrib
         experiment = root.find("ssd:DefaultExperiment", NS)
-    stop_time = float(experiment.get("stopTime", 60.0)) if experiment is not None else 60.0
+    stop_time = float(experiment.get("stopTime", STOP_TIME)) if experiment is not None else STOP_TIME
     plant, controller = params["plant"], params["controller"]
     x0, y0, theta0 = (plant.get(p.name, p.default) for p in POSE)
     start = (x0, y0, math.degrees(theta0))
     text = controller.get(WAYPOINTS.name, WAYPOINTS.default)
     points = parse_waypoints(text) if text.strip() else [
         tuple(controller.get(p.name, p.default) for p in TARGET) + (0,)]
-    run = ScenarioRun(root.get("name") or path.stem, start,
-                      tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
+    run = Manoeuvre(root.get("name") or path.stem, start,
+                    tuple((x, y, math.degrees(t), d) for x, y, t, d in points))
     description = SystemDescription(
         units=slots, parameters=params, connections=connections,
         order=tuple(settings.get("order", "controller plant").split()),
-        step=float(settings.get("stepSize", 0.01)), coupling=settings.get("coupling", "gauss-seidel"),
+        step=float(settings.get("stepSize", STEP)), coupling=settings.get("coupling", COUPLING),
         stop_time=stop_time, stop_when=settings.get("stopWhen") or None)
     return description, run

@@ -4,9 +4,11 @@ import csv
 
 import pytest
 
-from mamr_cosim.cosim.execution import CsvRecorder, Execution
-from mamr_cosim.cosim.units import ModelControllerUnit, ModelPlantUnit
+from mamr_cosim.cosim.coupling import GaussSeidel, Jacobi
+from mamr_cosim.cosim.execution import CsvRecorder, Execution, Observer
+from mamr_cosim.cosim.manipulators import InputOverride, Manipulator
 from mamr_cosim.errors import ConfigError, CosimError
+from mamr_cosim.parking.model_units import ModelControllerUnit, ModelPlantUnit
 from mamr_cosim.runner import run_parameters, run_scenario
 from mamr_cosim.scenarios import SCENARIOS
 from mamr_cosim.system import CONNECTIONS, ORDER, SystemDescription
@@ -76,11 +78,71 @@ def test_jacobi_delays_the_command_by_one_step():
     assert ja.rows[1][i_x] == 0.0                    # first Jacobi plant step uses F_d = 0
 
 
+def test_a_coupling_is_an_algorithm_object_named_by_its_string():
+    params = run_parameters(RUN, SystemDescription())
+    by_name = _master(coupling="jacobi").run(2.0, params)
+    m = _master(coupling=Jacobi())
+    assert m.coupling == "jacobi" and m.run(2.0, params).rows == by_name.rows
+
+    class Reversed(GaussSeidel):
+        """Gauss-Seidel in the opposite order: the plant moves first, on the command of t_{k-1}."""
+
+        name = "reversed"
+
+        def step(self, plan, values, t, h):
+            super().step(plan[::-1], values, t, h)
+
+    rev = _master(coupling=Reversed()).run(2.0, params)
+    # the plant stepped first on the previous command: Jacobi's plant, Gauss-Seidel's controller order
+    i_x = rev.columns.index("plant.x")
+    assert [r[i_x] for r in rev.rows[:3]] == [r[i_x] for r in by_name.rows[:3]]
+    with pytest.raises(ConfigError, match="coupling must be one of gauss-seidel, jacobi"):
+        _master(coupling="leapfrog")
+
+
 def test_stop_condition_ends_the_run_at_the_first_true_row():
     res = _master().run(60.0, run_parameters(RUN, SystemDescription()), stop_when="controller.parked")
     i = res.columns.index("controller.parked")
     assert res.stopped_by == "condition"
     assert res.rows[-1][i] == 1 and not any(r[i] for r in res.rows[:-1])
+
+
+class _Says(Observer):
+    """An observer that would like the run to end at a given step: observers only observe."""
+
+    def __init__(self, k):
+        self.k = k
+
+    def stepped(self, execution):
+        return "observer" if execution.step_index == self.k else None
+
+
+class _Ends(Manipulator):
+    def __init__(self, k, reason):
+        self.k, self.reason = k, reason
+
+    def stepped(self, execution):
+        return self.reason if execution.step_index >= self.k else None
+
+
+def test_only_a_manipulator_ends_a_run_and_the_last_reason_wins():
+    params = run_parameters(RUN, SystemDescription())
+    res = _master().run(1.0, params, observers=[_Says(10)])
+    assert res.stopped_by == "time limit" and len(res.rows) == 101
+    res = _master().run(1.0, params, manipulators=[_Ends(30, "first"), _Ends(20, "second")])
+    assert res.stopped_by == "second" and res.rows[-1][0] == pytest.approx(0.2)
+    res = _master().run(1.0, params, manipulators=[_Ends(20, "second"), _Ends(20, "third")])
+    assert res.stopped_by == "third" and len(res.rows) == 21
+
+
+def test_an_input_override_holds_for_its_run_only():
+    params = run_parameters(RUN, SystemDescription())
+    m = _master()
+    held = m.run(1.0, params, manipulators=[InputOverride({"plant.F_d": 0.0})], keep_started=True)
+    i = held.columns.index("plant.x")
+    assert {r[i] for r in held.rows} == {0.0}             # no force: the robot stays where it starts
+    free = m.run(1.0, params)
+    assert free.rows[-1][i] != 0.0
 
 
 def test_a_failed_run_leaves_a_summary_saying_why(tmp_path):

@@ -31,15 +31,15 @@ NAMES = frozenset(p.name for table in TABLES for p in table)
 OTHER_MEANINGS = {
     ("mamr_cosim/fmu/build.py", "m"): "the unit metre in the SI unit table",
     ("mamr_cosim/model/interface.py", "m"): "the unit metre of an input or output",
-    ("mamr_cosim/identify.py", "m"): "the unit metre of an input",
+    ("mamr_cosim/parking/schedule_unit.py", "m"): "the unit metre of an input",
     ("mamr_cosim/model/interface.py", "fault"): "the controller's output: the fault it concluded (a code)",
     ("mamr_cosim/model/interface.py", "fault_time"): "the controller's output: when it concluded it",
     ("mamr_cosim/sweep.py", "fault"): "a sweep row's column: the fault the controller concluded",
-    ("mamr_cosim/sweep.py", "fault_time"): "a sweep row's column: when it was concluded",
     ("mamr_cosim/sweep.py", "seed"): "the seed of a sweep file's Monte Carlo sample",
-    ("mamr_cosim/cli.py", "fault"): "a sweep row's column",
-    ("mamr_cosim/runner.py", "fault"): "a run summary's key: the fault concluded",
-    ("mamr_cosim/runner.py", "fault_time"): "a run summary's key: when it was concluded",
+    ("mamr_cosim/cli/sweep.py", "fault"): "a sweep row's column",
+    ("mamr_cosim/parking/outcome.py", "fault"): "a summary key and sweep column: the fault concluded",
+    ("mamr_cosim/parking/outcome.py", "fault_time"): "a summary key and sweep column: when it was concluded",
+    ("mamr_cosim/parking/manoeuvre.py", "waypoints"): "the run record's list of waypoints",
     ("mamr_cosim/plots.py", "waypoints"): "the run record's list of waypoints, not the FMU's string",
     ("mamr_cosim/hil/adapter.py", "latency"): "the serial link's latency statistics",
     ("mamr_cosim/hil/natnet_tracker.py", "latency"): "the NatNet stream's latency statistics",
@@ -56,9 +56,6 @@ OTHER_MEANINGS = {
 #: controller's parts, the fault rules, the co-simulation core, the CLI package); each is
 #: to become a table attribute there, and this list is to shrink to nothing
 PENDING = {
-    "mamr_cosim/cli.py": {"substep"},
-    "mamr_cosim/cosim/units.py": {"x0", "y0", "theta0", "waypoints", "seed"},
-    "mamr_cosim/runner.py": {"substep", "x0", "y0", "theta0", "waypoints"},
     "mamr_cosim/model/degraded.py": {"max_attempts", "max_replans", "park_heading_tol"},
     "mamr_cosim/model/fault_monitor.py": {"alpha", "resolve_time", "settle", "F_margin", "F_deadzone",
                                           "v_noload", "c_roll_max"},

@@ -15,9 +15,9 @@ HIL_TELEMETRY_LEAD = 0.002
 
 
 def _is_hil_slot(slot):
-    text = str(slot)
-    return not (text.endswith(".fmu") or text == "model" or text.startswith("replay:")
-                or text in ("ModelPlantUnit", "FmuUnit"))
+    from ..parking.unit_spec import is_robot
+
+    return is_robot(str(slot))
 
 
 def load_run_dir(path, lead=None, timing="auto"):
