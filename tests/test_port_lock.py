@@ -106,6 +106,22 @@ def test_a_second_claim_in_this_process_is_refused_naming_the_holder(pty, tmp_pa
     assert not claim_port("loop://").held and holder("loop://") is None
 
 
+@pytest.mark.parametrize("command", [["run", "exp1"], ["identify"]])
+def test_the_command_line_refuses_a_busy_port_before_it_loads_a_unit(pty, tmp_path, capsys, command):
+    """The early look of ``run`` and ``identify``: one line, exit 2, no FMU built, no run folder."""
+    from mamr_cosim.cli import main
+
+    fmu_dir, out = tmp_path / "fmus", tmp_path / "runs"
+    with claim_port(pty, command="mamr-cosim run exp1 --out runs/a"):
+        code = main([*command, "--plant", pty, "--fmu-dir", str(fmu_dir), "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith(f"mamr-cosim: error: serial port '{pty}' is in use by pid {os.getpid()} "
+                          "(mamr-cosim run exp1 --out runs/a)")
+    assert not fmu_dir.exists() and not out.exists()
+
+
 def test_a_port_another_run_holds_is_refused_with_its_pid_and_command(pty):
     with held("claim", pty) as (proc, _):
         info = holder(pty)

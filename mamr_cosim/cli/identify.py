@@ -77,6 +77,7 @@ def cmd_identify(args):
     from ..parking.schedule_unit import SCHEDULE_DONE, ScheduleControllerUnit, get_schedule
     from ..parking.system import SystemDescription
 
+    options.refuse_busy_port(args.plant)
     name = getattr(args, "schedule", None) or args.scenario
     if getattr(args, "controller", None) is not None:
         raise ConfigError(f"'{name}' plays its own command schedule in the controller slot; "

@@ -32,6 +32,31 @@ def settings(args):
     return merged
 
 
+def refuse_busy_port(spec):
+    """Refuse at once a serial port another run or program holds (before any unit is loaded).
+
+    The plant unit's claim of the port when it starts stays the binding one; this is the early
+    look that lets a second run on a busy robot fail in well under a second.
+
+    Parameters
+    ----------
+    spec : str or None
+        The plant's unit spec (``--plant``).
+
+    Raises
+    ------
+    ConfigError
+        :class:`~mamr_cosim.hil.port_lock.PortInUse`, naming the port and its holder.
+    """
+    from ..parking.unit_spec import unit_kind
+
+    if spec is None or unit_kind(str(spec)) != "serial":
+        return
+    from ..hil.port_lock import check_port
+
+    check_port(str(spec))
+
+
 def slot(value, fmu_dir, name):
     """An FMU path (default: the built one ``name``.fmu in ``fmu_dir``) or another unit spec as given."""
     from ..parking.unit_spec import unit_kind

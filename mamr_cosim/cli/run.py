@@ -106,6 +106,7 @@ def cmd_run(args):
     from ..parking.scenarios import DEFAULT_SCENARIO, get_scenario
     from ..parking.schedule_unit import is_schedule
 
+    options.refuse_busy_port(args.plant)
     if is_schedule(args.scenario):     # 'run identify': the same as 'mamr-cosim identify'
         from .identify import cmd_identify
         return cmd_identify(args)
