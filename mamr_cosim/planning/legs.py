@@ -176,10 +176,11 @@ class _Replay:
         return x1, y1, th
 
     # -- the leg logic (SmcController._begin_leg and what follows it)
-    def run(self, pose):
+    def run(self, pose, legs=None):
+        """Replay from ``pose`` to the last waypoint (or through ``legs`` waypoints); the end pose."""
         for _ in range(200):
             pose, done = self.begin_leg(pose)
-            if done:
+            if done or (legs is not None and self.waypoint >= legs):
                 return pose
         raise RuntimeError("the replay of the controller's legs did not end")
 
@@ -350,6 +351,67 @@ def predict_path(start, waypoints, params=None):
     replay = _Replay(params if params is not None else ControllerParams(), waypoints)
     replay.run(tuple(float(v) for v in start))
     return replay.out
+
+
+def predict_leg(pose, waypoint, last, params=None):
+    """The primitives of one leg: from ``pose`` to ``waypoint``, a final target or not.
+
+    An intermediate waypoint is reached differently from the final target (the landing on
+    it, docs/controller.md); ``last`` says which this is.
+
+    Parameters
+    ----------
+    pose : tuple
+        ``(x, y, theta)`` where the leg begins [m, m, rad].
+    waypoint : tuple
+        ``(x, y, theta, direction)``.
+    last : bool
+        Whether it is the final target.
+    params : ControllerParams, optional
+        The controller's parameters.
+
+    Returns
+    -------
+    list of Pivot and Slide
+    """
+    points = [tuple(waypoint)] if last else [tuple(waypoint), tuple(waypoint)]
+    replay = _Replay(params if params is not None else ControllerParams(), points)
+    replay.run(tuple(float(v) for v in pose), legs=None if last else 1)
+    return replay.out
+
+
+def arrival_heading(pose, xy, sigma, params=None):
+    """Heading of the slide toward ``xy`` after the controller's first pivot from ``pose``.
+
+    The pivot about a braked wheel moves the centre of mass, and it ends where the heading
+    meets the bearing (reversed for a backward leg, ``sigma`` -1) from where the centre of
+    mass has got to: a fixed point.  A waypoint at ``xy`` with this heading is landed on
+    with no final pivot.
+
+    Parameters
+    ----------
+    pose : tuple
+        ``(x, y, theta)`` [m, m, rad].
+    xy : tuple
+        ``(x, y)`` of the next waypoint [m].
+    sigma : float
+        +1 forward, -1 backward.
+    params : ControllerParams, optional
+        The controller's parameters (``alpha``, ``b``).
+    """
+    p = params if params is not None else ControllerParams()
+    x, y, th = pose
+    back = 0.0 if sigma > 0.0 else _PI
+    e0 = wrap_angle(math.atan2(xy[1] - y, xy[0] - x) + back - th)
+    wheel = sigma * _sgn(e0) * p.b
+    goal = th + e0
+    for _ in range(30):
+        ex, ey, _ = Pivot(x, y, th, wheel, p.alpha, goal - th).end
+        step = wrap_angle(math.atan2(xy[1] - ey, xy[0] - ex) + back - goal)
+        goal += step
+        if abs(step) < 1e-12:
+            break
+    return wrap_angle(goal)
 
 
 def path_end(start, primitives):

@@ -79,24 +79,26 @@ def sweep_hulls(primitives, footprint=DEFAULT_FOOTPRINT, step_deg=PIVOT_STEP_DEG
     Returns
     -------
     tuple
-        ``(hulls, sagitta)``: a numpy array of shapely polygons, and the largest distance
-        [m] by which the swept footprint can reach beyond them (0 without pivots).
+        ``(hulls, sagitta)``: a numpy array of shapely polygons, and per polygon the largest
+        distance [m] by which the swept footprint can reach beyond it (0 for a slide).
     """
-    pairs, sag = [], 0.0
+    pairs, sags = [], []
     far = footprint.radius
     for prim in primitives:
         if isinstance(prim, Pivot):
             n = max(1, math.ceil(abs(math.degrees(prim.turn)) / step_deg))
             poses = [prim.pose(k / n) for k in range(n + 1)]
             reach = far + math.hypot(prim.alpha, prim.wheel)
-            sag = max(sag, reach * (1.0 - math.cos(0.5 * abs(prim.turn) / n)))
+            sag = reach * (1.0 - math.cos(0.5 * abs(prim.turn) / n))
         else:
             poses = [prim.pose(0.0), prim.end]
+            sag = 0.0
+        sags.extend([sag] * (len(poses) - 1))
         corners = _corners(poses, footprint)
         pairs.append(np.concatenate([corners[:-1], corners[1:]], axis=1))   # (n, 8, 2)
     if not pairs:
-        return np.empty(0, dtype=object), 0.0
-    return shapely.convex_hull(shapely.multipoints(np.concatenate(pairs))), sag
+        return np.empty(0, dtype=object), np.empty(0)
+    return shapely.convex_hull(shapely.multipoints(np.concatenate(pairs))), np.asarray(sags)
 
 
 def swept_geometry(primitives, footprint=DEFAULT_FOOTPRINT, step_deg=PIVOT_STEP_DEG):
@@ -138,23 +140,31 @@ class ObstacleField:
         self.union = shapely.union_all(
             [obstacle_geometry(o) for o in self.obstacles]) if self.obstacles else shapely.Polygon()
 
-    def clearance(self, geoms):
-        """Smallest distance from any of ``geoms`` to any obstacle [m] (``inf`` with none).
+    def clearance(self, geoms, less=0.0):
+        """Smallest distance from any of ``geoms`` to any obstacle, each less ``less`` [m].
 
         Parameters
         ----------
         geoms : array of shapely geometries
             Convex pieces (or any geometry); a piece that overlaps an obstacle gives 0.
+        less : float or array, optional
+            Subtracted from each piece's distance (its sagitta bound).
+
+        Returns
+        -------
+        float
+            ``inf`` with no pieces or no obstacles.
         """
         geoms = np.asarray(geoms, dtype=object).reshape(-1)
+        less = np.broadcast_to(np.asarray(less, dtype=float), geoms.shape)[:, None]
         best = math.inf
         if len(geoms) == 0:
             return best
         if len(self.radii):
-            d = shapely.distance(geoms[:, None], self.centres[None, :]) - self.radii[None, :]
+            d = shapely.distance(geoms[:, None], self.centres[None, :]) - self.radii[None, :] - less
             best = min(best, float(d.min()))
         if len(self.boxes):
-            best = min(best, float(shapely.distance(geoms[:, None], self.boxes[None, :]).min()))
+            best = min(best, float((shapely.distance(geoms[:, None], self.boxes[None, :]) - less).min()))
         return best
 
     def clear(self, geoms, margin):
@@ -164,16 +174,101 @@ class ObstacleField:
         ----------
         geoms : array of shapely geometries
             Convex pieces.
-        margin : float
-            The clearance asked for [m].
+        margin : float or array
+            The clearance asked for [m], one for all or one per piece.
         """
         geoms = np.asarray(geoms, dtype=object).reshape(-1)
         if len(geoms) == 0:
             return True
+        margin = np.broadcast_to(np.asarray(margin, dtype=float), geoms.shape)[:, None]
         if len(self.radii) and shapely.dwithin(geoms[:, None], self.centres[None, :],
-                                               (self.radii + margin)[None, :]).any():
+                                               self.radii[None, :] + margin).any():
             return False
         return not (len(self.boxes) and shapely.dwithin(geoms[:, None], self.boxes[None, :], margin).any())
+
+
+def _segment_point(ax, ay, bx, by, px, py):
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    f = 0.0 if L2 == 0.0 else max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / L2))
+    return math.hypot(px - ax - f * dx, py - ay - f * dy)
+
+
+def _segment_box(ax, ay, bx, by, box):
+    """Distance from the segment a-b to a box (0 when they meet)."""
+    th = math.radians(box.deg)
+    c, s = math.cos(th), math.sin(th)
+    hw, hh = 0.5 * box.w, 0.5 * box.h
+    # the segment in the box's frame
+    ux, uy = c * (ax - box.x) + s * (ay - box.y), -s * (ax - box.x) + c * (ay - box.y)
+    vx, vy = c * (bx - box.x) + s * (by - box.y), -s * (bx - box.x) + c * (by - box.y)
+    # Liang-Barsky: does the segment enter the box?
+    t0, t1 = 0.0, 1.0
+    dx, dy = vx - ux, vy - uy
+    inside = True
+    for p_, q_ in ((-dx, ux + hw), (dx, hw - ux), (-dy, uy + hh), (dy, hh - uy)):
+        if p_ == 0.0:
+            if q_ < 0.0:
+                inside = False
+                break
+        else:
+            r = q_ / p_
+            if p_ < 0.0:
+                t0 = max(t0, r)
+            else:
+                t1 = min(t1, r)
+            if t0 > t1:
+                inside = False
+                break
+    if inside:
+        return 0.0
+    best = min(math.hypot(max(abs(qx) - hw, 0.0), max(abs(qy) - hh, 0.0)) for qx, qy in ((ux, uy), (vx, vy)))
+    for cx, cy in ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh)):
+        best = min(best, _segment_point(ux, uy, vx, vy, cx, cy))
+    return best
+
+
+def _bounds(prim, footprint):
+    """A segment of the centre of rotation (or of the CoM) and a radius that covers the primitive's sweep."""
+    if isinstance(prim, Pivot):
+        px, py = prim.centre
+        reach = max(math.hypot(cx - prim.alpha, cy - prim.wheel) for cx, cy in footprint.corners)
+        return px, py, px, py, reach
+    return prim.x, prim.y, prim.x1, prim.y1, footprint.radius
+
+
+def near_primitives(primitives, field, margin, footprint=DEFAULT_FOOTPRINT):
+    """The primitives whose sweep may come within ``margin`` of an obstacle (a cheap, safe filter).
+
+    Each primitive's sweep lies within a radius of a segment (a pivot: the farthest corner
+    from the braked wheel about its ground point; a slide: the footprint's radius about the
+    CoM's segment); a primitive whose segment is farther than that radius plus ``margin``
+    from every obstacle is clear, the others need :func:`sweep_hulls`.
+
+    Parameters
+    ----------
+    primitives : sequence of Pivot and Slide
+        The manoeuvres.
+    field : ObstacleField
+        The obstacles.
+    margin : float
+        The clearance asked for [m].
+    footprint : Footprint, optional
+        The robot's outline.
+    """
+    out = []
+    for prim in primitives:
+        ax, ay, bx, by, radius = _bounds(prim, footprint)
+        need = radius + margin
+        for o in field.obstacles:
+            if isinstance(o, Circle):
+                near = _segment_point(ax, ay, bx, by, o.x, o.y) - o.r < need
+            else:
+                near = _segment_box(ax, ay, bx, by, o) < need
+            if near:
+                out.append(prim)
+                break
+    return out
 
 
 def swept_clearance(primitives, field, footprint=DEFAULT_FOOTPRINT, step_deg=PIVOT_STEP_DEG):
@@ -194,4 +289,4 @@ def swept_clearance(primitives, field, footprint=DEFAULT_FOOTPRINT, step_deg=PIV
         Largest heading step between sampled rectangles of a pivot [deg].
     """
     hulls, sag = sweep_hulls(primitives, footprint, step_deg)
-    return field.clearance(hulls) - sag
+    return field.clearance(hulls, sag)
