@@ -158,7 +158,7 @@ class _Search:
             n_line = int((d_line >= free).sum())
         else:
             pts, n_line = np.concatenate([coarse, line]), len(line)
-        nodes = [tuple(q) for q in pts] + [(xf, yf)]
+        nodes = [(float(q[0]), float(q[1])) for q in pts] + [(xf, yf)]
         n = len(nodes)
         # on the target's final line a via may take the target's heading (then the last leg is
         # a straight slide on S2); on the start's heading line the start's (the first leg is)
