@@ -173,11 +173,7 @@ class _Search:
         return nodes
 
     def clear(self, prims):
-        near = near_primitives(prims, self.field, self.required, self.footprint)
-        if not near:
-            return True
-        hulls, sag = sweep_hulls(near, self.footprint)
-        return self.field.clear(hulls, self.required + sag)
+        return _clear(prims, self.field, self.required, self.footprint)
 
     def _edges(self):
         """Edges between nodes (start included, last): long enough, their line clear of the obstacles.
@@ -309,10 +305,17 @@ class _Search:
         return None
 
 
+def _clear(prims, field, required, footprint):
+    near = near_primitives(prims, field, required, footprint)
+    if not near:
+        return True
+    hulls, sag = sweep_hulls(near, footprint)
+    return field.clear(hulls, required + sag)
+
+
 def _route_ok(start, waypoints, field, required, footprint, params):
     prims = predict_path(start, waypoints, params)
-    hulls, sag = sweep_hulls(prims, footprint)
-    return field.clear(hulls, required + sag), prims
+    return _clear(prims, field, required, footprint), prims
 
 
 def _time_of(start, waypoints, params):

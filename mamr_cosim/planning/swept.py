@@ -228,12 +228,19 @@ def _segment_box(ax, ay, bx, by, box):
     return best
 
 
-def _bounds(prim, footprint):
-    """A segment of the centre of rotation (or of the CoM) and a radius that covers the primitive's sweep."""
+def _bounds(prim, footprint, step_deg=PIVOT_STEP_DEG):
+    """A segment of the centre of rotation (or of the CoM) and a radius that covers the primitive's sweep.
+
+    For a pivot the radius has the sagitta of :func:`sweep_hulls` added, so that a primitive
+    this filter passes also passes the hull check (the hulls lie inside the disc).
+    """
     if isinstance(prim, Pivot):
         px, py = prim.centre
         reach = max(math.hypot(cx - prim.alpha, cy - prim.wheel) for cx, cy in footprint.corners)
-        return px, py, px, py, reach
+        n = max(1, math.ceil(abs(math.degrees(prim.turn)) / step_deg))
+        far = footprint.radius + math.hypot(prim.alpha, prim.wheel)
+        sag = far * (1.0 - math.cos(0.5 * abs(prim.turn) / n))
+        return px, py, px, py, reach + sag
     return prim.x, prim.y, prim.x1, prim.y1, footprint.radius
 
 
@@ -243,7 +250,9 @@ def near_primitives(primitives, field, margin, footprint=DEFAULT_FOOTPRINT):
     Each primitive's sweep lies within a radius of a segment (a pivot: the farthest corner
     from the braked wheel about its ground point; a slide: the footprint's radius about the
     CoM's segment); a primitive whose segment is farther than that radius plus ``margin``
-    from every obstacle is clear, the others need :func:`sweep_hulls`.
+    from every obstacle is clear, the others need :func:`sweep_hulls`.  (A pivot's radius
+    includes the sagitta bound of :func:`sweep_hulls`: what this filter passes, the hull check
+    passes too, so a leg checked with the filter and a whole route checked without it agree.)
 
     Parameters
     ----------
