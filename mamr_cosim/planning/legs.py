@@ -25,6 +25,8 @@ _TURN_RADIUS = 0.2
 _TURN_LATERAL = 0.05
 _TURN_MIN = math.radians(30.0)
 _TURN_STEP = math.radians(10.0)
+# a pivot this close to a half turn may go either way on the robot
+_AMBIGUOUS = math.radians(170.0)
 
 
 def _sgn(v):
@@ -128,6 +130,9 @@ class _Replay:
         self.waypoint = 0
         self.sigma = 1.0
         self.landing = False
+        self.first = True
+        #: where the ideal replay is known to part from the controller (reasons, in words)
+        self.doubts = []
 
     # -- the controller's geometry (SmcController._final_wheel, _landing_point, _s1_aim)
     @property
@@ -157,14 +162,18 @@ class _Replay:
         return psi, px, py
 
     # -- primitives
-    def pivot(self, pose, goal, phase, wheel=None):
-        """Pivot from ``pose`` to heading ``goal`` the short way; the wheel as _pivot_force picks it."""
+    def pivot(self, pose, goal, phase, wheel=None, turn=None):
+        """Pivot from ``pose`` to heading ``goal`` the short way (or by ``turn``); the wheel as
+        _pivot_force picks it."""
         x, y, th = pose
-        e = wrap_angle(goal - th)
+        e = wrap_angle(goal - th) if turn is None else turn
         if wheel is None:
             wheel = self.sigma * _sgn(e) * self.p.b
         if e == 0.0:
             return pose
+        if abs(e) > _AMBIGUOUS and turn is None or abs(wrap_angle(goal - th)) > _AMBIGUOUS:
+            # near a half turn the way the controller turns is decided by a hair of the heading
+            self.doubts.append(f"a pivot of {math.degrees(abs(e)):.0f} deg (the way it turns is not certain)")
         piv = Pivot(x, y, th, wheel, self.p.alpha, e, int(phase))
         self.out.append(piv)
         return piv.end
@@ -200,6 +209,7 @@ class _Replay:
         p = self.p
         x, y, th = pose
         self.landing = False
+        first, self.first = self.first, False
         if self.detour is not None and not self.turning and math.hypot(
                 self.detour[0] - x, self.detour[1] - y) < 0.5 * p.approach_distance:
             self.detour = None
@@ -228,6 +238,12 @@ class _Replay:
         if on_line:
             self.sigma = float(direction) if direction else _sgn(along)
             slide = heading_off <= p.via_heading_tol and abs(along) > p.position_tol
+            if slide and first and abs(wrap_angle(th)) > p.heading_lost:
+                # the controller's first leg sliding at once on S2: its supervisor reads the
+                # desired heading (0 at reset) before the S2 law sets it, and halts for a lost
+                # heading until it gives up (stop_reason 3 after 0.1 s)
+                self.doubts.append("a first leg that slides at once with the heading more than "
+                                   "heading_lost from 0 (the controller stops with 'no progress')")
             if not slide:
                 pose = self.pivot(pose, thf, Phase.REACH_S2)
             return self.arrive(self.slide(pose, xf, yf, Phase.STOP_S2))
@@ -243,6 +259,10 @@ class _Replay:
     def reach_s1(self, pose):
         p = self.p
         x, y, th = pose
+        if not self.landing and self.detour is None and self.waypoint < len(self.waypoints) - 1:
+            # an intermediate waypoint closer than 2 approach_distance is reached as a final
+            # target: past it, a pivot and a creep back; simulated runs strayed 4-5 cm from it
+            self.doubts.append("an intermediate waypoint closer than 2 approach_distance")
         psi0 = self.s1_aim(x, y)[0]
         e0 = wrap_angle(psi0 - th)
         wheel = self.sigma * _sgn(e0) * p.b
@@ -255,7 +275,9 @@ class _Replay:
             goal += step
             if abs(step) < 1e-12:
                 break
-        pose = self.pivot(pose, goal, Phase.REACH_S1, wheel) if goal != th else pose
+        # (by the turn the controller makes: its error goes to zero without wrapping, past a
+        # half turn when the pivot moves the CoM so that the bearing moves away)
+        pose = self.pivot(pose, goal, Phase.REACH_S1, wheel, turn=goal - th) if goal != th else pose
         x, y, _ = pose
         psi, xt, yt = self.s1_aim(x, y)
         psi = wrap_angle(psi)
@@ -272,6 +294,12 @@ class _Replay:
         # REACH_S2: pivot to the final heading (the wheel _pivot_force picks: sigma sgn(e))
         pose = self.pivot(pose, thf, Phase.REACH_S2)
         xf, yf = self.target[:2]
+        lateral = line_offsets(pose[0], pose[1], xf, yf, thf)[1]
+        if abs(lateral) > p.lateral_tol:
+            # a final turn beyond 2 _MAX_HALF_TURN lands beside the final line: the controller
+            # then corrects (a new leg, the approach point) in ways this replay does not follow
+            self.doubts.append(f"the final pivot of {math.degrees(abs(delta)):.0f} deg lands "
+                               f"{abs(lateral):.3f} m beside the final line")
         if self.landing:
             return self.arrive(pose)       # landed: halts where it is
         e_c = line_offsets(pose[0], pose[1], xf, yf, thf)[0]
@@ -330,7 +358,7 @@ class _Replay:
         return th + wrap_angle(goal - th), best[1] * p.b
 
 
-def predict_path(start, waypoints, params=None):
+def predict_path(start, waypoints, params=None, doubts=None):
     """The controller's manoeuvres from ``start`` through ``waypoints`` on an ideal robot.
 
     Parameters
@@ -342,6 +370,9 @@ def predict_path(start, waypoints, params=None):
         returns them (radians; direction +1, -1 or 0 = the controller chooses).
     params : ControllerParams, optional
         The controller's parameters (its geometry ``alpha``, ``b`` and its thresholds).
+    doubts : list, optional
+        Receives the reasons (strings) where the replay is known to part from the controller
+        (a final pivot that lands beside the final line, the first leg's heading check).
 
     Returns
     -------
@@ -350,10 +381,12 @@ def predict_path(start, waypoints, params=None):
     """
     replay = _Replay(params if params is not None else ControllerParams(), waypoints)
     replay.run(tuple(float(v) for v in start))
+    if doubts is not None:
+        doubts.extend(replay.doubts)
     return replay.out
 
 
-def predict_leg(pose, waypoint, last, params=None):
+def predict_leg(pose, waypoint, last, params=None, first=False, doubts=None):
     """The primitives of one leg: from ``pose`` to ``waypoint``, a final target or not.
 
     An intermediate waypoint is reached differently from the final target (the landing on
@@ -369,6 +402,10 @@ def predict_leg(pose, waypoint, last, params=None):
         Whether it is the final target.
     params : ControllerParams, optional
         The controller's parameters.
+    first : bool, optional
+        Whether it is the run's first leg (the controller just reset).
+    doubts : list, optional
+        Receives the reasons (strings) where the replay is known to part from the controller.
 
     Returns
     -------
@@ -376,7 +413,10 @@ def predict_leg(pose, waypoint, last, params=None):
     """
     points = [tuple(waypoint)] if last else [tuple(waypoint), tuple(waypoint)]
     replay = _Replay(params if params is not None else ControllerParams(), points)
+    replay.first = first
     replay.run(tuple(float(v) for v in pose), legs=None if last else 1)
+    if doubts is not None:
+        doubts.extend(replay.doubts)
     return replay.out
 
 

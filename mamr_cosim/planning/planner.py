@@ -44,6 +44,7 @@ _LINE = (0.5, 0.8, 1.2, 1.6, -0.5, -0.8, -1.2)   # candidates on the final line,
 _SLACK = 0.03            # how far a slide may start beside its node line (edge filter) [m]
 _LEG_LENGTH = 0.6        # a leg's fixed cost as a length in the node graph [m]
 _MAX_ROUNDS = 400        # node paths tried (each failed one removes an edge)
+_DOUBT_MARGIN = 0.5      # how far the controller's corrections strayed from the replay (measured 0.40 m)
 
 
 class PlanningError(ConfigError):
@@ -222,11 +223,13 @@ class _Search:
         return [wp for _, wp in sorted(out, key=lambda o: o[0])]
 
     def _leg(self, pose, wp, last):
-        key = (round(pose[0], 4), round(pose[1], 4), round(pose[2], 3), wp, last)
+        first = pose == self.start
+        key = (pose, wp, last)
         hit = self._legs.get(key)
         if hit is None:
-            prims = predict_leg(pose, wp, last, self.p)
-            hit = (self.clear(prims), prims[-1].end if prims else pose)
+            doubts = []
+            prims = predict_leg(pose, wp, last, self.p, first=first, doubts=doubts)
+            hit = (not doubts and self.clear(prims), prims[-1].end if prims else pose)
             self._legs[key] = hit
         return hit
 
@@ -314,8 +317,9 @@ def _clear(prims, field, required, footprint):
 
 
 def _route_ok(start, waypoints, field, required, footprint, params):
-    prims = predict_path(start, waypoints, params)
-    return _clear(prims, field, required, footprint), prims
+    doubts = []
+    prims = predict_path(start, waypoints, params, doubts)
+    return not doubts and _clear(prims, field, required, footprint), prims
 
 
 def _time_of(start, waypoints, params):
@@ -383,8 +387,11 @@ def plan_route(start, target, obstacles, clearance=DEFAULT_CLEARANCE, footprint=
     # a start or target closer than the clearance: keep what they have (less 1 mm) there
     required = min([clearance] + [min_clearance(q[:3], obstacles, footprint) - 1e-3 for q in (start, target)])
     field = ObstacleField(obstacles)
-    ok, prims = _route_ok(start, [target], field, required, footprint, p)
-    if ok:
+    doubts = []
+    prims = predict_path(start, [target], p, doubts)
+    # the controller's own path: clear of the obstacles, or where the replay is known to part
+    # from the controller (docs/obstacles.md), clear of them by _DOUBT_MARGIN more
+    if _clear(prims, field, required + (_DOUBT_MARGIN if doubts else 0.0), footprint):
         return Plan((), (target,), tuple(prims), _clearance(prims, field, footprint), required,
                     time.perf_counter() - t0, time.process_time() - c0)
     search = _Search(start, target, obstacles, required, footprint, p, c0 + time_limit)
