@@ -16,6 +16,7 @@ from mamr_cosim.planning.planner import PlanningError, plan_route
 from mamr_cosim.planning.swept import (
     ObstacleField,
     near_primitives,
+    segments_clearance,
     sweep_hulls,
     swept_clearance,
     swept_geometry,
@@ -139,6 +140,24 @@ def test_the_cheap_filter_never_drops_a_primitive_that_comes_near():
             hulls, sag = sweep_hulls(prims)
             assert field.clearance(hulls, sag) >= 0.05
     assert dropped > 20
+
+
+def test_segment_distances_match_shapely():
+    import numpy as np
+    import shapely
+
+    rng = np.random.default_rng(8)
+    a, b = rng.uniform(-2, 2, (3000, 2)), rng.uniform(-2, 2, (3000, 2))
+    obs = [Circle(0.3, -0.2, 0.4), Box(-0.5, 0.6, 0.8, 0.3, 33.0)]
+    got = segments_clearance(a, b, ObstacleField(obs))
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    ref = np.minimum(shapely.distance(lines, shapely.Point(0.3, -0.2)) - 0.4,
+                     shapely.distance(lines, shapely.Polygon(obs[1].corners())))
+    apart = ref > 0
+    assert apart.sum() > 300 and (~apart).sum() > 300
+    assert np.abs(got[apart] - ref[apart]).max() < 1e-12
+    # meeting a box: 0; crossing a circle: the centre's distance less r (below 0)
+    assert (got[~apart] <= 1e-12).all()
 
 
 # ------------------------------------------------------------------ the planner

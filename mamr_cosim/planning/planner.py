@@ -30,7 +30,7 @@ from ..model.geometry import wrap_angle
 from ..model.obstacles import DEFAULT_FOOTPRINT, min_clearance
 from ..model.params import ControllerParams
 from .legs import Pivot, arrival_heading, predict_leg, predict_path
-from .swept import ObstacleField, near_primitives, sweep_hulls
+from .swept import ObstacleField, near_primitives, segments_clearance, sweep_hulls
 
 #: the clearance asked for by default [m] (``--clearance``)
 DEFAULT_CLEARANCE = 0.05
@@ -189,8 +189,8 @@ class _Search:
         ok = np.flatnonzero(length >= _MIN_LEG)
         if self.field.obstacles and len(ok):
             half = min(-self.footprint.y_min, self.footprint.y_max)
-            lines = shapely.linestrings(np.stack([xy[i[ok]], xy[j[ok]]], axis=1))
-            ok = ok[~shapely.dwithin(lines, self.field.union, max(self.required + half - _SLACK, 0.0))]
+            gap = segments_clearance(xy[i[ok]], xy[j[ok]], self.field)
+            ok = ok[gap >= max(self.required + half - _SLACK, 0.0)]
         W = np.zeros((n, n))
         W[i[ok], j[ok]] = W[j[ok], i[ok]] = length[ok] + _LEG_LENGTH
         return W
@@ -258,16 +258,11 @@ class _Search:
         return route, (path[worst[0]], path[worst[0] + 1])
 
     def _ends(self, W, src, dst):
-        """Keep only the first legs from the start, and the last legs into the target, that are clear.
+        """Keep only the last legs into the target that are clear.
 
-        A first leg is exact (from the start pose); a last leg is checked from its node at the
-        heading of the bearing to the target (no first pivot), the least it can need.
+        A last leg is checked from its node at the heading of the bearing to the target (no
+        first pivot), the least it can need: a target no last leg reaches is refused at once.
         """
-        for k in np.flatnonzero(W[src]).tolist():
-            if k == dst:
-                continue
-            if not any(self._leg(self.start, wp, False)[0] for wp in self._options(self.start, k, False)):
-                W[src, k] = W[k, src] = 0.0
         xf, yf = self.target[:2]
         for k in np.flatnonzero(W[dst]).tolist():
             if k == src:

@@ -280,6 +280,58 @@ def near_primitives(primitives, field, margin, footprint=DEFAULT_FOOTPRINT):
     return out
 
 
+def segments_clearance(a, b, field):
+    """Distance from each segment ``a[k]``-``b[k]`` to the nearest obstacle (0 where they meet).
+
+    Vectorised and exact: a circle is its centre's distance to the segment less the radius; a
+    box is 0 when the segment meets it (separating axes: the box's two and the segment's
+    normal), otherwise the least of the end points' distances to the box and the box corners'
+    distances to the segment.
+
+    Parameters
+    ----------
+    a, b : array of shape (n, 2)
+        The segments' end points [m].
+    field : ObstacleField
+        The obstacles.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``n`` distances [m] (``inf`` with no obstacles).
+    """
+    a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float).reshape(-1, 2)
+    d = b - a
+    L2 = np.maximum((d * d).sum(axis=1), 1e-300)
+    best = np.full(len(a), np.inf)
+
+    def to_segment(p):          # distance of the point p (2,) to every segment
+        f = np.clip(((p - a) * d).sum(axis=1) / L2, 0.0, 1.0)
+        return np.hypot(*(a + f[:, None] * d - p).T)
+
+    for o in field.obstacles:
+        if isinstance(o, Circle):
+            best = np.minimum(best, to_segment(np.array([o.x, o.y])) - o.r)
+            continue
+        th = math.radians(o.deg)
+        c, si = math.cos(th), math.sin(th)
+        hw, hh = 0.5 * o.w, 0.5 * o.h
+        rot = np.array([[c, -si], [si, c]])
+        ua, ub = (a - (o.x, o.y)) @ rot, (b - (o.x, o.y)) @ rot        # in the box's frame
+        hit = (np.minimum(ua[:, 0], ub[:, 0]) <= hw) & (np.maximum(ua[:, 0], ub[:, 0]) >= -hw) \
+            & (np.minimum(ua[:, 1], ub[:, 1]) <= hh) & (np.maximum(ua[:, 1], ub[:, 1]) >= -hh)
+        nx, ny = -(ub[:, 1] - ua[:, 1]), ub[:, 0] - ua[:, 0]
+        off = nx * ua[:, 0] + ny * ua[:, 1]
+        reach = np.abs(nx) * hw + np.abs(ny) * hh
+        hit &= np.abs(off) <= reach
+        dist = np.minimum(*(np.hypot(np.maximum(np.abs(u[:, 0]) - hw, 0.0),
+                                     np.maximum(np.abs(u[:, 1]) - hh, 0.0)) for u in (ua, ub)))
+        for corner in np.array(o.corners()):
+            dist = np.minimum(dist, to_segment(corner))
+        best = np.minimum(best, np.where(hit, 0.0, dist))
+    return best
+
+
 def swept_clearance(primitives, field, footprint=DEFAULT_FOOTPRINT, step_deg=PIVOT_STEP_DEG):
     """A lower bound of the clearance of the footprint swept by the primitives [m].
 
