@@ -25,6 +25,8 @@ _TURN_RADIUS = 0.2
 _TURN_LATERAL = 0.05
 _TURN_MIN = math.radians(30.0)
 _TURN_STEP = math.radians(10.0)
+# a final pivot (after S1 to a final target) beyond this starts far past the target
+_BIG_FINAL_TURN = math.radians(150.0)
 # a pivot this close to a half turn may go either way on the robot
 _AMBIGUOUS = math.radians(170.0)
 
@@ -295,6 +297,11 @@ class _Replay:
         pose = self.pivot(pose, thf, Phase.REACH_S2)
         xf, yf = self.target[:2]
         lateral = line_offsets(pose[0], pose[1], xf, yf, thf)[1]
+        if not self.landing and abs(delta) > _BIG_FINAL_TURN:
+            # the pivot start lies -alpha + b tan(Delta / 2) past the target (0.55 m at 150 deg)
+            # and the halt before it decides where the pivot lands: a simulated 161 deg turn
+            # strayed 0.17 m from the replay
+            self.doubts.append(f"a final pivot of {math.degrees(abs(delta)):.0f} deg")
         if abs(lateral) > p.lateral_tol:
             # a final turn beyond 2 _MAX_HALF_TURN lands beside the final line: the controller
             # then corrects (a new leg, the approach point) in ways this replay does not follow
