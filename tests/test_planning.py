@@ -77,6 +77,24 @@ def test_the_turn_in_place_is_slides_and_ten_degree_pivots():
     assert prims[-1].end == pytest.approx((0.0, 0.0, math.pi))
 
 
+def test_the_replay_says_where_it_parts_from_the_controller():
+    def doubts(start, waypoints):
+        out = []
+        predict_path(start, waypoints, doubts=out)
+        return out
+
+    assert doubts((0, 1, D(30)), [(2, 0, 0, 0)]) == []
+    # a first leg on its final line at 120 deg: the controller stops with "no progress"
+    t = D(120)
+    assert "heading_lost" in doubts((0, 0, t), [(math.cos(t), math.sin(t), t, 0)])[0]
+    # a pivot of nearly a half turn at the start (a target behind the robot, forward)
+    assert "not certain" in doubts((0, 0, 0), [(-2, 0.05, 0, 1)])[0]
+    # a final pivot of 160 deg after S1
+    assert any("final pivot of 1" in d for d in doubts((0, 0, 0), [(2, 0, D(160), 1)]))
+    # a via closer than 2 approach_distance
+    assert any("closer than" in d for d in doubts((0, 0, 0), [(0.6, 0.1, 0, 1), (2, 0, 0, 0)]))
+
+
 @pytest.mark.parametrize("start, waypoints", [
     ((0, 1, 30), [(2, 0, 0, 0)]),
     ((0, 1, 30), [(2, 0, 0, 1), (0, 0, 0, -1)]),
