@@ -9,8 +9,9 @@ target footprint is within the clearance of an obstacle is drawn again.  Printed
 were planned, refused (with the reason), the planning time (median, p90, p99, max) and, for
 the first ``--simulate`` planned cases, an in-process run (nominal robot, 10 ms) through the
 via points: parked within 2 cm / 2 deg, the true clearance of the footprint along the
-simulated path (every 10 ms step) against the planner's predicted clearance, and how far the
-simulated footprint reached outside the predicted swept footprint.
+simulated path (every 10 ms step) against the planner's predicted clearance, how far the
+simulated footprint reached outside the predicted swept footprint, and the time to park
+against the same manoeuvre run without obstacles (no via points).
 """
 
 import argparse
@@ -99,9 +100,13 @@ def main(argv=None):
           f"{1e3 * statistics.median(cpu):.0f}, p99 {1e3 * q(0.99, cpu):.0f}, max {1e3 * cpu[-1]:.0f}")
     if args.simulate:
         rows = []
-        for start, _, obstacles, plan in planned[:args.simulate]:
+        for start, target, obstacles, plan in planned[:args.simulate]:
             out, true, excess = simulate_plan(start, plan, obstacles)
-            rows.append((parks(out), plan.clearance, true, excess, out["time_to_park"]))
+            free = simulate(Manoeuvre(start=(start[0], start[1], math.degrees(start[2])),
+                                      waypoints=((target[0], target[1], math.degrees(target[2]), 0),),
+                                      stop_time=90.0))
+            ratio = out["time_to_park"] / free["time_to_park"] if out["parked"] and free["parked"] else None
+            rows.append((parks(out), plan.clearance, true, excess, out["time_to_park"], ratio))
         n = len(rows)
         print(f"simulated {n}: {sum(r[0] for r in rows)} parked within 2 cm / 2 deg, "
               f"{sum(r[2] <= 0 for r in rows)} collisions")
@@ -110,6 +115,9 @@ def main(argv=None):
               f"max {max(gap):.4f} m, median {statistics.median(gap):.4f} m")
         print(f"footprint outside the predicted sweep: max {max(r[3] for r in rows):.4f} m, "
               f"median {statistics.median(r[3] for r in rows):.4f} m")
+        ratios = sorted(r[5] for r in rows if r[5] is not None)
+        print(f"time to park against the same manoeuvre without obstacles: median "
+              f"{statistics.median(ratios):.2f}x, p90 {ratios[int(0.9 * len(ratios))]:.2f}x")
         for r in rows:
             if not r[0] or r[3] > 0.01:
                 print("  ", r)
