@@ -5,14 +5,14 @@ the controller takes as ``--via`` so that the swept footprint of every manoeuvre
 make (predicted by :func:`~mamr_cosim.planning.legs.predict_path`) keeps ``clearance`` from
 every obstacle.  When the controller's own path to the target is clear there are none.
 
-The search is a lazy A* over the controller's own legs (docs/obstacles.md, "Why not
-OMPL's Reeds-Shepp"): candidate via positions around the obstacles, on the target's final
-line and on a coarse grid; a search state is a via position with the heading the robot
-arrives with (a leg's heading is its bearing after the first pivot, so the via's own
-final pivot is nil); an edge is one controller leg, its exact primitives and cost
-(time at cruise speed, pivot time, a fixed cost per leg) computed when it is first
-popped, its swept footprint checked only when it is popped at its exact cost.  A
-shortcut pass then drops via points the remaining ones make unnecessary.
+The search is a lazy roadmap over the controller's own legs (docs/obstacles.md, "Why not
+OMPL's Reeds-Shepp"): candidate via positions in a band along the obstacles, on the start's
+and the target's lines and on a coarse grid; Dijkstra over them (length plus a cost per leg);
+the node path found is followed leg by leg with the controller's replay
+(:func:`~mamr_cosim.planning.legs.predict_leg`, forward or backward, the arrival heading or a
+line's heading at each via), every leg's swept footprint checked; a leg that fails every
+option removes its edge and the search runs again.  A shortcut pass then drops via points
+the remaining ones make unnecessary.
 """
 
 import math
