@@ -97,7 +97,9 @@ def this_command():
     """How this process was started, as a lock names it (``mamr-cosim run exp1 ...``)."""
     argv = list(sys.argv) or ["python"]
     main = Path(argv[0])
-    prog = "mamr-cosim" if main.name == "mamr-cosim" or main.parent.name == "mamr_cosim" else main.name
+    # the console script, or ``python -m mamr_cosim.cli`` (argv[0] is the package's __main__.py)
+    ours = main.name == "mamr-cosim" or "mamr_cosim" in (main.parent.name, main.parent.parent.name)
+    prog = "mamr-cosim" if ours else main.name
     return _one_line(shlex.join([prog, *argv[1:]]))
 
 
