@@ -1,0 +1,303 @@
+"""The fault monitor's windows: the commands it judges, the poses and the rate estimates.
+
+Each window keeps what its rules read as running aggregates updated at every step, not
+recomputed by a scan: the extremes of the drive command and the set of brake patterns over
+the command window (monotonic queues and counts, exact), the least-squares rates over the
+pose window and the oldest rate estimate of the acceleration span. Times must increase from
+one update to the next.
+"""
+
+import math
+from collections import deque
+
+#: rounding allowance on times compared with window lengths [s]
+EPS = 1e-9
+
+
+class CommandWindow:
+    """The commands over the span the velocity windows and settling cover.
+
+    It holds the newest command at or before ``t - span`` (the proof that the history
+    covers the span) and every later one; its statistics are those of all it holds.
+
+    Parameters
+    ----------
+    span : float
+        Length of the window [s].
+    """
+
+    def __init__(self, span):
+        self.span = span
+        self.clear()
+
+    def clear(self):
+        """Forget every command."""
+        self._entries = deque()     # (t, F, pattern)
+        self._pushed = 0            # commands pushed so far (the sequence number of the next)
+        self._lo = deque()          # (seq, F): increasing F, the front the least (oldest of ties)
+        self._hi = deque()          # (seq, F): decreasing F, the front the largest
+        self._small = deque()       # (seq, |F|): increasing, the front the least magnitude
+        self._counts = [0, 0, 0, 0]  # commands held per brake pattern
+
+    def push(self, t, F, pattern):
+        """Add the command for the step starting at ``t`` and drop those the span no longer needs.
+
+        Parameters
+        ----------
+        t : float
+            Time of the step [s].
+        F : float
+            Drive force command [N].
+        pattern : int
+            Brake pattern (bit 0 Brake 1, bit 1 Brake 2).
+        """
+        seq = self._pushed
+        self._pushed = seq + 1
+        entries = self._entries
+        entries.append((t, F, pattern))
+        q = self._lo
+        while q and q[-1][1] > F:
+            q.pop()
+        q.append((seq, F))
+        q = self._hi
+        while q and q[-1][1] < F:
+            q.pop()
+        q.append((seq, F))
+        a = abs(F)
+        q = self._small
+        while q and q[-1][1] > a:
+            q.pop()
+        q.append((seq, a))
+        self._counts[pattern] += 1
+        cutoff = t - self.span - EPS
+        while len(entries) > 2 and entries[1][0] <= cutoff:
+            self._drop()
+
+    def _drop(self):
+        head = self._pushed - len(self._entries)
+        _, _, pattern = self._entries.popleft()
+        self._counts[pattern] -= 1
+        for q in (self._lo, self._hi, self._small):
+            if q[0][0] == head:
+                q.popleft()
+
+    def covers(self, t):
+        """Whether the commands held reach back over the whole span before ``t``.
+
+        Parameters
+        ----------
+        t : float
+            The current time [s].
+        """
+        return bool(self._entries) and self._entries[0][0] <= t - self.span + EPS
+
+    @property
+    def lo(self):
+        """Least drive command held [N]."""
+        return self._lo[0][1]
+
+    @property
+    def hi(self):
+        """Largest drive command held [N]."""
+        return self._hi[0][1]
+
+    @property
+    def small(self):
+        """Least magnitude of the drive commands held [N]."""
+        return self._small[0][1]
+
+    @property
+    def patterns(self):
+        """The set of brake patterns held."""
+        return {q for q in range(4) if self._counts[q]}
+
+    @property
+    def pattern(self):
+        """The brake pattern if one held throughout, else None."""
+        last = self._entries[-1][2]
+        return last if self._counts[last] == len(self._entries) else None
+
+    def mean(self):
+        """Mean drive command held [N] (summed oldest first)."""
+        total = 0.0
+        for _, F, _ in self._entries:
+            total += F
+        return total / len(self._entries)
+
+    def recent_least(self, t, sign, span):
+        """Smallest drive command along ``sign`` over the last ``span`` before ``t`` [N].
+
+        Parameters
+        ----------
+        t : float
+            The current time [s].
+        sign : float
+            +1 or -1: the direction the command is measured along.
+        span : float
+            How far back [s].
+        """
+        least = math.inf
+        for tk, F, _ in reversed(self._entries):
+            if tk < t - span - EPS:
+                break
+            least = min(least, sign * F)
+        return least
+
+    def get_state(self):
+        """The commands held, oldest first, as lists ``[t, F, pattern]``."""
+        return [list(e) for e in self._entries]
+
+    def set_state(self, entries):
+        """Hold the commands of :meth:`get_state` (the statistics rebuilt from them).
+
+        Parameters
+        ----------
+        entries : list
+            ``[t, F, pattern]`` oldest first.
+        """
+        self.clear()
+        for t, F, pattern in entries:
+            self.push(t, F, pattern)
+
+
+class PoseWindow:
+    """The poses of the last ``window`` seconds (heading unwrapped) and their least-squares rates.
+
+    Parameters
+    ----------
+    window : float
+        Length of the least-squares window [s].
+    """
+
+    def __init__(self, window):
+        self.window = window
+        self.clear()
+
+    def clear(self):
+        """Forget every pose."""
+        self._poses = deque()       # (t, x, y, theta unwrapped)
+        self.theta = None           # unwrapped heading of the last pose [rad]
+        self.theta_raw = 0.0        # that pose's heading as measured [rad]
+
+    def add(self, t, x, y, theta):
+        """Add a measured pose and drop those older than the window.
+
+        Parameters
+        ----------
+        t : float
+            Time of the pose [s].
+        x, y, theta : float
+            Measured pose [m, m, rad].
+        """
+        if self.theta is None:
+            th = theta
+        else:
+            d = theta - self.theta_raw
+            d = math.atan2(math.sin(d), math.cos(d))
+            th = self.theta + d
+        self.theta, self.theta_raw = th, theta
+        poses = self._poses
+        poses.append((t, x, y, th))
+        while poses and poses[0][0] < t - self.window - EPS:
+            poses.popleft()
+
+    def rates(self):
+        """Forward speed and yaw rate of the least-squares line over the window.
+
+        Returns
+        -------
+        tuple or None
+            ``(u, omega)`` [m/s, rad/s]; None while the poses span less than the window.
+        """
+        poses = self._poses
+        if len(poses) < 3:
+            return None
+        if poses[-1][0] - poses[0][0] < self.window - 0.5 * (poses[1][0] - poses[0][0]) - EPS:
+            return None
+        n = len(poses)
+        tm = xm = ym = thm = 0.0        # (one pass, the same sums in the same order as sum())
+        for tk, xk, yk, thk in poses:
+            tm += tk
+            xm += xk
+            ym += yk
+            thm += thk
+        tm, xm, ym, thm = tm / n, xm / n, ym / n, thm / n
+        stt = sxt = syt = stht = 0.0
+        for tk, xk, yk, thk in poses:
+            dt = tk - tm
+            stt += dt * dt
+            sxt += dt * (xk - xm)
+            syt += dt * (yk - ym)
+            stht += dt * (thk - thm)
+        if stt <= 0.0:
+            return None
+        vx, vy, om = sxt / stt, syt / stt, stht / stt
+        return vx * math.cos(thm) + vy * math.sin(thm), om
+
+    def get_state(self):
+        """The window as plain values: ``{"poses", "theta", "theta_raw"}``."""
+        return {"poses": [list(q) for q in self._poses], "theta": self.theta, "theta_raw": self.theta_raw}
+
+    def set_state(self, state):
+        """Restore a dict from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : dict
+            As :meth:`get_state` gave it.
+        """
+        self._poses = deque(tuple(q) for q in state["poses"])
+        self.theta, self.theta_raw = state["theta"], state["theta_raw"]
+
+
+class RateHistory:
+    """The rate estimates of the last ``span`` seconds: the oldest is the acceleration's start.
+
+    Parameters
+    ----------
+    span : float
+        Time between the two estimates whose difference is the acceleration [s].
+    """
+
+    def __init__(self, span):
+        self.span = span
+        self._estimates = deque()   # (t, u, omega)
+
+    def clear(self):
+        """Forget every estimate."""
+        self._estimates = deque()
+
+    def push(self, t, u, omega):
+        """Add an estimate; return whether the history now spans ``span``.
+
+        Parameters
+        ----------
+        t : float
+            Time of the estimate [s].
+        u, omega : float
+            Forward speed [m/s] and yaw rate [rad/s].
+        """
+        est = self._estimates
+        est.append((t, u, omega))
+        while len(est) > 2 and est[1][0] <= t - self.span - EPS:
+            est.popleft()
+        return est[-1][0] - est[0][0] >= self.span - EPS
+
+    @property
+    def oldest(self):
+        """``(t, u, omega)`` of the oldest estimate held."""
+        return self._estimates[0]
+
+    def get_state(self):
+        """The estimates held, oldest first, as lists ``[t, u, omega]``."""
+        return [list(q) for q in self._estimates]
+
+    def set_state(self, estimates):
+        """Hold the estimates of :meth:`get_state`.
+
+        Parameters
+        ----------
+        estimates : list
+            ``[t, u, omega]`` oldest first.
+        """
+        self._estimates = deque(tuple(q) for q in estimates)
