@@ -35,7 +35,7 @@ the physics of each rule, the thresholds and the measured detection delays.
 
 from dataclasses import dataclass, fields
 
-from .monitor_rules import Observation, direction_of, step_rules
+from .monitor_rules import Observation, direction_of, rule_table, step_rules
 from .monitor_stall import StallRule
 from .monitor_verdict import Persistence, Verdict
 from .monitor_windows import EPS, CommandWindow, PoseWindow, RateHistory
@@ -231,8 +231,9 @@ class FaultMonitor:
         self._commands = CommandWindow(p.window + p.accel_span + p.settle)
         self._poses = PoseWindow(p.window)
         self._rates = RateHistory(p.accel_span)
-        self._rules = step_rules(p)
-        self._lost = self._rules[-1]
+        rules = step_rules(p)
+        self._lost = rules[-1]
+        self._table = rule_table(rules)
         self._persistence = Persistence(p)
         self._stall = StallRule(p)
         self._last_pose = None      # (x, y, theta) as measured last, and when it was new
@@ -351,11 +352,13 @@ class FaultMonitor:
         """Every rule on this step; the persisting evidence concluded; then the stall rule."""
         found = {}
         if self._commands.covers(t):
-            t0, u0, om0 = self._rates.oldest
-            obs = Observation(self.params, t, self.u, self.omega, t0, u0, om0, self._commands)
-            for rule in self._rules:
-                rule.check(obs, found)
-            self._stall.observe(obs)
+            obs = Observation(self.params, self._commands)
+            rules = self._table[obs.key]
+            if rules:
+                obs.see(t, self.u, self.omega, *self._rates.oldest)
+                for rule in rules:
+                    rule.check(obs, found)
+            self._stall.observe(t, obs)
         verdict = self._verdict
         self._persistence.update(t, found, verdict)
         if verdict.open:

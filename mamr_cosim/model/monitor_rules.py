@@ -22,42 +22,80 @@ def direction_of(v):
 
 
 class Observation:
-    """What one step shows: the motion, the commands over the window and what they mean.
+    """What one step shows: the commands over the window, what they mean, and the motion.
+
+    Built from the commands alone (:attr:`key` says which rules can judge them); :meth:`see`
+    adds the motion, only when a rule will look at it.
 
     Parameters
     ----------
     p : MonitorParams
         Geometry and thresholds.
-    t, u, omega : float
-        Time [s] and rate estimates now [m/s, rad/s].
-    t0, u0, omega0 : float
-        Time and rate estimates one acceleration span ago.
     commands : CommandWindow
         The commands over the window (their statistics; the lost-drive rule reads the recent ones).
     mean : float, optional
-        The mean drive command, if known already (else the window's).
+        The mean drive command, if known already (else the window's, when needed).
+
+    Attributes
+    ----------
+    pattern, patterns : int or None, frozenset
+        The brake pattern held throughout (None: it changed) and the set of those held.
+    lo, hi, small, mean : float
+        Least, largest and least magnitude of the drive commands and their mean [N] (the mean
+        None when a command was inside the driving threshold: then no rule needs it).
+    pushing, idle, quiet : bool
+        Every command and the mean at least ``F_deadzone + F_margin`` (driving); every one
+        inside the dead zone; every one below the driving threshold.
     """
 
-    __slots__ = ("t", "t0", "u", "om", "u0", "om0", "v1", "v2", "at_rest", "moving", "pattern",
-                 "lo", "hi", "patterns", "small", "mean", "on", "pushing", "idle", "sign", "a",
-                 "along", "straight", "spinning", "commands")
+    __slots__ = ("p", "commands", "pattern", "patterns", "lo", "hi", "small", "mean", "on", "pushing",
+                 "idle", "quiet", "sign", "t", "t0", "u", "om", "u0", "om0", "v1", "v2", "at_rest",
+                 "moving", "a", "along", "straight", "spinning")
 
-    def __init__(self, p, t, u, omega, t0, u0, omega0, commands, mean=None):
+    def __init__(self, p, commands, mean=None):
+        self.p, self.commands = p, commands
+        self.pattern, self.patterns = commands.pattern, commands.patterns
+        self.lo, self.hi, self.small = lo, hi, small = commands.lo, commands.hi, commands.small
+        self.on = on = p.F_deadzone + p.F_margin
+        # above the dead zone throughout and on average (the PD's noisy sign may flip)
+        if small >= on:
+            mean = commands.mean() if mean is None else mean
+            self.pushing = abs(mean) >= on
+        else:
+            self.pushing = False
+        self.mean = mean
+        self.sign = 1.0 if mean is not None and mean >= 0.0 else -1.0
+        peak = max(abs(lo), abs(hi))
+        self.idle = peak < p.F_deadzone
+        self.quiet = peak < on
+
+    @property
+    def key(self):
+        """``(pattern, pushing, idle, quiet)``: what decides which rules judge the step."""
+        return self.pattern, self.pushing, self.idle, self.quiet
+
+    def see(self, t, u, omega, t0, u0, omega0):
+        """Add the motion: the rate estimates now and one acceleration span ago.
+
+        Parameters
+        ----------
+        t, u, omega : float
+            Time [s] and rate estimates now [m/s, rad/s].
+        t0, u0, omega0 : float
+            Time and rate estimates one acceleration span ago.
+
+        Returns
+        -------
+        Observation
+            Itself.
+        """
+        p = self.p
         b = p.b
         self.t, self.t0, self.u, self.om, self.u0, self.om0 = t, t0, u, omega, u0, omega0
-        self.commands = commands
-        u, om, om0 = u, omega, omega0
+        om, om0 = omega, omega0
         self.v1, self.v2 = v1, v2 = u - b * om, u + b * om
         self.at_rest = max(abs(u), abs(b * om), abs(u0), abs(b * om0)) < p.v_rest
         self.moving = abs(u) > p.v_move or abs(b * om) > p.v_move
-        self.pattern, self.patterns = commands.pattern, commands.patterns
-        self.lo, self.hi, self.small = lo, hi, small = commands.lo, commands.hi, commands.small
-        self.mean = mean = commands.mean() if mean is None else mean
-        self.on = on = p.F_deadzone + p.F_margin
-        # above the dead zone throughout and on average (the PD's noisy sign may flip)
-        self.pushing = small >= on and abs(mean) >= on
-        self.idle = max(abs(lo), abs(hi)) < p.F_deadzone
-        self.sign = 1.0 if mean >= 0.0 else -1.0
         # forward acceleration the forces give: the measured one less the gyroscopic term
         # -alpha omega^2 of a body whose axle has no lateral slip (in a pivot the stuck
         # wheel's contact force takes it up instead)
@@ -68,6 +106,7 @@ class Observation:
         self.along = self.sign * a                 # acceleration along the command
         self.straight = abs(b * om) < p.straight_ratio * abs(u) and abs(om) < p.yaw_min
         self.spinning = max(abs(om), abs(om0)) > p.spin_max
+        return self
 
 
 def free_acceleration(p, F, u):
@@ -99,6 +138,19 @@ class Rule:
     def __init__(self, params):
         self.params = params
 
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        """Whether the rule can judge a step with these commands (see :attr:`Observation.key`).
+
+        Parameters
+        ----------
+        pattern : int or None
+            The brake pattern held throughout (None: it changed).
+        pushing, idle, quiet : bool
+            As :class:`Observation`'s.
+        """
+        return True
+
     def check(self, obs, found):
         """Add this rule's evidence of one step to ``found``.
 
@@ -116,6 +168,10 @@ class IdleOneBrake(Rule):
     """One brake on, no drive, rolling straight: a sliding brake would slow the robot
     (>= mu_k g / 3 = 0.65 m/s^2) and yaw it toward its wheel; coasting on means no brake
     grips, braking straight means both do."""
+
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return idle and pattern in (1, 2)
 
     def check(self, obs, found):
         p, u = self.params, obs.u
@@ -141,6 +197,10 @@ class DrivenOneBrake(Rule):
     """One brake on under a drive force: it holds its wheel (a pivot) or, sliding, yaws the
     robot toward it. Rolling straight means no brake grips (it speeds up) or both do (it
     lags the drive); pivoting about the other wheel means that brake grips."""
+
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return pushing and pattern in (1, 2)
 
     def check(self, obs, found):
         p = self.params
@@ -180,6 +240,10 @@ class BothBrakesOn(Rule):
     """Both brakes on, no drive force: a wheel whose brake grips cannot roll on; pivoting
     about one wheel while the other keeps its speed means that other brake is off."""
 
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return quiet and pattern == 3
+
     def check(self, obs, found):
         p = self.params
         if not (obs.pattern == 3 and not obs.spinning and max(abs(obs.lo), abs(obs.hi)) < obs.on):
@@ -198,6 +262,10 @@ class BothBrakesOn(Rule):
 class BothBrakesOff(Rule):
     """Both brakes off under a drive force: a healthy robot rolls straight; pivoting about a
     wheel means its brake grips."""
+
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return pushing and pattern == 0
 
     def check(self, obs, found):
         p = self.params
@@ -218,6 +286,10 @@ class StallEvidence(Rule):
     :class:`~mamr_cosim.model.monitor_stall.StallRule`'s to conclude.
     """
 
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return pushing and pattern in (0, 1, 2)
+
     def check(self, obs, found):
         if obs.pushing and obs.pattern in (0, 1, 2) and obs.at_rest:
             names = "/".join(PATTERN_NAMES[q] for q in sorted(obs.patterns))
@@ -230,6 +302,10 @@ class AgainstTheMotion(Rule):
     does not slow the robot: ``drive_stuck`` while a braked wheel slides (its friction alone
     would slow it, so a force along the motion acts), else ``drive_off`` (a coasting pivot
     loses nothing: the commanded force is not acting)."""
+
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return pushing
 
     def check(self, obs, found):
         p, u = self.params, obs.u
@@ -265,6 +341,10 @@ class UncommandedAcceleration(Rule):
     two unequal frictions push the centre either way.
     """
 
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return idle or pushing
+
     def check(self, obs, found):
         p, u, b = self.params, obs.u, self.params.b
         if not (obs.moving and (obs.idle or against(p, obs))) or DRIVE_STUCK in found:
@@ -294,6 +374,10 @@ class LostDrive(Rule):
     def __init__(self, params):
         super().__init__(params)
         self.cruise = None
+
+    @staticmethod
+    def judges(pattern, pushing, idle, quiet):
+        return pushing
 
     def check(self, obs, found):
         p, u, along, sign = self.params, obs.u, obs.along, obs.sign
@@ -350,3 +434,22 @@ def step_rules(params):
     return (IdleOneBrake(params), DrivenOneBrake(params), BothBrakesOn(params), BothBrakesOff(params),
             StallEvidence(params), AgainstTheMotion(params), UncommandedAcceleration(params),
             LostDrive(params))
+
+
+def rule_table(rules):
+    """The rules that can judge each :attr:`Observation.key`, in their order.
+
+    Parameters
+    ----------
+    rules : sequence of Rule
+        As :func:`step_rules` gives them.
+
+    Returns
+    -------
+    dict
+        ``(pattern, pushing, idle, quiet)`` -> tuple of rules.
+    """
+    flags = (False, True)
+    keys = [(pattern, pushing, idle, quiet) for pattern in (None, 0, 1, 2, 3)
+            for pushing in flags for idle in flags for quiet in flags]
+    return {key: tuple(r for r in rules if r.judges(*key)) for key in keys}

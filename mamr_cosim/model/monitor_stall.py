@@ -71,20 +71,22 @@ class StallRule:
         self.run_pattern, self.run_start = None, 0.0
         self.text = ""
 
-    def observe(self, obs):
+    def observe(self, t, obs):
         """Track the pattern held under the drive, and whether the drive moves the robot.
 
         Parameters
         ----------
+        t : float
+            Time [s].
         obs : Observation
-            What a step with a full command window shows.
+            What a step with a full command window shows (its motion seen when it is pushing).
         """
         pattern = obs.pattern
         if obs.pushing and pattern in (1, 2) and obs.moving:
             self.moved.add(pattern)
         run = pattern if obs.pushing else None
         if run != self.run_pattern:
-            self.run_pattern, self.run_start = run, obs.t
+            self.run_pattern, self.run_start = run, t
 
     def update(self, t, stall, verdict):
         """Count a persisting stall's pattern, then conclude, suspect or resolve.

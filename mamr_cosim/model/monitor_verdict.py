@@ -100,6 +100,8 @@ class Persistence:
             Where the conclusion goes.
         """
         p, since = self.params, self.since
+        if not since and not found:
+            return                      # (nothing held, nothing new: the common step)
         for code in CODES:
             if code in found:
                 start = since.setdefault(code, t)

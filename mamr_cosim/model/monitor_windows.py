@@ -12,13 +12,15 @@ from collections import deque
 
 #: rounding allowance on times compared with window lengths [s]
 EPS = 1e-9
+#: the set of brake patterns whose bits are set in a mask (bit q: pattern q held)
+PATTERN_SETS = tuple(frozenset(q for q in range(4) if mask >> q & 1) for mask in range(16))
 
 
 class CommandWindow:
     """The commands over the span the velocity windows and settling cover.
 
-    It holds the newest command at or before ``t - span`` (the proof that the history
-    covers the span) and every later one; its statistics are those of all it holds.
+    It holds every command since ``t - span`` and the one before them (the proof that the
+    history covers the span); its statistics are those of all it holds.
 
     Parameters
     ----------
@@ -38,6 +40,7 @@ class CommandWindow:
         self._hi = deque()          # (seq, F): decreasing F, the front the largest
         self._small = deque()       # (seq, |F|): increasing, the front the least magnitude
         self._counts = [0, 0, 0, 0]  # commands held per brake pattern
+        self.mask = 0               # bit q set while pattern q is held
 
     def push(self, t, F, pattern):
         """Add the command for the step starting at ``t`` and drop those the span no longer needs.
@@ -68,7 +71,10 @@ class CommandWindow:
         while q and q[-1][1] > a:
             q.pop()
         q.append((seq, a))
-        self._counts[pattern] += 1
+        counts = self._counts
+        if not counts[pattern]:
+            self.mask |= 1 << pattern
+        counts[pattern] += 1
         cutoff = t - self.span - EPS
         while len(entries) > 2 and entries[1][0] <= cutoff:
             self._drop()
@@ -76,7 +82,10 @@ class CommandWindow:
     def _drop(self):
         head = self._pushed - len(self._entries)
         _, _, pattern = self._entries.popleft()
-        self._counts[pattern] -= 1
+        counts = self._counts
+        counts[pattern] -= 1
+        if not counts[pattern]:
+            self.mask &= ~(1 << pattern)
         for q in (self._lo, self._hi, self._small):
             if q[0][0] == head:
                 q.popleft()
@@ -108,14 +117,14 @@ class CommandWindow:
 
     @property
     def patterns(self):
-        """The set of brake patterns held."""
-        return {q for q in range(4) if self._counts[q]}
+        """The set of brake patterns held (a frozenset)."""
+        return PATTERN_SETS[self.mask]
 
     @property
     def pattern(self):
         """The brake pattern if one held throughout, else None."""
         last = self._entries[-1][2]
-        return last if self._counts[last] == len(self._entries) else None
+        return last if self.mask == 1 << last else None
 
     def mean(self):
         """Mean drive command held [N] (summed oldest first)."""
@@ -251,7 +260,7 @@ class PoseWindow:
 
 
 class RateHistory:
-    """The rate estimates of the last ``span`` seconds: the oldest is the acceleration's start.
+    """The rate estimates since ``t - span`` and the one before: that one is the acceleration's start.
 
     Parameters
     ----------
