@@ -2,9 +2,9 @@
 
 Each window keeps what its rules read as running aggregates updated at every step, not
 recomputed by a scan: the extremes of the drive command and the set of brake patterns over
-the command window (monotonic queues and counts, exact), the least-squares rates over the
-pose window and the oldest rate estimate of the acceleration span. Times must increase from
-one update to the next.
+the command window (monotonic queues and counts, exact), the sums of the least-squares line
+over the pose window (running sums, rebuilt once per window) and the oldest rate estimate of
+the acceleration span. Times must increase from one update to the next.
 """
 
 import math
@@ -12,6 +12,7 @@ from collections import deque
 
 #: rounding allowance on times compared with window lengths [s]
 EPS = 1e-9
+_ZERO_SUMS = (0.0,) * 8
 #: the set of brake patterns whose bits are set in a mask (bit q: pattern q held)
 PATTERN_SETS = tuple(frozenset(q for q in range(4) if mask >> q & 1) for mask in range(16))
 
@@ -172,6 +173,12 @@ class CommandWindow:
 class PoseWindow:
     """The poses of the last ``window`` seconds (heading unwrapped) and their least-squares rates.
 
+    The sums of the least-squares line (of the times and the pose coordinates and their
+    products, taken from the oldest pose held at the last rebuild) are running sums: each pose
+    is added as it comes and subtracted as it leaves, and they are rebuilt from the poses held
+    once as many poses have left as the window holds (which bounds the rounding they gather
+    and keeps the reference near the window), so an update costs O(1).
+
     Parameters
     ----------
     window : float
@@ -187,6 +194,9 @@ class PoseWindow:
         self._poses = deque()       # (t, x, y, theta unwrapped)
         self.theta = None           # unwrapped heading of the last pose [rad]
         self.theta_raw = 0.0        # that pose's heading as measured [rad]
+        self._ref = None            # (t, x, y, theta) the sums are taken from
+        self._sums = _ZERO_SUMS     # St, Sx, Sy, Sth, Stt, Stx, Sty, Stth of the shifted poses
+        self._left = 0              # poses that left since the last rebuild
 
     def add(self, t, x, y, theta):
         """Add a measured pose and drop those older than the window.
@@ -207,8 +217,56 @@ class PoseWindow:
         self.theta, self.theta_raw = th, theta
         poses = self._poses
         poses.append((t, x, y, th))
-        while poses and poses[0][0] < t - self.window - EPS:
-            poses.popleft()
+        if self._ref is None:
+            self._ref = (t, x, y, th)
+        rt, rx, ry, rth = self._ref
+        St, Sx, Sy, Sth, Stt, Stx, Sty, Stth = self._sums
+        tau, xi, eta, phi = t - rt, x - rx, y - ry, th - rth
+        St += tau
+        Sx += xi
+        Sy += eta
+        Sth += phi
+        Stt += tau * tau
+        Stx += tau * xi
+        Sty += tau * eta
+        Stth += tau * phi
+        cutoff = t - self.window - EPS
+        while poses and poses[0][0] < cutoff:
+            tk, xk, yk, thk = poses.popleft()
+            tau, xi, eta, phi = tk - rt, xk - rx, yk - ry, thk - rth
+            St -= tau
+            Sx -= xi
+            Sy -= eta
+            Sth -= phi
+            Stt -= tau * tau
+            Stx -= tau * xi
+            Sty -= tau * eta
+            Stth -= tau * phi
+            self._left += 1
+        self._sums = (St, Sx, Sy, Sth, Stt, Stx, Sty, Stth)
+        if self._left >= len(poses):
+            self._rebuild()
+
+    def _rebuild(self):
+        """The sums afresh from the poses held, taken from the oldest."""
+        poses = self._poses
+        self._left = 0
+        if not poses:
+            self._ref, self._sums = None, _ZERO_SUMS
+            return
+        self._ref = rt, rx, ry, rth = poses[0]
+        St = Sx = Sy = Sth = Stt = Stx = Sty = Stth = 0.0
+        for tk, xk, yk, thk in poses:
+            tau, xi, eta, phi = tk - rt, xk - rx, yk - ry, thk - rth
+            St += tau
+            Sx += xi
+            Sy += eta
+            Sth += phi
+            Stt += tau * tau
+            Stx += tau * xi
+            Sty += tau * eta
+            Stth += tau * phi
+        self._sums = (St, Sx, Sy, Sth, Stt, Stx, Sty, Stth)
 
     def rates(self):
         """Forward speed and yaw rate of the least-squares line over the window.
@@ -219,33 +277,25 @@ class PoseWindow:
             ``(u, omega)`` [m/s, rad/s]; None while the poses span less than the window.
         """
         poses = self._poses
-        if len(poses) < 3:
+        n = len(poses)
+        if n < 3:
             return None
         if poses[-1][0] - poses[0][0] < self.window - 0.5 * (poses[1][0] - poses[0][0]) - EPS:
             return None
-        n = len(poses)
-        tm = xm = ym = thm = 0.0        # (one pass, the same sums in the same order as sum())
-        for tk, xk, yk, thk in poses:
-            tm += tk
-            xm += xk
-            ym += yk
-            thm += thk
-        tm, xm, ym, thm = tm / n, xm / n, ym / n, thm / n
-        stt = sxt = syt = stht = 0.0
-        for tk, xk, yk, thk in poses:
-            dt = tk - tm
-            stt += dt * dt
-            sxt += dt * (xk - xm)
-            syt += dt * (yk - ym)
-            stht += dt * (thk - thm)
+        St, Sx, Sy, Sth, Stt, Stx, Sty, Stth = self._sums
+        tm = St / n
+        stt = Stt - St * tm
         if stt <= 0.0:
             return None
-        vx, vy, om = sxt / stt, syt / stt, stht / stt
+        vx, vy, om = (Stx - tm * Sx) / stt, (Sty - tm * Sy) / stt, (Stth - tm * Sth) / stt
+        thm = self._ref[3] + Sth / n
         return vx * math.cos(thm) + vy * math.sin(thm), om
 
     def get_state(self):
-        """The window as plain values: ``{"poses", "theta", "theta_raw"}``."""
-        return {"poses": [list(q) for q in self._poses], "theta": self.theta, "theta_raw": self.theta_raw}
+        """The window as plain values: the poses, the heading, and the running sums as they are."""
+        return {"poses": [list(q) for q in self._poses], "theta": self.theta, "theta_raw": self.theta_raw,
+                "ref": None if self._ref is None else list(self._ref), "sums": list(self._sums),
+                "left": self._left}
 
     def set_state(self, state):
         """Restore a dict from :meth:`get_state`.
@@ -257,6 +307,8 @@ class PoseWindow:
         """
         self._poses = deque(tuple(q) for q in state["poses"])
         self.theta, self.theta_raw = state["theta"], state["theta_raw"]
+        self._ref = None if state["ref"] is None else tuple(state["ref"])
+        self._sums, self._left = tuple(state["sums"]), state["left"]
 
 
 class RateHistory:
