@@ -386,8 +386,7 @@ class LostDrive(Rule):
         if sign * u > p.v_cruise and abs(obs.a) < p.a_steady:
             self.cruise = (obs.t, abs(obs.mean))
         elif (self.cruise is not None and sign * obs.u0 > p.v_move
-              and obs.t - self.cruise[0] <= p.cruise_age + _EPS and along < -p.a_lost
-              and self.lost(obs)):
+              and obs.t - self.cruise[0] <= p.cruise_age + _EPS and self.lost(obs)):
             t_c, F_c = self.cruise
             found[DRIVE_OFF] = (f"drive {obs.lo:+.2f}..{obs.hi:+.2f} N (recent least "
                                 f"{self.recent_force(obs):+.2f}, cruise "
