@@ -197,3 +197,13 @@ def test_a_stall_under_one_brake_alone_stays_ambiguous():
     mon, _ = _drive(PlantParams(fault="drive_off"), [(2.0, 8.0, True, False)],
                     MonitorParams(hold_rest=0.25, resolve_time=math.inf))
     assert mon.fault == Fault.NONE and mon.suspects == (Fault.DRIVE_OFF, Fault.BRAKE_2_ON)
+
+
+def test_the_monitors_conclusion_attributes_can_be_set_as_before():
+    """``fault``, ``fault_time``, ``evidence`` and ``suspects`` stay plain attributes to a
+    caller (a test's monitor with its conclusion given sets them); a set fault is latched."""
+    mon = FaultMonitor()
+    mon.fault, mon.fault_time, mon.evidence, mon.suspects = Fault.DRIVE_OFF, 2.0, "given", ()
+    assert mon.update(0.0, 0.0, 0.0, 0.0, 5.0, False, False) == Fault.DRIVE_OFF
+    assert (mon.fault, mon.fault_time, mon.evidence, mon.suspects) == (Fault.DRIVE_OFF, 2.0, "given", ())
+    assert mon.get_state()["fault"] == Fault.DRIVE_OFF

@@ -240,25 +240,42 @@ class FaultMonitor:
         self._new_since = 0.0
 
     # ------------------------------------------------------------------ the verdict
+    # (attributes as before: read from the verdict, and settable, e.g. by a test's subclass)
     @property
     def fault(self):
         """The fault code concluded (0: none): a :class:`~mamr_cosim.model.params.Fault`."""
         return self._verdict.fault
+
+    @fault.setter
+    def fault(self, value):
+        self._verdict.fault = value
 
     @property
     def fault_time(self):
         """When :attr:`fault` was concluded [s] (nan: none yet)."""
         return self._verdict.fault_time
 
+    @fault_time.setter
+    def fault_time(self, value):
+        self._verdict.fault_time = value
+
     @property
     def evidence(self):
         """The measured quantities behind :attr:`fault`."""
         return self._verdict.evidence
 
+    @evidence.setter
+    def evidence(self, value):
+        self._verdict.evidence = value
+
     @property
     def suspects(self):
         """Candidate codes of an unresolved stall (a dead drive, or a brake stuck on)."""
         return self._verdict.suspects
+
+    @suspects.setter
+    def suspects(self, value):
+        self._verdict.suspects = value
 
     # ------------------------------------------------------------------ state
     def get_state(self):
