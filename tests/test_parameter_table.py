@@ -55,13 +55,9 @@ OTHER_MEANINGS = {
 #: literals in modules that other changes restructure at the same time (issue 19: the
 #: controller's parts, the fault rules, the co-simulation core, the CLI package); each is
 #: to become a table attribute there, and this list is to shrink to nothing
-PENDING = {
-    "mamr_cosim/model/degraded.py": {"max_attempts", "max_replans", "park_heading_tol"},
-    "mamr_cosim/model/fault_monitor.py": {"alpha", "resolve_time", "settle", "F_margin", "F_deadzone",
-                                          "v_noload", "c_roll_max"},
-}
+PENDING = {}
 #: classes outside the declaration that still declare parameter fields (PENDING likewise)
-PENDING_DECLARATIONS = {("mamr_cosim/model/fault_monitor.py", "MonitorParams")}
+PENDING_DECLARATIONS = set()
 
 
 def literal_names(source, names=NAMES):
@@ -169,10 +165,9 @@ def test_the_dataclass_defaults_are_the_declared_ones():
 
 
 def test_the_monitor_thresholds_in_use_are_the_declared_ones():
-    # fault_monitor.py still declares its own copy until it imports this one (PENDING_DECLARATIONS)
     from mamr_cosim.model import fault_monitor
-    assert [f.name for f in fields(fault_monitor.MonitorParams)] == list(MONITOR.names)
-    assert asdict(fault_monitor.MonitorParams()) == asdict(MonitorParams())
+    assert fault_monitor.MonitorParams is MonitorParams
+    assert [f.name for f in fields(MonitorParams)] == list(MONITOR.names)
 
 
 def test_the_docstrings_are_made_from_the_declarations():

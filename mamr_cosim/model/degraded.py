@@ -13,7 +13,7 @@ docs/faults.md gives the strategies and why:
 import dataclasses
 import math
 
-from .params import Fault
+from .params import CONTROLLER, Fault
 
 #: faults after which the robot can only be braked to a stop
 DRIVE_FAULTS = (int(Fault.DRIVE_OFF), int(Fault.DRIVE_STUCK))
@@ -107,7 +107,7 @@ ONE_BRAKE_REST_RATE = 0.01
 
 #: with one brake the approach on S2 takes more corrections (each halt on one brake turns the
 #: robot a little): more attempts and re-plans before "no progress", and 1.5 deg accepted
-ONE_BRAKE_LIMITS = {"max_attempts": 3.0, "max_replans": 2.0}
+ONE_BRAKE_LIMITS = CONTROLLER.values(max_attempts=3.0, max_replans=2.0)
 ONE_BRAKE_HEADING_TOL = math.radians(1.5)
 
 
@@ -130,5 +130,5 @@ def degraded_params(fault, params):
     if fault not in BRAKE_OFF_FAULTS:
         return params
     changes = {k: getattr(params, k) * f for k, f in ONE_BRAKE_LIMITS.items()}
-    changes["park_heading_tol"] = max(params.park_heading_tol, ONE_BRAKE_HEADING_TOL)
+    changes[CONTROLLER.park_heading_tol.name] = max(params.park_heading_tol, ONE_BRAKE_HEADING_TOL)
     return dataclasses.replace(params, **changes)
