@@ -5,6 +5,8 @@
   and exits with status 2.
 - :class:`CosimError` (a ``RuntimeError``): a co-simulation could not be set up, or a unit
   failed while it ran (an FMU call, a serial link, a pose stream).
+- :class:`OptimalError` (a ``ConfigError``): the minimum-time parking problem
+  (``mamr_cosim.optimal``) has no solver installed, is infeasible or did not converge.
 """
 
 
@@ -14,3 +16,7 @@ class CosimError(RuntimeError):
 
 class ConfigError(ValueError):
     """A system description, a scenario or a command-line value is not usable."""
+
+
+class OptimalError(ConfigError):
+    """The minimum-time parking problem could not be solved (no solver, infeasible, no convergence)."""

@@ -8,6 +8,7 @@ held over each communication step.  :func:`identify_schedule` is the named sched
 ``identify``: every part excites some of the plant parameters (docs/calibration.md).
 """
 
+import csv
 import math
 from dataclasses import dataclass
 
@@ -118,6 +119,79 @@ class CommandSchedule:
             return 0.0, True, True
         p = self.parts[i]
         return float(p.F_d), bool(p.brake_1), bool(p.brake_2)
+
+    def to_csv(self, path):
+        """Write the schedule as CSV: ``time,F_d,brake_1,brake_2``, one row per part.
+
+        Each row holds from its ``time`` until the next row's; the last row is the end
+        (the safe state: no force, both brakes on).
+
+        Parameters
+        ----------
+        path : str or Path
+        """
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(CSV_COLUMNS)
+            for t, p in zip(self.starts, self.parts):
+                w.writerow((repr(float(t)), repr(float(p.F_d)), int(p.brake_1), int(p.brake_2)))
+            w.writerow((repr(float(self.duration)), "0.0", 1, 1))
+
+    @classmethod
+    def from_csv(cls, path, name=None):
+        """Read a schedule written by :meth:`to_csv` (or any CSV with its columns).
+
+        Parameters
+        ----------
+        path : str or Path
+            CSV with the header ``time,F_d,brake_1,brake_2`` (extra columns ignored); times
+            increasing from 0, the last row the end.
+        name : str, optional
+            Name of the schedule (default: the file name).
+
+        Returns
+        -------
+        CommandSchedule
+
+        Raises
+        ------
+        ParameterError
+            For a missing column, an unreadable value or times that do not increase.
+        """
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        missing = [c for c in CSV_COLUMNS if rows and c not in rows[0]]
+        if not rows or missing:
+            raise ParameterError(f"schedule file {path}: needs the columns {','.join(CSV_COLUMNS)} "
+                                 f"and at least two rows")
+        try:
+            values = [(float(r["time"]), float(r["F_d"]), _flag(r["brake_1"]), _flag(r["brake_2"]))
+                      for r in rows]
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"schedule file {path}: {exc}") from None
+        if len(values) < 2 or abs(values[0][0]) > 1e-12:
+            raise ParameterError(f"schedule file {path}: the first row must be at time 0 and a "
+                                 f"last row must give the end")
+        parts = []
+        for (t, F, b1, b2), (t_next, *_) in zip(values, values[1:]):
+            if not t_next > t:
+                raise ParameterError(f"schedule file {path}: times must increase (row at {t_next!r} s)")
+            parts.append(SchedulePart(t_next - t, F, b1, b2))
+        return cls(parts, name if name is not None else str(path).replace("\\", "/").rsplit("/", 1)[-1])
+
+
+#: the columns of a schedule CSV file
+CSV_COLUMNS = ("time", "F_d", "brake_1", "brake_2")
+
+
+def _flag(text):
+    """A brake column's value (0/1, true/false) as a bool."""
+    t = str(text).strip().lower()
+    if t in ("1", "true", "1.0"):
+        return True
+    if t in ("0", "false", "0.0"):
+        return False
+    raise ValueError(f"brake value must be 0 or 1 (got {text!r})")
 
 
 def _ramp(parts, F_from, F_to, duration, brake_1, brake_2, label, dt=0.01):

@@ -1,0 +1,192 @@
+"""The time-optimal benchmark of one manoeuvre: lower bound, realised schedule, the SMC.
+
+:func:`optimal_benchmark` is what ``mamr-cosim optimal`` reports (issue 22); :func:`write_outputs`
+writes ``optimal.json`` and ``schedule.csv`` into a folder.
+"""
+
+import itertools
+import json
+import math
+import time
+from dataclasses import asdict, fields
+from pathlib import Path
+
+from ..errors import OptimalError
+from ..model import PlantParams
+from .problem import poses_rad, require_casadi, solve
+from .realise import realise, to_schedule
+
+
+def _turn_options(start, target, via):
+    """Whole-turn offsets per leg to try: 0, and the other way round for a change over 90 deg."""
+    poses = poses_rad(start, target, via)
+    opts = []
+    for a, b in zip(poses, poses[1:]):
+        d = b[2] - a[2]
+        opts.append((0, -1 if d > 0 else 1) if abs(d) > math.pi / 2 else (0,))
+    return list(itertools.product(*opts))[:4]
+
+
+def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=()):
+    """Best optimum of the relaxed problem over several starts (headings either way, warm starts).
+
+    Parameters
+    ----------
+    start, target : tuple
+        Poses (x, y, deg).
+    plant_params : PlantParams
+    via : sequence of tuple
+    n_intervals : int
+        Intervals per leg.
+    guesses : sequence of Solution
+        Further warm starts (e.g. the realisable optimum, which is feasible for the relaxation).
+
+    Returns
+    -------
+    tuple
+        ``(best Solution, list of T of every converged start, wall time [s])``.
+
+    Raises
+    ------
+    OptimalError
+        When no start converges.
+    """
+    found, wall, last = [], 0.0, None
+    starts = [dict(turns=t) for t in _turn_options(start, target, via)] + [dict(guess=g) for g in guesses]
+    for kw in starts:
+        t0 = time.perf_counter()
+        try:
+            found.append(solve(start, target, plant_params, via=via, n_intervals=n_intervals, **kw))
+        except OptimalError as exc:
+            last = exc
+        wall += time.perf_counter() - t0
+    if not found:
+        raise OptimalError(f"no lower bound: {last}")
+    best = min(found, key=lambda s: s.T)
+    return best, [s.T for s in found], wall
+
+
+def _smc_time(start, target, via, plant_params, step, controller, stop_time):
+    from ..envelope import Manoeuvre, simulate
+    default = PlantParams()
+    plant = {f.name: getattr(plant_params, f.name) for f in fields(PlantParams)
+             if getattr(plant_params, f.name) != getattr(default, f.name)}
+    waypoints = tuple(tuple(w[:3]) + (int(w[3]) if len(w) > 3 else 0,) for w in tuple(via) + (target,))
+    man = Manoeuvre(start=tuple(start), waypoints=waypoints, plant=plant,
+                    controller=dict(controller or {}), step=step, stop_time=stop_time)
+    out = simulate(man)
+    return out["time_to_park"] if out["parked"] else None
+
+
+def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, controller=None,
+                      n_intervals=40, smc=True, stop_time=120.0):
+    """Lower bound, realised schedule and the SMC's time for one manoeuvre.
+
+    Parameters
+    ----------
+    start, target : tuple
+        Start pose at rest and target pose at rest (x [m], y [m], heading [deg]); a target
+        may carry a fourth entry (direction for the SMC, ignored by the optimisation).
+    via : sequence of tuple
+        Intermediate poses: the optimisation passes through them at any speed, the SMC
+        parks at each (its waypoints).
+    plant_params : PlantParams, optional
+        The run's plant (default: the defaults).
+    step : float
+        Communication step of the run: the schedule's grid and the SMC's step [s].
+    controller : dict, optional
+        ControllerParams fields to change for the SMC run.
+    n_intervals : int
+        Shooting intervals per leg.
+    smc : bool
+        Also run the SMC (in-process model units, :func:`mamr_cosim.envelope.simulate`).
+    stop_time : float
+        Simulated-time limit of the SMC run [s].
+
+    Returns
+    -------
+    dict
+        ``T_lower``, ``T_realisable`` (the realisable problem's optimum before rounding),
+        ``T_schedule``, ``T_smc`` [s] (None when the SMC does not park), ``ratio_smc``
+        (T_smc / T_lower), ``ratio_schedule`` (T_schedule / T_lower),
+        ``schedule_final_pose`` (x, y, deg), ``schedule_position_error`` [m],
+        ``schedule_heading_error_deg``, ``schedule_parked`` (within 2 cm / 2 deg),
+        ``corrections``, ``lower_starts`` (T of every converged start), ``solver_time``
+        (wall time of all solves) [s], ``smc_time`` (wall time of the SMC run) [s],
+        ``schedule_rows`` (the rows of schedule.csv) and ``lower_path`` ((t, x, y, theta)
+        of the lower-bound optimum).
+
+    Raises
+    ------
+    OptimalError
+        No solver installed, the problem infeasible or not converged.
+    """
+    require_casadi()
+    p = plant_params if plant_params is not None else PlantParams()
+    start = tuple(float(v) for v in start[:3])
+    tgt = tuple(float(v) for v in target[:3])
+    via3 = tuple(tuple(float(v) for v in q[:3]) for q in via)
+    t0 = time.perf_counter()
+    relaxed, _, _ = lower_bound(start, tgt, p, via3, n_intervals)
+    try:
+        real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals, guess=relaxed)
+    except OptimalError:
+        real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals)
+    best, starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real, relaxed))
+    rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals)
+    solver_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    T_smc = _smc_time(start, target, via, p, step, controller, stop_time) if smc else None
+    smc_time = time.perf_counter() - t1
+    sched = to_schedule(rs["commands"], step)
+    rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)] for t, part in zip(sched.starts, sched.parts)]
+    rows.append([sched.duration, 0.0, 1, 1])
+    T_lower = best.T
+    return {
+        "T_lower": T_lower, "T_realisable": real.T, "T_schedule": rs["time"], "T_smc": T_smc,
+        "ratio_smc": T_smc / T_lower if T_smc is not None else None,
+        "ratio_schedule": rs["time"] / T_lower,
+        "schedule_final_pose": list(rs["final_pose"]),
+        "schedule_position_error": rs["position_error"],
+        "schedule_heading_error_deg": rs["heading_error_deg"],
+        "schedule_parked": rs["position_error"] <= 0.02 and abs(rs["heading_error_deg"]) <= 2.0,
+        "corrections": rs["corrections"], "lower_starts": starts,
+        "solver_time": solver_time, "smc_time": smc_time,
+        "schedule_rows": rows,
+        "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states)],
+        "plant_params": asdict(p), "step": step,
+    }
+
+
+def write_outputs(result, out_dir):
+    """Write ``optimal.json`` (the result without its rows and path) and ``schedule.csv``.
+
+    Parameters
+    ----------
+    result : dict
+        From :func:`optimal_benchmark`.
+    out_dir : str or Path
+        Created if missing.
+
+    Returns
+    -------
+    tuple of Path
+        ``(optimal.json, schedule.csv)``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = result["schedule_rows"]
+    schedule = to_schedule_rows(rows)
+    csv_path = out / "schedule.csv"
+    schedule.to_csv(csv_path)
+    js = out / "optimal.json"
+    js.write_text(json.dumps({k: v for k, v in result.items() if k not in ("schedule_rows", "lower_path")},
+                             indent=2) + "\n")
+    return js, csv_path
+
+
+def to_schedule_rows(rows, name="optimal"):
+    """A :class:`~mamr_cosim.model.schedule.CommandSchedule` from ``schedule_rows``."""
+    from ..model.schedule import CommandSchedule, SchedulePart
+    return CommandSchedule([SchedulePart(t1 - t0, F, bool(b1), bool(b2))
+                            for (t0, F, b1, b2), (t1, *_) in zip(rows, rows[1:])], name)
