@@ -27,7 +27,7 @@ def _turn_options(start, target, via):
     return list(itertools.product(*opts))[:4]
 
 
-def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=()):
+def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(), turns=True):
     """Best optimum of the relaxed problem over several starts (headings either way, warm starts).
 
     Parameters
@@ -40,6 +40,8 @@ def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=())
         Intervals per leg.
     guesses : sequence of Solution
         Further warm starts (e.g. the realisable optimum, which is feasible for the relaxation).
+    turns : bool
+        Start from the straight-line guesses too (headings either way round).
 
     Returns
     -------
@@ -52,7 +54,8 @@ def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=())
         When no start converges.
     """
     found, wall, last = [], 0.0, None
-    starts = [dict(turns=t) for t in _turn_options(start, target, via)] + [dict(guess=g) for g in guesses]
+    starts = [dict(turns=t) for t in _turn_options(start, target, via)] if turns else []
+    starts += [dict(guess=g) for g in guesses]
     for kw in starts:
         t0 = time.perf_counter()
         try:
@@ -132,7 +135,8 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals, guess=relaxed)
     except OptimalError:
         real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals)
-    best, starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real, relaxed))
+    best, starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real,), turns=False)
+    best = min((best, relaxed), key=lambda s: s.T)
     rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals)
     solver_time = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -150,7 +154,8 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         "schedule_position_error": rs["position_error"],
         "schedule_heading_error_deg": rs["heading_error_deg"],
         "schedule_parked": rs["position_error"] <= 0.02 and abs(rs["heading_error_deg"]) <= 2.0,
-        "corrections": rs["corrections"], "lower_starts": starts,
+        "corrections": rs["corrections"], "replans": rs["replans"], "failures": rs["failures"],
+        "lower_starts": starts,
         "solver_time": solver_time, "smc_time": smc_time,
         "schedule_rows": rows,
         "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states)],

@@ -192,51 +192,18 @@ def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40
     cs = require_casadi()
     p = plant_params
     tau = p.tau_motor if variant == "realisable" else 0.0
-    nx = 6 if tau > 0.0 else 5
     poses = poses_rad(start, target, via)
     legs = len(poses) - 1
     turns = tuple(turns) if turns is not None else (0,) * legs
     for j in range(legs):
-        poses[j + 1] = poses[j + 1][:2] + (poses[j + 1][2] + 2 * math.pi * turns[j]
-                                           + sum(2 * math.pi * t for t in turns[:j]),)
-    cap1, cap2 = friction_caps(p, variant)
-    n = n_intervals
-    opti = cs.Opti()
-    T = opti.variable(legs)
-    X = opti.variable(nx, legs * n + 1)
-    U = opti.variable(3, legs * n)
-    opti.minimize(cs.sum1(T))
-    b = p.b
-    for j in range(legs):
-        opti.subject_to(opti.bounded(0.02, T[j], 300.0))
-        dt = T[j] / n
-        for k in range(j * n, (j + 1) * n):
-            Xk, Xn = X[:, k], X[:, k + 1]
-            F, f1, f2 = U[0, k], U[1, k], U[2, k]
-            opti.subject_to(Xn == _rk4(Xk, F, f1, f2, dt, p, tau, sub))
-            for Xe in (Xk, Xn):
-                opti.subject_to(f1 * (Xe[3] - b * Xe[4]) <= 0)
-                opti.subject_to(f2 * (Xe[3] + b * Xe[4]) <= 0)
-    opti.subject_to(opti.bounded(-p.F_max, U[0, :], p.F_max))
-    opti.subject_to(opti.bounded(-cap1, U[1, :], cap1))
-    opti.subject_to(opti.bounded(-cap2, U[2, :], cap2))
-    if tau > 0.0:
-        opti.subject_to(opti.bounded(-p.F_max, X[5, :], p.F_max))
-    x0 = poses[0]
+        poses[j + 1] = poses[j + 1][:2] + (poses[j + 1][2] + 2 * math.pi * sum(turns[:j + 1]),)
+    nlp = _problem(p, variant, n_intervals, sub, legs, max_iter)
+    opti, T, X, U = nlp["opti"], nlp["T"], nlp["X"], nlp["U"]
     u0, om0, F0 = start_velocity
-    init = [x0[0], x0[1], x0[2], u0, om0] + ([F0] if tau > 0.0 else [])
-    opti.subject_to(X[:, 0] == cs.DM(init))
-    for j in range(1, legs + 1):
-        q = poses[j]
-        k = j * n
-        opti.subject_to(X[0:3, k] == cs.DM(q))
-    opti.subject_to(X[3:5, legs * n] == 0)
-    if tau > 0.0:
-        opti.subject_to(X[5, legs * n] == 0)
-    _initial_guess(opti, X, U, T, poses, p, n, nx, guess)
-    opti.solver("ipopt", {"print_time": False, "expand": True},
-                {"print_level": 0, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-6,
-                 "sb": "yes", "mu_strategy": "adaptive"})
+    init = [poses[0][0], poses[0][1], poses[0][2], u0, om0] + ([F0] if tau > 0.0 else [])
+    opti.set_value(nlp["init"], init)
+    opti.set_value(nlp["poses"], cs.DM(poses[1:]).T)
+    _initial_guess(opti, X, U, T, poses, p, n_intervals, nlp["nx"], guess)
     t0 = time.perf_counter()
     try:
         sol = opti.solve()
@@ -248,10 +215,62 @@ def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40
     Uv = cs.DM(sol.value(U)).full()
     times = [0.0]
     for j in range(legs):
-        for _ in range(n):
-            times.append(times[-1] + Tv[j] / n)
-    return Solution(sum(Tv), times, [list(Xv[:, k]) for k in range(Xv.shape[1])],
-                    [list(Uv[:, k]) for k in range(Uv.shape[1])], variant, wall)
+        for _ in range(n_intervals):
+            times.append(times[-1] + Tv[j] / n_intervals)
+    return Solution(sum(Tv), times, [list(map(float, Xv[:, k])) for k in range(Xv.shape[1])],
+                    [list(map(float, Uv[:, k])) for k in range(Uv.shape[1])], variant, wall)
+
+
+_CACHE = {}
+
+
+def _problem(p, variant, n, sub, legs, max_iter):
+    """The NLP of one plant, variant and grid, built once (start and poses are parameters)."""
+    key = (p, variant, n, sub, legs, max_iter)
+    if key in _CACHE:
+        return _CACHE[key]
+    cs = require_casadi()
+    tau = p.tau_motor if variant == "realisable" else 0.0
+    nx = 6 if tau > 0.0 else 5
+    Xs, Us, dts = cs.MX.sym("x", nx), cs.MX.sym("u", 3), cs.MX.sym("dt")
+    step = cs.Function("step", [Xs, Us, dts], [_rk4(Xs, Us[0], Us[1], Us[2], dts, p, tau, sub)])
+    step = step.expand()
+    cap1, cap2 = friction_caps(p, variant)
+    opti = cs.Opti()
+    T = opti.variable(legs)
+    X = opti.variable(nx, legs * n + 1)
+    U = opti.variable(3, legs * n)
+    init = opti.parameter(nx)
+    poses = opti.parameter(3, legs)
+    opti.minimize(cs.sum1(T))
+    b = p.b
+    for j in range(legs):
+        opti.subject_to(opti.bounded(0.02, T[j], 300.0))
+        Xk = X[:, j * n:(j + 1) * n]
+        Xn = X[:, j * n + 1:(j + 1) * n + 1]
+        Uk = U[:, j * n:(j + 1) * n]
+        mapped = step.map(n)
+        opti.subject_to(Xn == mapped(Xk, Uk, cs.repmat(T[j] / n, 1, n)))
+        for Xe in (Xk, Xn):
+            # friction against the contact's velocity (a wheel with no friction has none to orient)
+            if cap1 > 0.0:
+                opti.subject_to(Uk[1, :] * (Xe[3, :] - b * Xe[4, :]) <= 0)
+            if cap2 > 0.0:
+                opti.subject_to(Uk[2, :] * (Xe[3, :] + b * Xe[4, :]) <= 0)
+        opti.subject_to(X[0:3, (j + 1) * n] == poses[:, j])
+    opti.subject_to(opti.bounded(-p.F_max, U[0, :], p.F_max))
+    for row, cap in ((1, cap1), (2, cap2)):
+        opti.subject_to(opti.bounded(-cap, U[row, :], cap) if cap > 0.0 else U[row, :] == 0)
+    if tau > 0.0:
+        opti.subject_to(opti.bounded(-p.F_max, X[5, :], p.F_max))
+        opti.subject_to(X[5, legs * n] == 0)
+    opti.subject_to(X[:, 0] == init)
+    opti.subject_to(X[3:5, legs * n] == 0)
+    opti.solver("ipopt", {"print_time": False, "expand": True},
+                {"print_level": 0, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-6,
+                 "sb": "yes", "mu_strategy": "adaptive"})
+    _CACHE[key] = {"opti": opti, "T": T, "X": X, "U": U, "init": init, "poses": poses, "nx": nx}
+    return _CACHE[key]
 
 
 def _initial_guess(opti, X, U, T, poses, p, n, nx, guess):
@@ -278,6 +297,7 @@ def _initial_guess(opti, X, U, T, poses, p, n, nx, guess):
         d = math.hypot(xb - xa, yb - ya)
         Tj = 2.0 * math.sqrt(max(d, 0.05) * p.m / p.F_max) + 0.8 * math.sqrt(abs(tb - ta) + 0.05)
         opti.set_initial(T[j], Tj)
+        opti.set_initial(U[:, j * n:(j + 1) * n], 0.0)
         for k in range(n + 1):
             s = k / n
             shape = 3 * s * s - 2 * s ** 3

@@ -20,6 +20,8 @@ from ..model.plant import Plant
 from ..model.schedule import CommandSchedule, SchedulePart
 from .problem import solve, wrap
 
+#: shooting intervals of a correction from rest (a short manoeuvre)
+CORRECTION_INTERVALS = 20
 #: contact speed below which the optimum holds a wheel at rest [m/s]
 V_HOLD = 0.02
 
@@ -114,9 +116,25 @@ def pose_error(plant, target):
             math.degrees(wrap(plant.theta - math.radians(target[2]))))
 
 
+def tail(sol, t, state):
+    """The part of a solution after time ``t``, beginning at ``state``, as a warm start."""
+    k = min(sol.interval_at(t), len(sol.controls) - 1)
+    times = [0.0] + [tt - t for tt in sol.times[k + 1:]]
+    states = [list(state)] + sol.states[k + 1:]
+    controls = sol.controls[k:]
+    from .problem import Solution
+    return Solution(times[-1], times, states, controls, sol.variant, 0.0)
+
+
 def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_tol=0.01,
-            deg_tol=1.0, max_corrections=4):
-    """Binary schedule from a realisable solution, checked and corrected on the exact plant.
+            deg_tol=1.0, max_corrections=3, replan_until=0.25, max_replans=3):
+    """Binary schedule from a realisable solution, re-planned and corrected on the exact plant.
+
+    The rounded commands are played on the exact plant for half of the remaining time; from
+    the plant's state there (moving) the realisable problem is solved again for the rest,
+    warm-started from the rest of the previous optimum, until less than ``replan_until`` s
+    remain; the last plan is played to its end and both brakes hold until rest.  While the
+    rest pose misses the target, a correction from it is solved and played.
 
     Parameters
     ----------
@@ -128,38 +146,86 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     step : float
         Communication step of the run [s].
     via : sequence of tuple
-        Only for the record (the first solution passes through them).
+        Via points the first solution passes through (the re-plans after the first via
+        point's time go straight to the target).
     n_intervals : int
-        Intervals of a correction problem.
+        Intervals of a re-plan or correction problem.
     pos_tol, deg_tol : float
         Rest error below which no correction is added [m], [deg].
     max_corrections : int
-        Most corrections.
+        Most corrections from rest.
+    replan_until : float
+        Remaining time below which no re-plan is made [s].
+    max_replans : int
+        Most re-plans on the way.
 
     Returns
     -------
     dict
         ``commands`` (per step), ``time`` [s], ``final_pose`` (x, y, deg), ``position_error``
-        [m], ``heading_error_deg``, ``corrections``, ``solver_time`` [s] of the corrections.
+        [m], ``heading_error_deg``, ``corrections``, ``replans``, ``solver_time`` [s] of the
+        re-plans and corrections, ``failures`` (the messages of solves that failed).
     """
-    plant = Plant(plant_params, start[0], start[1], math.radians(start[2]))
-    commands = play(plant, rounded_commands(sol, plant_params, step), step)
-    corrections, solver_time = 0, 0.0
+    p = plant_params
+    plant = Plant(p, start[0], start[1], math.radians(start[2]))
+    commands, solver_time, replans, failures = [], 0.0, 0, []
+    lag = p.tau_motor > 0.0
+    while True:
+        cmds = rounded_commands(sol, p, step)
+        if via or replans >= max_replans or sol.T < replan_until:
+            break
+        k = max(5, len(cmds) // 2)
+        if k >= len(cmds) - 2:
+            break
+        for c in cmds[:k]:
+            plant.step(c[0], c[1], c[2], step)
+        commands += cmds[:k]
+        vel = (plant.u, plant.omega, plant.drive_force if lag else 0.0)
+        state = _unwrapped([plant.x, plant.y, plant.theta, plant.u, plant.omega]
+                           + ([vel[2]] if lag else []), sol, k * step)
+        here = (state[0], state[1], math.degrees(state[2]))
+        try:
+            nxt = solve(here, target, p, variant="realisable", n_intervals=n_intervals,
+                        guess=tail(sol, k * step, state),
+                        start_velocity=vel, max_iter=400)
+        except OptimalError as exc:
+            failures.append(str(exc))
+            cmds = cmds[k:]
+            sol = None
+            break
+        solver_time += nxt.solver_time
+        replans += 1
+        sol = nxt
+    commands += play(plant, cmds, step)
+    corrections = 0
     err, derr = pose_error(plant, target)
     while (err > pos_tol or abs(derr) > deg_tol) and corrections < max_corrections:
         here = (plant.x, plant.y, math.degrees(plant.theta))
-        try:
-            fix = solve(here, target, plant_params, variant="realisable", n_intervals=n_intervals)
-        except OptimalError:
+        fix = None
+        for n in (CORRECTION_INTERVALS, n_intervals):
+            try:
+                fix = solve(here, target, p, variant="realisable", n_intervals=n, max_iter=1000)
+                break
+            except OptimalError as exc:
+                failures.append(str(exc))
+        if fix is None:
             break
         solver_time += fix.solver_time
         corrections += 1
-        commands += play(plant, rounded_commands(fix, plant_params, step), step)
+        commands += play(plant, rounded_commands(fix, p, step), step)
         err, derr = pose_error(plant, target)
     return {"commands": commands, "time": len(commands) * step,
             "final_pose": (plant.x, plant.y, math.degrees(plant.theta)),
             "position_error": err, "heading_error_deg": derr, "corrections": corrections,
-            "solver_time": solver_time}
+            "replans": replans, "solver_time": solver_time, "failures": failures}
+
+
+def _unwrapped(state, sol, t):
+    """``state`` with its heading on the turn of the solution's heading at ``t``."""
+    ref = _state_at(sol, t)[0][2]
+    out = list(state)
+    out[2] = ref + wrap(out[2] - ref)
+    return out
 
 
 def to_schedule(commands, step, name="optimal"):

@@ -1,0 +1,101 @@
+"""Time-optimal benchmark table: the lower bound, the realised schedule and the SMC (issue 22).
+
+Over the nine paper runs and ``--draws`` seeded envelope draws (mamr_cosim.envelope
+.sample_envelope: per-wheel friction, mass, start distance up to 10 m and any headings,
+gains, step, brake delays; the sensor's latency and noise are left out so that the SMC
+and the schedule run on the same plant) prints one row per manoeuvre: T_lower,
+T_schedule, T_SMC, T_SMC / T_lower, T_schedule / T_lower, the schedule's final error and
+the solver wall time, then the medians, and writes the rows as JSON lines.
+
+    python benchmarks/bench_optimal.py [--draws 50] [--seed 12] [--out bench_optimal.jsonl]
+
+Must (issue 22): every row T_lower <= T_schedule and T_lower <= T_SMC; median solver time
+<= 30 s; the schedule parks within 2 cm / 2 deg.
+"""
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mamr_cosim.envelope import paper_runs, sample_envelope  # noqa: E402
+from mamr_cosim.errors import OptimalError  # noqa: E402
+from mamr_cosim.model import ControllerParams, PlantParams  # noqa: E402
+from mamr_cosim.optimal.benchmark import optimal_benchmark  # noqa: E402
+
+
+def cases(draws, seed):
+    """(name, Manoeuvre) for the nine paper runs and the envelope draws."""
+    out = list(paper_runs().items())
+    for i, man in enumerate(sample_envelope(draws, seed=seed)):
+        out.append((f"draw{i:02d}", man))
+    return out
+
+
+def run_case(name, man):
+    """One row of the table."""
+    plant = dict(man.plant)
+    plant.setdefault("brake_delay_on", man.brake_on_delay)
+    plant.setdefault("brake_delay_off", man.brake_off_delay)
+    base = ControllerParams()
+    ctrl = {k: v for k, v in man.controller.items() if getattr(base, k) != v}
+    target = man.waypoints[-1]
+    t0 = time.perf_counter()
+    try:
+        r = optimal_benchmark(man.start, target, via=man.waypoints[:-1], plant_params=PlantParams(**plant),
+                              step=man.step, controller=ctrl, stop_time=120.0)
+    except OptimalError as exc:
+        return {"name": name, "error": str(exc), "wall": time.perf_counter() - t0}
+    row = {k: v for k, v in r.items() if k not in ("schedule_rows", "lower_path", "plant_params")}
+    row.update(name=name, wall=time.perf_counter() - t0)
+    return row
+
+
+def fmt(v, spec=".2f"):
+    return "-" if v is None else format(v, spec)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--draws", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=12)
+    ap.add_argument("--out", default="bench_optimal.jsonl")
+    args = ap.parse_args(argv)
+    rows = []
+    head = (f"{'run':<18} {'T_lower':>7} {'T_sched':>7} {'T_SMC':>7} {'SMC/lb':>6} {'sch/lb':>6} "
+            f"{'err mm':>6} {'err deg':>7} {'corr':>4} {'solver s':>8}")
+    print(head, flush=True)
+    with open(args.out, "w") as fh:
+        for name, man in cases(args.draws, args.seed):
+            row = run_case(name, man)
+            rows.append(row)
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+            if "error" in row:
+                print(f"{name:<18} error: {row['error']}", flush=True)
+                continue
+            print(f"{name:<18} {row['T_lower']:7.2f} {row['T_schedule']:7.2f} {fmt(row['T_smc']):>7} "
+                  f"{fmt(row['ratio_smc']):>6} {row['ratio_schedule']:6.2f} "
+                  f"{1000 * row['schedule_position_error']:6.1f} {row['schedule_heading_error_deg']:7.2f} "
+                  f"{row['corrections']:4d} {row['solver_time']:8.1f}", flush=True)
+    ok = [r for r in rows if "error" not in r]
+    smc = [r["ratio_smc"] for r in ok if r["ratio_smc"] is not None]
+    print(f"\n{len(ok)} of {len(rows)} solved; schedule parks (2 cm / 2 deg) in "
+          f"{sum(r['schedule_parked'] for r in ok)}; T_lower <= T_schedule in "
+          f"{sum(r['T_lower'] <= r['T_schedule'] for r in ok)}; T_lower <= T_SMC in "
+          f"{sum(r['T_lower'] <= r['T_smc'] for r in ok if r['T_smc'] is not None)} of "
+          f"{sum(r['T_smc'] is not None for r in ok)} SMC parks")
+    if ok:
+        print(f"median T_SMC/T_lower {statistics.median(smc) if smc else float('nan'):.2f}, "
+              f"median T_schedule/T_lower {statistics.median(r['ratio_schedule'] for r in ok):.2f}, "
+              f"median solver time {statistics.median(r['solver_time'] for r in ok):.1f} s "
+              f"(max {max(r['solver_time'] for r in ok):.1f} s)")
+
+
+if __name__ == "__main__":
+    main()
