@@ -133,7 +133,7 @@ class CommandSchedule:
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(CSV_COLUMNS)
-            for t, p in zip(self.starts, self.parts):
+            for t, p in zip(self.starts, self.parts, strict=False):
                 w.writerow((repr(float(t)), repr(float(p.F_d)), int(p.brake_1), int(p.brake_2)))
             w.writerow((repr(float(self.duration)), "0.0", 1, 1))
 
@@ -173,7 +173,7 @@ class CommandSchedule:
             raise ParameterError(f"schedule file {path}: the first row must be at time 0 and a "
                                  f"last row must give the end")
         parts = []
-        for (t, F, b1, b2), (t_next, *_) in zip(values, values[1:]):
+        for (t, F, b1, b2), (t_next, *_) in zip(values, values[1:], strict=False):
             if not t_next > t:
                 raise ParameterError(f"schedule file {path}: times must increase (row at {t_next!r} s)")
             parts.append(SchedulePart(t_next - t, F, b1, b2))

@@ -21,7 +21,7 @@ def _turn_options(start, target, via):
     """Whole-turn offsets per leg to try: 0, and the other way round for a change over 90 deg."""
     poses = poses_rad(start, target, via)
     opts = []
-    for a, b in zip(poses, poses[1:]):
+    for a, b in zip(poses, poses[1:], strict=False):
         d = b[2] - a[2]
         opts.append((0, -1 if d > 0 else 1) if abs(d) > math.pi / 2 else (0,))
     return list(itertools.product(*opts))[:4]
@@ -143,7 +143,8 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     T_smc = _smc_time(start, target, via, p, step, controller, stop_time) if smc else None
     smc_time = time.perf_counter() - t1
     sched = to_schedule(rs["commands"], step)
-    rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)] for t, part in zip(sched.starts, sched.parts)]
+    rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)]
+            for t, part in zip(sched.starts, sched.parts, strict=True)]
     rows.append([sched.duration, 0.0, 1, 1])
     T_lower = best.T
     return {
@@ -158,7 +159,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         "lower_starts": starts,
         "solver_time": solver_time, "smc_time": smc_time,
         "schedule_rows": rows,
-        "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states)],
+        "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=False)],
         "plant_params": asdict(p), "step": step,
     }
 
@@ -194,4 +195,4 @@ def to_schedule_rows(rows, name="optimal"):
     """A :class:`~mamr_cosim.model.schedule.CommandSchedule` from ``schedule_rows``."""
     from ..model.schedule import CommandSchedule, SchedulePart
     return CommandSchedule([SchedulePart(t1 - t0, F, bool(b1), bool(b2))
-                            for (t0, F, b1, b2), (t1, *_) in zip(rows, rows[1:])], name)
+                            for (t0, F, b1, b2), (t1, *_) in zip(rows, rows[1:], strict=False)], name)

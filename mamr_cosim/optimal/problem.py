@@ -109,7 +109,7 @@ def rhs(X, F, f1, f2, p, tau=0.0):
         Motor time constant kept as a state (0: F acts at once).
     """
     cs = require_casadi()
-    x, y, th, u, om = X[0], X[1], X[2], X[3], X[4]
+    th, u, om = X[2], X[3], X[4]
     Fm = X[5] if tau > 0.0 else F
     Ia = p.yaw_inertia_axle
     w = -p.alpha * om

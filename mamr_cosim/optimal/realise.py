@@ -30,7 +30,8 @@ def _state_at(sol, t):
     k = min(sol.interval_at(t), len(sol.controls) - 1)
     t0, t1 = sol.times[k], sol.times[k + 1]
     a = min(1.0, max(0.0, (t - t0) / (t1 - t0))) if t1 > t0 else 0.0
-    return [(1 - a) * s0 + a * s1 for s0, s1 in zip(sol.states[k], sol.states[k + 1])], sol.controls[k]
+    state = [(1 - a) * s0 + a * s1 for s0, s1 in zip(sol.states[k], sol.states[k + 1], strict=True)]
+    return state, sol.controls[k]
 
 
 def rounded_commands(sol, plant_params, step):
