@@ -29,6 +29,10 @@ from ..errors import OptimalError
 MISSING = "mamr-cosim optimal needs the optional extra: pip install 'mamr-cosim[optimal]'"
 
 
+#: power a friction force may feed in, f_i v_i <= POWER_SLACK [W] (a widening of the relaxation)
+POWER_SLACK = 1e-3
+
+
 def require_casadi():
     """Import CasADi or raise :class:`~mamr_cosim.errors.OptimalError` with :data:`MISSING`.
 
@@ -253,10 +257,11 @@ def _problem(p, variant, n, sub, legs, max_iter):
         opti.subject_to(Xn == mapped(Xk, Uk, cs.repmat(T[j] / n, 1, n)))
         for Xe in (Xk, Xn):
             # friction against the contact's velocity (a wheel with no friction has none to orient)
+            # (to POWER_SLACK W: a slack that only widens the relaxation and eases IPOPT at v = 0)
             if cap1 > 0.0:
-                opti.subject_to(Uk[1, :] * (Xe[3, :] - b * Xe[4, :]) <= 0)
+                opti.subject_to(Uk[1, :] * (Xe[3, :] - b * Xe[4, :]) <= POWER_SLACK)
             if cap2 > 0.0:
-                opti.subject_to(Uk[2, :] * (Xe[3, :] + b * Xe[4, :]) <= 0)
+                opti.subject_to(Uk[2, :] * (Xe[3, :] + b * Xe[4, :]) <= POWER_SLACK)
         opti.subject_to(X[0:3, (j + 1) * n] == poses[:, j])
     opti.subject_to(opti.bounded(-p.F_max, U[0, :], p.F_max))
     for row, cap in ((1, cap1), (2, cap2)):

@@ -127,15 +127,17 @@ def tail(sol, t, state):
     return Solution(times[-1], times, states, controls, sol.variant, 0.0)
 
 
-def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_tol=0.01,
-            deg_tol=1.0, max_corrections=3, replan_until=0.25, max_replans=3):
+def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_tol=0.015,
+            deg_tol=1.5, max_corrections=3, replan_every=0.2, replan_until=0.06, max_replans=60):
     """Binary schedule from a realisable solution, re-planned and corrected on the exact plant.
 
-    The rounded commands are played on the exact plant for half of the remaining time; from
-    the plant's state there (moving) the realisable problem is solved again for the rest,
-    warm-started from the rest of the previous optimum, until less than ``replan_until`` s
-    remain; the last plan is played to its end and both brakes hold until rest.  While the
-    rest pose misses the target, a correction from it is solved and played.
+    The rounded commands are played on the exact plant for ``replan_every`` seconds (a third
+    of the remaining time once that is shorter, at least two steps); from the
+    plant's state there (moving) the realisable problem is solved again for the rest,
+    warm-started from the rest of the previous optimum (a failed re-plan keeps the previous
+    plan), until less than ``replan_until`` s remain; the last plan is played to its end and
+    both brakes hold until rest.  While the rest pose misses the target, a correction from it
+    is solved and played.
 
     Parameters
     ----------
@@ -155,6 +157,8 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
         Rest error below which no correction is added [m], [deg].
     max_corrections : int
         Most corrections from rest.
+    replan_every : float
+        Time between re-plans on the way [s].
     replan_until : float
         Remaining time below which no re-plan is made [s].
     max_replans : int
@@ -165,41 +169,45 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     dict
         ``commands`` (per step), ``time`` [s], ``final_pose`` (x, y, deg), ``position_error``
         [m], ``heading_error_deg``, ``corrections``, ``replans``, ``solver_time`` [s] of the
-        re-plans and corrections, ``failures`` (the messages of solves that failed).
+        re-plans and corrections, ``failures`` (the messages of solves that failed),
+        ``first_rest`` (position error, heading error, time at the first rest).
     """
     p = plant_params
     plant = Plant(p, start[0], start[1], math.radians(start[2]))
     commands, solver_time, replans, failures = [], 0.0, 0, []
     lag = p.tau_motor > 0.0
-    while True:
-        cmds = rounded_commands(sol, p, step)
-        if via or replans >= max_replans or sol.T < replan_until:
-            break
-        k = max(5, len(cmds) // 2)
-        if k >= len(cmds) - 2:
-            break
-        for c in cmds[:k]:
+    cmds = rounded_commands(sol, p, step)
+    every = max(1, int(round(replan_every / step)))
+    played = 0              # commands of the current plan played so far
+    while not via and replans < max_replans and sol.T - played * step > replan_until:
+        rest = sol.T - played * step
+        k = min(max(2, min(every, int(rest / (3 * step)))), len(cmds) - played)
+        for c in cmds[played:played + k]:
             plant.step(c[0], c[1], c[2], step)
-        commands += cmds[:k]
+        commands += cmds[played:played + k]
+        played += k
+        if played >= len(cmds):
+            break
         vel = (plant.u, plant.omega, plant.drive_force if lag else 0.0)
         state = _unwrapped([plant.x, plant.y, plant.theta, plant.u, plant.omega]
-                           + ([vel[2]] if lag else []), sol, k * step)
+                           + ([vel[2]] if lag else []), sol, played * step)
         here = (state[0], state[1], math.degrees(state[2]))
+        rest = sol.T - played * step
         try:
-            nxt = solve(here, target, p, variant="realisable", n_intervals=n_intervals,
-                        guess=tail(sol, k * step, state),
-                        start_velocity=vel, max_iter=400)
+            nxt = solve(here, target, p, variant="realisable",
+                        n_intervals=n_intervals if rest > 1.0 else CORRECTION_INTERVALS,
+                        guess=tail(sol, played * step, state), start_velocity=vel, max_iter=200)
         except OptimalError as exc:
             failures.append(str(exc))
-            cmds = cmds[k:]
-            sol = None
-            break
+            continue
         solver_time += nxt.solver_time
         replans += 1
-        sol = nxt
+        sol, cmds, played = nxt, rounded_commands(nxt, p, step), 0
+    cmds = cmds[played:]
     commands += play(plant, cmds, step)
     corrections = 0
     err, derr = pose_error(plant, target)
+    first = (err, derr, len(commands) * step)
     while (err > pos_tol or abs(derr) > deg_tol) and corrections < max_corrections:
         here = (plant.x, plant.y, math.degrees(plant.theta))
         fix = None
@@ -218,7 +226,8 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     return {"commands": commands, "time": len(commands) * step,
             "final_pose": (plant.x, plant.y, math.degrees(plant.theta)),
             "position_error": err, "heading_error_deg": derr, "corrections": corrections,
-            "replans": replans, "solver_time": solver_time, "failures": failures}
+            "replans": replans, "solver_time": solver_time, "failures": failures,
+            "first_rest": first}
 
 
 def _unwrapped(state, sol, t):
