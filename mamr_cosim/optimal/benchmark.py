@@ -114,7 +114,9 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         (T_smc / T_lower), ``ratio_schedule`` (T_schedule / T_lower),
         ``schedule_final_pose`` (x, y, deg), ``schedule_position_error`` [m],
         ``schedule_heading_error_deg``, ``schedule_parked`` (within 2 cm / 2 deg),
-        ``corrections``, ``lower_starts`` (T of every converged start), ``solver_time``
+        ``corrections`` (from rest), ``replans`` (on the way), ``failed_solves`` (re-plans or
+        corrections that did not converge and were skipped), ``lower_starts`` (T of every
+        converged start of the relaxation), ``solver_time``
         (wall time of all solves) [s], ``smc_time`` (wall time of the SMC run) [s],
         ``schedule_rows`` (the rows of schedule.csv) and ``lower_path`` ((t, x, y, theta)
         of the lower-bound optimum).
@@ -130,13 +132,17 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     tgt = tuple(float(v) for v in target[:3])
     via3 = tuple(tuple(float(v) for v in q[:3]) for q in via)
     t0 = time.perf_counter()
-    relaxed, _, _ = lower_bound(start, tgt, p, via3, n_intervals)
+    relaxed, first_starts, _ = lower_bound(start, tgt, p, via3, n_intervals)
     try:
         real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals, guess=relaxed)
     except OptimalError:
         real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals)
-    best, starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real,), turns=False)
-    best = min((best, relaxed), key=lambda s: s.T)
+    try:    # the realisable optimum is feasible for the relaxation: a start from it ends no higher
+        warm, warm_starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real,), turns=False)
+    except OptimalError:
+        warm, warm_starts = relaxed, []
+    best = min((warm, relaxed), key=lambda s: s.T)
+    starts = first_starts + warm_starts
     rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals)
     solver_time = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -155,7 +161,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         "schedule_position_error": rs["position_error"],
         "schedule_heading_error_deg": rs["heading_error_deg"],
         "schedule_parked": rs["position_error"] <= 0.02 and abs(rs["heading_error_deg"]) <= 2.0,
-        "corrections": rs["corrections"], "replans": rs["replans"], "failures": rs["failures"],
+        "corrections": rs["corrections"], "replans": rs["replans"], "failed_solves": len(rs["failures"]),
         "lower_starts": starts,
         "solver_time": solver_time, "smc_time": smc_time,
         "schedule_rows": rows,

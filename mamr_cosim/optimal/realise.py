@@ -242,7 +242,7 @@ def to_schedule(commands, step, name="optimal"):
     """The per-step commands as a :class:`CommandSchedule` (equal neighbours merged)."""
     parts = []
     for c in commands:
-        if parts and (parts[-1][1:] == c):
+        if parts and tuple(parts[-1][1:]) == tuple(c):
             parts[-1][0] += 1
         else:
             parts.append([1, *c])

@@ -1,0 +1,166 @@
+"""The minimum-time parking benchmark (issue 22): the bound, the schedule, the SMC, the CSV."""
+
+import builtins
+import math
+import subprocess
+import sys
+
+import pytest
+
+from mamr_cosim.errors import ConfigError, OptimalError
+from mamr_cosim.model import PlantParams
+from mamr_cosim.model.params import ParameterError
+from mamr_cosim.model.plant import Plant
+from mamr_cosim.model.schedule import CommandSchedule, SchedulePart
+
+EXP1 = ((0.0, 1.0, 30.0), (2.0, 0.0, 0.0))
+
+
+def test_import_does_not_load_casadi():
+    code = ("import sys, mamr_cosim, mamr_cosim.optimal.benchmark, mamr_cosim.optimal.realise; "
+            "print('casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_missing_casadi_is_one_line(monkeypatch):
+    from mamr_cosim.optimal.benchmark import optimal_benchmark
+    real_import = builtins.__import__
+
+    def no_casadi(name, *args, **kwargs):
+        if name == "casadi" or name.startswith("casadi."):
+            raise ImportError("No module named 'casadi'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "casadi", raising=False)
+    monkeypatch.setattr(builtins, "__import__", no_casadi)
+    with pytest.raises(OptimalError) as exc:
+        optimal_benchmark(*EXP1)
+    assert str(exc.value) == "mamr-cosim optimal needs the optional extra: pip install 'mamr-cosim[optimal]'"
+    assert isinstance(exc.value, ConfigError)
+
+
+def test_csv_round_trip(tmp_path):
+    sched = CommandSchedule([SchedulePart(0.25, 10.5, False, True), SchedulePart(0.01, -15.0, True, False),
+                             SchedulePart(1.0 / 3.0, 0.0, False, False)], "s")
+    path = tmp_path / "schedule.csv"
+    sched.to_csv(path)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "time,F_d,brake_1,brake_2"
+    assert len(lines) == 5 and lines[-1].endswith(",0.0,1,1")
+    back = CommandSchedule.from_csv(path)
+    assert back.name == "schedule.csv"
+    assert len(back.parts) == 3
+    for a, b in zip(sched.parts, back.parts, strict=True):
+        assert b.duration == pytest.approx(a.duration, abs=1e-15)
+        assert (b.F_d, b.brake_1, b.brake_2) == (a.F_d, a.brake_1, a.brake_2)
+    for t in (0.0, 0.1, 0.25, 0.255, 0.3, 0.59, 0.6, 1.0):
+        assert back.command_at(t) == sched.command_at(t)
+    assert back.command_at(0.6) == (0.0, True, True)
+
+
+@pytest.mark.parametrize("text, what", [
+    ("time,F_d,brake_1\n0,1,0\n1,0,1\n", "needs the columns"),
+    ("time,F_d,brake_1,brake_2\n0,1,0,0\n", "last row"),
+    ("time,F_d,brake_1,brake_2\n0,1,0,0\n0.5,1,2,0\n1,0,1,1\n", "brake value"),
+    ("time,F_d,brake_1,brake_2\n0,1,0,0\n0.5,1,1,0\n0.5,0,1,1\n", "times must increase"),
+])
+def test_csv_errors(tmp_path, text, what):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=what):
+        CommandSchedule.from_csv(path)
+
+
+def test_straight_slide_has_the_closed_form_time():
+    """Brakes with no friction, no lag, no rolling resistance: bang-bang, T = 2 sqrt(d m / F_max)."""
+    pytest.importorskip("casadi")
+    from mamr_cosim.optimal.benchmark import lower_bound
+    p = PlantParams(mu_k=0.0, mu_s=0.0, c_roll=0.0, tau_motor=0.0, m=3.0, F_max=15.0)
+    for d in (0.5, 2.0):
+        best, starts, _ = lower_bound((0.0, 0.0, 0.0), (d, 0.0, 0.0), p)
+        exact = 2.0 * math.sqrt(d * p.m / p.F_max)
+        assert abs(best.T / exact - 1.0) < 0.01
+        assert best.T == pytest.approx(exact, rel=1e-6)
+
+
+def test_infeasible_target_is_one_error_line():
+    """With no friction the robot cannot turn: a heading change is infeasible."""
+    pytest.importorskip("casadi")
+    from mamr_cosim.optimal.problem import solve
+    p = PlantParams(mu_k=0.0, mu_s=0.0)
+    with pytest.raises(OptimalError) as exc:
+        solve((0.0, 0.0, 0.0), (1.0, 0.0, 30.0), p, max_iter=200)
+    assert "\n" not in str(exc.value)
+    assert str(exc.value).startswith("the relaxed problem did not solve")
+
+
+def test_sum_up_rounding_keeps_the_average_friction():
+    """A sliding wheel asked for 40 % of mu_k N is braked in 40 % of the steps."""
+    from mamr_cosim.optimal.problem import Solution
+    from mamr_cosim.optimal.realise import rounded_commands
+    p = PlantParams()
+    cap = p.wheel_friction(1)[0] * p.normal_load
+    n = 10
+    sol = Solution(1.0, [k / n for k in range(n + 1)], [[0, 0, 0, 1.0, 0.0]] * (n + 1),
+                   [[5.0, -0.4 * cap, 0.0]] * n, "realisable", 0.0)
+    cmds = rounded_commands(sol, p, 0.01)
+    assert len(cmds) == 100
+    assert sum(c[1] for c in cmds) == 40
+    assert not any(c[2] for c in cmds)
+    assert all(c[0] == 5.0 for c in cmds)
+    # a force below the dead zone: rounded between 0 and the dead zone with the same average
+    sol = Solution(1.0, [0.0, 1.0], [[0, 0, 0, 1.0, 0.0]] * 2, [[0.6, 0.0, 0.0]], "realisable", 0.0)
+    forces = [c[0] for c in rounded_commands(sol, p, 0.01)]
+    assert sum(forces) == pytest.approx(60.0)
+    assert set(forces) == {0.0, p.F_deadzone}
+
+
+@pytest.fixture(scope="module")
+def exp1():
+    pytest.importorskip("casadi")
+    from mamr_cosim.optimal.benchmark import optimal_benchmark
+    return optimal_benchmark(*EXP1)
+
+
+def test_exp1_bound_schedule_and_smc(exp1):
+    r = exp1
+    print(f"exp1: T_lower {r['T_lower']:.3f} s, T_schedule {r['T_schedule']:.2f} s, "
+          f"T_smc {r['T_smc']:.2f} s, "
+          f"T_smc/T_lower {r['ratio_smc']:.2f}, T_schedule/T_lower {r['ratio_schedule']:.2f}, "
+          f"solver {r['solver_time']:.1f} s")
+    assert 1.30 < r["T_lower"] < 1.40
+    assert r["T_lower"] <= r["T_realisable"] <= r["T_schedule"]
+    assert r["T_lower"] <= r["T_smc"]
+    assert r["T_smc"] == pytest.approx(9.89, abs=0.05)
+    assert r["ratio_smc"] == pytest.approx(r["T_smc"] / r["T_lower"])
+    assert r["schedule_parked"]
+    assert r["schedule_position_error"] <= 0.02
+    assert abs(r["schedule_heading_error_deg"]) <= 2.0
+    assert r["T_schedule"] < 2.0 * r["T_lower"]
+
+
+def test_exp1_schedule_file_parks_on_the_exact_plant(exp1, tmp_path):
+    from mamr_cosim.optimal.benchmark import write_outputs
+    js, csv_path = write_outputs(exp1, tmp_path)
+    assert js.name == "optimal.json" and csv_path.name == "schedule.csv"
+    sched = CommandSchedule.from_csv(csv_path)
+    assert sched.duration == pytest.approx(exp1["T_schedule"], abs=1e-9)
+    (x0, y0, d0), (xf, yf, df) = EXP1
+    plant = Plant(PlantParams(), x0, y0, math.radians(d0))
+    h = exp1["step"]
+    for k in range(int(round(sched.duration / h)) + 50):
+        plant.step(*sched.command_at(k * h), h)
+    assert math.hypot(plant.x - xf, plant.y - yf) <= 0.02
+    assert abs(math.degrees(plant.theta) - df) <= 2.0
+    final = (plant.x, plant.y, math.degrees(plant.theta))
+    assert final == pytest.approx(exp1["schedule_final_pose"], abs=1e-9)
+
+
+def test_exp1_schedule_parks_through_the_plant_fmu(exp1, fmu_dir):
+    from mamr_cosim.optimal.benchmark import to_schedule_rows
+    from mamr_cosim.optimal.check import play_schedule
+    out = play_schedule(to_schedule_rows(exp1["schedule_rows"]), EXP1[0], fmu_dir=fmu_dir)
+    x, y, deg = out["final_pose"]
+    assert math.hypot(x - 2.0, y) <= 0.02 and abs(deg) <= 2.0
+    assert out["final_pose"] == pytest.approx(tuple(exp1["schedule_final_pose"]), abs=1e-9)
