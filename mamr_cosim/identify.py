@@ -53,6 +53,32 @@ def get_schedule(name, **options):
         raise ConfigError(str(exc)) from None
 
 
+def load_schedule_file(path):
+    """A schedule CSV file (``time,F_d,brake_1,brake_2``, e.g. from ``mamr-cosim optimal``) to play.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (``run --controller schedule:FILE`` names it).
+
+    Returns
+    -------
+    CommandSchedule
+
+    Raises
+    ------
+    ConfigError
+        One line, when the file cannot be read or is not a schedule.
+    """
+    from .model.schedule import CommandSchedule
+    try:
+        return CommandSchedule.from_csv(path)
+    except OSError as exc:
+        raise ConfigError(f"schedule file {path}: {exc.strerror or exc}") from None
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 class ScheduleControllerUnit(Unit):
     """A command schedule as the controller unit.
 

@@ -164,3 +164,17 @@ def test_exp1_schedule_parks_through_the_plant_fmu(exp1, fmu_dir):
     x, y, deg = out["final_pose"]
     assert math.hypot(x - 2.0, y) <= 0.02 and abs(deg) <= 2.0
     assert out["final_pose"] == pytest.approx(tuple(exp1["schedule_final_pose"]), abs=1e-9)
+
+
+def test_schedule_file_for_the_controller_slot(tmp_path):
+    from mamr_cosim.identify import ScheduleControllerUnit, load_schedule_file
+    path = tmp_path / "schedule.csv"
+    CommandSchedule([SchedulePart(0.5, 4.0, True, False)]).to_csv(path)
+    sched = load_schedule_file(path)
+    assert sched.duration == 0.5 and sched.command_at(0.2) == (4.0, True, False)
+    assert ScheduleControllerUnit(sched).schedule is sched
+    with pytest.raises(ConfigError, match="No such file"):
+        load_schedule_file(tmp_path / "missing.csv")
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ConfigError, match="needs the columns"):
+        load_schedule_file(tmp_path / "bad.csv")
