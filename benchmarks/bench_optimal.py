@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from mamr_cosim.envelope import paper_runs, sample_envelope  # noqa: E402
 from mamr_cosim.errors import OptimalError  # noqa: E402
 from mamr_cosim.model import ControllerParams, PlantParams  # noqa: E402
-from mamr_cosim.optimal.benchmark import optimal_benchmark  # noqa: E402
+from mamr_cosim.optimal.benchmark import PATHS, optimal_benchmark  # noqa: E402
 
 
 def cases(draws, seed):
@@ -51,7 +51,7 @@ def run_case(name, man):
                               step=man.step, controller=ctrl, stop_time=120.0)
     except OptimalError as exc:
         return {"name": name, "error": str(exc), "wall": time.perf_counter() - t0}
-    row = {k: v for k, v in r.items() if k not in ("schedule_rows", "lower_path", "plant_params")}
+    row = {k: v for k, v in r.items() if k not in PATHS + ("plant_params",)}
     row.update(name=name, wall=time.perf_counter() - t0)
     return row
 

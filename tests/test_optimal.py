@@ -178,3 +178,11 @@ def test_schedule_file_for_the_controller_slot(tmp_path):
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
     with pytest.raises(ConfigError, match="needs the columns"):
         load_schedule_file(tmp_path / "bad.csv")
+
+
+def test_exp1_figure(exp1, tmp_path):
+    from mamr_cosim.optimal.plot import plot_optimal
+    assert len(exp1["smc_path"]) == pytest.approx(exp1["T_smc"] / exp1["step"], abs=2)
+    assert exp1["schedule_path"][-1][1:3] == pytest.approx(exp1["schedule_final_pose"][:2], abs=1e-12)
+    out = plot_optimal(exp1, tmp_path / "optimal.png", target=EXP1[1])
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

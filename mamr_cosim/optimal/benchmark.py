@@ -77,8 +77,12 @@ def _smc_time(start, target, via, plant_params, step, controller, stop_time):
     waypoints = tuple(tuple(w[:3]) + (int(w[3]) if len(w) > 3 else 0,) for w in tuple(via) + (target,))
     man = Manoeuvre(start=tuple(start), waypoints=waypoints, plant=plant,
                     controller=dict(controller or {}), step=step, stop_time=stop_time)
-    out = simulate(man)
-    return out["time_to_park"] if out["parked"] else None
+    out = simulate(man, record=True)
+    return (out["time_to_park"] if out["parked"] else None), [list(q) for q in out["path"]]
+
+
+#: the result's entries that are rows or paths, not numbers (left out of optimal.json)
+PATHS = ("schedule_rows", "lower_path", "schedule_path", "smc_path")
 
 
 def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, controller=None,
@@ -118,8 +122,9 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         corrections that did not converge and were skipped), ``lower_starts`` (T of every
         converged start of the relaxation), ``solver_time``
         (wall time of all solves) [s], ``smc_time`` (wall time of the SMC run) [s],
-        ``schedule_rows`` (the rows of schedule.csv) and ``lower_path`` ((t, x, y, theta)
-        of the lower-bound optimum).
+        ``schedule_rows`` (the rows of schedule.csv) and the paths ``lower_path`` (of the
+        lower-bound optimum), ``schedule_path`` (the schedule on the exact plant) and
+        ``smc_path`` (the SMC run), each a list of (t, x, y, theta [rad]).
 
     Raises
     ------
@@ -146,7 +151,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals)
     solver_time = time.perf_counter() - t0
     t1 = time.perf_counter()
-    T_smc = _smc_time(start, target, via, p, step, controller, stop_time) if smc else None
+    T_smc, smc_path = _smc_time(start, target, via, p, step, controller, stop_time) if smc else (None, [])
     smc_time = time.perf_counter() - t1
     sched = to_schedule(rs["commands"], step)
     rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)]
@@ -165,9 +170,21 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         "lower_starts": starts,
         "solver_time": solver_time, "smc_time": smc_time,
         "schedule_rows": rows,
-        "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=False)],
+        "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=True)],
+        "schedule_path": _replay(sched, start, p, step), "smc_path": smc_path,
         "plant_params": asdict(p), "step": step,
     }
+
+
+def _replay(schedule, start, p, step):
+    """(t, x, y, theta) of a schedule played on the exact plant, at every step."""
+    from ..model.plant import Plant
+    plant = Plant(p, start[0], start[1], math.radians(start[2]))
+    path = [[0.0, plant.x, plant.y, plant.theta]]
+    for k in range(int(round(schedule.duration / step))):
+        plant.step(*schedule.command_at(k * step), step)
+        path.append([(k + 1) * step, plant.x, plant.y, plant.theta])
+    return path
 
 
 def write_outputs(result, out_dir):
@@ -192,8 +209,7 @@ def write_outputs(result, out_dir):
     csv_path = out / "schedule.csv"
     schedule.to_csv(csv_path)
     js = out / "optimal.json"
-    js.write_text(json.dumps({k: v for k, v in result.items() if k not in ("schedule_rows", "lower_path")},
-                             indent=2) + "\n")
+    js.write_text(json.dumps({k: v for k, v in result.items() if k not in PATHS}, indent=2) + "\n")
     return js, csv_path
 
 
