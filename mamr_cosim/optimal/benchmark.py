@@ -27,6 +27,20 @@ def _turn_options(start, target, via):
     return list(itertools.product(*opts))[:4]
 
 
+def chain(solutions):
+    """Solutions of consecutive legs (each from rest to rest) as one multi-leg Solution."""
+    from .problem import Solution
+    times, states, controls, legs = [0.0], [list(solutions[0].states[0])], [], []
+    for sol in solutions:
+        t0 = times[-1]
+        times += [t0 + t for t in sol.times[1:]]
+        states += [list(x) for x in sol.states[1:]]
+        controls += [list(u) for u in sol.controls]
+        legs.append(sol.T)
+    return Solution(times[-1], times, states, controls, solutions[0].variant,
+                    sum(s.solver_time for s in solutions), tuple(legs))
+
+
 def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(), turns=True):
     """Best optimum of the relaxed problem over several starts (headings either way, warm starts).
 
@@ -41,7 +55,8 @@ def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(),
     guesses : sequence of Solution
         Further warm starts (e.g. the realisable optimum, which is feasible for the relaxation).
     turns : bool
-        Start from the straight-line guesses too (headings either way round).
+        Start from the straight-line guesses too (headings either way round) and, with via
+        points, from the legs solved one by one from rest to rest.
 
     Returns
     -------
@@ -55,6 +70,15 @@ def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(),
     """
     found, wall, last = [], 0.0, None
     starts = [dict(turns=t) for t in _turn_options(start, target, via)] if turns else []
+    if via and turns:
+        t0 = time.perf_counter()
+        try:        # each leg from rest to rest, in a row: feasible for the via problem
+            starts.append(dict(guess=chain([lower_bound(a, b, plant_params, (), n_intervals)[0]
+                                            for a, b in zip((start,) + tuple(via), tuple(via) + (target,),
+                                                            strict=True)])))
+        except OptimalError as exc:
+            last = exc
+        wall += time.perf_counter() - t0
     starts += [dict(guess=g) for g in guesses]
     for kw in starts:
         t0 = time.perf_counter()

@@ -71,6 +71,8 @@ class Solution:
         ``relaxed`` or ``realisable``.
     solver_time : float
         Wall time of the solve(s) [s].
+    legs : tuple of float, optional
+        Duration of each leg (start -> via points -> target) [s]; empty: one leg.
     """
 
     T: float
@@ -79,6 +81,7 @@ class Solution:
     controls: list
     variant: str
     solver_time: float
+    legs: tuple = ()
 
     def control_at(self, t):
         """The piecewise-constant control ``[F, f_1, f_2]`` in force at time ``t``."""
@@ -222,7 +225,7 @@ def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40
         for _ in range(n_intervals):
             times.append(times[-1] + Tv[j] / n_intervals)
     return Solution(sum(Tv), times, [list(map(float, Xv[:, k])) for k in range(Xv.shape[1])],
-                    [list(map(float, Uv[:, k])) for k in range(Uv.shape[1])], variant, wall)
+                    [list(map(float, Uv[:, k])) for k in range(Uv.shape[1])], variant, wall, tuple(Tv))
 
 
 _CACHE = {}
@@ -283,10 +286,13 @@ def _initial_guess(opti, X, U, T, poses, p, n, nx, guess):
     legs = len(poses) - 1
     if guess is not None:
         Tg = guess.T
+        # per leg when the guess has the same legs, else the legs share its time equally
+        Tl = list(guess.legs) if len(guess.legs) == legs else [Tg / legs] * legs
         for j in range(legs):
-            opti.set_initial(T[j], Tg / legs)
+            opti.set_initial(T[j], Tl[j])
         for k in range(legs * n + 1):
-            t = Tg * k / (legs * n)
+            j = min(k // n, legs - 1)
+            t = min(Tg, sum(Tl[:j]) + Tl[j] * (k - j * n) / n)
             i = min(guess.interval_at(t), len(guess.controls) - 1)
             t0, t1 = guess.times[i], guess.times[i + 1]
             a = (t - t0) / (t1 - t0) if t1 > t0 else 0.0

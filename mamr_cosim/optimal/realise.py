@@ -22,6 +22,8 @@ from .problem import solve, wrap
 
 #: shooting intervals of a correction from rest (a short manoeuvre)
 CORRECTION_INTERVALS = 20
+#: IPOPT iteration limit of a re-plan or a correction (warm started, they converge in tens)
+REPLAN_ITER = 200
 #: contact speed below which the optimum holds a wheel at rest [m/s]
 V_HOLD = 0.02
 
@@ -117,18 +119,32 @@ def pose_error(plant, target):
             math.degrees(wrap(plant.theta - math.radians(target[2]))))
 
 
-def tail(sol, t, state):
+def remaining_legs(sol, t, min_rest):
+    """(index of the first leg still ahead at ``t``, its rest and the later legs' durations).
+
+    A leg with less than ``min_rest`` seconds left counts as done (its via point passed).
+    """
+    legs = list(sol.legs) or [sol.T]
+    end = 0.0
+    for j, d in enumerate(legs):
+        end += d
+        if end - t >= min_rest or j == len(legs) - 1:
+            return j, [max(end - t, 0.0)] + legs[j + 1:]
+    return len(legs) - 1, [0.0]
+
+
+def tail(sol, t, state, legs=()):
     """The part of a solution after time ``t``, beginning at ``state``, as a warm start."""
     k = min(sol.interval_at(t), len(sol.controls) - 1)
     times = [0.0] + [tt - t for tt in sol.times[k + 1:]]
     states = [list(state)] + sol.states[k + 1:]
     controls = sol.controls[k:]
     from .problem import Solution
-    return Solution(times[-1], times, states, controls, sol.variant, 0.0)
+    return Solution(times[-1], times, states, controls, sol.variant, 0.0, tuple(legs))
 
 
 def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_tol=0.015,
-            deg_tol=1.5, max_corrections=3, replan_every=0.2, replan_until=0.06, max_replans=60):
+            deg_tol=1.5, max_corrections=3, replan_every=0.25, replan_until=0.06, max_replans=40):
     """Binary schedule from a realisable solution, re-planned and corrected on the exact plant.
 
     The rounded commands are played on the exact plant for ``replan_every`` seconds (a third
@@ -137,7 +153,7 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     warm-started from the rest of the previous optimum (a failed re-plan keeps the previous
     plan), until less than ``replan_until`` s remain; the last plan is played to its end and
     both brakes hold until rest.  While the rest pose misses the target, a correction from it
-    is solved and played.
+    is solved and played the same way (with re-plans).
 
     Parameters
     ----------
@@ -149,8 +165,8 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     step : float
         Communication step of the run [s].
     via : sequence of tuple
-        Via points the first solution passes through (the re-plans after the first via
-        point's time go straight to the target).
+        Via points the first solution passes through; a re-plan passes through those still
+        ahead (a via point less than two steps ahead counts as passed).
     n_intervals : int
         Intervals of a re-plan or correction problem.
     pos_tol, deg_tol : float
@@ -162,7 +178,7 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     replan_until : float
         Remaining time below which no re-plan is made [s].
     max_replans : int
-        Most re-plans on the way.
+        Most re-plans on the way of each plan (the first and each correction).
 
     Returns
     -------
@@ -174,12 +190,46 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     """
     p = plant_params
     plant = Plant(p, start[0], start[1], math.radians(start[2]))
-    commands, solver_time, replans, failures = [], 0.0, 0, []
+    log = {"solver_time": 0.0, "replans": 0, "failures": []}
+    opts = dict(replan_every=replan_every, replan_until=replan_until, max_replans=max_replans)
+    commands = _drive(plant, sol, target, tuple(via), p, step, n_intervals, log, **opts)
+    corrections = 0
+    err, derr = pose_error(plant, target)
+    first = (err, derr, len(commands) * step)
+    while (err > pos_tol or abs(derr) > deg_tol) and corrections < max_corrections:
+        here = (plant.x, plant.y, math.degrees(plant.theta))
+        fix = None
+        for n in (CORRECTION_INTERVALS, n_intervals):
+            try:
+                fix = solve(here, target, p, variant="realisable", n_intervals=n, max_iter=REPLAN_ITER)
+                break
+            except OptimalError as exc:
+                log["failures"].append(str(exc))
+        if fix is None:
+            break
+        log["solver_time"] += fix.solver_time
+        corrections += 1
+        commands += _drive(plant, fix, target, (), p, step, CORRECTION_INTERVALS, log, **opts)
+        err, derr = pose_error(plant, target)
+    return {"commands": commands, "time": len(commands) * step,
+            "final_pose": (plant.x, plant.y, math.degrees(plant.theta)),
+            "position_error": err, "heading_error_deg": derr, "corrections": corrections,
+            "replans": log["replans"], "solver_time": log["solver_time"], "failures": log["failures"],
+            "first_rest": first}
+
+
+def _drive(plant, sol, target, via, p, step, n_intervals, log, replan_every, replan_until, max_replans):
+    """Play a plan on the plant with re-plans from its state on the way, then hold until rest.
+
+    Returns the commands played; ``log`` collects the solver time, re-plans and failures.
+    """
+    commands = []
     lag = p.tau_motor > 0.0
     cmds = rounded_commands(sol, p, step)
     every = max(1, int(round(replan_every / step)))
     played = 0              # commands of the current plan played so far
-    while not via and replans < max_replans and sol.T - played * step > replan_until:
+    replans = 0
+    while replans < max_replans and sol.T - played * step > replan_until:
         rest = sol.T - played * step
         k = min(max(2, min(every, int(rest / (3 * step)))), len(cmds) - played)
         for c in cmds[played:played + k]:
@@ -193,41 +243,21 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
                            + ([vel[2]] if lag else []), sol, played * step)
         here = (state[0], state[1], math.degrees(state[2]))
         rest = sol.T - played * step
+        _, legs = remaining_legs(sol, played * step, 2 * step)
+        ahead = via[len(via) - (len(legs) - 1):] if len(legs) > 1 else ()
         try:
-            nxt = solve(here, target, p, variant="realisable",
+            nxt = solve(here, target, p, via=ahead, variant="realisable",
                         n_intervals=n_intervals if rest > 1.0 else CORRECTION_INTERVALS,
-                        guess=tail(sol, played * step, state), start_velocity=vel, max_iter=200)
+                        guess=tail(sol, played * step, state, legs), start_velocity=vel,
+                        max_iter=REPLAN_ITER)
         except OptimalError as exc:
-            failures.append(str(exc))
+            log["failures"].append(str(exc))
             continue
-        solver_time += nxt.solver_time
+        log["solver_time"] += nxt.solver_time
         replans += 1
         sol, cmds, played = nxt, rounded_commands(nxt, p, step), 0
-    cmds = cmds[played:]
-    commands += play(plant, cmds, step)
-    corrections = 0
-    err, derr = pose_error(plant, target)
-    first = (err, derr, len(commands) * step)
-    while (err > pos_tol or abs(derr) > deg_tol) and corrections < max_corrections:
-        here = (plant.x, plant.y, math.degrees(plant.theta))
-        fix = None
-        for n in (CORRECTION_INTERVALS, n_intervals):
-            try:
-                fix = solve(here, target, p, variant="realisable", n_intervals=n, max_iter=1000)
-                break
-            except OptimalError as exc:
-                failures.append(str(exc))
-        if fix is None:
-            break
-        solver_time += fix.solver_time
-        corrections += 1
-        commands += play(plant, rounded_commands(fix, p, step), step)
-        err, derr = pose_error(plant, target)
-    return {"commands": commands, "time": len(commands) * step,
-            "final_pose": (plant.x, plant.y, math.degrees(plant.theta)),
-            "position_error": err, "heading_error_deg": derr, "corrections": corrections,
-            "replans": replans, "solver_time": solver_time, "failures": failures,
-            "first_rest": first}
+    log["replans"] += replans
+    return commands + play(plant, cmds[played:], step)
 
 
 def _unwrapped(state, sol, t):
