@@ -68,7 +68,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = []
     head = (f"{'run':<18} {'T_lower':>7} {'T_sched':>7} {'T_SMC':>7} {'SMC/lb':>6} {'sch/lb':>6} "
-            f"{'err mm':>6} {'err deg':>7} {'corr':>4} {'solver s':>8}")
+            f"{'err mm':>6} {'err deg':>7} {'corr':>4} {'solver s':>8} {'cpu s':>6}")
     print(head, flush=True)
     with open(args.out, "w") as fh:
         for name, man in cases(args.draws, args.seed):
@@ -82,7 +82,8 @@ def main(argv=None):
             print(f"{name:<18} {row['T_lower']:7.2f} {row['T_schedule']:7.2f} {fmt(row['T_smc']):>7} "
                   f"{fmt(row['ratio_smc']):>6} {row['ratio_schedule']:6.2f} "
                   f"{1000 * row['schedule_position_error']:6.1f} {row['schedule_heading_error_deg']:7.2f} "
-                  f"{row['corrections']:4d} {row['solver_time']:8.1f}", flush=True)
+                  f"{row['corrections']:4d} {row['solver_time']:8.1f} {row['solver_cpu_time']:6.1f}",
+                  flush=True)
     ok = [r for r in rows if "error" not in r]
     smc = [r["ratio_smc"] for r in ok if r["ratio_smc"] is not None]
     print(f"\n{len(ok)} of {len(rows)} solved; schedule parks (2 cm / 2 deg) in "
@@ -93,8 +94,10 @@ def main(argv=None):
     if ok:
         print(f"median T_SMC/T_lower {statistics.median(smc) if smc else float('nan'):.2f}, "
               f"median T_schedule/T_lower {statistics.median(r['ratio_schedule'] for r in ok):.2f}, "
-              f"median solver time {statistics.median(r['solver_time'] for r in ok):.1f} s "
-              f"(max {max(r['solver_time'] for r in ok):.1f} s)")
+              f"median solver time {statistics.median(r['solver_time'] for r in ok):.1f} s wall "
+              f"(max {max(r['solver_time'] for r in ok):.1f} s), "
+              f"{statistics.median(r['solver_cpu_time'] for r in ok):.1f} s CPU "
+              f"(max {max(r['solver_cpu_time'] for r in ok):.1f} s)")
 
 
 if __name__ == "__main__":

@@ -144,7 +144,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         ``schedule_heading_error_deg``, ``schedule_parked`` (within 2 cm / 2 deg),
         ``corrections`` (from rest), ``replans`` (on the way), ``failed_solves`` (re-plans or
         corrections that did not converge and were skipped), ``lower_starts`` (T of every
-        converged start of the relaxation), ``solver_time``
+        converged start of the relaxation), ``solver_time`` and ``solver_cpu_time``
         (wall time of all solves) [s], ``smc_time`` (wall time of the SMC run) [s],
         ``schedule_rows`` (the rows of schedule.csv) and the paths ``lower_path`` (of the
         lower-bound optimum), ``schedule_path`` (the schedule on the exact plant) and
@@ -160,7 +160,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     start = tuple(float(v) for v in start[:3])
     tgt = tuple(float(v) for v in target[:3])
     via3 = tuple(tuple(float(v) for v in q[:3]) for q in via)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     relaxed, first_starts, _ = lower_bound(start, tgt, p, via3, n_intervals)
     try:
         real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals, guess=relaxed)
@@ -173,7 +173,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     best = min((warm, relaxed), key=lambda s: s.T)
     starts = first_starts + warm_starts
     rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals)
-    solver_time = time.perf_counter() - t0
+    solver_time, solver_cpu = time.perf_counter() - t0, time.process_time() - c0
     t1 = time.perf_counter()
     T_smc, smc_path = _smc_time(start, target, via, p, step, controller, stop_time) if smc else (None, [])
     smc_time = time.perf_counter() - t1
@@ -192,7 +192,7 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         "schedule_parked": rs["position_error"] <= 0.02 and abs(rs["heading_error_deg"]) <= 2.0,
         "corrections": rs["corrections"], "replans": rs["replans"], "failed_solves": len(rs["failures"]),
         "lower_starts": starts,
-        "solver_time": solver_time, "smc_time": smc_time,
+        "solver_time": solver_time, "solver_cpu_time": solver_cpu, "smc_time": smc_time,
         "schedule_rows": rows,
         "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=True)],
         "schedule_path": _replay(sched, start, p, step), "smc_path": smc_path,
