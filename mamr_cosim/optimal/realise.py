@@ -24,6 +24,8 @@ from .problem import solve, wrap
 CORRECTION_INTERVALS = 20
 #: IPOPT iteration limit of a re-plan or a correction (warm started, they converge in tens)
 REPLAN_ITER = 200
+#: IPOPT iteration limit of a correction from rest (a cold start)
+CORRECTION_ITER = 1000
 #: contact speed below which the optimum holds a wheel at rest [m/s]
 V_HOLD = 0.02
 
@@ -144,7 +146,7 @@ def tail(sol, t, state, legs=()):
 
 
 def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_tol=0.015,
-            deg_tol=1.5, max_corrections=3, replan_every=0.25, replan_until=0.06, max_replans=40):
+            deg_tol=1.5, max_corrections=5, replan_every=0.25, replan_until=0.06, max_replans=40):
     """Binary schedule from a realisable solution, re-planned and corrected on the exact plant.
 
     The rounded commands are played on the exact plant for ``replan_every`` seconds (a third
@@ -201,7 +203,7 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
         fix = None
         for n in (CORRECTION_INTERVALS, n_intervals):
             try:
-                fix = solve(here, target, p, variant="realisable", n_intervals=n, max_iter=REPLAN_ITER)
+                fix = solve(here, target, p, variant="realisable", n_intervals=n, max_iter=CORRECTION_ITER)
                 break
             except OptimalError as exc:
                 log["failures"].append(str(exc))
