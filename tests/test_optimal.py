@@ -1,6 +1,7 @@
 """The minimum-time parking benchmark (issue 22): the bound, the schedule, the SMC, the CSV."""
 
 import builtins
+import json
 import math
 import subprocess
 import sys
@@ -186,3 +187,50 @@ def test_exp1_figure(exp1, tmp_path):
     assert exp1["schedule_path"][-1][1:3] == pytest.approx(exp1["schedule_final_pose"][:2], abs=1e-12)
     out = plot_optimal(exp1, tmp_path / "optimal.png", target=EXP1[1])
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_command_line_writes_a_schedule_that_run_plays_through_the_plant_fmu(tmp_path, capsys, fmu_dir):
+    """``mamr-cosim optimal --json --out DIR`` then ``mamr-cosim run --controller
+    schedule:DIR/schedule.csv`` on the plant FMU: the same final pose as the optimiser's check,
+    within 2 cm / 2 deg of exp1's target."""
+    pytest.importorskip("casadi")
+    from mamr_cosim.cli import main
+
+    out = tmp_path / "opt"
+    assert main(["optimal", "--json", "--out", str(out)]) == 0
+    [line] = [x for x in capsys.readouterr().out.splitlines() if x.startswith("{")]
+    r = json.loads(line)
+    for key in ("T_lower", "T_schedule", "T_smc", "ratio_smc", "ratio_schedule", "schedule_final_pose",
+                "schedule_position_error", "schedule_heading_error_deg", "solver_time"):
+        assert key in r
+    assert "schedule_rows" not in r and "smc_path" not in r
+    assert r["T_lower"] <= r["T_schedule"] and r["T_lower"] <= r["T_smc"]
+    assert {p.name for p in out.iterdir()} >= {"optimal.json", "schedule.csv", "optimal.png"}
+    assert json.loads((out / "optimal.json").read_text())["T_lower"] == r["T_lower"]
+    code = main(["run", "--controller", f"schedule:{out / 'schedule.csv'}",
+                 "--plant", str(fmu_dir / "MamrPlant.fmu"), "--fmu-dir", str(fmu_dir),
+                 "--out", str(tmp_path / "play"), "--json"])
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert code == 1 and not summary["parked"]           # open loop: it played, it does not claim to park
+    assert summary["stopped_by"] == "schedule played"
+    assert summary["sim_time"] == pytest.approx(r["T_schedule"], abs=1e-9)
+    assert summary["final_pose"] == pytest.approx(r["schedule_final_pose"], abs=1e-6)
+    x, y, deg = summary["final_pose"]
+    assert math.hypot(x - 2.0, y) <= 0.02 and abs(deg) <= 2.0
+
+
+def test_the_command_line_without_the_solver_is_one_line(monkeypatch, capsys):
+    from mamr_cosim.cli import main
+    from mamr_cosim.optimal.problem import MISSING
+    real_import = builtins.__import__
+
+    def no_casadi(name, *args, **kwargs):
+        if name == "casadi" or name.startswith("casadi."):
+            raise ImportError("No module named 'casadi'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "casadi", raising=False)
+    monkeypatch.setattr(builtins, "__import__", no_casadi)
+    assert main(["optimal"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"mamr-cosim: error: {MISSING}"

@@ -15,7 +15,6 @@ from ..model.params import PLANT
 from . import options
 
 #: the run's ``stopped_by`` once the schedule has played
-PLAYED = "schedule played"
 
 
 def add_parser(sub):
@@ -74,7 +73,7 @@ def cmd_identify(args):
     from ..defaults import COUPLING, STEP, STOP_TIME
     from ..parking.manoeuvre import Manoeuvre, parse_pose
     from ..parking.run import execute
-    from ..parking.schedule_unit import SCHEDULE_DONE, ScheduleControllerUnit, get_schedule
+    from ..parking.schedule_unit import SCHEDULE_DONE, SCHEDULE_PLAYED, ScheduleControllerUnit, get_schedule
     from ..parking.system import SystemDescription
 
     options.refuse_busy_port(args.plant)
@@ -99,12 +98,12 @@ def cmd_identify(args):
     out_root = Path(args.out) if args.out else Path("runs") / name
     run_dir = out_root / run.name
     outcome, _ = execute(run, system, run_dir, progress=not args.json,
-                         manipulators=[StopWhen(SCHEDULE_DONE, PLAYED)])
+                         manipulators=[StopWhen(SCHEDULE_DONE, SCHEDULE_PLAYED)])
     summary = outcome.as_summary()
     if args.json:
         print(json.dumps(summary), flush=True)
     else:
-        state = (f"schedule played ({schedule.duration:.1f} s)" if outcome.stopped_by == PLAYED
+        state = (f"schedule played ({schedule.duration:.1f} s)" if outcome.stopped_by == SCHEDULE_PLAYED
                  else f"schedule stopped at {outcome.sim_time:.1f} s of {schedule.duration:.1f} s")
         moved = math.hypot(outcome.final_pose[0] - start[0], outcome.final_pose[1] - start[1])
         print(f"{run.name}: {state}; ended {1000 * moved:.0f} mm from the start, "

@@ -31,7 +31,8 @@ def add_parser(sub):
                      "MamrPlant.fmu")
     run.add_argument("--pose", metavar="URL", help="pose from motion capture for a --plant robot: "
                      "natnet://HOST[:PORT]?body=NAME_OR_ID[&...] (see docs/rig.md)")
-    run.add_argument("--controller", help="controller unit: an .fmu path or 'model'")
+    run.add_argument("--controller", help="controller unit: an .fmu path, 'model', or schedule:FILE (a "
+                     "command schedule CSV, e.g. from 'mamr-cosim optimal', played open loop)")
     options.add_stepping_options(run)
     options.add_substep_option(run)
     options.add_parameter_options(run)
@@ -54,6 +55,16 @@ def summary_line(run, summary, run_dir):
     if "replay_mismatches" in summary:
         line += f", {summary['replay_mismatches']} command mismatches with the log"
     return line + f"; record in {run_dir}"
+
+
+def _controller_schedule(system, spec):
+    """``--controller schedule:FILE`` plays a schedule open loop: it ends when played, not parked."""
+    from ..parking.schedule_unit import load_schedule_file, schedule_system
+    from ..parking.unit_spec import SCHEDULE_PREFIX, unit_kind
+
+    if spec is None or unit_kind(spec) != "schedule":
+        return system, []
+    return schedule_system(system, load_schedule_file(spec[len(SCHEDULE_PREFIX):]))
 
 
 def _scenario_system(args, values):
@@ -125,11 +136,12 @@ def cmd_run(args):
         system = system.replace(plant_parameters={**system.plant_parameters, **substep})
     for line in tuning_warnings(system):
         print(f"mamr-cosim: warning: {line}", file=sys.stderr)
+    system, manipulators = _controller_schedule(system, args.controller)
     out_root = Path(args.out) if args.out else Path("runs") / name
     all_parked = True
     for run in runs:
         run_dir = out_root / run.name
-        outcome, _ = execute(run, system, run_dir, progress=not args.json)
+        outcome, _ = execute(run, system, run_dir, progress=not args.json, manipulators=manipulators)
         summary = outcome.as_summary()
         all_parked &= bool(summary["parked"])
         if args.json:

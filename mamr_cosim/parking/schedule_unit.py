@@ -13,10 +13,13 @@ from ..model import ParameterError
 from ..model.params import WAYPOINTS
 from ..model.schedule import SCHEDULES
 
-__all__ = ["SCHEDULE_DONE", "ScheduleControllerUnit", "get_schedule", "is_schedule"]
+__all__ = ["SCHEDULE_DONE", "SCHEDULE_PLAYED", "ScheduleControllerUnit", "get_schedule", "is_schedule",
+           "load_schedule_file", "schedule_system"]
 
 #: the stop condition of a schedule run: the schedule in the controller slot has played
 SCHEDULE_DONE = "controller.done"
+#: the stop reason of a run that played its schedule to the end
+SCHEDULE_PLAYED = "schedule played"
 
 
 def is_schedule(name):
@@ -220,3 +223,26 @@ class ScheduleControllerUnit(Unit):
         """
         return {"kind": "command schedule", "schedule": self.schedule.name, "parts": len(self.schedule.parts),
                 "duration": self.schedule.duration}
+
+
+def schedule_system(system, schedule):
+    """``system`` set up to play ``schedule`` in its controller slot: (system, manipulators).
+
+    The run has no ``parked`` to stop on: it ends when the schedule has played (the
+    manipulator's stop reason :data:`SCHEDULE_PLAYED`), or at the system's stop time if sooner.
+
+    Parameters
+    ----------
+    system : SystemDescription
+    schedule : CommandSchedule
+
+    Returns
+    -------
+    tuple
+        The system (no stop condition, stop time at most the schedule's end) and the list of
+        manipulators to run it with.
+    """
+    from ..cosim.manipulators import StopWhen
+
+    system = system.replace(stop_when=None, stop_time=min(system.stop_time, schedule.duration + system.step))
+    return system, [StopWhen(SCHEDULE_DONE, SCHEDULE_PLAYED)]

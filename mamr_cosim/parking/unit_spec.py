@@ -5,6 +5,8 @@ A unit spec says what fills a role of the parking system:
 - a :class:`~mamr_cosim.cosim.units.Unit` object, used as it is;
 - ``"model"``: the in-process model of that role (:mod:`mamr_cosim.parking.model_units`);
 - a path ending in ``.fmu``: that FMU (:class:`~mamr_cosim.cosim.fmi.FmuUnit`);
+- for the controller, ``schedule:FILE``: a command schedule CSV (``time,F_d,brake_1,brake_2``,
+  e.g. from ``mamr-cosim optimal``) played open loop;
 - for the plant, ``replay:LOG`` (a logged robot run played back), ``pil`` (the firmware in
   simavr with the rig emulator around it, started by the unit itself) or anything else: a
   serial port or pyserial URL of the robot.
@@ -28,7 +30,7 @@ __all__ = ["KINDS", "MODEL_UNITS", "ROBOT_UNITS", "is_robot", "make_unit", "unit
 #: role -> the in-process model unit that ``"model"`` stands for
 MODEL_UNITS = {PLANT: ModelPlantUnit, CONTROLLER: ModelControllerUnit, SENSOR: ModelSensorUnit}
 #: the kinds of unit spec
-KINDS = ("unit", "model", "fmu", "replay", "pil", "serial")
+KINDS = ("unit", "model", "fmu", "schedule", "replay", "pil", "serial")
 #: the plant kinds that are the robot or its log, as plug-ins of the HIL layer
 ROBOT_UNITS = {"serial": "mamr_cosim.hil.adapter:SerialPlantUnit",
                "replay": "mamr_cosim.hil.replay:ReplayPlantUnit",
@@ -36,8 +38,9 @@ ROBOT_UNITS = {"serial": "mamr_cosim.hil.adapter:SerialPlantUnit",
 #: class names ``SystemDescription.to_json`` records for unit objects, by kind
 _RECORDED = {"ModelPlantUnit": "model", "ModelControllerUnit": "model", "ModelSensorUnit": "model",
              "FmuUnit": "fmu", "SerialPlantUnit": "serial", "ReplayPlantUnit": "replay",
-             "PilPlantUnit": "pil"}
+             "PilPlantUnit": "pil", "ScheduleControllerUnit": "schedule"}
 REPLAY_PREFIX = "replay:"
+SCHEDULE_PREFIX = "schedule:"
 
 
 def unit_kind(spec):
@@ -52,7 +55,8 @@ def unit_kind(spec):
     Returns
     -------
     str
-        ``"unit"``, ``"model"``, ``"fmu"``, ``"replay"``, ``"pil"`` or ``"serial"`` (any other text).
+        ``"unit"``, ``"model"``, ``"fmu"``, ``"schedule"``, ``"replay"``, ``"pil"`` or ``"serial"``
+        (any other text).
     """
     if isinstance(spec, Unit):
         return "unit"
@@ -63,6 +67,8 @@ def unit_kind(spec):
         return "fmu"
     if text.startswith(REPLAY_PREFIX):
         return "replay"
+    if text.startswith(SCHEDULE_PREFIX):
+        return "schedule"
     if text == "pil":
         return "pil"
     return _RECORDED.get(text, "serial")
@@ -118,6 +124,11 @@ def make_unit(name, spec):
     if kind == "fmu":
         from ..cosim.fmi import FmuUnit
         return FmuUnit(text, name)
+    if kind == "schedule":
+        if name != CONTROLLER:
+            raise ConfigError(f"{name}: a command schedule ('{text}') plays in the controller slot only")
+        from .schedule_unit import ScheduleControllerUnit, load_schedule_file
+        return ScheduleControllerUnit(load_schedule_file(text[len(SCHEDULE_PREFIX):]), name)
     if name != PLANT:
         raise ConfigError(f"{name}: '{text}' is neither an .fmu file nor 'model'")
     if kind == "pil":
