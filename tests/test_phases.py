@@ -77,7 +77,7 @@ def stuck_pose(th, target=TARGET, side=1.0):
     return wx - (c * P.alpha - s * side * P.b), wy - (s * P.alpha + c * side * P.b), th
 
 
-FAR = (5.0, 5.0)       # an anchor the pivot wheel has left: it slipped
+FAR = (5.0, 5.0, 0.0)  # an anchor (ground point, heading) the pivot wheel has left: it slipped
 TURN = [(2.0, 0.0, math.pi / 2, 0)]
 
 

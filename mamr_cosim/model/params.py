@@ -191,6 +191,10 @@ class ControllerParams:
     v_guard: float = _gain(0.25, "m/s", "margin over v_max at which the supervisor halts and re-plans")
     slip_dist: float = _gain(0.01, "m", "distance the pivot wheel's ground point may move before the pivot "
                              "counts as slipping")
+    slip_geometry_tol: float = _gain(0.045, "m", "error of the assumed wheel position (alpha, b) the slip "
+                                     "test allows: a pivot slips only when no ground point within this of "
+                                     "the assumed wheel stayed within slip_dist of where it was (3 cm in "
+                                     "each of alpha and b is 4.2 cm)", NON_NEGATIVE)
     slip_factor: float = _gain(0.6, "", "factor on the pivot force cap after each detected slip")
     F_pivot_min: float = _gain(1.6, "N", "smallest pivot force cap the slip adaptation goes down to")
     adapt_time: float = _gain(0.5, "s", "time constant of the adapted friction compensation, K2 / adapt_time "

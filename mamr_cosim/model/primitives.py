@@ -57,7 +57,7 @@ def pivot_force(c, e, edot):
         if mine < p.slip_factor * other - CAP_TOL or not c.usable(leg.pivot):
             leg.pivot = -leg.pivot
         px, py, pth = c.est.prev_pose
-        leg.anchor = body_point(px, py, pth, p.alpha, leg.pivot * p.b)
+        leg.anchor = body_point(px, py, pth, p.alpha, leg.pivot * p.b) + (pth,)
     if abs(e) < p.heading_tol and c.mode.fault not in BRAKE_OFF_FAULTS:
         return None
     cap = c.adapt.F_pivot[wheel(leg.pivot).index]

@@ -68,7 +68,7 @@ class Leg:
 
     sigma: float = 1.0             # direction of travel (+1 forward)
     pivot: float = 0.0             # wheel of the current pivot: +1 left, -1 right, 0 none yet
-    anchor: tuple | None = None    # ground point of that wheel when the pivot began
+    anchor: tuple | None = None    # (x, y, heading): that wheel's ground point and the heading when it began
     line: tuple | None = None      # (psi, x, y) of the frozen S1 line
     s_pivot: float = 0.0           # stop position on S1 along its heading axis [m]
     cot: float = 0.0               # stop point shift per lateral offset on S1

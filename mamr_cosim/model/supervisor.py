@@ -102,13 +102,45 @@ def _guard(c, th):
     return False
 
 
+def wheel_moved(anchor, x, y, th, bx, by, slip_dist, geometry_tol):
+    """Whether the held wheel moved: no ground point near the assumed wheel stayed put.
+
+    The wheel the controller assumes at body ``(bx, by)`` may truly be anywhere within
+    ``geometry_tol`` of it (alpha and b are measured, not known).  A body point
+    ``q = a + e`` moved by ``D(q) = D(a) + (R(th) - R(th0)) e`` since the pivot began, and
+    ``R(th) - R(th0)`` is ``2 sin(dth / 2)`` times a rotation, so the least any point
+    within ``geometry_tol`` of ``a`` moved is ``|D(a)| - 2 geometry_tol |sin(dth / 2)|``.
+    The wheel moved when that exceeds ``slip_dist``: a pivot about a wheel up to
+    ``geometry_tol`` from where the controller assumes it is no slip, and a pivot that is
+    no rotation about a point that near is one.
+
+    Parameters
+    ----------
+    anchor : tuple
+        ``(x, y, th0)``: the assumed wheel's ground point and the heading when the pivot began.
+    x, y, th : float
+        The measured pose now.
+    bx, by : float
+        Body point of the assumed wheel [m].
+    slip_dist, geometry_tol : float
+        ``slip_dist`` and ``slip_geometry_tol`` of :class:`~.params.ControllerParams` [m].
+
+    Returns
+    -------
+    bool
+    """
+    ax, ay, th0 = anchor
+    px, py = body_point(x, y, th, bx, by)
+    least = math.hypot(px - ax, py - ay) - 2.0 * geometry_tol * abs(math.sin(0.5 * (th - th0)))
+    return least > slip_dist
+
+
 def slipped(c, x, y, th):
     """True when the pivot wheel slid off its anchor: a smaller force cap, then SETTLE."""
     p, leg = c.params, c.leg
     if leg.pivot == 0.0 or leg.anchor is None:
         return False
-    px, py = body_point(x, y, th, p.alpha, leg.pivot * p.b)
-    if math.hypot(px - leg.anchor[0], py - leg.anchor[1]) <= p.slip_dist:
+    if not wheel_moved(leg.anchor, x, y, th, p.alpha, leg.pivot * p.b, p.slip_dist, p.slip_geometry_tol):
         return False
     # the held wheel did not hold: a smaller pivot force, after a full stop
     c.mode.slips += 1

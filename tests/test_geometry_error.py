@@ -1,0 +1,118 @@
+"""Issue 20: the braked wheels a few centimetres from where the controller assumes them.
+
+A slip is a wheel that moves, not a pose that differs from the model's prediction: a pivot
+about a wheel up to ``slip_geometry_tol`` from the assumed one is no slip, a held wheel that
+slides is one (closed loops of the pure plant, the sensor and the controller).
+"""
+
+import math
+
+import pytest
+
+from mamr_cosim.model import ControllerParams, Plant, PlantParams, SensorParams, SmcController
+from mamr_cosim.model.geometry import body_point
+from mamr_cosim.model.phases import Event
+from mamr_cosim.model.sensor import MocapSensor
+from mamr_cosim.model.supervisor import PIVOT_SLIPS, wheel_moved
+
+P = ControllerParams()
+
+
+# ------------------------------------------------------------------ the test itself
+def _rotated_about(pivot, start, dth):
+    """Pose ``start`` rotated by ``dth`` about the ground point ``pivot``."""
+    x, y, th = start
+    c, s = math.cos(dth), math.sin(dth)
+    dx, dy = x - pivot[0], y - pivot[1]
+    return pivot[0] + c * dx - s * dy, pivot[1] + s * dx + c * dy, th + dth
+
+
+@pytest.mark.parametrize("dth", [0.1, 0.5, 1.5, 3.0, -2.0])
+def test_a_pivot_about_a_wheel_3_cm_off_in_alpha_and_b_is_no_slip(dth):
+    start = (0.3, -0.2, 0.4)
+    assumed = (P.alpha, P.b)
+    true = (P.alpha - 0.03, P.b + 0.03)          # 4.24 cm from the assumed wheel
+    anchor = body_point(*start, *assumed) + (start[2],)
+    pose = _rotated_about(body_point(*start, *true), start, dth)
+    assert not wheel_moved(anchor, *pose, *assumed, P.slip_dist, P.slip_geometry_tol)
+    # the old test (no geometry allowance) called it a slip once the assumed point moved 1 cm
+    moved = 2 * math.hypot(0.03, 0.03) * abs(math.sin(dth / 2))
+    assert wheel_moved(anchor, *pose, *assumed, P.slip_dist, 0.0) == (moved > P.slip_dist)
+
+
+@pytest.mark.parametrize("dth", [0.0, 0.3, 1.5])
+def test_a_held_wheel_that_slides_is_a_slip(dth):
+    # a pivot about the assumed wheel and a slide of that wheel by slip_dist + 2 tol sin(dth/2) + 1 mm
+    start = (0.0, 0.0, 0.0)
+    anchor = body_point(*start, P.alpha, -P.b) + (0.0,)
+    x, y, th = _rotated_about(anchor[:2], start, dth)
+    slide = P.slip_dist + 2 * P.slip_geometry_tol * math.sin(abs(dth) / 2)
+    assert not wheel_moved(anchor, x + slide - 0.001, y, th, P.alpha, -P.b, P.slip_dist, P.slip_geometry_tol)
+    assert wheel_moved(anchor, x + slide + 0.001, y, th, P.alpha, -P.b, P.slip_dist, P.slip_geometry_tol)
+
+
+# ------------------------------------------------------------------ closed loop
+def _closed_loop(start, target, plant, sensor=None, h=0.01, T=90.0):
+    """Run to park or stop; return (controller, plant, the held wheel's true motion at each slip)."""
+    pp = PlantParams(**plant)
+    robot = Plant(pp, start[0], start[1], math.radians(start[2]))
+    mocap = MocapSensor(SensorParams(**sensor), robot.x, robot.y, robot.theta) if sensor else None
+    ctrl = SmcController(ControllerParams(), [(target[0], target[1], math.radians(target[2]), 0)])
+    true_anchor, moved = None, []
+    for k in range(int(T / h) + 1):
+        t = k * h
+        pose = mocap.update(t, robot.x, robot.y, robot.theta) if mocap else (robot.x, robot.y, robot.theta)
+        began = ctrl.leg.anchor is None
+        F, left, right = ctrl.update(t, *pose, h)
+        if began and ctrl.leg.anchor is not None:       # a pivot began: where its wheel truly is
+            side = ctrl.leg.pivot
+            true_anchor = body_point(robot.x, robot.y, robot.theta, pp.alpha, side * pp.b)
+        if any(ev == Event.SLIPPED for _, ev, _ in ctrl.transitions) or ctrl.mode.stopping == PIVOT_SLIPS:
+            if true_anchor is not None:
+                wx, wy = body_point(robot.x, robot.y, robot.theta, pp.alpha, side * pp.b)
+                moved.append(math.hypot(wx - true_anchor[0], wy - true_anchor[1]))
+            true_anchor = None
+        if ctrl.parked or ctrl.stop_reason:
+            break
+        robot.step(F, left, right, h)
+    return ctrl, robot, moved
+
+
+NOISE = {"noise_xy": 0.001, "noise_theta": math.radians(0.3), "frame_rate": 100.0, "seed": 4}
+
+
+@pytest.mark.parametrize("sensor", [None, NOISE], ids=["exact", "noisy"])
+@pytest.mark.parametrize("da,db", [(-0.03, -0.03), (-0.03, 0.03), (0.03, -0.02), (0.02, 0.03)])
+@pytest.mark.parametrize("start,target", [((0.0, 0.0, -50.0), (2.0, 1.0, 75.0)),
+                                          ((0.0, 1.0, 30.0), (2.0, 0.0, 0.0))], ids=["exp4_75", "exp1"])
+def test_a_geometry_error_of_3_cm_never_counts_as_a_slip(start, target, da, db, sensor):
+    # before: exp4 with theta_f = 75 deg on a robot with alpha, b 3 cm off stopped 0.31-0.32 m short
+    # with "pivot wheel cannot hold" after 9 slips of a wheel that never moved (true geometry: parked
+    # at 10.6 s); exp1 with (-3, +3) cm parked after 4 false slips at 17.4 s (true geometry: 10.1 s)
+    plant = {"alpha": P.alpha + da, "b": P.b + db}
+    ctrl, robot, moved = _closed_loop(start, target, plant, sensor)
+    assert ctrl.mode.slips == 0, moved
+    assert ctrl.parked, (ctrl.stop_reason, robot.x, robot.y)
+    assert math.hypot(robot.x - target[0], robot.y - target[1]) <= 0.02
+
+
+@pytest.mark.parametrize("geometry", [{}, {"alpha": P.alpha - 0.03, "b": P.b + 0.03}], ids=["true", "off"])
+def test_a_real_slip_of_a_low_friction_wheel_is_detected_where_the_wheel_moved(geometry):
+    # the Brake 1 wheel on ice: its first pivot slides; the slip is seen after about slip_dist of
+    # true wheel motion (1.1-1.2 cm), with the geometry right or 3 cm off; the other wheel then parks it
+    plant = {"mu_k_1": 0.05, "mu_s_1": 0.05, **geometry}
+    ctrl, robot, moved = _closed_loop((0.0, 0.0, -50.0), (2.0, 1.0, 0.0), plant)
+    assert ctrl.mode.slips >= 1
+    assert all(P.slip_dist <= m <= 1.5 * P.slip_dist for m in moved), moved
+    assert ctrl.parked
+
+
+@pytest.mark.parametrize("geometry", [{}, {"alpha": P.alpha + 0.03, "b": P.b - 0.03}], ids=["true", "off"])
+def test_a_pivot_that_cannot_hold_on_either_wheel_stops_with_its_reason(geometry):
+    # both wheels on ice: every slip is a wheel that moved >= slip_dist, and the controller gives up
+    # with stop_reason 2 once both force caps are at F_pivot_min
+    plant = {"mu_k": 0.02, "mu_s": 0.02, **geometry}
+    ctrl, robot, moved = _closed_loop((0.0, 1.0, 30.0), (2.0, 0.0, 0.0), plant, T=120.0)
+    assert ctrl.stop_reason == PIVOT_SLIPS
+    assert len(moved) == ctrl.mode.slips > 8
+    assert min(moved) >= P.slip_dist
