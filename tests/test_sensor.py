@@ -300,3 +300,13 @@ def test_frame_age_is_latency_plus_time_since_a_frame_taken_by_now(rate, latency
             assert age < latency + 1.0 / rate + 1e-9
         assert all(math.isfinite(v) for v in (s.x, s.y, s.theta)) and -math.pi < s.theta <= math.pi
         t += h
+
+
+def test_the_rigid_body_point_off_the_centre_of_mass_is_what_the_sensor_reports():
+    # a rigid body's pivot point is where its markers put it, not the centre of mass
+    s = MocapSensor(SensorParams(frame_rate=100.0, body_x=0.03, body_y=-0.02))
+    th = math.radians(90.0)
+    x, y, t = s.update(0.0, 1.0, 2.0, th)
+    assert (x, y, t) == (pytest.approx(1.0 + 0.02), pytest.approx(2.0 + 0.03), th)
+    # the default is the centre of mass itself, exactly
+    assert MocapSensor(SensorParams(frame_rate=100.0)).update(0.0, 1.0, 2.0, th) == (1.0, 2.0, th)

@@ -251,6 +251,9 @@ class SensorParams:
     drop_probability: float = param(0.0, "", "probability that a frame is lost (the previous value is kept)",
                                     Bounds(0.0, 1.0, high_open=True))
     seed: int = param(0, "", "seed of the noise and drop sequence")
+    body_x: float = param(0.0, "m", "body x of the point whose pose the rigid body reports (its pivot "
+                          "point), from the centre of mass", ANY)
+    body_y: float = param(0.0, "m", "body y of that point, from the centre of mass", ANY)
 
     def __post_init__(self):
         check_fields(self)

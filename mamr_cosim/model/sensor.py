@@ -4,7 +4,8 @@ The sensor is given the true pose at each communication point (``update(t, ...)`
 keeps the last few of them.  Frame k is taken at ``t_k = k / frame_rate`` and shows the
 pose of ``t_k - latency``, linearly interpolated between the two stored poses around it
 (step resolution; the heading along the shorter arc; within 1 ns of a stored point, that
-point's pose), plus Gaussian noise.  A frame is
+point's pose), plus Gaussian noise; the position is that of the rigid body's point ``(body_x, body_y)``
+(its pivot point, in the body frame from the centre of mass; 0, 0: the centre of mass).  A frame is
 dropped with probability ``drop_probability``: the sensor then keeps the previous frame's
 value.  Between frames the value is held.  Every frame draws the same random numbers
 whatever the communication step and drop probability, so a seed gives the same noise
@@ -14,6 +15,7 @@ sequence frame by frame.
 import math
 import random
 
+from .geometry import body_point
 from .params import SensorParams
 
 _PI = math.pi
@@ -124,6 +126,8 @@ class MocapSensor:
             self.frames_dropped += 1
             return
         x, y, th = self.pose_at(t_frame - p.latency)
+        if p.body_x or p.body_y:        # the rigid body's point, not the centre of mass
+            x, y = body_point(x, y, th, p.body_x, p.body_y)
         self.x = x + p.noise_xy * nx
         self.y = y + p.noise_xy * ny
         self.theta = _wrap(th + p.noise_theta * nth)
