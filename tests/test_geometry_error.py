@@ -116,3 +116,66 @@ def test_a_pivot_that_cannot_hold_on_either_wheel_stops_with_its_reason(geometry
     assert ctrl.stop_reason == PIVOT_SLIPS
     assert len(moved) == ctrl.mode.slips > 8
     assert min(moved) >= P.slip_dist
+
+
+# ------------------------------------------------------------------ calibrated geometry
+ROBOT = {"alpha": P.alpha - 0.03, "b": P.b + 0.03}      # its braked wheels 3 cm from the assumed ones
+
+
+@pytest.mark.slow
+def test_calibrate_fits_alpha_and_b_and_its_file_parks_the_robot_that_stopped_short(tmp_path):
+    # the must-show of issue 20: an identify run (1 mm / 0.3 deg pose noise) of a robot with alpha
+    # and b 3 cm off; `calibrate --fit alpha,b` recovers them within 3 mm (here within 0.1 mm), and
+    # the file it writes sets the controller's geometry as well as the plant's
+    from test_calibrate import _synthetic_csv
+
+    from mamr_cosim.cli import main
+    from mamr_cosim.envelope import Manoeuvre, parks, simulate
+    from mamr_cosim.model.schedule import identify_schedule
+    from mamr_cosim.params_file import load_params
+
+    log = _synthetic_csv(tmp_path / "identify.csv", identify_schedule(), ROBOT)
+    out = tmp_path / "robot.toml"
+    assert main(["calibrate", str(log), "--fit", "alpha,b", "--out", str(out), "--no-figure"]) == 0
+    calibrated = load_params(out)
+    for name, truth in ROBOT.items():
+        assert abs(calibrated["plant"][name] - truth) < 0.003
+        assert calibrated["controller"][name] == calibrated["plant"][name]
+    # exp4 with theta_f = 75 deg: with the assumed geometry and the slip test without its geometry
+    # allowance the robot stopped 0.31 m short with "pivot wheel cannot hold"; with the file's
+    # geometry it parks, also with that strict slip test, and sooner than uncalibrated
+    strict = {"slip_geometry_tol": 0.0}
+    exp4 = {"start": (0.0, 0.0, -50.0), "waypoints": ((2.0, 1.0, 75.0, 0),), "plant": ROBOT}
+    before = simulate(Manoeuvre(**exp4, controller=strict))
+    assert before["stopped_by"] == "pivot wheel cannot hold" and before["position_error"] > 0.25
+    after = simulate(Manoeuvre(**exp4, controller={**strict, **calibrated["controller"]}))
+    assert parks(after, pos_tol=0.01), after
+    uncalibrated = simulate(Manoeuvre(**exp4))
+    assert parks(uncalibrated) and after["time_to_park"] < uncalibrated["time_to_park"]
+
+
+def _result(fitted, fixed):
+    from mamr_cosim.calibration import CalibrationResult, FittedParameter
+    values = {**PlantParams().__dict__, **fitted, **fixed}
+    params = [FittedParameter(n, v, getattr(PlantParams(), n), 1e-4, 2e-4) for n, v in fitted.items()]
+    return CalibrationResult(params, [], [], [], values, fixed, 1, 0.0, "")
+
+
+@pytest.mark.parametrize("fitted,fixed", [({"alpha": -0.1297, "b": 0.1501}, {}),
+                                          ({"I": 0.06}, {"alpha": -0.125, "b": 0.14}),
+                                          ({"b": 0.1501}, {})])
+def test_the_calibrated_file_sets_the_controllers_geometry_to_the_plants(tmp_path, fitted, fixed):
+    from mamr_cosim.calibration import plant_toml
+    from mamr_cosim.params_file import load_params
+    out = tmp_path / "robot.toml"
+    out.write_text(plant_toml(_result(fitted, fixed)))
+    params = load_params(out)
+    for name in ("alpha", "b"):
+        plant_value = params["plant"].get(name, getattr(PlantParams(), name))
+        assert params["controller"][name] == plant_value
+    assert params["controller"]["b"] == fitted.get("b", fixed.get("b"))
+
+
+def test_a_fit_without_the_geometry_leaves_the_controller_alone(tmp_path):
+    from mamr_cosim.calibration import plant_toml
+    assert "[controller]" not in plant_toml(_result({"mu_k": 0.55}, {"m": 4.0}))
