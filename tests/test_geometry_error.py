@@ -179,3 +179,46 @@ def test_the_calibrated_file_sets_the_controllers_geometry_to_the_plants(tmp_pat
 def test_a_fit_without_the_geometry_leaves_the_controller_alone(tmp_path):
     from mamr_cosim.calibration import plant_toml
     assert "[controller]" not in plant_toml(_result({"mu_k": 0.55}, {"m": 4.0}))
+
+
+def _identify_log(path, truth, body, seed=5, sigma=1e-3, sigma_deg=0.3, h=0.01):
+    """An identify run of the robot ``truth`` whose rigid body reports the point ``body``, as a CSV log."""
+    import csv
+    import random
+
+    from mamr_cosim.calibration import CSV_COLUMNS
+    from mamr_cosim.model.schedule import identify_schedule
+    schedule = identify_schedule()
+    robot, rng = Plant(PlantParams(**truth)), random.Random(seed)
+    n = round(schedule.duration / h)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_COLUMNS)
+        for k in range(n + 1):
+            F, b1, b2 = schedule.command_at(k * h)
+            x, y = body_point(robot.x, robot.y, robot.theta, *body)
+            w.writerow([k * h, F, int(b1), int(b2), x + rng.gauss(0, sigma), y + rng.gauss(0, sigma),
+                        robot.theta + rng.gauss(0, math.radians(sigma_deg))])
+            if k < n:
+                robot.step(F, b1, b2, h)
+    return path
+
+
+@pytest.mark.slow
+def test_calibrate_fits_the_rigid_bodys_offset_from_the_centre_of_mass_with_the_geometry(tmp_path):
+    # the mocap rigid body's point 2 cm ahead of and 1.5 cm right of the centre of mass, the wheels
+    # 3 cm off: alpha, b, body_x, body_y fitted together, each within 3 mm, the offset in [sensor]
+    from mamr_cosim import calibration as C
+    from mamr_cosim.params_file import load_params
+    body = {"body_x": 0.02, "body_y": -0.015}
+    log = _identify_log(tmp_path / "identify.csv", ROBOT, tuple(body.values()))
+    result = C.calibrate([C.load_csv(log)], ["alpha", "b", "body_x", "body_y"])
+    truth = {**ROBOT, **body}
+    for p in result.parameters:
+        assert abs(p.value - truth[p.name]) < 0.003, p
+    assert result.runs[0].rms_position < 1.1 * math.sqrt(2) * 1e-3      # what is left is the noise
+    out = tmp_path / "robot.toml"
+    out.write_text(C.plant_toml(result))
+    written = load_params(out)
+    assert set(written["sensor"]) == set(body) and set(written["plant"]) == set(ROBOT)
+    assert SensorParams(**written["sensor"]).body_x == result.values["body_x"]

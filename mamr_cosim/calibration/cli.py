@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .fit import calibrate
-from .parameters import plant_parameter_names, read_params_file
+from .parameters import fittable_names, read_params_file
 from .report import format_report
 from .run_folder import load_run
 from .shooting import SEGMENT
@@ -71,11 +71,11 @@ def cmd_calibrate(args):
     if args.lead is not None and not (math.isfinite(args.lead) and args.lead >= 0):
         raise ConfigError(f"--lead must be zero or positive (got {args.lead})")
     fit = [n.strip() for n in args.fit.split(",") if n.strip()]
-    known = set(plant_parameter_names())
+    known = set(fittable_names())
     for n in fit:
         if n not in known:
             raise ConfigError(f"--fit: '{n}' is not a plant parameter; "
-                              f"known: {', '.join(plant_parameter_names())}")
+                              f"known: {', '.join(fittable_names())}")
     params = read_params_file(args.params) if args.params else {}
     runs = [load_run(p, args.lead, args.timing) for p in args.runs]
     result = calibrate(runs, fit, params, segment=args.segment, max_nfev=args.max_evals)

@@ -16,7 +16,7 @@ from ..errors import ConfigError
 from ..model import PlantParams
 from ..model.params import UNSET
 from .intervals import correlation_matrix, parameter_intervals
-from .parameters import default_values, make_params, plant_parameter_names
+from .parameters import SENSOR_OFFSET, default_values, fittable_names, make_params, observed
 from .problem import Problem
 from .replay import pose_rms, simulate_free
 from .result import CalibrationResult, FittedParameter, RunFit
@@ -57,7 +57,7 @@ def _check_request(runs, fit, segment):
     if not runs:
         raise ConfigError("calibration needs at least one logged run")
     fit = [f.strip() for f in fit if f.strip()]
-    known = plant_parameter_names()
+    known = fittable_names()
     if not fit:
         raise ConfigError("--fit names no parameter")
     for n in fit:
@@ -202,7 +202,7 @@ def _run_fits(prob, z, start, before):
     run_fits, traces = [], []
     for i, run in enumerate(prob.runs):
         free_before = simulate_free(run, start)
-        free_after = simulate_free(run, best)
+        free_after = observed(simulate_free(run, best), prob.values(z[:prob.P]))
         nseg = sum(1 for s in prob.segs if s.run == i)
         run_fits.append(RunFit(run.name, run.source, len(run.pose), nseg, rms_before[i][0], rms_before[i][1],
                                rms_after[i][0], rms_after[i][1], pose_rms(run, free_before)[0],
@@ -281,5 +281,6 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
     warnings = _warnings(prob, fitted, corr, iv.correlation is not None, z)
     run_fits, traces, best = _run_fits(prob, z, make_params(start_values), before_sims)
     all_values = {f.name: getattr(best, f.name) for f in fields(PlantParams)}
+    all_values.update({n: float(projected[n]) for n in SENSOR_OFFSET if n in fit})
     return CalibrationResult(fitted, run_fits, corr, warnings, all_values, fixed, nfev,
                              time.perf_counter() - wall, res.message, traces, iv.dof)

@@ -5,6 +5,7 @@ import math
 from ..model import ParameterError, PlantParams
 from ..model.params import FRICTION_PAIRS as PLANT_FRICTION_PAIRS
 from ..model.params import PLANT, UNSET
+from .parameters import observed, plant_values
 from .replay import pose_rms, simulate_segment, wrap
 from .shooting import cut_segments, initial_state
 
@@ -158,7 +159,7 @@ class Problem:
         -------
         PlantParams
         """
-        return PlantParams(**self.values(zp))
+        return PlantParams(**plant_values(self.values(zp)))
 
     def bounds(self):
         """Lower/upper bounds: a parameter whose model refuses negative values stays >= 0, and so
@@ -169,7 +170,7 @@ class Problem:
         hi = np.full_like(lo, np.inf)
         for j, n in enumerate(self.fit):
             try:
-                PlantParams(**{**self.base, n: -1e-9 * self.scale[j]})
+                PlantParams(**plant_values({**self.base, n: -1e-9 * self.scale[j]}))
                 negative_ok = n not in self.excess      # (an excess over mu_k is >= 0)
             except ParameterError:
                 negative_ok = False
@@ -178,7 +179,7 @@ class Problem:
         return lo, hi
 
     def simulate(self, z):
-        """Per segment, the simulated poses; None when the parameters are not a valid plant.
+        """Per segment, the simulated poses (as the sensor reports them); None for an invalid plant.
 
         Parameters
         ----------
@@ -190,7 +191,8 @@ class Problem:
         list of list of tuple, or None
         """
         try:
-            params = self.params(z[:self.P])
+            values = self.values(z[:self.P])
+            params = PlantParams(**plant_values(values))
         except ParameterError:
             return None
         out = []
@@ -204,7 +206,7 @@ class Problem:
                 sim, hidden = simulate_segment(self.runs[s.run], params, st, s.a, s.c, hidden, carry=True)
             except (ArithmeticError, ValueError):
                 return None
-            out.append(sim)
+            out.append(observed(sim, values))
         return out
 
     def residuals(self, z):
