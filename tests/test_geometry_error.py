@@ -13,7 +13,7 @@ from mamr_cosim.model import ControllerParams, Plant, PlantParams, SensorParams,
 from mamr_cosim.model.geometry import body_point
 from mamr_cosim.model.phases import Event
 from mamr_cosim.model.sensor import MocapSensor
-from mamr_cosim.model.supervisor import PIVOT_SLIPS, wheel_moved
+from mamr_cosim.model.supervisor import PIVOT_SLIPS, SLIP_MARGIN, wheel_moved
 
 P = ControllerParams()
 
@@ -40,13 +40,16 @@ def test_a_pivot_about_a_wheel_3_cm_off_in_alpha_and_b_is_no_slip(dth):
     assert wheel_moved(anchor, *pose, *assumed, P.slip_dist, 0.0) == (moved > P.slip_dist)
 
 
-@pytest.mark.parametrize("dth", [0.0, 0.3, 1.5])
+@pytest.mark.parametrize("dth", [0.0, 0.05, 0.1, 0.3, 1.5])
 def test_a_held_wheel_that_slides_is_a_slip(dth):
-    # a pivot about the assumed wheel and a slide of that wheel by slip_dist + 2 tol sin(dth/2) + 1 mm
+    # a pivot about the assumed wheel and a slide of that wheel: a slip beyond slip_dist, and beyond
+    # what a wheel geometry_tol off explains by half of slip_dist (the old test while 2 tol sin(dth/2)
+    # is below half of slip_dist: dth < 6.4 deg)
     start = (0.0, 0.0, 0.0)
     anchor = body_point(*start, P.alpha, -P.b) + (0.0,)
     x, y, th = _rotated_about(anchor[:2], start, dth)
-    slide = P.slip_dist + 2 * P.slip_geometry_tol * math.sin(abs(dth) / 2)
+    slide = max(P.slip_dist, SLIP_MARGIN * P.slip_dist + 2 * P.slip_geometry_tol * math.sin(abs(dth) / 2))
+    assert (slide == P.slip_dist) == (dth < 0.11)
     assert not wheel_moved(anchor, x + slide - 0.001, y, th, P.alpha, -P.b, P.slip_dist, P.slip_geometry_tol)
     assert wheel_moved(anchor, x + slide + 0.001, y, th, P.alpha, -P.b, P.slip_dist, P.slip_geometry_tol)
 
@@ -99,23 +102,24 @@ def test_a_geometry_error_of_3_cm_never_counts_as_a_slip(start, target, da, db, 
 @pytest.mark.parametrize("geometry", [{}, {"alpha": P.alpha - 0.03, "b": P.b + 0.03}], ids=["true", "off"])
 def test_a_real_slip_of_a_low_friction_wheel_is_detected_where_the_wheel_moved(geometry):
     # the Brake 1 wheel on ice: its first pivot slides; the slip is seen after about slip_dist of
-    # true wheel motion (1.1-1.2 cm), with the geometry right or 3 cm off; the other wheel then parks it
+    # true wheel motion (1.1-1.2 cm; 9.9 mm with the geometry 3 cm off), never before the wheel moved
+    # SLIP_MARGIN slip_dist (what the test guarantees); the other wheel then parks it
     plant = {"mu_k_1": 0.05, "mu_s_1": 0.05, **geometry}
     ctrl, robot, moved = _closed_loop((0.0, 0.0, -50.0), (2.0, 1.0, 0.0), plant)
     assert ctrl.mode.slips >= 1
-    assert all(P.slip_dist <= m <= 1.5 * P.slip_dist for m in moved), moved
+    assert all(SLIP_MARGIN * P.slip_dist < m <= 1.5 * P.slip_dist for m in moved), moved
     assert ctrl.parked
 
 
 @pytest.mark.parametrize("geometry", [{}, {"alpha": P.alpha + 0.03, "b": P.b - 0.03}], ids=["true", "off"])
 def test_a_pivot_that_cannot_hold_on_either_wheel_stops_with_its_reason(geometry):
-    # both wheels on ice: every slip is a wheel that moved >= slip_dist, and the controller gives up
+    # both wheels on ice: every slip is a wheel that moved, and the controller gives up
     # with stop_reason 2 once both force caps are at F_pivot_min
     plant = {"mu_k": 0.02, "mu_s": 0.02, **geometry}
     ctrl, robot, moved = _closed_loop((0.0, 1.0, 30.0), (2.0, 0.0, 0.0), plant, T=120.0)
     assert ctrl.stop_reason == PIVOT_SLIPS
     assert len(moved) == ctrl.mode.slips > 8
-    assert min(moved) >= P.slip_dist
+    assert min(moved) > SLIP_MARGIN * P.slip_dist
 
 
 # ------------------------------------------------------------------ calibrated geometry

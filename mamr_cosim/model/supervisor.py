@@ -38,6 +38,9 @@ WINDOW_GUARD = 0.5
 WINDOW_SPIN = 0.5
 #: after this many slips with both wheels' force caps at F_pivot_min the pivot cannot hold
 MAX_SLIPS = 8
+#: a slip needs the least motion of any point near the assumed wheel above this fraction of
+#: slip_dist (5 mm: five times 1 mm pose noise differenced)
+SLIP_MARGIN = 0.5
 #: a force cap within this of F_pivot_min counts as at it [N]
 CAP_TOL = 1e-9
 
@@ -110,9 +113,12 @@ def wheel_moved(anchor, x, y, th, bx, by, slip_dist, geometry_tol):
     ``q = a + e`` moved by ``D(q) = D(a) + (R(th) - R(th0)) e`` since the pivot began, and
     ``R(th) - R(th0)`` is ``2 sin(dth / 2)`` times a rotation, so the least any point
     within ``geometry_tol`` of ``a`` moved is ``|D(a)| - 2 geometry_tol |sin(dth / 2)|``.
-    The wheel moved when that exceeds ``slip_dist``: a pivot about a wheel up to
-    ``geometry_tol`` from where the controller assumes it is no slip, and a pivot that is
-    no rotation about a point that near is one.
+    The wheel moved when the assumed point moved more than ``slip_dist`` and that least
+    motion exceeds :data:`SLIP_MARGIN` ``slip_dist`` (the pose noise's share): a pivot about
+    a wheel up to ``geometry_tol`` from where the controller assumes it is no slip, and a
+    pivot that is no rotation about a point that near is one, seen as early as without the
+    allowance while the pivot has turned little (``2 geometry_tol sin(dth / 2)`` below half
+    of ``slip_dist``: 6.4 deg).
 
     Parameters
     ----------
@@ -131,8 +137,9 @@ def wheel_moved(anchor, x, y, th, bx, by, slip_dist, geometry_tol):
     """
     ax, ay, th0 = anchor
     px, py = body_point(x, y, th, bx, by)
-    least = math.hypot(px - ax, py - ay) - 2.0 * geometry_tol * abs(math.sin(0.5 * (th - th0)))
-    return least > slip_dist
+    moved = math.hypot(px - ax, py - ay)
+    least = moved - 2.0 * geometry_tol * abs(math.sin(0.5 * (th - th0)))
+    return moved > slip_dist and least > SLIP_MARGIN * slip_dist
 
 
 def slipped(c, x, y, th):
