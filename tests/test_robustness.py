@@ -5,7 +5,16 @@ import math
 
 import pytest
 
-from mamr_cosim.envelope import CASES, SENSITIVITY, Manoeuvre, paper_runs, parks, sensitivity, simulate
+from mamr_cosim.envelope import (
+    CASES,
+    SENSITIVITY,
+    EnvelopeCase,
+    Manoeuvre,
+    paper_runs,
+    parks,
+    sensitivity,
+    simulate,
+)
 from mamr_cosim.model import STOP_REASONS, ControllerParams, Phase, Plant, PlantParams, SmcController
 from mamr_cosim.model.supervisor import give_up
 
@@ -290,3 +299,15 @@ def test_endless_re_approaches_end_in_a_reasoned_stop():
     assert 9.8 < out["sim_time"] < 15.0
     assert out["position_error"] < 0.01
     assert out["max_speed"] < ControllerParams().v_max + ControllerParams().v_guard
+
+
+@pytest.mark.parametrize("deg", [120.0, -150.0, 30.0, 179.0])
+def test_a_start_on_the_final_line_parks_whatever_the_final_heading(deg):
+    """Started on the target's line, aligned, 0.5 m short: the S2 slide at once. The supervisor's
+    heading check read the reset theta_d (0) on that first step, so a final heading over 1 rad
+    stopped with 'no progress' after 0.07 s (issue 21's planner replay found it)."""
+    t = math.radians(deg)
+    target = (0.5 * math.cos(t), 0.5 * math.sin(t), deg, 0)
+    out = simulate(EnvelopeCase(start=(0.0, 0.0, deg), waypoints=(target,)))
+    assert out["parked"] and out["stopped_by"] == "parked"
+    assert out["position_error"] < 0.01 and out["time_to_park"] < 4.0

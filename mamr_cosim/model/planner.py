@@ -93,7 +93,7 @@ def plan_leg(c, x, y, th):
         leg.approach = approach_point(xf, yf, thf, along, p.approach_distance)
         return plan_leg(c, x, y, th)
     if on_line:
-        return _on_final_line(c, heading_off, along, direction)
+        return _on_final_line(c, heading_off, along, direction, thf)
     leg.sigma = _direction(th, thf, math.atan2(dy, dx), direction)
     return Event.START_S1
 
@@ -105,7 +105,7 @@ def approach_point(xf, yf, thf, along, d):
     return (xf - side * d * math.cos(thf), yf - side * d * math.sin(thf), thf, 0)
 
 
-def _on_final_line(c, heading_off, along, direction):
+def _on_final_line(c, heading_off, along, direction, thf):
     """Already on the final line (paper: "it only uses S2"): slide, or pivot first."""
     p = c.params
     c.leg.sigma = float(direction) if direction else sign(along)
@@ -116,6 +116,11 @@ def _on_final_line(c, heading_off, along, direction):
     # in 0.4 m to the side that brake cannot correct)
     slide = heading_off <= p.via_heading_tol and abs(along) > p.position_tol \
         and c.mode.fault not in BRAKE_OFF_FAULTS
+    if slide:
+        # the slide's desired heading is the final one: the supervisor's heading_lost check reads
+        # theta_d before the STOP_S2 law sets it (a run that began on the line kept its reset
+        # value 0 and stopped with "no progress" at once when the final heading was over 1 rad)
+        c.cmd.theta_d = thf
     return Event.START_SLIDE_S2 if slide else Event.START_S2
 
 
