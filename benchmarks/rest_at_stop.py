@@ -18,7 +18,7 @@ starts up to 4 m away, plus deliberately hard cases: multi-waypoint legs (a PARK
 waypoint), turns in place, robots too heavy for the drive ("drive too weak"), slippery
 pivots, a drive that fails mid-manoeuvre ("drive fault"), the rig's motor and frame drops.
 
-    python benchmarks/rest_at_stop.py [--n 260] [--workers 2] [--quick]
+    python benchmarks/rest_at_stop.py [--n 760] [--workers 2] [--quick]
 
 Prints one line per violation and the totals: events, violations, largest |u| and |omega|
 at a stop event.
@@ -174,7 +174,7 @@ def hard(seed, reps=3):
 def main(argv=None):
     """Run the manoeuvres, print the violations and the totals; exit 1 on a violation."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=260, help="envelope draws (default 260)")
+    ap.add_argument("--n", type=int, default=760, help="envelope draws (default 760)")
     ap.add_argument("--reps", type=int, default=3, help="noise seeds per hard case and step (default 3)")
     ap.add_argument("--seed", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)

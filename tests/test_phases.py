@@ -78,6 +78,9 @@ def stuck_pose(th, target=TARGET, side=1.0):
 
 
 FAR = (5.0, 5.0)       # an anchor the pivot wheel has left: it slipped
+#: held (both brakes, no force) for a second, the pose unchanged for HOLD_REST: at rest by the
+#: test a stop and PARKED wait for (tracker.at_rest)
+HELD = {"cmd": {"hold_since": T - 1.0}, "est": {"held": 0.05}}
 TURN = [(2.0, 0.0, math.pi / 2, 0)]
 
 
@@ -141,8 +144,12 @@ CASES = {
         lambda: (robot(Ph.STOP_S2, (2.0, 0.0, 0.0), speed=0.3), (2.0, 0.0, 0.0)),
         [(Ph.STOP_S2, E.AT_STOP, Ph.HALT_S2)], Ph.STOP_S2, (0.0, True, True)),     # reported STOP_S2
     "HALT_S2 at rest on the target: parked": (
-        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0)), (2.0, 0.0, 0.0)),
+        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0), **HELD), (2.0, 0.0, 0.0)),
         [(Ph.HALT_S2, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
+    "HALT_S2 stopped on the target, not yet held long enough: waits": (
+        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0), cmd={"hold_since": T - 0.01}, est={"held": 0.05}),
+                 (2.0, 0.0, 0.0)),
+        [], Ph.STOP_S2, (0.0, True, True)),     # HALT_S2, reported STOP_S2
     "HALT_S2 off the final heading": (
         lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 3 * DEG)), (2.0, 0.0, 3 * DEG)),
         [(Ph.HALT_S2, E.HEADING_OFF, Ph.REACH_S2)], Ph.REACH_S2, (0.0, False, True)),
@@ -203,8 +210,12 @@ CASES = {
          (0.0, 1.0, 0.5)),
         [(Ph.RECOVER, E.GIVE_UP, Ph.STOPPING)], Ph.STOPPING, (0.0, True, True)),
     "STOPPING at rest: the stop reason": (
-        lambda: (robot(Ph.STOPPING, (0.0, 1.0, 0.5), mode={"stopping": 3}), (0.0, 1.0, 0.5)),
+        lambda: (robot(Ph.STOPPING, (0.0, 1.0, 0.5), mode={"stopping": 3}, **HELD), (0.0, 1.0, 0.5)),
         [(Ph.STOPPING, E.AT_REST, Ph.STOPPED)], Ph.STOPPED, (0.0, True, True)),
+    "STOPPING stopped, the hold just begun: no stop reason yet": (
+        lambda: (robot(Ph.STOPPING, (0.0, 1.0, 0.5), mode={"stopping": 3}, est={"held": 0.05}),
+                 (0.0, 1.0, 0.5)),
+        [], Ph.STOPPING, (0.0, True, True)),
     "a dead brake concluded mid-slide: the drive brakes": (
         lambda: (robot(Ph.SLIDE_S1, (1.0, 0.0, 0.0), speed=0.3, leg={"line": (0.0, 2.0, 0.0)}, concluding=1),
          (1.0, 0.0, 0.0)),
@@ -225,7 +236,8 @@ CASES = {
          (1.0, 0.0, 0.0)),
         [(Ph.SLIDE_S1, E.DRIVE_FAULT, Ph.STOPPING)], Ph.STOPPING, (0.0, True, True)),
     "a drive fault concluded while parked at rest": (
-        lambda: (robot(Ph.PARKED, (2.0, 0.0, 0.0), concluding=5, mode={"parked": True}), (2.0, 0.0, 0.0)),
+        lambda: (robot(Ph.PARKED, (2.0, 0.0, 0.0), concluding=5, mode={"parked": True}, **HELD),
+                 (2.0, 0.0, 0.0)),
         [(Ph.PARKED, E.DRIVE_FAULT, Ph.STOPPING), (Ph.STOPPING, E.AT_REST, Ph.STOPPED)], Ph.STOPPED,
         (0.0, True, True)),
     "a drive fault concluded once STOPPED": (
@@ -269,7 +281,7 @@ CASES = {
          (1.99, 0.0, 0.0)),
         [(Ph.STUCK_SLIDE, E.HALT, Ph.STUCK_HALT)], Ph.STUCK_HALT, (0.0, True, True)),
     "stuck: the final pivot done: parked": (
-        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.0), fault=3), stuck_pose(0.0)),
+        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.0), fault=3, **HELD), stuck_pose(0.0)),
         [(Ph.STUCK_FINAL, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
 }
 

@@ -141,6 +141,7 @@ class SmcController:
         est.t = t
         tracker.estimate_rates(est, self.laws, x, y, theta, dt, self.params.rate_filter)
         tracker.windowed_rates(est, t, x, y, theta, self.params.stop_window)
+        tracker.rest_window(est, t, x, y, theta)
         if self.mode.phase == Phase.INIT:
             self.begin_leg(Event.PLAN, x, y, theta)
         if not supervisor.supervise(self, x, y, theta):
@@ -183,6 +184,11 @@ class SmcController:
     # ------------------------------------------------------------------ helpers of the parts
     def set(self, F, left, right, S, theta_d):
         """Set the commands (a halt with one brake dead as :func:`~.degraded.one_brake_halt`)."""
+        holding = left and right and F == 0.0
+        if not holding:
+            self.cmd.hold_since = None
+        elif self.cmd.hold_since is None:
+            self.cmd.hold_since = self.est.t
         if left and right and F == 0.0 and self.mode.fault in BRAKE_OFF_FAULTS:
             # a halt with one brake: it cannot stop a pivot about its own wheel; the drive can
             p = self.params
@@ -199,6 +205,10 @@ class SmcController:
     def stopped(self):
         """Whether the robot is at rest (:func:`~.tracker.stopped`)."""
         return tracker.stopped(self.est, self.params)
+
+    def at_rest(self):
+        """Whether the robot is at rest by the test a stop waits for (:func:`~.tracker.at_rest`)."""
+        return tracker.at_rest(self.est, self.cmd.hold_since)
 
     def usable(self, side):
         """Whether the brake on ``side`` (+1 left) can act alone with the fault concluded."""

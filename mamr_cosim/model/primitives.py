@@ -297,6 +297,8 @@ def judge_halt(c, t, x, y, th, e_c, lateral, S, theta_d):
         c.go(Event.SHORT)
     elif not accept:
         c.begin_leg(Event.OFF_LINE, x, y, th)     # within both, but too far at the corner
+    elif c.leg.approach is None and not c.at_rest():
+        return True         # PARKED only at rest by the test noise cannot pass (issue 20)
     else:
         arrive(c, t)
     return False
@@ -365,7 +367,8 @@ def stuck_leg(c, t, x, y, th):
         stuck_drive(c, th, F, heading, side)
     elif kind == "parked":
         c.hold(0.0, c.target[2])
-        arrive(c, t)
+        if c.at_rest():     # PARKED only at rest by the test noise cannot pass (issue 20)
+            arrive(c, t)
     else:
         c.hold(0.0, c.cmd.theta_d)
         if kind == "no progress":

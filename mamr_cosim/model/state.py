@@ -17,7 +17,8 @@ class Estimates:
     """What the controller knows of the motion: times, the last pose and the rates.
 
     ``u``, ``om`` are filtered differences of the measured pose; ``v_w``, ``om_w`` the
-    speed and yaw rate over the last ``stop_window`` (``window``), robust to noise.
+    speed and yaw rate over the last ``stop_window`` (``window``), robust to noise; ``rest``
+    the new poses of the rest test's window (:func:`~.tracker.at_rest`).
     """
 
     t: float = 0.0                 # time of this update [s]
@@ -31,6 +32,7 @@ class Estimates:
     window: list = field(default_factory=list)   # (t, x, y, theta) over the last stop_window
     v_w: float = 0.0               # windowed speed [m/s]
     om_w: float = 0.0              # windowed yaw rate [rad/s]
+    rest: list = field(default_factory=list)     # (t, x, y, theta) of the new poses for the rest test
 
 
 @dataclass
@@ -108,6 +110,7 @@ class Command:
     brake_right: bool = True
     S: float = 0.0
     theta_d: float = 0.0           # desired heading of the active surface [rad]
+    hold_since: float | None = None   # since when the commands asked for a hold (both brakes, 0 N) [s]
 
 
 #: part name -> dataclass, in the order of :class:`ControllerState`
@@ -144,7 +147,7 @@ class ControllerState:
             for k, v in values.items():
                 if k in _TUPLES and v is not None:
                     values[k] = tuple(v)
-                elif k == "window":
+                elif k in ("window", "rest"):
                     values[k] = [tuple(w) for w in v]
                 elif isinstance(v, list):
                     values[k] = list(v)

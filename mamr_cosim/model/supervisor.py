@@ -13,7 +13,7 @@ It runs around the phase steps of every update (docs/controller.md, "Robustness"
 
 import math
 
-from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, degraded_params
+from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, degraded_params
 from .geometry import body_point, sign, wheel, wrap_angle
 from .phases import PIVOTING, RUNNING, Event, Phase
 from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
@@ -60,7 +60,7 @@ def supervise(c, x, y, th):
     pending = DRIVE_FAULT_STOP if m.fault in DRIVE_FAULTS else m.stopping
     if pending:
         c.hold(0.0, c.cmd.theta_d)
-        if c.stopped() or at_rest(c.monitor):
+        if c.at_rest():         # a test noise cannot pass by chance (issue 20)
             m.stop_reason = pending
             c.go(Event.AT_REST)
         return True

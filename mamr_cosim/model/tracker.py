@@ -42,6 +42,21 @@ MIN_WINDOW_STEPS = 2.0
 #: over the stop window the yaw rate must stay below this fraction of rate_tol (the window's
 #: mean rate is steadier than the filtered one, so the limit is tighter)
 WINDOW_RATE_FRACTION = 0.5
+#: the rest test before a stop is published (:func:`at_rest`, issue 20): its window [s], ...
+REST_WINDOW = 0.2
+#: ... the pose noise it is designed for (the envelope's top, examples/robustness.toml:
+#: 1 mm each axis, 0.3 deg) ...
+REST_NOISE_XY = 1e-3
+REST_NOISE_THETA = math.radians(0.3)
+#: ... its thresholds in standard errors of the window's fitted rates under that noise ...
+REST_SIGMAS = 5.5
+#: ... the fewest new poses the window must hold ...
+REST_MIN_POSES = 4
+#: ... and how long before the window the hold must have begun: the sensor's latency and the
+#: brakes' delay (the envelope's tops, 20 ms and 30 ms), so that every pose of the window
+#: shows the robot braked [s]
+REST_LATENCY = 0.02
+REST_DELAY = REST_LATENCY + 0.03
 
 
 # ------------------------------------------------------------------ estimates
@@ -89,6 +104,65 @@ def windowed_rates(est, t, x, y, th, stop_window):
         return
     est.v_w = math.hypot(x - x0, y - y0) / T
     est.om_w = wrap_angle(th - th0) / T
+
+
+def rest_window(est, t, x, y, th):
+    """Keep the new poses (not held frames) of the last REST_WINDOW for :func:`at_rest`."""
+    if not est.fresh:
+        return
+    w = est.rest
+    w.append((t, x, y, th))
+    while len(w) > 2 and w[1][0] <= t - REST_WINDOW + TIME_TOL:
+        w.pop(0)
+
+
+def window_fit(w):
+    """Least-squares rates over the poses ``w`` (t, x, y, theta): ``(v, omega, standard error)``.
+
+    ``v`` is the fitted speed (the norm of the x and y slopes), ``omega`` the heading's slope;
+    the standard error is that of a slope per unit of pose noise, ``1 / sqrt(sum (t - t_mean)^2)``.
+    """
+    t0, _, _, th0 = w[0]
+    n = len(w)
+    ts = [q[0] - t0 for q in w]
+    hs = [wrap_angle(q[3] - th0) for q in w]
+    tm = sum(ts) / n
+    sxx = sum((ti - tm) ** 2 for ti in ts)
+    if sxx <= 0.0:
+        return math.inf, math.inf, math.inf
+
+    def slope(values):
+        vm = sum(values) / n
+        return sum((ti - tm) * (v - vm) for ti, v in zip(ts, values, strict=True)) / sxx
+
+    vx, vy = slope([q[1] for q in w]), slope([q[2] for q in w])
+    return math.hypot(vx, vy), slope(hs), 1.0 / math.sqrt(sxx)
+
+
+def at_rest(est, hold_since):
+    """Whether the robot is at rest by a test that pose noise cannot pass by chance (issue 20).
+
+    Only a robot held (both brakes, no force) since ``hold_since`` [s] is tested, and only
+    on poses that show the robot under the hold.  It is at rest when either its pose has
+    not changed for HOLD_REST up to a pose taken after the hold began (REST_LATENCY: noise
+    changes every frame; a robot at rest under a hold stays at rest), or a line fitted
+    through the new poses of the last REST_WINDOW, all taken REST_DELAY after the hold
+    began (a braked robot, whose speed only falls), at least REST_MIN_POSES of them, has a
+    speed below REST_SIGMAS standard errors of REST_NOISE_XY and a yaw rate below
+    REST_SIGMAS standard errors of REST_NOISE_THETA.
+    docs/controller.md, "A stop only at rest", gives the false-pass rates.
+    """
+    if hold_since is None:
+        return False
+    held_for = est.t - hold_since + TIME_TOL
+    if est.held >= HOLD_REST and held_for >= REST_LATENCY:
+        return True
+    w = est.rest
+    if held_for < REST_WINDOW + REST_DELAY or len(w) < REST_MIN_POSES \
+            or w[-1][0] - w[0][0] < REST_WINDOW - TIME_TOL:
+        return False
+    v, om, se = window_fit(w)
+    return v < REST_SIGMAS * REST_NOISE_XY * se and abs(om) < REST_SIGMAS * REST_NOISE_THETA * se
 
 
 def stopped(est, p):
