@@ -168,6 +168,7 @@ class SmcController:
             leg.landed = False
             laws.plan = None
             laws.v_ref = max(0.0, leg.sigma * self.est.u)
+        self.mode.arriving = False
         self.transitions.append((self.mode.phase, event, phase))
         self.mode.phase = phase
         return fresh

@@ -256,6 +256,13 @@ def stop_s2(c, t, x, y, th):
     edot = tracker.error_rate(c.laws, c.est, e_d, p.rate_filter)
     frozen = c.mode.phase == Phase.HALT_S2 or c.laws.coast
     S = tracker.surface(c.laws, c.est.dt, p, e_d, edot, p.lambda2, frozen)
+    if c.mode.arriving:
+        # the halt was accepted: PARKED once at rest (issue 20), not judged again on new noise
+        c.hold(S, theta_d)
+        if not c.at_rest():
+            return True
+        arrive(c, t)
+        return False
     if not halted(c, 0.0 if c.leg.landed else -c.leg.sigma * e_c, S, theta_d):
         return True
     return judge_halt(c, t, x, y, th, e_c, lateral, S, theta_d)
@@ -298,7 +305,8 @@ def judge_halt(c, t, x, y, th, e_c, lateral, S, theta_d):
     elif not accept:
         c.begin_leg(Event.OFF_LINE, x, y, th)     # within both, but too far at the corner
     elif c.leg.approach is None and not c.at_rest():
-        return True         # PARKED only at rest by the test noise cannot pass (issue 20)
+        c.mode.arriving = True      # PARKED only at rest by the test noise cannot pass (issue 20)
+        return True
     else:
         arrive(c, t)
     return False

@@ -92,6 +92,7 @@ class Mode:
     parked: bool = False
     stop_reason: int = 0           # reported once at rest (STOP_REASONS)
     stopping: int = 0              # a stop reason waiting for the robot to come to rest
+    arriving: bool = False         # a halt on S2 accepted: PARKED once at rest (any event ends it)
     hold_until: float = 0.0        # end of the hold at an intermediate waypoint [s]
     replans: int = 0               # supervisor halts so far
     attempts: int = 0              # halts on S2 that did not park, at this waypoint
