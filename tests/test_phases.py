@@ -150,6 +150,10 @@ CASES = {
         lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0), cmd={"hold_since": T - 0.01}, est={"held": 0.05}),
                  (2.0, 0.0, 0.0)),
         [], Ph.STOP_S2, (0.0, True, True)),     # HALT_S2, reported STOP_S2
+    "HALT_S2 accepted before, now at rest: parked, not judged again": (
+        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 3 * DEG), mode={"arriving": True}, **HELD),
+                 (2.0, 0.0, 3 * DEG)),      # 3 deg off: judged now, it would pivot again
+        [(Ph.HALT_S2, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
     "HALT_S2 off the final heading": (
         lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 3 * DEG)), (2.0, 0.0, 3 * DEG)),
         [(Ph.HALT_S2, E.HEADING_OFF, Ph.REACH_S2)], Ph.REACH_S2, (0.0, False, True)),
@@ -337,6 +341,8 @@ def test_what_the_cases_also_show():
     assert c.adapt.halt_start == pytest.approx((2.0, 0.0, 0.3))     # the pose of this update
     c, _ = run(CASES["HALT_S2 at rest on the target: parked"])
     assert c.parked and c.mode.hold_until == pytest.approx(T + P.hold_time)
+    c, _ = run(CASES["HALT_S2 stopped on the target, not yet held long enough: waits"])
+    assert c.mode.arriving and not c.parked      # accepted; PARKED once at rest
     c, _ = run(CASES["HALT_S2 beside the final line: an approach point"])
     assert c.target == pytest.approx((2.0 - P.approach_distance, 0.0, 0.0, 0))
     for name in ("guard: too fast", "guard: spinning in a pivot", "guard: the slide's heading lost"):
