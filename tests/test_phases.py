@@ -78,6 +78,9 @@ def stuck_pose(th, target=TARGET, side=1.0):
 
 
 FAR = (5.0, 5.0, 0.0)  # an anchor (ground point, heading) the pivot wheel has left: it slipped
+#: held (both brakes, no force) for a second, the pose unchanged for HOLD_REST: at rest by the
+#: test a stop and PARKED wait for (tracker.at_rest)
+HELD = {"cmd": {"hold_since": T - 1.0}, "est": {"held": 0.05}}
 TURN = [(2.0, 0.0, math.pi / 2, 0)]
 
 
@@ -141,7 +144,15 @@ CASES = {
         lambda: (robot(Ph.STOP_S2, (2.0, 0.0, 0.0), speed=0.3), (2.0, 0.0, 0.0)),
         [(Ph.STOP_S2, E.AT_STOP, Ph.HALT_S2)], Ph.STOP_S2, (0.0, True, True)),     # reported STOP_S2
     "HALT_S2 at rest on the target: parked": (
-        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0)), (2.0, 0.0, 0.0)),
+        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0), **HELD), (2.0, 0.0, 0.0)),
+        [(Ph.HALT_S2, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
+    "HALT_S2 stopped on the target, not yet held long enough: waits": (
+        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 0.0), cmd={"hold_since": T - 0.01}, est={"held": 0.05}),
+                 (2.0, 0.0, 0.0)),
+        [], Ph.STOP_S2, (0.0, True, True)),     # HALT_S2, reported STOP_S2
+    "HALT_S2 accepted before, now at rest: parked, not judged again": (
+        lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 3 * DEG), mode={"arriving": True}, **HELD),
+                 (2.0, 0.0, 3 * DEG)),      # 3 deg off: judged now, it would pivot again
         [(Ph.HALT_S2, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
     "HALT_S2 off the final heading": (
         lambda: (robot(Ph.HALT_S2, (2.0, 0.0, 3 * DEG)), (2.0, 0.0, 3 * DEG)),
@@ -203,8 +214,12 @@ CASES = {
          (0.0, 1.0, 0.5)),
         [(Ph.RECOVER, E.GIVE_UP, Ph.STOPPING)], Ph.STOPPING, (0.0, True, True)),
     "STOPPING at rest: the stop reason": (
-        lambda: (robot(Ph.STOPPING, (0.0, 1.0, 0.5), mode={"stopping": 3}), (0.0, 1.0, 0.5)),
+        lambda: (robot(Ph.STOPPING, (0.0, 1.0, 0.5), mode={"stopping": 3}, **HELD), (0.0, 1.0, 0.5)),
         [(Ph.STOPPING, E.AT_REST, Ph.STOPPED)], Ph.STOPPED, (0.0, True, True)),
+    "STOPPING stopped, the hold just begun: no stop reason yet": (
+        lambda: (robot(Ph.STOPPING, (0.0, 1.0, 0.5), mode={"stopping": 3}, est={"held": 0.05}),
+                 (0.0, 1.0, 0.5)),
+        [], Ph.STOPPING, (0.0, True, True)),
     "a dead brake concluded mid-slide: the drive brakes": (
         lambda: (robot(Ph.SLIDE_S1, (1.0, 0.0, 0.0), speed=0.3, leg={"line": (0.0, 2.0, 0.0)}, concluding=1),
          (1.0, 0.0, 0.0)),
@@ -225,7 +240,8 @@ CASES = {
          (1.0, 0.0, 0.0)),
         [(Ph.SLIDE_S1, E.DRIVE_FAULT, Ph.STOPPING)], Ph.STOPPING, (0.0, True, True)),
     "a drive fault concluded while parked at rest": (
-        lambda: (robot(Ph.PARKED, (2.0, 0.0, 0.0), concluding=5, mode={"parked": True}), (2.0, 0.0, 0.0)),
+        lambda: (robot(Ph.PARKED, (2.0, 0.0, 0.0), concluding=5, mode={"parked": True}, **HELD),
+                 (2.0, 0.0, 0.0)),
         [(Ph.PARKED, E.DRIVE_FAULT, Ph.STOPPING), (Ph.STOPPING, E.AT_REST, Ph.STOPPED)], Ph.STOPPED,
         (0.0, True, True)),
     "a drive fault concluded once STOPPED": (
@@ -269,7 +285,7 @@ CASES = {
          (1.99, 0.0, 0.0)),
         [(Ph.STUCK_SLIDE, E.HALT, Ph.STUCK_HALT)], Ph.STUCK_HALT, (0.0, True, True)),
     "stuck: the final pivot done: parked": (
-        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.0), fault=3), stuck_pose(0.0)),
+        lambda: (robot(Ph.STUCK_FINAL, stuck_pose(0.0), fault=3, **HELD), stuck_pose(0.0)),
         [(Ph.STUCK_FINAL, E.ARRIVED, Ph.PARKED)], Ph.PARKED, (0.0, True, True)),
 }
 
@@ -325,6 +341,8 @@ def test_what_the_cases_also_show():
     assert c.adapt.halt_start == pytest.approx((2.0, 0.0, 0.3))     # the pose of this update
     c, _ = run(CASES["HALT_S2 at rest on the target: parked"])
     assert c.parked and c.mode.hold_until == pytest.approx(T + P.hold_time)
+    c, _ = run(CASES["HALT_S2 stopped on the target, not yet held long enough: waits"])
+    assert c.mode.arriving and not c.parked      # accepted; PARKED once at rest
     c, _ = run(CASES["HALT_S2 beside the final line: an approach point"])
     assert c.target == pytest.approx((2.0 - P.approach_distance, 0.0, 0.0, 0))
     for name in ("guard: too fast", "guard: spinning in a pivot", "guard: the slide's heading lost"):
