@@ -171,8 +171,8 @@ def with_params(system, params, sensor=None):
     return out
 
 
-def manoeuvre(start, *waypoints, name="custom"):
-    """A parking manoeuvre from a start pose through waypoints.
+def manoeuvre(start, *waypoints, name="custom", obstacles=(), clearance=0.05, controller_parameters=None):
+    """A parking manoeuvre from a start pose through waypoints (planned around obstacles when given).
 
     Parameters
     ----------
@@ -184,13 +184,34 @@ def manoeuvre(start, *waypoints, name="custom"):
         where the robot parks.
     name : str, optional
         Name of the run (its output folder).
+    obstacles : sequence of str, Circle or Box, optional
+        Obstacles (specs ``circle:X,Y,R[@VX,VY]``, ``box:X,Y,W,H,DEG[@VX,VY]`` or objects):
+        the via points around the fixed ones are planned now
+        (:func:`~mamr_cosim.planning.route.plan_manoeuvre`; give the target only), and the
+        run watches its clearance from all of them.
+    clearance : float, optional
+        Clearance the plan keeps from the fixed obstacles [m].
+    controller_parameters : dict, optional
+        The controller's parameters the run will use (they decide its manoeuvres).
 
     Returns
     -------
     Manoeuvre
-        :meth:`Manoeuvre.of <mamr_cosim.parking.manoeuvre.Manoeuvre.of>`.
+        :meth:`Manoeuvre.of <mamr_cosim.parking.manoeuvre.Manoeuvre.of>`, with the planned via
+        points and the obstacles when there are obstacles.
+
+    Raises
+    ------
+    ConfigError
+        A :class:`~mamr_cosim.planning.planner.PlanningError` (no route, a start or target
+        meeting an obstacle) or a spec that does not parse.
     """
-    return Manoeuvre.of(start, *waypoints, name=name)
+    run = Manoeuvre.of(start, *waypoints, name=name)
+    if not obstacles:
+        return run
+    from .planning.route import plan_manoeuvre
+
+    return plan_manoeuvre(run, obstacles, clearance, controller_parameters)[0]
 
 
 def scenario_runs(scenario):

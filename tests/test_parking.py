@@ -52,8 +52,10 @@ def test_the_outcome_gives_the_summary_and_the_sweep_row():
     outcome, result = execute(Manoeuvre.of((0, 1, 30), (2, 0, 0), name="exp1"), system)
     summary = outcome.as_summary()
     keys = ("run start target final_pose position_error heading_error_deg parked time_to_park sim_time "
-            "wall_time phases brake_switches stopped_by fault fault_time csv units model_hash system").split()
+            "wall_time phases brake_switches stopped_by fault fault_time csv units model_hash "
+            "min_clearance collision system").split()
     assert list(summary) == keys
+    assert summary["min_clearance"] is None and summary["collision"] is False     # no obstacles
     assert summary["system"]["step"] == 0.01 and outcome.stopped_by == "condition"
     last = dict(zip(result.columns, result.rows[-1], strict=True))
     assert outcome.parked and outcome.time_to_park == last["time"] == outcome.sim_time

@@ -119,3 +119,26 @@ def add_pose_options(parser, start="start pose x,y,deg (metres, degrees)",
     parser.add_argument("--target", help=target)
     parser.add_argument("--via", action="append", default=[],
                         help="intermediate pose x,y,deg[,fwd|back] (repeatable)")
+
+
+def add_obstacle_options(parser):
+    """``--obstacle SPEC`` (repeatable) and ``--clearance M``."""
+    from ..planning.planner import DEFAULT_CLEARANCE
+
+    parser.add_argument("--obstacle", action="append", default=[], metavar="SPEC",
+                        help="an obstacle on the floor: circle:X,Y,R or box:X,Y,W,H,DEG, moving with "
+                             "@VX,VY (repeatable); via points around the fixed ones are planned before "
+                             "the robot moves (see docs/obstacles.md)")
+    parser.add_argument("--clearance", type=float, default=DEFAULT_CLEARANCE, metavar="M",
+                        help="clearance the planned route keeps from the fixed obstacles [m] "
+                             "(default %(default)g)")
+
+
+def with_obstacles(runs, args, values):
+    """The runs with the planner's via points around ``--obstacle`` (as they are without any)."""
+    if not getattr(args, "obstacle", None):
+        return runs
+    from ..planning.route import obstacles_of, plan_manoeuvre
+
+    obstacles = obstacles_of(args.obstacle)
+    return [plan_manoeuvre(r, obstacles, args.clearance, values.get("controller"))[0] for r in runs]

@@ -22,6 +22,7 @@ def add_parser(sub):
     run.add_argument("scenario", nargs="?", help="scenario name (default exp1; see 'mamr-cosim scenarios'); "
                      "'identify' is 'mamr-cosim identify'")
     options.add_pose_options(run)
+    options.add_obstacle_options(run)
     run.add_argument("--out", help="output folder (default runs/SCENARIO)")
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
     options.add_fmu_dir_option(run)
@@ -120,6 +121,7 @@ def cmd_run(args):
     if args.start or args.target or args.via:
         runs = [custom_run(runs[0], args.start, args.target, args.via)]
         name = "custom" if not args.scenario and not args.system else name
+    runs = options.with_obstacles(runs, args, values)
     if args.substep is not None:
         substep = {PLANT.substep.name: args.substep}
         system = system.replace(plant_parameters={**system.plant_parameters, **substep})

@@ -240,12 +240,22 @@ class CsvRecorder(Observer):
         File to write (its folder is created; an existing file is replaced).
     flush_rows : int, optional
         Flush after this many rows (and when the run ends, also after an error).
+    extra : object, optional
+        More columns after the units' outputs: its ``columns`` (names) and ``values(t)``
+        (a list of as many values at time ``t``), e.g. the poses of moving obstacles.
     """
 
-    def __init__(self, path, flush_rows=100):
+    def __init__(self, path, flush_rows=100, extra=None):
         self.path = Path(path)
         self.flush_rows = flush_rows
+        self.extra = extra
         self._writer = None
+
+    def _row(self, execution):
+        row = [execution.time, *execution.values]
+        if self.extra is not None:
+            row.extend(self.extra.values(execution.time))
+        return row
 
     def started(self, execution):
         """Open the file, write the header and the first row.
@@ -255,8 +265,9 @@ class CsvRecorder(Observer):
         execution : Execution
             The running execution.
         """
-        self._writer = CsvWriter(self.path, execution.columns, self.flush_rows)
-        self._writer.write([execution.time, *execution.values])
+        columns = list(execution.columns) + (list(self.extra.columns) if self.extra is not None else [])
+        self._writer = CsvWriter(self.path, columns, self.flush_rows)
+        self._writer.write(self._row(execution))
 
     def stepped(self, execution):
         """Append the row of the point the step ended at.
@@ -266,7 +277,7 @@ class CsvRecorder(Observer):
         execution : Execution
             The running execution.
         """
-        self._writer.write([execution.time, *execution.values])
+        self._writer.write(self._row(execution))
 
     def finished(self, execution, stopped_by):
         """Flush and close the file.

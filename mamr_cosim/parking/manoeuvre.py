@@ -30,11 +30,17 @@ class Manoeuvre:
         Start pose ``(x, y, deg)``.
     waypoints : tuple
         ``(x, y, deg, direction)`` per waypoint; the last one is where the robot parks.
+    obstacles : tuple, optional
+        The floor's obstacles (:class:`~mamr_cosim.model.obstacles.Circle`, ``Box``, fixed or
+        moving): a run with obstacles watches the true pose's clearance from them
+        (:mod:`mamr_cosim.parking.clearance`); the via points around the fixed ones are the
+        planner's (:func:`mamr_cosim.planning.route.plan_manoeuvre`), already in ``waypoints``.
     """
 
     name: str
     start: tuple
     waypoints: tuple
+    obstacles: tuple = ()
 
     @classmethod
     def of(cls, start, *waypoints, name="custom"):
@@ -83,11 +89,19 @@ class Manoeuvre:
     def to_json(self):
         """``{"name", "start", "waypoints"}`` as a run folder's ``system.json`` records it.
 
+        With obstacles, also ``"obstacles"``: their specs
+        (:func:`~mamr_cosim.model.obstacles.format_obstacle`).
+
         Returns
         -------
         dict
         """
-        return {"name": self.name, "start": self.start, "waypoints": self.waypoints}
+        out = {"name": self.name, "start": self.start, "waypoints": self.waypoints}
+        if self.obstacles:
+            from ..model.obstacles import format_obstacle
+
+            out["obstacles"] = [format_obstacle(o) for o in self.obstacles]
+        return out
 
 
 #: the name the manoeuvre had before it was the one description (kept for importers)
@@ -127,4 +141,4 @@ def custom_run(base, start=None, target=None, via=()):
     start = parse_pose(start, "--start") if start is not None else base.start
     final = parse_waypoint(target, "--target") if target is not None else base.waypoints[-1]
     middle = tuple(parse_waypoint(v, "--via") for v in via) if via else base.waypoints[:-1]
-    return Manoeuvre("custom", start, middle + (final,))
+    return Manoeuvre("custom", start, middle + (final,), base.obstacles)

@@ -18,6 +18,7 @@ from ..errors import ConfigError
 from ..model import STOP_REASONS
 from ..model.controller import DRIVE_FAULT_STOP
 from ..model.params import PLANT, POSE, WAYPOINTS
+from .clearance import ClearanceWatch, ObstaclePoses
 from .outcome import OutcomeRecorder
 from .system import SystemDescription
 
@@ -255,6 +256,9 @@ def _run(run, system, out, progress, execution, observers, manipulators):
     units = execution.units
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
+    obstacles = getattr(run, "obstacles", ())
+    # after the controller's own stop, so that a collision at the same step is the reason
+    watch = [ClearanceWatch(obstacles)] if obstacles else []
     if out is not None:
         for unit in units.values():
             if unit.uses_run_dir:
@@ -262,14 +266,15 @@ def _run(run, system, out, progress, execution, observers, manipulators):
         (out / "summary.json").unlink(missing_ok=True)
         (out / "system.json").write_text(json.dumps(
             {"run": run.to_json(), "system": system.to_json()}, indent=2))
-        extra.insert(0, CsvRecorder(out / "trajectory.csv"))
+        poses = ObstaclePoses(obstacles) if any(o.moving for o in obstacles) else None
+        extra.insert(0, CsvRecorder(out / "trajectory.csv", extra=poses))
     if progress:
         extra.append(ProgressBar(system.stop_time))
     wall = time.perf_counter()
     try:
         result = execution.run(system.stop_time, run_parameters(run, system), observers=extra,
-                               manipulators=[*manipulators, ControllerStop()], stop_when=system.stop_when,
-                               keep_started=keep)
+                               manipulators=[*manipulators, ControllerStop(), *watch],
+                               stop_when=system.stop_when, keep_started=keep)
     except BaseException as exc:
         partial = getattr(exc, "partial_result", None)
         if out is not None and partial is not None and partial.rows:
@@ -282,6 +287,8 @@ def _run(run, system, out, progress, execution, observers, manipulators):
             (out / "summary.json").write_text(json.dumps(failed, indent=2))
         raise
     outcome = recorder.outcome(result, time.perf_counter() - wall)
+    # the executed clearance of the true pose (null and false without obstacles)
+    outcome.extra.update(watch[0].summary() if watch else {"min_clearance": None, "collision": False})
     outcome.extra["system"] = {"step": system.step, "coupling": system.coupling,
                                "stop_time": system.stop_time,
                                "parameters": {n: dict(p) for n, p in system.parameters.items()}}

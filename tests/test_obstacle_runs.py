@@ -1,0 +1,117 @@
+"""Runs among obstacles (issue 21): ``--obstacle``/``--clearance`` plan via points before the robot
+moves, every run watches the true pose's clearance, a collision ends the run, a mover meeting
+a robot at rest is said so, the moving obstacles' poses are in trajectory.csv."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mamr_cosim import api
+from mamr_cosim.model.obstacles import Circle
+from mamr_cosim.parking.clearance import COLLISION, COLLISION_AT_REST
+from mamr_cosim.parking.manoeuvre import Manoeuvre
+from mamr_cosim.parking.run import execute
+from mamr_cosim.parking.system import SystemDescription
+
+CLI = [sys.executable, "-m", "mamr_cosim.cli"]
+MODEL = ("--plant", "model", "--controller", "model")
+CIRCLE = "circle:1.5,0,0.3"
+
+
+def _cli(tmp_path, *args):
+    return subprocess.run([*CLI, "run", "--start", "0,0,0", "--target", "3,0,0", *MODEL, "--json",
+                           "--out", str(tmp_path), *args], capture_output=True, text=True, timeout=300)
+
+
+def _one_line_error(out):
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    return lines[0]
+
+
+def test_circle_on_the_straight_path_is_planned_around_and_parks(tmp_path):
+    out = _cli(tmp_path, "--obstacle", CIRCLE)
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert s["parked"] and s["position_error"] < 0.02 and abs(s["heading_error_deg"]) < 2.0
+    assert s["min_clearance"] >= 0.04 and s["collision"] is False
+    assert s["stopped_by"] == "condition"
+    system = json.loads((tmp_path / "custom" / "system.json").read_text())
+    assert len(system["run"]["waypoints"]) == 2          # one via point, then the target
+    assert system["run"]["obstacles"] == ["circle:1.5,0,0.29999999999999999"]
+
+
+def test_without_obstacles_the_run_goes_straight_and_says_no_clearance(tmp_path):
+    out = _cli(tmp_path)
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert s["parked"] and s["position_error"] < 0.02
+    assert s["min_clearance"] is None and s["collision"] is False
+    system = json.loads((tmp_path / "custom" / "system.json").read_text())
+    assert system["run"]["waypoints"] == [[3.0, 0.0, 0.0, 0]] and "obstacles" not in system["run"]
+    assert s["phases"] == ["STOP_S2", "PARKED"]
+
+
+def test_an_obstacle_off_the_path_needs_no_via_point(tmp_path):
+    out = _cli(tmp_path, "--obstacle", "box:1.5,1.0,0.4,0.2,30")
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert s["parked"] and s["phases"] == ["STOP_S2", "PARKED"]
+    assert 0.5 < s["min_clearance"] < 1.0 and s["collision"] is False
+
+
+@pytest.mark.parametrize("extra, words", [
+    (("--obstacle", "circle:3,0,0.3"), "the target (3, 0, 0 deg) footprint meets obstacle"),
+    (("--obstacle", "circle:0,0,0.2"), "the start (0, 0, 0 deg) footprint meets obstacle"),
+    (("--obstacle", "circle:1,0,-1"), "circle radius must be positive"),
+    (("--obstacle", "triangle:1,0,1"), "must be circle:X,Y,R or box:X,Y,W,H,DEG"),
+    (("--obstacle", "box:3,0.6,1.2,0.1,0", "--obstacle", "box:3,-0.6,1.2,0.1,0",
+      "--obstacle", "box:2.4,0,0.1,1.3,0", "--obstacle", "box:3.6,0,0.1,1.3,0"), "no route from"),
+    (("--obstacle", CIRCLE, "--via", "1,1,0"), "has via points; with obstacles the planner chooses them"),
+])
+def test_refusals_are_one_line_exit_2_before_anything_moves(tmp_path, extra, words):
+    out = _cli(tmp_path, *extra)
+    assert out.returncode == 2
+    assert words in _one_line_error(out)
+    assert not (tmp_path / "custom" / "trajectory.csv").exists()
+
+
+def test_a_mover_driven_into_the_robot_ends_the_run_as_a_collision(tmp_path):
+    # head-on along the straight path at 0.3 m/s; movers are not planned around (no yielding yet)
+    out = _cli(tmp_path, "--obstacle", "circle:3.5,0,0.2@-0.3,0")
+    assert out.returncode == 1, out.stderr
+    s = json.loads(out.stdout)
+    assert s["stopped_by"] == COLLISION and s["collision"] is True and not s["parked"]
+    assert -0.01 < s["min_clearance"] <= 0.0
+    assert 3.5 < s["sim_time"] < 4.5
+    with open(tmp_path / "custom" / "trajectory.csv") as f:
+        rows = list(csv.DictReader(f))
+    last = rows[-1]
+    assert float(last["time"]) == pytest.approx(s["sim_time"])
+    # the mover's pose is recorded at every row: x0 + vx t
+    assert float(last["obstacle.o1.x"]) == pytest.approx(3.5 - 0.3 * s["sim_time"], abs=1e-12)
+    assert float(last["obstacle.o1.y"]) == 0.0 and float(last["obstacle.o1.theta"]) == 0.0
+    assert float(rows[0]["obstacle.o1.x"]) == 3.5
+
+
+def test_a_mover_hitting_the_robot_at_rest_is_not_the_robots_fault(tmp_path):
+    # the robot holds on both brakes at its via point (1.40, 0.60) from 5.77 s to 6.03 s; a
+    # circle coming down x = 1.40 at 1 m/s meets it there
+    out = _cli(tmp_path, "--obstacle", CIRCLE, "--obstacle", "circle:1.40,6.8,0.2@0,-1")
+    assert out.returncode == 1, out.stderr
+    s = json.loads(out.stdout)
+    assert s["stopped_by"] == COLLISION_AT_REST and s["collision"] is True
+    assert 5.77 < s["sim_time"] < 6.03
+
+
+def test_the_api_plans_a_manoeuvre_among_obstacles():
+    run = api.manoeuvre((0, 0, 0), (3, 0, 0), obstacles=[CIRCLE])
+    assert len(run.waypoints) == 2 and run.obstacles == (Circle(1.5, 0.0, 0.3, name="o1"),)
+    system = SystemDescription(plant="model", controller="model")
+    outcome, _ = execute(run, system)
+    s = outcome.as_summary()
+    assert s["parked"] and s["position_error"] < 0.02 and s["min_clearance"] >= 0.04
+    assert api.manoeuvre((0, 0, 0), (3, 0, 0)) == Manoeuvre.of((0, 0, 0), (3, 0, 0))
