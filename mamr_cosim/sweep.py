@@ -62,12 +62,14 @@ SECTIONS = {"start": POSE_KEYS, "target": POSE_KEYS, "plant": PLANT_KEYS, "contr
 #: the column of a communication step drawn per manoeuvre (``[sweep] step`` as an axis)
 STEP = "step"
 SWEEP_KEYS = {"name": str, "seed": int, "samples": int, "stop_time": float, "step": float,
-              "coupling": str, "wall_limit": float, "units": str}
+              "coupling": str, "wall_limit": float, "units": str, "clearance": float}
 #: what runs the manoeuvres: the FMUs, or the same model code in-process (bit-identical, faster)
 UNIT_KINDS = ("fmu", "model")
 DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y": 0.0, "deg": 0.0}}
 
 OUTCOME_COLUMNS = ROW_COLUMNS + ("setup", "setup_time", "run_time", "cpu_time", "worker", "error")
+#: the columns a sweep with ``[[obstacle]]`` tables adds: the executed clearance of every manoeuvre
+CLEARANCE_COLUMNS = ("min_clearance", "collision", "via_points", "planning_time")
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -174,6 +176,8 @@ class Sweep:
     parameters: dict = field(default_factory=dict)   # every manoeuvre's, under the swept ones (--params)
     axes: list = field(default_factory=list)
     source: str = ""
+    obstacles: tuple = ()      # the specs of the [[obstacle]] tables, the same for every manoeuvre
+    clearance: float = 0.05    # what the plan around them keeps [m]
 
     @property
     def random_axes(self):
@@ -196,7 +200,8 @@ class Sweep:
     @property
     def columns(self):
         pose = [_column(s, k) for s in ("start", "target") for k in POSE_KEYS]
-        return ["id", "sample"] + pose + self.step_columns + self.parameter_columns + list(OUTCOME_COLUMNS)
+        return (["id", "sample"] + pose + self.step_columns + self.parameter_columns + list(OUTCOME_COLUMNS)
+                + (list(CLEARANCE_COLUMNS) if self.obstacles else []))
 
     def __len__(self):
         n = self.samples
@@ -235,10 +240,13 @@ class Sweep:
 
     def settings(self):
         """Everything that decides the results (for the manifest and the fingerprint)."""
-        return {"name": self.name, "seed": self.seed, "samples": self.samples, "stop_time": self.stop_time,
-                "step": self.step, "coupling": self.coupling, "wall_limit": self.wall_limit,
-                "units": self.units, "parameters": self.parameters,
-                "axes": {a.column: a.describe() for a in self.axes}}
+        out = {"name": self.name, "seed": self.seed, "samples": self.samples, "stop_time": self.stop_time,
+               "step": self.step, "coupling": self.coupling, "wall_limit": self.wall_limit,
+               "units": self.units, "parameters": self.parameters,
+               "axes": {a.column: a.describe() for a in self.axes}}
+        if self.obstacles:          # (a sweep without obstacles keeps its fingerprint)
+            out.update(obstacles=list(self.obstacles), clearance=self.clearance)
+        return out
 
 
 def parse_sweep(text, source="<sweep>"):
@@ -254,10 +262,10 @@ def parse_sweep(text, source="<sweep>"):
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    unknown = set(data) - set(SECTIONS) - {"sweep"}
+    unknown = set(data) - set(SECTIONS) - {"sweep", "obstacle"}
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}; "
-                          f"use [sweep], [start], [target], [plant], [controller]")
+                          f"use [sweep], [start], [target], [plant], [controller], [[obstacle]]")
     head = data.get("sweep", {})
     if not isinstance(head, dict):
         raise ConfigError(f"{source}: 'sweep' must be a table [sweep]")
@@ -310,7 +318,30 @@ def parse_sweep(text, source="<sweep>"):
                           f"so the sweep is reproducible")
     if len(sweep) == 0:
         raise ConfigError(f"{source}: the sweep has no manoeuvres")
+    sweep.obstacles = _obstacle_tables(data.get("obstacle", []), source)
+    if sweep.clearance < 0:
+        raise ConfigError(f"{source}: sweep.clearance must be zero or positive (got {sweep.clearance})")
     return sweep
+
+
+def _obstacle_tables(tables, source):
+    """The specs of ``[[obstacle]]`` tables (``spec = "circle:X,Y,R"``), checked."""
+    from .model.obstacles import ObstacleError, parse_obstacle
+
+    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+        raise ConfigError(f"{source}: obstacles are [[obstacle]] tables with spec = \"circle:X,Y,R\" "
+                          "or \"box:X,Y,W,H,DEG\"")
+    specs = []
+    for i, table in enumerate(tables):
+        if set(table) != {"spec"} or not isinstance(table["spec"], str):
+            raise ConfigError(f"{source}: [[obstacle]] {i + 1} must have exactly one key, spec = "
+                              "\"circle:X,Y,R\" or \"box:X,Y,W,H,DEG\" (optionally @VX,VY)")
+        try:
+            parse_obstacle(table["spec"])
+        except ObstacleError as exc:
+            raise ConfigError(f"{source}: [[obstacle]] {i + 1}: {exc}") from None
+        specs.append(table["spec"])
+    return tuple(specs)
 
 
 def load_sweep(path):
@@ -344,11 +375,18 @@ class _Loop:
             unit, dot, name = col.partition(".")
             if dot:
                 swept.setdefault(unit, {})[name] = value
+        if job.get("obstacles"):    # the via points around them (a refusal is the row's error)
+            from .planning.route import plan_manoeuvre
+
+            controller = {**job.get("parameters", {}).get("controller", {}), **swept.get("controller", {})}
+            run, plan = plan_manoeuvre(run, job["obstacles"], job["clearance"], controller)
         setup = "reset" if self.execution.started else "start"
         t0, cpu = time.perf_counter(), time.process_time()
         outcome, result = execute(run, _system(job, swept), execution=self.execution,
                                   manipulators=[WallClockLimit(job["wall_limit"])])
         total, cpu = time.perf_counter() - t0, time.process_time() - cpu
+        if job.get("obstacles"):
+            outcome.extra.update(via_points=len(plan.via), planning_time=plan.planning_time)
         return outcome, setup, total - result.wall_time, result.wall_time, cpu
 
 
@@ -363,9 +401,12 @@ def _job(sweep, paths):
     if sweep.sensed:
         units["sensor"] = paths["MocapSensor"] if fmu else "model"
         connections, order = SENSED_CONNECTIONS, SENSED_ORDER
-    return {"units": units, "connections": connections, "order": order, "parameters": sweep.parameters,
-            "step": sweep.step, "coupling": sweep.coupling, "stop_time": sweep.stop_time,
-            "wall_limit": sweep.wall_limit}
+    job = {"units": units, "connections": connections, "order": order, "parameters": sweep.parameters,
+           "step": sweep.step, "coupling": sweep.coupling, "stop_time": sweep.stop_time,
+           "wall_limit": sweep.wall_limit}
+    if sweep.obstacles:
+        job.update(obstacles=list(sweep.obstacles), clearance=sweep.clearance)
+    return job
 
 
 def _system(job, swept):
@@ -403,7 +444,7 @@ def _worker_name():
 def run_manoeuvre(m, job):
     """Run one manoeuvre on this thread's loop; return its CSV row (never raises for a failed run)."""
     row = dict(m)
-    row.update({k: "" for k in OUTCOME_COLUMNS})
+    row.update({k: "" for k in OUTCOME_COLUMNS + (CLEARANCE_COLUMNS if job.get("obstacles") else ())})
     row["worker"] = _worker_name()
     if STEP in m:
         job = {**job, "step": m[STEP]}     # this manoeuvre's communication step
@@ -425,6 +466,10 @@ def run_manoeuvre(m, job):
         row.update(error=f"{type(exc).__name__}: {text}", run_time=time.perf_counter() - t0)
         return row
     row.update(outcome.as_row(), setup=setup, setup_time=setup_time, run_time=run_time, cpu_time=cpu_time)
+    if job.get("obstacles"):
+        c = outcome.extra.get("min_clearance")
+        row.update(min_clearance="" if c is None else c, collision=outcome.extra.get("collision", False),
+                   via_points=outcome.extra["via_points"], planning_time=outcome.extra["planning_time"])
     return row
 
 

@@ -115,3 +115,56 @@ def test_the_api_plans_a_manoeuvre_among_obstacles():
     s = outcome.as_summary()
     assert s["parked"] and s["position_error"] < 0.02 and s["min_clearance"] >= 0.04
     assert api.manoeuvre((0, 0, 0), (3, 0, 0)) == Manoeuvre.of((0, 0, 0), (3, 0, 0))
+
+
+SWEEP = """
+[sweep]
+units = "model"
+clearance = 0.05
+
+[start]
+x = 0.0
+y = 0.0
+deg = 0.0
+
+[target]
+x = 3.0
+y = [0.0, 2.0]
+deg = 0.0
+
+[[obstacle]]
+spec = "circle:1.5,0,0.3"
+
+[[obstacle]]
+spec = "box:3,2,0.5,0.5,0"
+"""
+
+
+def test_a_sweep_with_obstacle_tables_plans_every_manoeuvre_and_reports_its_clearance(tmp_path):
+    path = tmp_path / "obs.toml"
+    path.write_text(SWEEP)
+    out = subprocess.run([*CLI, "sweep", str(path), "--out", str(tmp_path / "sw"), "--workers", "1",
+                          "--no-plots"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    with open(tmp_path / "sw" / "results.csv") as f:
+        rows = {r["id"]: r for r in csv.DictReader(f)}
+    ok, refused = rows["0"], rows["1"]
+    assert ok["parked"] == "True" and float(ok["position_error"]) < 0.02
+    assert float(ok["min_clearance"]) >= 0.04 and ok["collision"] == "False" and ok["via_points"] == "1"
+    assert 0.0 < float(ok["planning_time"]) < 5.0
+    assert refused["error"] == ("PlanningError: the target (3, 2, 0 deg) footprint meets obstacle "
+                                "box:3,2,0.5,0.5,0")
+
+
+@pytest.mark.parametrize("table, words", [
+    ('[[obstacle]]\nspec = "circle:1,1,-1"\n', "[[obstacle]] 1: obstacle 'circle:1,1,-1': circle radius"),
+    ('[[obstacle]]\nshape = "circle"\n', "[[obstacle]] 1 must have exactly one key, spec"),
+])
+def test_a_bad_obstacle_table_is_refused_when_the_sweep_is_read(table, words):
+    from mamr_cosim.errors import ConfigError
+    from mamr_cosim.sweep import parse_sweep
+
+    with pytest.raises(ConfigError, match="obstacle") as info:
+        parse_sweep("[target]\nx = 3.0\n" + table)
+    assert words in str(info.value)
+    assert parse_sweep("[target]\nx = 3.0\n").obstacles == ()
