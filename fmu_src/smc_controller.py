@@ -10,7 +10,7 @@ from mamr_cosim.model.interface import (
     DEFAULT_TARGET_VALUES,
     read_controller,
 )
-from mamr_cosim.model.params import CONTROLLER, WAYPOINTS
+from mamr_cosim.model.params import CONTROLLER, OBSTACLES, WAYPOINTS
 
 _GAINS = CONTROLLER.names
 
@@ -30,6 +30,7 @@ class SmcController(RobustSlave):
         for name, value in DEFAULT_TARGET_VALUES.items():
             setattr(self, name, value)
         self.waypoints = WAYPOINTS.default
+        self.obstacles = OBSTACLES.default
         for name, value in CONTROLLER.defaults().items():
             setattr(self, name, value)
         self.x, self.y, self.theta = 0.0, 0.0, 0.0
@@ -41,7 +42,8 @@ class SmcController(RobustSlave):
 
     def _make_model(self):
         return controller_from_settings({name: getattr(self, name) for name in _GAINS}, self.waypoints,
-                                        tuple(getattr(self, name) for name in DEFAULT_TARGET_VALUES))
+                                        tuple(getattr(self, name) for name in DEFAULT_TARGET_VALUES),
+                                        self.obstacles)
 
     def _step(self, current_time, step_size):
         self._model.update(current_time, self.x, self.y, self.theta, step_size)

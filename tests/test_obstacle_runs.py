@@ -79,9 +79,9 @@ def test_refusals_are_one_line_exit_2_before_anything_moves(tmp_path, extra, wor
     assert not (tmp_path / "custom" / "trajectory.csv").exists()
 
 
-def test_a_mover_driven_into_the_robot_ends_the_run_as_a_collision(tmp_path):
-    # head-on along the straight path at 0.3 m/s; movers are not planned around (no yielding yet)
-    out = _cli(tmp_path, "--obstacle", "circle:3.5,0,0.2@-0.3,0")
+def test_a_mover_the_controller_is_not_told_of_ends_the_run_as_a_collision(tmp_path):
+    # head-on along the straight path at 0.3 m/s, and the controller's obstacles emptied: no yielding
+    out = _cli(tmp_path, "--obstacle", "circle:3.5,0,0.2@-0.3,0", "--set", "controller.obstacles=")
     assert out.returncode == 1, out.stderr
     s = json.loads(out.stdout)
     assert s["stopped_by"] == COLLISION and s["collision"] is True and not s["parked"]
@@ -97,7 +97,35 @@ def test_a_mover_driven_into_the_robot_ends_the_run_as_a_collision(tmp_path):
     assert float(rows[0]["obstacle.o1.x"]) == 3.5
 
 
-def test_a_mover_hitting_the_robot_at_rest_is_not_the_robots_fault(tmp_path):
+def test_the_robot_yields_to_a_mover_crossing_its_path_waits_and_parks(tmp_path):
+    # r 0.2 m at 0.3 m/s across the straight path at x = 1.5, there at 4 s
+    out = _cli(tmp_path, "--obstacle", "circle:1.5,-1.2,0.2@0,0.3")
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    assert s["parked"] and s["position_error"] < 0.02 and abs(s["heading_error_deg"]) < 2.0
+    assert s["collision"] is False and s["min_clearance"] > 0.05
+    assert "RECOVER" in s["phases"]              # halted on both brakes, then the leg planned again
+    assert 9.0 < s["time_to_park"] < 12.0        # 7.95 s without the mover
+
+
+def test_a_mover_running_into_the_yielded_robot_is_not_the_robots_fault(tmp_path):
+    out = _cli(tmp_path, "--obstacle", "circle:3.5,0,0.2@-0.3,0")
+    assert out.returncode == 1, out.stderr
+    s = json.loads(out.stdout)
+    assert s["stopped_by"] == COLLISION_AT_REST and s["collision"] is True
+    assert s["phases"] == ["STOP_S2", "RECOVER"]
+
+
+def test_a_mover_that_stays_in_the_way_blocks_the_robot_with_a_reason(tmp_path):
+    out = _cli(tmp_path, "--obstacle", "circle:1.0,0,0.2@-0.001,0")
+    assert out.returncode == 1, out.stderr
+    s = json.loads(out.stdout)
+    assert s["stopped_by"] == "blocked: a moving obstacle stayed in the way"
+    assert s["collision"] is False and s["min_clearance"] > 0.4
+    assert 20.0 < s["sim_time"] < 21.0           # the wait limit (20 s) and the halt before it
+
+
+def test_a_mover_hitting_the_robot_at_rest_at_its_via_point_is_not_the_robots_fault(tmp_path):
     # the robot holds on both brakes at its via point (1.40, 0.60) from 5.77 s to 6.03 s; a
     # circle coming down x = 1.40 at 1 m/s meets it there
     out = _cli(tmp_path, "--obstacle", CIRCLE, "--obstacle", "circle:1.40,6.8,0.2@0,-1")

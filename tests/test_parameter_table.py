@@ -18,13 +18,23 @@ from mamr_cosim.errors import ConfigError
 from mamr_cosim.model import ParameterError, PlantParams, SensorParams
 from mamr_cosim.model.controller import DEFAULT_TARGET
 from mamr_cosim.model.interface import CONTROLLER_PARAMETERS, PLANT_PARAMETERS, SENSOR_PARAMETERS
-from mamr_cosim.model.params import CONTROLLER, MONITOR, PLANT, POSE, SENSOR, TARGET, WAYPOINTS, MonitorParams
+from mamr_cosim.model.params import (
+    CONTROLLER,
+    MONITOR,
+    OBSTACLES,
+    PLANT,
+    POSE,
+    SENSOR,
+    TARGET,
+    WAYPOINTS,
+    MonitorParams,
+)
 from mamr_cosim.params_file import check_settings
 
 ROOT = Path(__file__).resolve().parent.parent
 ROOTS = ("mamr_cosim", "fmu_src")
 DECLARATION = "mamr_cosim/model/params.py"
-TABLES = (PLANT, POSE, CONTROLLER, TARGET, (WAYPOINTS,), SENSOR, MONITOR)
+TABLES = (PLANT, POSE, CONTROLLER, TARGET, (WAYPOINTS, OBSTACLES), SENSOR, MONITOR)
 NAMES = frozenset(p.name for table in TABLES for p in table)
 
 #: literals spelled like a parameter that mean something else there
@@ -50,6 +60,8 @@ OTHER_MEANINGS = {
     ("mamr_cosim/model/state.py", "window"): "the controller state's pose window, a field of its estimates",
     ("mamr_cosim/model/fault_monitor.py", "fault"): "a key of the monitor's saved state",
     ("mamr_cosim/model/fault_monitor.py", "fault_time"): "a key of the monitor's saved state",
+    ("mamr_cosim/parking/manoeuvre.py", "obstacles"): "the run record's list of obstacle specs",
+    ("mamr_cosim/sweep.py", "obstacles"): "the sweep's [[obstacle]] specs in a worker's job",
 }
 
 #: literals in modules that other changes restructure at the same time (issue 19: the
@@ -150,14 +162,15 @@ def test_the_walk_catches_a_planted_literal_and_passes_attributes_and_prose(tmp_
 # ------------------------------------------------------------------ what is made from the table
 def test_the_fmu_parameters_are_the_declarations_in_order():
     assert [v.name for v in PLANT_PARAMETERS] == [*PLANT.names, *POSE.names]
-    assert [v.name for v in CONTROLLER_PARAMETERS] == [*TARGET.names, WAYPOINTS.name, *CONTROLLER.names]
+    assert [v.name for v in CONTROLLER_PARAMETERS] == [*TARGET.names, WAYPOINTS.name, OBSTACLES.name,
+                                                       *CONTROLLER.names]
     assert [v.name for v in SENSOR_PARAMETERS] == list(SENSOR.names)
     for v, p in zip(PLANT_PARAMETERS, (*PLANT, *POSE), strict=True):
         assert (v.unit, v.description, v.tunable, v.type) == (p.unit, p.description, p.tunable, p.type)
     tunable = {v.name for v in PLANT_PARAMETERS if v.tunable}
     assert tunable == {"mu_k", "mu_s", "mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll", "F_max",
                        "F_deadzone"}
-    assert all(v.tunable for v in CONTROLLER_PARAMETERS[4:]) and not any(v.tunable for v in SENSOR_PARAMETERS)
+    assert all(v.tunable for v in CONTROLLER_PARAMETERS[5:]) and not any(v.tunable for v in SENSOR_PARAMETERS)
     assert all(v.description for v in (*PLANT_PARAMETERS, *CONTROLLER_PARAMETERS, *SENSOR_PARAMETERS))
 
 

@@ -32,6 +32,7 @@ from .state import ControllerState
 from .stuck_brake import StuckBrakeDriver
 from .supervisor import DRIVE_FAULT_STOP, PROBE_FORCE, STOP_REASONS  # noqa: F401
 from .waypoints import DEFAULT_TARGET, format_waypoints, parse_waypoints  # noqa: F401
+from .yielding import parse_obstacles
 
 #: the ``fault_time`` output while no fault has been concluded [s]
 NO_FAULT_TIME = -1.0
@@ -55,15 +56,18 @@ class SmcController:
         Targets in order (metres, radians); see :func:`parse_waypoints`.
     monitor_params : MonitorParams, optional
         Thresholds of the fault monitor (default :func:`monitor_params` of ``params``).
+    movers : sequence of Circle or Box, optional
+        Moving obstacles the supervisor yields to (:mod:`~.yielding`).
     """
 
-    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),), monitor_params=None):
+    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),), monitor_params=None, movers=()):
         self.params = params if params is not None else ControllerParams()
         self.nominal_params = self.params      # self.params may become degraded_params of them
         self.monitor_params = monitor_params
         if not waypoints:
             raise ValueError("the controller needs at least one waypoint")
         self.waypoints = [tuple(w) for w in waypoints]
+        self.movers = [o for o in movers if o.moving]
         self.reset()
 
     def reset(self):
@@ -214,7 +218,7 @@ def monitor_params(p):
     return MonitorParams(alpha=p.alpha, b=p.b, F_max=p.F_max)
 
 
-def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET):
+def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET, obstacles=""):
     """The controller as the FMU parameters describe it (shared by the FMU and the in-process unit).
 
     Parameters
@@ -225,7 +229,10 @@ def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET):
         A waypoint string (:func:`parse_waypoints`); when not blank it replaces ``target``.
     target : tuple
         ``(x_f, y_f, theta_f)`` in metres and radians.
+    obstacles : str, optional
+        The moving obstacles to yield to (:func:`~.yielding.parse_obstacles`).
     """
     text = str(waypoints or "")
     points = parse_waypoints(text) if text.strip() else [tuple(float(v) for v in target) + (0,)]
-    return SmcController(ControllerParams(**{k: float(v) for k, v in gains.items()}), points)
+    return SmcController(ControllerParams(**{k: float(v) for k, v in gains.items()}), points,
+                         movers=parse_obstacles(obstacles))

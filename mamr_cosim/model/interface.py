@@ -12,7 +12,7 @@ model object (``read``), so the slave's ``_publish``, the in-process unit's
 from dataclasses import dataclass
 
 from .controller import NO_FAULT_TIME, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
-from .params import CONTROLLER, FAULT_DESCRIPTION, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
+from .params import CONTROLLER, FAULT_DESCRIPTION, OBSTACLES, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ def read_plant(plant):
 # ------------------------------------------------------------------ controller
 CONTROLLER_TARGET = parameter_variables(TARGET)
 DEFAULT_TARGET_VALUES = TARGET.defaults()
-CONTROLLER_PARAMETERS = parameter_variables((*TARGET, WAYPOINTS, *CONTROLLER))
+CONTROLLER_PARAMETERS = parameter_variables((*TARGET, WAYPOINTS, OBSTACLES, *CONTROLLER))
 CONTROLLER_INPUTS = (
     Variable("x", "Real", "input", "m", "measured x"),
     Variable("y", "Real", "input", "m", "measured y"),

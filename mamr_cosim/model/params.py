@@ -27,8 +27,8 @@ from .parameter import (
 
 __all__ = [
     "CONTROLLER", "FAULTS", "FAULT_DESCRIPTION", "FRICTION_PAIRS", "MONITOR", "PLANT", "POSE", "SENSOR",
-    "TARGET", "UNSET", "WAYPOINTS", "ControllerParams", "Fault", "MonitorParams", "ParameterError",
-    "PlantParams", "SensorParams", "check_value", "table_of",
+    "OBSTACLES", "TARGET", "UNSET", "WAYPOINTS", "ControllerParams", "Fault", "MonitorParams",
+    "ParameterError", "PlantParams", "SensorParams", "check_value", "table_of",
 ]
 
 # a per-wheel friction coefficient with this value takes the common mu_k or mu_s
@@ -270,6 +270,10 @@ TARGET = ParameterTable((
 #: the controller FMU's waypoint string (overrides the target when set)
 WAYPOINTS = Parameter("waypoints", "", "", "targets 'x,y,deg[,fwd|back];...' in metres and degrees; "
                       "overrides x_f, y_f, theta_f when set", type="String")
+#: the controller FMU's moving obstacles, which its supervisor yields to (model/yielding.py)
+OBSTACLES = Parameter("obstacles", "", "", "moving obstacles 'circle:X,Y,R@VX,VY;box:X,Y,W,H,DEG@VX,VY' "
+                      "(metres, degrees, m/s) the supervisor stops and waits for; fixed ones are "
+                      "ignored (the via points are planned around them)", type="String")
 
 
 def _threshold(default, unit, description, bounds=POSITIVE):

@@ -97,6 +97,7 @@ class Mode:
     fault: int = 0                 # Fault code the monitor concluded (0: none)
     fault_time: float = -1.0       # when it was concluded [s] (NO_FAULT_TIME: none)
     probe_sign: float = 0.0        # direction of the stall probe while it runs (0: none)
+    yield_since: float = -1.0      # when it stopped for a moving obstacle [s] (negative: not waiting)
 
 
 @dataclass

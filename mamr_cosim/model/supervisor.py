@@ -17,6 +17,7 @@ from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, at_rest, degraded_params
 from .geometry import body_point, sign, wheel, wrap_angle
 from .phases import PIVOTING, RUNNING, Event, Phase
 from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
+from .yielding import yield_to_movers
 
 #: ``stop_reason`` output: why the controller gave up and holds the robot with both brakes
 STOP_REASONS = {
@@ -25,6 +26,7 @@ STOP_REASONS = {
     2: "pivot wheel cannot hold",
     3: "no progress",
     4: "drive fault",
+    5: "blocked: a moving obstacle stayed in the way",
 }
 #: the ``stop_reason`` of each cause (keys of STOP_REASONS)
 TOO_WEAK, PIVOT_SLIPS, NO_PROGRESS = 1, 2, 3
@@ -66,6 +68,8 @@ def supervise(c, x, y, th):
         return True
     if m.phase == Phase.PARKED:
         return False
+    if yield_to_movers(c, x, y, th, give_up):      # a mover ahead: halt, wait, plan the leg again
+        return True
     if m.phase in RUNNING and _guard(c, th):
         m.replans += 1
         c.go(Event.GUARD)

@@ -24,7 +24,7 @@ from ..model.interface import (
     read_sensor,
     variables,
 )
-from ..model.params import POSE, SENSOR, WAYPOINTS
+from ..model.params import OBSTACLES, POSE, SENSOR, WAYPOINTS
 
 __all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit"]
 
@@ -258,8 +258,9 @@ class ModelControllerUnit(_ModelUnit):
     def _make(parameters):
         p = dict(parameters)
         text = p.pop(WAYPOINTS.name, WAYPOINTS.default)
+        obstacles = p.pop(OBSTACLES.name, OBSTACLES.default)
         target = tuple(p.pop(k, d) for k, d in DEFAULT_TARGET_VALUES.items())
-        return controller_from_settings(p, text, target)
+        return controller_from_settings(p, text, target, obstacles)
 
     def do_step(self, t, h):
         """Update the controller's commands from the pose set last.

@@ -17,7 +17,8 @@ from ..cosim.execution import CsvRecorder, Execution, Manipulator, ProgressBar
 from ..errors import ConfigError
 from ..model import STOP_REASONS
 from ..model.controller import DRIVE_FAULT_STOP
-from ..model.params import PLANT, POSE, WAYPOINTS
+from ..model.obstacles import format_obstacle
+from ..model.params import OBSTACLES, PLANT, POSE, WAYPOINTS
 from .clearance import ClearanceWatch, ObstaclePoses
 from .outcome import OutcomeRecorder
 from .system import SystemDescription
@@ -57,12 +58,13 @@ def tuning_warnings(system):
 def stop_label(reason):
     """The run's ``stopped_by`` for the controller's ``stop_reason`` (nonzero).
 
-    ``"drive fault"`` for :data:`~mamr_cosim.model.controller.DRIVE_FAULT_STOP`, else
+    ``"drive fault"`` for :data:`~mamr_cosim.model.controller.DRIVE_FAULT_STOP`, the reason as it
+    is for a robot blocked by a moving obstacle (``"blocked: ..."``), else
     ``"controller: <reason>"`` (:data:`~mamr_cosim.model.controller.STOP_REASONS`).
     """
     reason = int(reason)
-    if reason == DRIVE_FAULT_STOP:
-        return STOP_REASONS[DRIVE_FAULT_STOP]
+    if reason == DRIVE_FAULT_STOP or str(STOP_REASONS.get(reason, "")).startswith("blocked"):
+        return STOP_REASONS[reason]
     return f"controller: {STOP_REASONS.get(reason, reason)}"
 
 
@@ -168,6 +170,9 @@ def run_parameters(run, system):
     params = {n: {} for n in system.units}
     params["plant"] = dict(zip(POSE.names, (x0, y0, math.radians(deg0)), strict=True))
     params["controller"] = {WAYPOINTS.name: run.waypoint_string()}
+    movers = [o for o in run.obstacles if o.moving]
+    if movers:      # the controller yields to them (fixed ones are in the planned via points)
+        params["controller"][OBSTACLES.name] = ";".join(format_obstacle(o) for o in movers)
     for n, values in system.parameters.items():
         params.setdefault(n, {}).update(values)
     return params
@@ -256,7 +261,7 @@ def _run(run, system, out, progress, execution, observers, manipulators):
     units = execution.units
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
-    obstacles = getattr(run, "obstacles", ())
+    obstacles = run.obstacles
     # after the controller's own stop, so that a collision at the same step is the reason
     watch = [ClearanceWatch(obstacles)] if obstacles else []
     if out is not None:
