@@ -196,3 +196,19 @@ def test_a_bad_obstacle_table_is_refused_when_the_sweep_is_read(table, words):
         parse_sweep("[target]\nx = 3.0\n" + table)
     assert words in str(info.value)
     assert parse_sweep("[target]\nx = 3.0\n").obstacles == ()
+
+
+def test_the_fmus_yield_and_plan_as_the_in_process_units(fmus):
+    # a fixed circle on the path (a via point) and a mover crossing at 0.3 m/s
+    run = api.manoeuvre((0, 0, 0), (3, 0, 0), obstacles=[CIRCLE, "circle:2.2,-2.4,0.2@0,0.3"])
+    summaries = []
+    for system in (SystemDescription(plant=fmus["plant"], controller=fmus["controller"]),
+                   SystemDescription(plant="model", controller="model")):
+        outcome, _ = execute(run, system)
+        s = outcome.as_summary()
+        summaries.append({k: s[k] for k in ("final_pose", "time_to_park", "phases", "stopped_by",
+                                            "min_clearance", "collision")})
+    assert summaries[0] == summaries[1]
+    assert summaries[0]["stopped_by"] == "condition" and summaries[0]["collision"] is False
+    assert summaries[0]["phases"].count("PARKED") == 2 and "RECOVER" in summaries[0]["phases"]  # via, yield
+    assert summaries[0]["min_clearance"] > 0.05
