@@ -52,6 +52,10 @@ def summary_line(run, summary, run_dir):
     line = (f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
             f"heading error {summary['heading_error_deg']:+.2f} deg, "
             f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
+    if summary.get("min_clearance") is not None:      # a run among obstacles
+        line += f", min clearance {1000 * summary['min_clearance']:.1f} mm"
+    if summary.get("collision"):
+        line += f", stopped by {summary['stopped_by']}"
     if "replay_mismatches" in summary:
         line += f", {summary['replay_mismatches']} command mismatches with the log"
     return line + f"; record in {run_dir}"
