@@ -22,6 +22,7 @@ def add_parser(sub):
     run.add_argument("scenario", nargs="?", help="scenario name (default exp1; see 'mamr-cosim scenarios'); "
                      "'identify' is 'mamr-cosim identify'")
     options.add_pose_options(run)
+    options.add_obstacle_options(run)
     run.add_argument("--out", help="output folder (default runs/SCENARIO)")
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
     options.add_fmu_dir_option(run)
@@ -52,6 +53,10 @@ def summary_line(run, summary, run_dir):
     line = (f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
             f"heading error {summary['heading_error_deg']:+.2f} deg, "
             f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
+    if summary.get("min_clearance") is not None:      # a run among obstacles
+        line += f", min clearance {1000 * summary['min_clearance']:.1f} mm"
+    if summary.get("collision"):
+        line += f", stopped by {summary['stopped_by']}"
     if "replay_mismatches" in summary:
         line += f", {summary['replay_mismatches']} command mismatches with the log"
     return line + f"; record in {run_dir}"
@@ -131,6 +136,7 @@ def cmd_run(args):
     if args.start or args.target or args.via:
         runs = [custom_run(runs[0], args.start, args.target, args.via)]
         name = "custom" if not args.scenario and not args.system else name
+    runs = options.with_obstacles(runs, args, values)
     if args.substep is not None:
         substep = {PLANT.substep.name: args.substep}
         system = system.replace(plant_parameters={**system.plant_parameters, **substep})
