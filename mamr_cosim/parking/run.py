@@ -4,7 +4,9 @@ Every run goes through :func:`execute` (or :func:`run_scenario`, the same with t
 as its summary dict): the command line, the Python API, ``verify``, the SSP run, the sweep
 worker, the envelope and fault studies and HIL runs (the serial adapter is a unit of the
 system).  It writes ``trajectory.csv`` (as the run goes), ``system.json`` and
-``summary.json`` into the run folder, which no other run may write at the same time.
+``summary.json`` into the run folder, which no other run may write at the same time; the
+new record replaces the folder's old one only once the run has started
+(:mod:`mamr_cosim.parking.run_folder`: a setup failure leaves the old record whole).
 """
 
 import json
@@ -18,6 +20,7 @@ from ..errors import ConfigError
 from ..model import STOP_REASONS
 from ..model.controller import DRIVE_FAULT_STOP
 from ..model.params import PLANT, POSE, WAYPOINTS
+from . import run_folder
 from .outcome import OutcomeRecorder
 from .system import SystemDescription
 
@@ -200,6 +203,8 @@ def execute(manoeuvre, system=None, out_dir=None, progress=False, execution=None
     out_dir : str or Path, optional
         Run folder: ``trajectory.csv`` (written as the run goes), ``system.json``,
         ``summary.json`` (also after a failure), and what units keep there (a HIL frame log).
+        The new record replaces the folder's old one (all of it) once the run has started;
+        a failure before leaves the folder as it was (:mod:`~mamr_cosim.parking.run_folder`).
     progress : bool, optional
         Show a progress bar on stderr.
     execution : Execution, optional
@@ -222,9 +227,22 @@ def execute(manoeuvre, system=None, out_dir=None, progress=False, execution=None
     out = Path(out_dir) if out_dir is not None else None
     if out is None:
         return _run(manoeuvre, system, None, progress, execution, observers, manipulators)
-    with RunFolderLock(out):
-        _LAST_RUN_DIR[0] = out
-        return _run(manoeuvre, system, out, progress, execution, observers, manipulators)
+    existed = out.is_dir()
+    try:
+        with RunFolderLock(out):
+            _LAST_RUN_DIR[0] = out
+            return _run(manoeuvre, system, out, progress, execution, observers, manipulators)
+    except BaseException:
+        if not existed:
+            _remove_if_empty(out)    # a run that failed in setup leaves no empty folder either
+        raise
+
+
+def _remove_if_empty(folder):
+    try:
+        folder.rmdir()
+    except OSError:
+        pass
 
 
 def run_scenario(run, system=None, out_dir=None, progress=False, execution=None, observers=(),
@@ -255,14 +273,16 @@ def _run(run, system, out, progress, execution, observers, manipulators):
     units = execution.units
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
+    switch = None
     if out is not None:
+        work = run_folder.incoming(out)
         for unit in units.values():
             if unit.uses_run_dir:
-                unit.attach_run_dir(out)
-        (out / "summary.json").unlink(missing_ok=True)
-        (out / "system.json").write_text(json.dumps(
+                unit.attach_run_dir(work)
+        (work / "system.json").write_text(json.dumps(
             {"run": run.to_json(), "system": system.to_json()}, indent=2))
-        extra.insert(0, CsvRecorder(out / "trajectory.csv"))
+        switch = run_folder.RecordSwitch(work, out, units)
+        extra[:0] = [switch, CsvRecorder(out / "trajectory.csv")]
     if progress:
         extra.append(ProgressBar(system.stop_time))
     wall = time.perf_counter()
@@ -272,7 +292,9 @@ def _run(run, system, out, progress, execution, observers, manipulators):
                                keep_started=keep)
     except BaseException as exc:
         partial = getattr(exc, "partial_result", None)
-        if out is not None and partial is not None and partial.rows:
+        if switch is not None and not switch.switched:
+            run_folder.discard(switch.work)       # failed in setup: the old record stays whole
+        elif out is not None and partial is not None and partial.rows:
             # the run folder says why and when it stopped, next to the CSV that kept the rows
             try:
                 failed = recorder.outcome(partial, time.perf_counter() - wall).as_summary()
