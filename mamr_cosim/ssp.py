@@ -15,6 +15,7 @@ a :class:`~mamr_cosim.runner.SystemDescription` and a scenario run.
 """
 
 import math
+import os
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -115,12 +116,21 @@ def write_ssp(path, run, system=None):
                   coupling=system.coupling, order=" ".join(system.order), stopWhen=system.stop_when or "")
     ET.indent(root)
     ssd = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    # every parameter set is made (each name checked against its FMU) before anything is
+    # written, and the package is written to a temporary file that replaces ``path`` only
+    # when whole: an error leaves no package, nor a broken one, at ``path``
+    ssvs = {slot: _parameter_set(slot, parameters[slot], variables[slot]) for slot in fmus}
     path.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd)
-        for slot, fmu in fmus.items():
-            z.write(fmu, f"resources/{fmu.name}")
-            z.writestr(f"resources/{slot}.ssv", _parameter_set(slot, parameters[slot], variables[slot]))
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ssd)
+            for slot, fmu in fmus.items():
+                z.write(fmu, f"resources/{fmu.name}")
+                z.writestr(f"resources/{slot}.ssv", ssvs[slot])
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
 
 

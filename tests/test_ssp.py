@@ -156,3 +156,23 @@ def test_a_malformed_ssp_is_a_one_line_error(tmp_path):
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "is not an SSP package this tool can run" in lines[0]
+
+
+def test_export_ssp_checks_parameters_before_it_writes_anything(fmu_dir, tmp_path):
+    cli = [sys.executable, "-m", "mamr_cosim.cli", "export-ssp", "exp1", "--fmu-dir", str(fmu_dir)]
+    out = tmp_path / "x.ssp"
+    bad = subprocess.run(cli + ["--out", str(out), "--set", "plant.mu_kk=2"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "'mu_kk' is not a parameter" in bad.stderr
+    assert list(tmp_path.iterdir()) == []          # no package, no temporary file
+    bound = subprocess.run(cli + ["--out", str(out), "--set", "plant.m=-1"], capture_output=True, text=True)
+    assert bound.returncode == 2 and "parameter m must be positive" in bound.stderr
+    assert list(tmp_path.iterdir()) == []
+    # a good export over an old file replaces it whole; a failing one leaves it as it was
+    good = subprocess.run(cli + ["--out", str(out)], capture_output=True, text=True)
+    assert good.returncode == 0, good.stderr
+    before = out.read_bytes()
+    again = subprocess.run(cli + ["--out", str(out), "--set", "plant.mu_kk=2"], capture_output=True,
+                           text=True)
+    assert again.returncode == 2
+    assert out.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["x.ssp"]
+    assert read_ssp(out, None)[1].name == "exp1"
