@@ -170,3 +170,23 @@ def test_identify_is_a_command_and_ends_when_the_schedule_has_played(tmp_path):
     assert (tmp_path / "b" / "identify" / "trajectory.csv").read_text() == csv
     wrong = _cli("run", "identify", "--plant", "model", "--target", "1,0,0", "--out", str(tmp_path / "c"))
     assert wrong.returncode == 2 and "open loop" in _one_line_error(wrong)
+
+
+def test_the_printed_line_says_why_the_run_ended_and_names_the_fault(fmu_dir, tmp_path):
+    def line(*settings):
+        sets = [a for s in settings for a in ("--set", s)]
+        out = _cli("run", "exp1", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / settings[0]), *sets)
+        return out.returncode, out.stdout.strip().splitlines()[-1]
+
+    rc, text = line("plant.fault=drive_off", "plant.fault_time=5")
+    assert rc == 1
+    assert text.startswith("exp1: NOT parked: stopped by drive fault at 5.43 s, "
+                           "fault drive_off detected at 5.42 s;")
+    rc, text = line("plant.fault=brake_2_off", "plant.fault_time=5")
+    assert rc == 0
+    assert text.startswith("exp1: parked after 22.95 s, fault brake_2_off detected at 5.80 s;")
+    run = ScenarioRun("exp1", (0.0, 1.0, 30.0), ((2.0, 0.0, 0.0, 0),))
+    summary = {"parked": False, "time_to_park": None, "position_error": 0.5, "heading_error_deg": 3.0,
+               "brake_switches": 4, "wall_time": 0.2, "sim_time": 2.0, "stopped_by": "time limit",
+               "fault": "none", "fault_time": None}
+    assert _summary_line(run, summary, "runs/x").startswith("exp1: NOT parked within 2.0 s (time limit);")

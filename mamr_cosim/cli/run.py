@@ -44,11 +44,30 @@ def add_parser(sub):
     run.set_defaults(func=cmd_run, defer_ctrl_c=True)
 
 
+def run_state(summary):
+    """How the run ended, as the summary line says it: parked, or why not; and the fault concluded.
+
+    ``"parked after 9.90 s"``; ``"NOT parked within 2.0 s (time limit)"``; ``"NOT parked:
+    stopped by drive fault at 5.43 s"``; then ``", fault drive_off detected at 5.42 s"`` when
+    the controller concluded one (``fault``, ``fault_time``).
+    """
+    stopped_by = summary.get("stopped_by")
+    if summary["parked"]:
+        state = f"parked after {summary['time_to_park']:.2f} s"
+    elif stopped_by in (None, "time limit"):
+        state = f"NOT parked within {summary['sim_time']:.1f} s (time limit)"
+    else:
+        state = f"NOT parked: stopped by {stopped_by} at {summary['sim_time']:.2f} s"
+    fault = summary.get("fault")
+    if fault and fault != "none":
+        when = summary.get("fault_time")
+        state += f", fault {fault} detected" + (f" at {when:.2f} s" if when is not None else "")
+    return state
+
+
 def summary_line(run, summary, run_dir):
-    """The line ``run`` prints for one finished run."""
-    state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
-             else f"NOT parked within {summary['sim_time']:.1f} s")
-    line = (f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
+    """The line ``run`` prints for one finished run: how it ended (:func:`run_state`) and its errors."""
+    line = (f"{run.name}: {run_state(summary)}; position error {1000 * summary['position_error']:.1f} mm, "
             f"heading error {summary['heading_error_deg']:+.2f} deg, "
             f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
     if "replay_mismatches" in summary:
