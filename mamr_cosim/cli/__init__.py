@@ -30,11 +30,22 @@ class CliError(Exception):
     """A user error to report in one line."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and a pointer to ``--help`` (a :class:`CliError`).
+
+    Its subcommands' parsers are of this class too (argparse makes them of the parent's).
+    """
+
+    def error(self, message):
+        """Raise the error as a :class:`CliError`: the message, then where the usage is."""
+        raise CliError(f"{message} (see '{self.prog} --help')")
+
+
 def build_parser():
     """The argument parser: one subcommand per module of this package (and of hil, calibrate)."""
     from . import export_ssp, fmu_env, identify, plot, run, scenarios, sweep, verify
 
-    parser = argparse.ArgumentParser(prog="mamr-cosim", description=(
+    parser = OneLineParser(prog="mamr-cosim", description=(
         "Co-simulate sliding mode parking control of the MAMR through FMI 2.0 FMUs."))
     sub = parser.add_subparsers(dest="command", required=True)
     for command in (run, identify, scenarios, sweep, export_ssp, fmu_env):
@@ -91,9 +102,27 @@ def _main(argv, debug):
     except (ConfigError, CosimError, CliError, ParameterError, OSError) as exc:
         if debug:
             raise
-        text = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"mamr-cosim: error: {text}", file=sys.stderr)
+        print(f"mamr-cosim: error: {error_text(exc)}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def error_text(exc):
+    """The one line for a user error: its message on one line; an OS error as ``PATH: what``.
+
+    No ``[Errno N]``: a folder that cannot be read says so with its path.
+
+    Parameters
+    ----------
+    exc : Exception
+
+    Returns
+    -------
+    str
+    """
+    if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
+        what = {PermissionError: "cannot be read or written (permission denied)"}.get(type(exc), exc.strerror)
+        return " ".join(f"{exc.filename}: {what}".split())
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _where_records_are():

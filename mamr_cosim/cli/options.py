@@ -87,7 +87,7 @@ def add_substep_option(parser):
     """``--substep``; its default is the plant's own (:class:`~mamr_cosim.model.PlantParams`)."""
     from ..model import PlantParams
 
-    parser.add_argument("--substep", type=float,
+    parser.add_argument("--substep", type=positive_seconds,
                         help=f"plant integration substep [s] (default {PlantParams().substep:g})")
 
 
@@ -98,10 +98,24 @@ def add_parameter_options(parser):
                              "params/rig.toml); --set wins over it; [sensor] puts the sensor in the loop")
 
 
+def positive_seconds(text):
+    """An argparse type: a finite time above zero [s] (``--step``, ``--t-stop``, ``--substep``)."""
+    import argparse
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a time above 0 s (got {text})")
+    return value
+
+
 def add_stepping_options(parser):
     """``--step``, ``--t-stop``, ``--coupling``."""
-    parser.add_argument("--step", type=float, help=f"communication step [s] (default {STEP:g})")
-    parser.add_argument("--t-stop", type=float, help=f"time limit [s] (default {STOP_TIME:g})")
+    parser.add_argument("--step", type=positive_seconds, help=f"communication step [s] (default {STEP:g})")
+    parser.add_argument("--t-stop", type=positive_seconds, help=f"time limit [s] (default {STOP_TIME:g})")
     parser.add_argument("--coupling", choices=list(COUPLINGS), help=f"(default {COUPLING})")
 
 

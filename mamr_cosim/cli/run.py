@@ -4,6 +4,7 @@ One run goes from here to the parking layer's run function
 (:func:`mamr_cosim.parking.run.execute`), which steps the co-simulation core, and back.
 """
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -69,7 +70,8 @@ def summary_line(run, summary, run_dir):
     """The line ``run`` prints for one finished run: how it ended (:func:`run_state`) and its errors."""
     line = (f"{run.name}: {run_state(summary)}; position error {1000 * summary['position_error']:.1f} mm, "
             f"heading error {summary['heading_error_deg']:+.2f} deg, "
-            f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
+            f"{summary['brake_switches']} brake switch{'' if summary['brake_switches'] == 1 else 'es'}, "
+            f"wall {summary['wall_time']:.2f} s")
     if "replay_mismatches" in summary:
         line += f", {summary['replay_mismatches']} command mismatches with the log"
     return line + f"; record in {run_dir}"
@@ -106,7 +108,10 @@ def _ssp_system(args, values):
         if value is not None:
             raise ConfigError(f"{option} cannot be combined with --system (the SSP package names its units)")
     system, run = read_ssp(args.system, None)
-    name = args.scenario or run.name
+    if args.scenario and args.scenario != run.name:
+        raise ConfigError(f"{args.system} holds the run '{run.name}', not scenario '{args.scenario}': "
+                          "--system runs its package's run; leave the scenario name out")
+    name = run.name
     out_root = Path(args.out) if args.out else Path("runs") / name
     target = out_root / run.name / "fmus"
     system, run = read_ssp(args.system, target)
@@ -137,8 +142,13 @@ def cmd_run(args):
         runs = list(get_scenario(name).runs)
         system = _scenario_system(args, values)
     if args.start or args.target or args.via:
-        runs = [custom_run(runs[0], args.start, args.target, args.via)]
-        name = "custom" if not args.scenario and not args.system else name
+        # a free manoeuvre: named after the scenario it changes ('run exp1 --start ...' is
+        # run exp1 from another start), 'custom' when no scenario was named
+        run = custom_run(runs[0], args.start, args.target, args.via)
+        if args.scenario or args.system:
+            run = dataclasses.replace(run, name=name)
+        runs = [run]
+        name = name if args.scenario or args.system else "custom"
     if args.substep is not None:
         substep = {PLANT.substep.name: args.substep}
         system = system.replace(plant_parameters={**system.plant_parameters, **substep})

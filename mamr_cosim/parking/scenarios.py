@@ -40,8 +40,19 @@ DEFAULT_SCENARIO = "exp1"
 
 
 def get_scenario(name):
-    """A scenario by name, or a ConfigError listing the known ones."""
+    """A scenario by name, or a ConfigError suggesting the nearest name and listing the known ones.
+
+    The list names ``identify`` too (the identification schedule, run by ``mamr-cosim run
+    identify`` or ``mamr-cosim identify``, not a scenario of this table).
+    """
     try:
         return SCENARIOS[name]
-    except KeyError:
-        raise ConfigError(f"unknown scenario '{name}'; known: {', '.join(SCENARIOS)}") from None
+    except (KeyError, TypeError):
+        import difflib
+
+        from ..model.schedule import SCHEDULES
+
+        known = [*SCENARIOS, *SCHEDULES]
+        close = difflib.get_close_matches(str(name), known, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ConfigError(f"unknown scenario '{name}'{hint}; known: {', '.join(known)}") from None
