@@ -6,6 +6,7 @@ One run goes from here to the parking layer's run function
 
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -66,10 +67,26 @@ def run_state(summary):
     return state
 
 
+#: a position error beyond this [m] is no position: the run never got a pose of the robot
+NO_POSE_M = 1e3
+
+
+def pose_errors(summary):
+    """``"position error 4.9 mm, heading error +0.52 deg"``, or ``"no pose of the robot"``.
+
+    A position error that is not a number, or more than :data:`NO_POSE_M` off (a pose
+    source's placeholder), is no measurement and printed as none.
+    """
+
+    err = summary.get("position_error")
+    if not isinstance(err, (int, float)) or not math.isfinite(err) or abs(err) > NO_POSE_M:
+        return "no pose of the robot (position and heading error unknown)"
+    return f"position error {1000 * err:.1f} mm, heading error {summary['heading_error_deg']:+.2f} deg"
+
+
 def summary_line(run, summary, run_dir):
     """The line ``run`` prints for one finished run: how it ended (:func:`run_state`) and its errors."""
-    line = (f"{run.name}: {run_state(summary)}; position error {1000 * summary['position_error']:.1f} mm, "
-            f"heading error {summary['heading_error_deg']:+.2f} deg, "
+    line = (f"{run.name}: {run_state(summary)}; {pose_errors(summary)}, "
             f"{summary['brake_switches']} brake switch{'' if summary['brake_switches'] == 1 else 'es'}, "
             f"wall {summary['wall_time']:.2f} s")
     if "replay_mismatches" in summary:

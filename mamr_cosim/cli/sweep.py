@@ -52,7 +52,8 @@ def cmd_sweep(args):
     parked = sum(1 for r in rows if r["parked"])
     errors = sum(1 for r in rows if r["error"])
     faults = sum(1 for r in rows if r["fault"] not in ("", "none"))
-    rate = f", {report.rate:.1f} manoeuvres/s on {report.workers} workers" if report.ran else ""
+    workers = f"{report.workers} worker{'' if report.workers == 1 else 's'}"
+    rate = f", {report.rate:.1f} manoeuvres/s on {workers}" if report.ran else ""
     print(f"{len(rows)} of {report.total} manoeuvres done ({report.ran} now{rate}): {parked} parked, "
           f"{faults} with a fault concluded, {errors} with an error; results in {report.results}"
           + ("" if args.no_plots else f", figures in {out / 'figures'}"), flush=True)

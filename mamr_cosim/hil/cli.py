@@ -222,7 +222,8 @@ def cmd_mocap_check(args):
         print(f"{r['server']}, NatNet {r['natnet_version']}: rigid bodies {bodies}")
         lat = (f"latency p50 {r['latency_p50_ms']} ms, p99 {r['latency_p99_ms']} ms"
                if r["latency_p50_ms"] is not None else "no latency stamps")
-        print(f"{r['frames']} frames in {r['seconds']:g} s ({r['rate_hz']} Hz), {lat}, "
+        rate = f"{r['rate_hz']:g} Hz" if r["rate_hz"] is not None else "no rate: fewer than 2 frames"
+        print(f"{r['frames']} frame{'' if r['frames'] == 1 else 's'} in {r['seconds']:g} s ({rate}), {lat}, "
               f"{r['lost_frames']} lost, {r['rejected_packets']} rejected (other senders), "
               f"{r['bad_packets']} unreadable")
         if "body" in r:

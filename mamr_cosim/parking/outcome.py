@@ -18,6 +18,8 @@ __all__ = ["ROW_COLUMNS", "Outcome", "OutcomeRecorder"]
 #: the columns of a sweep row that :meth:`Outcome.as_row` fills, in order
 ROW_COLUMNS = ("parked", "position_error", "heading_error_deg", "time_to_park", "final_x", "final_y",
                "final_deg", "sim_time", "brake_switches", "phases", "stopped_by", "fault", "fault_time")
+#: decimals of the summary's times [s]: far below any step, so k * step reads as it was meant
+TIME_DIGITS = 9
 
 
 @dataclass
@@ -94,11 +96,18 @@ class Outcome:
     def as_summary(self):
         """The run summary (``summary.json``, ``run --json``): the fields in order, then :attr:`extra`.
 
+        Times on the communication grid (``time_to_park``, ``sim_time``, ``fault_time``) are
+        rounded to :data:`TIME_DIGITS` decimals, as a person reads them (``10.04``, not
+        ``10.040000000000001``); :meth:`as_row` keeps them as computed.
+
         Returns
         -------
         dict
         """
         out = {k: getattr(self, k) for k in self._SUMMARY}
+        for k in ("time_to_park", "sim_time", "fault_time"):
+            if isinstance(out[k], float):
+                out[k] = round(out[k], TIME_DIGITS)
         out.update(self.extra)
         return out
 
