@@ -309,7 +309,7 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(tmp_path):
         ([str(tmp_path / "nowhere"), "--fit", "m"], "neither a run folder nor a CSV file"),
     ]
     for args, message in cases:
-        r = _cli("calibrate", *args, "--out", str(out))
+        r = _cli("calibrate", *args, "--out", str(out), "--quiet")
         assert r.returncode == 2, r.stderr
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and message in lines[0], r.stderr
@@ -389,3 +389,34 @@ def test_virtual_robot_identify_calibrate_then_exp1(tmp_path):
 
 def test_scenarios_unchanged():
     assert "identify" not in SCENARIOS          # verify and sweeps see only the paper's runs
+
+
+def test_fit_progress_reports_cost_and_parameters_every_batch_of_seconds():
+    import io
+
+    import numpy as np
+
+    from mamr_cosim.calibration.progress import FitProgress
+
+    class Problem:                  # residuals z - 1 on two scaled parameters
+        P = 2
+
+        def residuals(self, z):
+            return np.asarray(z, dtype=float) - 1.0
+
+        def values(self, zp):
+            return {"mu_k": 0.5 * zp[0], "I": 0.1 * zp[1]}
+
+    now = [0.0]
+    out = io.StringIO()
+    progress = FitProgress(out, every=2.0, clock=lambda: now[0])
+    fun = progress.residuals(Problem(), "pass 1")
+    points = ((0.5, [3.0, 1.0]), (1.5, [2.0, 1.0]), (2.0, [5.0, 5.0]), (3.0, [1.0, 1.0]), (4.5, [1.0, 2.0]))
+    for t, z in points:
+        now[0] = t
+        assert list(fun(np.array(z))) == [z[0] - 1.0, z[1] - 1.0]
+    assert progress.evaluations == 5
+    assert out.getvalue().splitlines() == [
+        "calibrate: pass 1, 3 evaluations, cost 0.5: mu_k=1, I=0.1",      # at 2 s: best so far z = (2, 1)
+        "calibrate: pass 1, 5 evaluations, cost 0: mu_k=0.5, I=0.1",      # at 4.5 s: best z = (1, 1)
+    ]

@@ -38,6 +38,8 @@ def add_calibrate_parser(sub):
                     "starting values of the fitted ones")
     ca.add_argument("--out", metavar="FILE.toml", help="write the fitted [plant] section here")
     ca.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    ca.add_argument("--quiet", action="store_true", help="no progress lines on stderr (by default one "
+                    "every 2 s of the fit: evaluations, cost, parameters)")
     ca.add_argument("--segment", type=float, default=SEGMENT, metavar="S",
                     help="multiple-shooting segment length [s] (default %(default)s)")
     ca.add_argument("--lead", type=float, metavar="S",
@@ -78,7 +80,10 @@ def cmd_calibrate(args):
                               f"known: {', '.join(plant_parameter_names())}")
     params = read_params_file(args.params) if args.params else {}
     runs = [load_run(p, args.lead, args.timing) for p in args.runs]
-    result = calibrate(runs, fit, params, segment=args.segment, max_nfev=args.max_evals)
+    from .progress import FitProgress
+
+    progress = None if args.quiet else FitProgress()
+    result = calibrate(runs, fit, params, segment=args.segment, max_nfev=args.max_evals, progress=progress)
     figure = None
     if not args.no_figure:
         figure = (Path(args.figure) if args.figure else Path(args.out).with_suffix(".png") if args.out

@@ -96,17 +96,18 @@ def _steps(problem, size, diff_step):
     return steps
 
 
-def _solve(problem, z, bounds, steps, max_nfev, sparsity=None):
-    """One trust-region least-squares run of ``problem`` from ``z``."""
+def _solve(problem, z, bounds, steps, max_nfev, sparsity=None, progress=None, label=""):
+    """One trust-region least-squares run of ``problem`` from ``z`` (reported to ``progress``)."""
     from scipy.optimize import least_squares
 
     if sparsity is None:
         sparsity = problem.sparsity()
-    return least_squares(problem.residuals, z, jac_sparsity=sparsity, bounds=bounds, x_scale="jac",
+    fun = progress.residuals(problem, label) if progress is not None else problem.residuals
+    return least_squares(fun, z, jac_sparsity=sparsity, bounds=bounds, x_scale="jac",
                          diff_step=steps, max_nfev=max_nfev, method="trf")
 
 
-def _continuation(runs, fit, base, max_nfev, diff_step):
+def _continuation(runs, fit, base, max_nfev, diff_step, progress=None):
     """Short segments first (each a nearly linear problem, so the trust region finds the basin).
 
     Returns the starting values with the fitted ones moved to what this pass found (kept
@@ -117,14 +118,15 @@ def _continuation(runs, fit, base, max_nfev, diff_step):
     short = Problem(runs, fit, base, SHORT_SEGMENT)
     zs = short.z0()
     lo, hi = short.bounds()
-    res = _solve(short, np.clip(zs, lo, hi), (lo, hi), _steps(short, zs.size, diff_step), max_nfev)
+    res = _solve(short, np.clip(zs, lo, hi), (lo, hi), _steps(short, zs.size, diff_step), max_nfev,
+                 progress=progress, label="short segments")
     if res.status > 0 and np.all(np.isfinite(res.x)):
         found = short.raw_values(res.x[:short.P])
         base = {**base, **{n: found[n] for n in fit}}
     return base, res.nfev
 
 
-def _passes(prob, max_nfev, diff_step, nfev):
+def _passes(prob, max_nfev, diff_step, nfev, progress=None):
     """Pass 1 with nominal weights; then weighted by the noise pass 1 left, restarted while the cost falls.
 
     The stick/slip events make the cost a fine staircase in some parameters, on which one
@@ -138,7 +140,7 @@ def _passes(prob, max_nfev, diff_step, nfev):
     steps = _steps(prob, z.size, diff_step)
     prev_cost = math.inf
     for npass in range(MAX_PASSES):
-        res = _solve(prob, z, (lo, hi), steps, max_nfev, sparsity)
+        res = _solve(prob, z, (lo, hi), steps, max_nfev, sparsity, progress, f"pass {npass + 1}")
         nfev += res.nfev
         check_converged(res, nfev)
         z = res.x
@@ -151,7 +153,7 @@ def _passes(prob, max_nfev, diff_step, nfev):
     return res, nfev
 
 
-def _refit_on_edge(prob, z, segment, max_nfev, diff_step, nfev):
+def _refit_on_edge(prob, z, segment, max_nfev, diff_step, nfev, progress=None):
     """Refit with each static coefficient as its excess over the kinetic one, bounded at 0.
 
     For a fit that ended with a static coefficient below its kinetic one, where
@@ -165,7 +167,8 @@ def _refit_on_edge(prob, z, segment, max_nfev, diff_step, nfev):
     edge.w_pos, edge.w_head = prob.w_pos, prob.w_head
     lo, hi = edge.bounds()
     z = np.clip(np.concatenate([np.array(edge.z0_params, dtype=float), z[prob.P:]]), lo, hi)
-    res = _solve(edge, z, (lo, hi), _steps(edge, z.size, diff_step), max_nfev)
+    res = _solve(edge, z, (lo, hi), _steps(edge, z.size, diff_step), max_nfev, progress=progress,
+                 label="static excess refit")
     nfev += res.nfev
     check_converged(res, nfev)
     return edge, res, nfev
@@ -221,7 +224,7 @@ def _run_fits(prob, z, start, before):
     return run_fits, traces, best
 
 
-def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=1e-2):
+def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=1e-2, progress=None):
     """Fit the plant parameters named in ``fit`` to ``runs``.
 
     Parameters
@@ -239,6 +242,9 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
         Most evaluations of the residuals per pass (default 100 per variable, scipy's).
     diff_step : float, optional
         Relative step of the finite-difference Jacobian (parameters are scaled to 1).
+    progress : FitProgress, optional
+        Reports the fit as it goes (:class:`~mamr_cosim.calibration.progress.FitProgress`);
+        default: silent.
 
     Returns
     -------
@@ -263,11 +269,11 @@ def calibrate(runs, fit, params=None, segment=SEGMENT, max_nfev=None, diff_step=
     nfev = 0
     if segment > 2 * SHORT_SEGMENT:
         # continuation: then the segments asked for from the parameters found
-        base, nfev = _continuation(runs, fit, base, max_nfev, diff_step)
+        base, nfev = _continuation(runs, fit, base, max_nfev, diff_step, progress)
     prob = Problem(runs, fit, base, segment)
-    res, nfev = _passes(prob, max_nfev, diff_step, nfev)
+    res, nfev = _passes(prob, max_nfev, diff_step, nfev, progress)
     if any(prob.shortfalls(prob.raw_values(res.x[:prob.P]))):
-        prob, res, nfev = _refit_on_edge(prob, res.x, segment, max_nfev, diff_step, nfev)
+        prob, res, nfev = _refit_on_edge(prob, res.x, segment, max_nfev, diff_step, nfev, progress)
     z = res.x
     iv = parameter_intervals(prob, res.jac, res.fun, z)
     projected = prob.values(z[:prob.P])
