@@ -44,3 +44,20 @@ def test_a_first_run_failing_in_setup_leaves_no_folder(fmu_dir, tmp_path):
     assert bad.returncode == 2
     assert "mu_kk" in bad.stderr
     assert not (tmp_path / "new" / "exp1").exists()
+
+
+def test_a_replay_into_the_folder_of_its_log_is_refused(tmp_path):
+    import pytest
+
+    from mamr_cosim.errors import ConfigError
+    from mamr_cosim.parking.run import execute
+    from mamr_cosim.parking.scenarios import get_scenario
+    from mamr_cosim.parking.system import SystemDescription
+
+    log = tmp_path / "exp1" / "frames.log"
+    log.parent.mkdir()
+    log.write_text("a frame log of an earlier run\n")
+    system = SystemDescription(plant=f"replay:{log}", controller="model")
+    with pytest.raises(ConfigError, match="would replace; give another --out"):
+        execute(get_scenario("exp1").runs[0], system, tmp_path / "exp1")
+    assert log.read_text() == "a frame log of an earlier run\n"

@@ -227,6 +227,7 @@ def execute(manoeuvre, system=None, out_dir=None, progress=False, execution=None
     out = Path(out_dir) if out_dir is not None else None
     if out is None:
         return _run(manoeuvre, system, None, progress, execution, observers, manipulators)
+    _refuse_replay_into_its_folder(system, out)
     existed = out.is_dir()
     try:
         with RunFolderLock(out):
@@ -236,6 +237,15 @@ def execute(manoeuvre, system=None, out_dir=None, progress=False, execution=None
         if not existed:
             _remove_if_empty(out)    # a run that failed in setup leaves no empty folder either
         raise
+
+
+def _refuse_replay_into_its_folder(system, out):
+    """A replay of ``OUT/frames.log`` into ``OUT`` would replace the log it replays: refused."""
+    for name, spec in system.units.items():
+        text = str(spec)
+        if text.startswith("replay:") and Path(text[len("replay:"):]).resolve().parent == out.resolve():
+            raise ConfigError(f"{name}: {text} is the frame log of run folder {out}, which this run "
+                              "would replace; give another --out")
 
 
 def _remove_if_empty(folder):
