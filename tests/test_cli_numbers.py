@@ -52,3 +52,16 @@ def test_mocap_check_with_no_rate_says_so(monkeypatch, capsys):
     monkeypatch.setitem(report, "frames", 100)
     assert main(["mocap-check", "natnet://127.0.0.1", "--seconds", "1"]) == 0
     assert "100 frames in 1 s (99.5 Hz)" in capsys.readouterr().out
+
+
+def test_a_sweep_on_one_worker_says_1_worker(tmp_path):
+    import subprocess
+    import sys
+
+    toml = tmp_path / "one.toml"
+    toml.write_text("[sweep]\nseed = 1\nstop_time = 0.2\n\n[start]\nx = 0.0\ny = 1.0\ndeg = 30.0\n")
+    out = subprocess.run([sys.executable, "-m", "mamr_cosim.cli", "sweep", str(toml),
+                          "--out", str(tmp_path / "s"), "--units", "model", "--workers", "1", "--no-plots"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "manoeuvres/s on 1 worker):" in out.stdout and "1 of 1 manoeuvres done" in out.stdout
