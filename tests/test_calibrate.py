@@ -400,12 +400,13 @@ def test_fit_progress_reports_cost_and_parameters_every_batch_of_seconds():
 
     class Problem:                  # residuals z - 1 on two scaled parameters
         P = 2
+        fit = ("mu_k", "I")
 
         def residuals(self, z):
             return np.asarray(z, dtype=float) - 1.0
 
         def values(self, zp):
-            return {"mu_k": 0.5 * zp[0], "I": 0.1 * zp[1]}
+            return {"mu_k": 0.5 * zp[0], "I": 0.1 * zp[1], "fault": "none"}     # every plant parameter
 
     now = [0.0]
     out = io.StringIO()

@@ -52,7 +52,8 @@ class FitProgress:
         Parameters
         ----------
         problem : Problem
-            The problem of the pass.
+            The problem of the pass (its ``residuals``, ``values``, ``P`` and ``fit``: the
+            parameters the line names).
         label : str
             The pass, as the line names it (``"pass 1"``).
 
@@ -67,7 +68,8 @@ class FitProgress:
             cost = 0.5 * float(res @ res)
             if cost < self.best:
                 self.best = cost
-                self._best_values = problem.values(z[:problem.P])
+                values = problem.values(z[:problem.P])
+                self._best_values = {n: values[n] for n in problem.fit if n in values}
             now = self.clock()
             if now >= self._next:
                 self._next = now + self.every
@@ -83,6 +85,7 @@ class FitProgress:
         ----------
         label : str
         """
-        values = ", ".join(f"{n}={v:.6g}" for n, v in self._best_values.items())
+        values = ", ".join(f"{n}={v:.6g}" if isinstance(v, (int, float)) else f"{n}={v}"
+                           for n, v in self._best_values.items())
         print(f"calibrate: {label}, {self.evaluations} evaluations, cost {self.best:.6g}: {values}",
               file=self.stream, flush=True)
