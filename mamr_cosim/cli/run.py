@@ -4,7 +4,9 @@ One run goes from here to the parking layer's run function
 (:func:`mamr_cosim.parking.run.execute`), which steps the co-simulation core, and back.
 """
 
+import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -46,17 +48,51 @@ def add_parser(sub):
     run.set_defaults(func=cmd_run, defer_ctrl_c=True)
 
 
+def run_state(summary):
+    """How the run ended, as the summary line says it: parked, or why not; and the fault concluded.
+
+    ``"parked after 9.90 s"``; ``"NOT parked within 2.0 s (time limit)"``; ``"NOT parked:
+    stopped by drive fault at 5.49 s"``; then ``", fault drive_off detected at 5.42 s"`` when
+    the controller concluded one (``fault``, ``fault_time``).
+    """
+    stopped_by = summary.get("stopped_by")
+    if summary["parked"]:
+        state = f"parked after {summary['time_to_park']:.2f} s"
+    elif stopped_by in (None, "time limit"):
+        state = f"NOT parked within {summary['sim_time']:.1f} s (time limit)"
+    else:
+        state = f"NOT parked: stopped by {stopped_by} at {summary['sim_time']:.2f} s"
+    fault = summary.get("fault")
+    if fault and fault != "none":
+        when = summary.get("fault_time")
+        state += f", fault {fault} detected" + (f" at {when:.2f} s" if when is not None else "")
+    return state
+
+
+#: a position error beyond this [m] is no position: the run never got a pose of the robot
+NO_POSE_M = 1e3
+
+
+def pose_errors(summary):
+    """``"position error 4.9 mm, heading error +0.52 deg"``, or ``"no pose of the robot"``.
+
+    A position error that is not a number, or more than :data:`NO_POSE_M` off (a pose
+    source's placeholder), is no measurement and printed as none.
+    """
+
+    err = summary.get("position_error")
+    if not isinstance(err, (int, float)) or not math.isfinite(err) or abs(err) > NO_POSE_M:
+        return "no pose of the robot (position and heading error unknown)"
+    return f"position error {1000 * err:.1f} mm, heading error {summary['heading_error_deg']:+.2f} deg"
+
+
 def summary_line(run, summary, run_dir):
-    """The line ``run`` prints for one finished run."""
-    state = (f"parked after {summary['time_to_park']:.2f} s" if summary["parked"]
-             else f"NOT parked within {summary['sim_time']:.1f} s")
-    line = (f"{run.name}: {state}; position error {1000 * summary['position_error']:.1f} mm, "
-            f"heading error {summary['heading_error_deg']:+.2f} deg, "
-            f"{summary['brake_switches']} brake switches, wall {summary['wall_time']:.2f} s")
+    """The line ``run`` prints for one finished run: how it ended (:func:`run_state`) and its errors."""
+    line = (f"{run.name}: {run_state(summary)}; {pose_errors(summary)}, "
+            f"{summary['brake_switches']} brake switch{'' if summary['brake_switches'] == 1 else 'es'}, "
+            f"wall {summary['wall_time']:.2f} s")
     if summary.get("min_clearance") is not None:      # a run among obstacles
         line += f", min clearance {1000 * summary['min_clearance']:.1f} mm"
-    if summary.get("collision"):
-        line += f", stopped by {summary['stopped_by']}"
     if "replay_mismatches" in summary:
         line += f", {summary['replay_mismatches']} command mismatches with the log"
     return line + f"; record in {run_dir}"
@@ -103,7 +139,10 @@ def _ssp_system(args, values):
         if value is not None:
             raise ConfigError(f"{option} cannot be combined with --system (the SSP package names its units)")
     system, run = read_ssp(args.system, None)
-    name = args.scenario or run.name
+    if args.scenario and args.scenario != run.name:
+        raise ConfigError(f"{args.system} holds the run '{run.name}', not scenario '{args.scenario}': "
+                          "--system runs its package's run; leave the scenario name out")
+    name = run.name
     out_root = Path(args.out) if args.out else Path("runs") / name
     target = out_root / run.name / "fmus"
     system, run = read_ssp(args.system, target)
@@ -134,8 +173,13 @@ def cmd_run(args):
         runs = list(get_scenario(name).runs)
         system = _scenario_system(args, values)
     if args.start or args.target or args.via:
-        runs = [custom_run(runs[0], args.start, args.target, args.via)]
-        name = "custom" if not args.scenario and not args.system else name
+        # a free manoeuvre: named after the scenario it changes ('run exp1 --start ...' is
+        # run exp1 from another start), 'custom' when no scenario was named
+        run = custom_run(runs[0], args.start, args.target, args.via)
+        if args.scenario or args.system:
+            run = dataclasses.replace(run, name=name)
+        runs = [run]
+        name = name if args.scenario or args.system else "custom"
     runs = options.with_obstacles(runs, args, values)
     if args.substep is not None:
         substep = {PLANT.substep.name: args.substep}
