@@ -49,23 +49,6 @@ def usable(fault, side):
     return usable_brakes(fault)[0 if side > 0.0 else 1]
 
 
-def at_rest(monitor):
-    """Whether the monitor's least-squares rate estimates say the robot stands still.
-
-    Parameters
-    ----------
-    monitor : FaultMonitor
-        Its estimates ``u``, ``omega`` average the motion-capture noise over a window.
-
-    Returns
-    -------
-    bool
-        ``|u|`` and ``|b omega|`` both below the monitor's ``v_rest``.
-    """
-    p = monitor.params
-    return monitor.estimate_ready and abs(monitor.u) < p.v_rest and abs(p.b * monitor.omega) < p.v_rest
-
-
 #: below this speed the good brake holds in a one-brake halt (faster, the drive alone brakes
 #: a straight roll: the brake would yaw the robot) [m/s]
 HOLD_SPEED = 0.03
