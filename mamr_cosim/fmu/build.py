@@ -18,7 +18,6 @@ Without gcc, and always for the Windows binary, the FMU carries pythonfmu's libr
 (then a host needs ``mamr-cosim fmu-env``).
 """
 
-import hashlib
 import shutil
 import subprocess
 import sys
@@ -31,6 +30,7 @@ from pathlib import Path
 
 from ..defaults import STEP, STOP_TIME
 from ..errors import ConfigError, CosimError
+from .code_hash import code_digest
 
 MODEL_PACKAGE = "mamr_cosim.model"
 SLAVE_BASE = "fmu_src.slave_base"
@@ -72,22 +72,29 @@ def model_dir():
 
 
 def source_files(model_root=None):
-    """Every file an FMU is built from (for staleness checks and the hash)."""
+    """Every file an FMU is built from (for staleness checks; :func:`model_hash` reads the Python ones)."""
+    return hashed_files(model_root) + sorted(source_dir().glob("*.c")) + [Path(__file__).resolve()]
+
+
+def hashed_files(model_root=None):
+    """The Python files whose code :func:`model_hash` names: the model package and the wrappers."""
     root = Path(model_root) if model_root is not None else model_dir()
-    files = sorted(root.glob("*.py")) + sorted(source_dir().glob("*.py")) + sorted(source_dir().glob("*.c"))
-    return files + [Path(__file__).resolve()]
+    return sorted(root.glob("*.py")) + sorted(source_dir().glob("*.py"))
 
 
 def model_hash(model_root=None):
-    """Short SHA-256 of the model and wrapper code: names the physics a result came from.
+    """Short hash of the model and wrapper code: names the physics a result came from.
+
+    It is the first 12 hex digits of :func:`~mamr_cosim.fmu.code_hash.code_digest` over
+    :func:`hashed_files`: the syntax trees of the model package and the FMU wrappers, so a
+    comment, a docstring or a reformatted line does not change it, and neither does this
+    build script or the C shim (they change how an FMU is packed and which status a call
+    returns, not a number it computes).  It therefore is no cache key for built FMUs: their
+    staleness is judged on every file of :func:`source_files`.
 
     ``model_root`` is another copy of the model package to hash instead of the installed one.
     """
-    h = hashlib.sha256()
-    for f in source_files(model_root):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:12]
+    return code_digest(hashed_files(model_root))[:12]
 
 
 def package_version():
