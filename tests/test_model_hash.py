@@ -82,7 +82,7 @@ def test_model_hash_ignores_a_docstring_edit_but_not_a_code_edit(tmp_path):
 def test_build_script_and_shim_are_staleness_sources_but_not_hashed():
     names = {f.name for f in source_files()}
     hashed = {f.name for f in hashed_files()}
-    assert {"build.py", "fmi2_error_shim.c"} <= names - hashed
+    assert {"build.py", "code_hash.py", "fmi2_error_shim.c"} <= names - hashed
     assert {"plant.py", "controller.py", "slave_base.py", "mamr_plant.py"} <= hashed
 
 

@@ -73,7 +73,9 @@ def model_dir():
 
 def source_files(model_root=None):
     """Every file an FMU is built from (for staleness checks; :func:`model_hash` reads the Python ones)."""
-    return hashed_files(model_root) + sorted(source_dir().glob("*.c")) + [Path(__file__).resolve()]
+    here = Path(__file__).resolve()
+    shim = sorted(source_dir().glob("*.c"))
+    return hashed_files(model_root) + shim + [here, here.with_name("code_hash.py")]
 
 
 def hashed_files(model_root=None):

@@ -12,6 +12,7 @@ fields); fields that are None or empty are left out here, so a field a newer Pyt
 
 import ast
 import hashlib
+from pathlib import Path
 
 
 def _is_bare_string(node):
@@ -67,7 +68,19 @@ def code_digest(files):
     """
     h = hashlib.sha256()
     for f in files:
-        tree = ast.parse(f.read_bytes(), filename=str(f))
-        h.update(f.name.encode() + b"\0")
-        h.update(canonical(tree).encode() + b"\0")
+        source = Path(f).read_bytes()
+        h.update(Path(f).name.encode() + b"\0")
+        h.update(_tree_digest(hashlib.sha256(source).digest(), source, str(f)) + b"\0")
     return h.hexdigest()
+
+
+_TREES = {}
+
+
+def _tree_digest(key, source, filename):
+    """SHA-256 of one source's canonical tree, remembered by the SHA-256 of its bytes
+    (every in-process run names the model hash: parsing ~60 files each time cost 0.2 s)."""
+    if key not in _TREES:
+        tree = ast.parse(source, filename=filename)
+        _TREES[key] = hashlib.sha256(canonical(tree).encode()).digest()
+    return _TREES[key]
