@@ -1,4 +1,4 @@
-"""Closed-form checks of the plant model (PHYSICS.md, 'Checks that must hold')."""
+"""Closed-form checks of the plant model (docs/physics.md, 'Checks')."""
 
 import math
 

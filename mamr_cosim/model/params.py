@@ -1,7 +1,7 @@
 """Every parameter of the MAMR model, declared once: the plant, the controller, the fault
 monitor's thresholds, the motion-capture sensor, and the pose and target a manoeuvre sets.
 
-Each field is declared with its default (PHYSICS.md), unit, description, bounds and whether
+Each field is declared with its default (docs/physics.md), unit, description, bounds and whether
 it is tunable (:func:`~mamr_cosim.model.parameter.param`); the FMU variable tables
 (:mod:`mamr_cosim.model.interface`), the parameter-file and ``--set`` checks, the docs'
 parameter tables and the studies' parameter names are made from these declarations.
