@@ -75,6 +75,7 @@ FIELDS = {
     "brake_switches": (lambda s: s["brake_switches"], "brake command changes"),
     "parked": (lambda s: int(bool(s["parked"])), "1 when the run parked, else 0"),
     "fault_time": (lambda s: s["fault_time"], "when the controller concluded a fault [s]"),
+    "min_clearance": (lambda s: s["min_clearance"], "least clearance from the obstacles [m]"),
     "min_clearance_mm": (_mm("min_clearance"), "least clearance from the obstacles [mm]"),
 }
 AGGREGATES = {"max": max, "min": min, "sum": sum, "count": lambda vs: sum(1 for v in vs if v)}
