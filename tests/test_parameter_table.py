@@ -49,6 +49,7 @@ OTHER_MEANINGS = {
     ("mamr_cosim/cli/sweep.py", "fault"): "a sweep row's column",
     ("mamr_cosim/cli/run.py", "fault"): "a run summary's key: the fault concluded",
     ("mamr_cosim/cli/run.py", "fault_time"): "a run summary's key: when it was concluded",
+    ("mamr_cosim/doc_numbers.py", "fault_time"): "a run summary's key and a docs marker's field",
     ("mamr_cosim/parking/outcome.py", "fault"): "a summary key and sweep column: the fault concluded",
     ("mamr_cosim/parking/outcome.py", "fault_time"): "a summary key and sweep column: when it was concluded",
     ("mamr_cosim/parking/manoeuvre.py", "waypoints"): "the run record's list of waypoints",
