@@ -34,8 +34,9 @@ The comment is ``<!-- run:WHAT [SETTING ...] [AGG:]FIELD [after="TEXT"] -->``:
     Without ``after=`` the number must follow the comment directly.
 
 Quoted numbers are written as the command line prints them (``+0.52`` for a signed
-heading error, ``9.90`` with two decimals); a number of the form ``12.8-22.6`` or a
-percentage is not a run result this module knows.
+heading error, ``9.90`` with two decimals); a range is marked at each end
+(``<!-- run:paper min:time_to_park -->9.7 to <!-- run:paper max:time_to_park -->14.5 s``).
+Sweep, benchmark and hardware results are not runs of this kind and are not marked.
 """
 
 import re
