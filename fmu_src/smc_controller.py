@@ -8,9 +8,10 @@ from mamr_cosim.model.interface import (
     CONTROLLER_OUTPUTS,
     CONTROLLER_PARAMETERS,
     DEFAULT_TARGET_VALUES,
+    MOVER_INPUTS,
     read_controller,
 )
-from mamr_cosim.model.params import CONTROLLER, OBSTACLES, WAYPOINTS
+from mamr_cosim.model.params import CONTROLLER, MOVERS, OBSTACLES, WAYPOINTS
 
 _GAINS = CONTROLLER.names
 
@@ -31,9 +32,12 @@ class SmcController(RobustSlave):
             setattr(self, name, value)
         self.waypoints = WAYPOINTS.default
         self.obstacles = OBSTACLES.default
+        self.movers = MOVERS.default
         for name, value in CONTROLLER.defaults().items():
             setattr(self, name, value)
         self.x, self.y, self.theta = 0.0, 0.0, 0.0
+        for v in MOVER_INPUTS:
+            setattr(self, v.name, 0.0)
         self.F_d, self.S, self.theta_d = 0.0, 0.0, 0.0
         self.brake_1, self.brake_2, self.parked = True, True, False
         self.phase, self.waypoint, self.stop_reason = 0, 0, 0
@@ -43,10 +47,12 @@ class SmcController(RobustSlave):
     def _make_model(self):
         return controller_from_settings({name: getattr(self, name) for name in _GAINS}, self.waypoints,
                                         tuple(getattr(self, name) for name in DEFAULT_TARGET_VALUES),
-                                        self.obstacles)
+                                        self.obstacles, self.movers)
 
     def _step(self, current_time, step_size):
-        self._model.update(current_time, self.x, self.y, self.theta, step_size)
+        tracked = [[getattr(self, v.name) for v in MOVER_INPUTS[5 * k:5 * k + 5]]
+                   for k in range(len(self._model.tracked))]
+        self._model.update(current_time, self.x, self.y, self.theta, step_size, tracked)
 
     def _publish(self):
         for v, value in zip(CONTROLLER_OUTPUTS, read_controller(self._model), strict=True):

@@ -7,7 +7,7 @@ The page is generated, never edited by hand: a test fails when it differs from w
 import sys
 from pathlib import Path
 
-from .model.params import CONTROLLER, MONITOR, OBSTACLES, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
+from .model.params import CONTROLLER, MONITOR, MOVERS, OBSTACLES, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
 
 #: (title, what sets them, parameters) of each table of the page
 SECTIONS = (
@@ -16,7 +16,7 @@ SECTIONS = (
     ("Controller", "`[controller]` of a parameter file, `--set controller.NAME=VALUE`; "
      "FMU SmcController", CONTROLLER),
     ("Controller: target", "the manoeuvre (scenario, waypoints); FMU SmcController",
-     (*TARGET, WAYPOINTS, OBSTACLES)),
+     (*TARGET, WAYPOINTS, OBSTACLES, MOVERS)),
     ("Motion-capture sensor", "`[sensor]` of a parameter file, `--set sensor.NAME=VALUE`; "
      "FMU MocapSensor", SENSOR),
     ("Fault monitor", "the controller's fault monitor (`MonitorParams`; its geometry and "

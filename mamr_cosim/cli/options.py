@@ -143,16 +143,29 @@ def add_obstacle_options(parser):
                         help="an obstacle on the floor: circle:X,Y,R or box:X,Y,W,H,DEG, moving with "
                              "@VX,VY (repeatable); via points around the fixed ones are planned before "
                              "the robot moves (see docs/obstacles.md)")
+    parser.add_argument("--obstacle-path", action="append", default=[], metavar="NAME=FILE.csv",
+                        help="a moving obstacle following the path of FILE.csv (columns t,x,y,theta: "
+                             "s, m, m, rad; linear, held after the last row), NAME[:circle:R|:box:W,H] "
+                             "(default circle:0.2); the controller sees its pose and velocity only "
+                             "(repeatable)")
     parser.add_argument("--clearance", type=float, default=DEFAULT_CLEARANCE, metavar="M",
                         help="clearance the planned route keeps from the fixed obstacles [m] "
                              "(default %(default)g)")
 
 
 def with_obstacles(runs, args, values):
-    """The runs with the planner's via points around ``--obstacle`` (as they are without any)."""
-    if not getattr(args, "obstacle", None):
+    """The runs with the planner's via points around ``--obstacle`` (as they are without any).
+
+    ``--obstacle-path`` movers come after the ``--obstacle`` ones, under their own names.
+    """
+    if not getattr(args, "obstacle", None) and not getattr(args, "obstacle_path", None):
         return runs
+    from ..parking.obstacle_path import parse_obstacle_path
     from ..planning.route import obstacles_of, plan_manoeuvre
 
-    obstacles = obstacles_of(args.obstacle)
+    obstacles = obstacles_of(args.obstacle) + tuple(parse_obstacle_path(t) for t in args.obstacle_path)
+    names = [o.name for o in obstacles]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"obstacle name {', '.join(twice)} given twice")
     return [plan_manoeuvre(r, obstacles, args.clearance, values.get("controller"))[0] for r in runs]

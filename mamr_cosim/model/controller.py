@@ -32,6 +32,7 @@ from .state import ControllerState
 from .stuck_brake import StuckBrakeDriver
 from .supervisor import DRIVE_FAULT_STOP, PROBE_FORCE, STOP_REASONS  # noqa: F401
 from .waypoints import DEFAULT_TARGET, format_waypoints, parse_waypoints  # noqa: F401
+from .movers import parse_movers, tracked_obstacle
 from .yielding import parse_obstacles
 
 #: the ``fault_time`` output while no fault has been concluded [s]
@@ -58,16 +59,22 @@ class SmcController:
         Thresholds of the fault monitor (default :func:`monitor_params` of ``params``).
     movers : sequence of Circle or Box, optional
         Moving obstacles the supervisor yields to (:mod:`~.yielding`).
+    tracked : sequence of TrackedShape, optional
+        Tracked movers (:mod:`~.movers`): their shapes; their poses and velocities come
+        with every :meth:`update`, and the supervisor yields to them too.
     """
 
-    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),), monitor_params=None, movers=()):
+    def __init__(self, params=None, waypoints=(DEFAULT_TARGET + (0,),), monitor_params=None, movers=(),
+                 tracked=()):
         self.params = params if params is not None else ControllerParams()
         self.nominal_params = self.params      # self.params may become degraded_params of them
         self.monitor_params = monitor_params
         if not waypoints:
             raise ValueError("the controller needs at least one waypoint")
         self.waypoints = [tuple(w) for w in waypoints]
-        self.movers = [o for o in movers if o.moving]
+        self.known_movers = [o for o in movers if o.moving]
+        self.tracked = list(tracked)
+        self.movers = list(self.known_movers)
         self.reset()
 
     def reset(self):
@@ -129,8 +136,11 @@ class SmcController:
         return self.waypoints[min(self.mode.waypoint, len(self.waypoints) - 1)]
 
     # ------------------------------------------------------------------ the loop
-    def update(self, t, x, y, theta, dt):
+    def update(self, t, x, y, theta, dt, movers=()):
         """Take the pose measured at time ``t``; set the commands for [t, t + dt].
+
+        ``movers`` are the tracked movers' inputs, ``(x, y, theta, vx, vy)`` each in the
+        order of ``tracked`` (missing ones: at the origin, at rest).
 
         Returns ``(F_d, brake_left, brake_right)``.
         """
@@ -143,6 +153,10 @@ class SmcController:
         est = self.est
         est.dt = dt
         est.t = t
+        if self.tracked:
+            seen = list(movers) + [(0.0,) * 5] * (len(self.tracked) - len(movers))
+            self.movers = self.known_movers + [tracked_obstacle(s, v, t)
+                                               for s, v in zip(self.tracked, seen, strict=False)]
         tracker.estimate_rates(est, self.laws, x, y, theta, dt, self.params.rate_filter)
         tracker.windowed_rates(est, t, x, y, theta, self.params.stop_window)
         tracker.rest_window(est, t, x, y, theta)
@@ -229,7 +243,7 @@ def monitor_params(p):
     return MonitorParams(alpha=p.alpha, b=p.b, F_max=p.F_max)
 
 
-def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET, obstacles=""):
+def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET, obstacles="", movers=""):
     """The controller as the FMU parameters describe it (shared by the FMU and the in-process unit).
 
     Parameters
@@ -242,8 +256,10 @@ def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET, obstacl
         ``(x_f, y_f, theta_f)`` in metres and radians.
     obstacles : str, optional
         The moving obstacles to yield to (:func:`~.yielding.parse_obstacles`).
+    movers : str, optional
+        The tracked movers' shapes (:func:`~.movers.parse_movers`); their poses are inputs.
     """
     text = str(waypoints or "")
     points = parse_waypoints(text) if text.strip() else [tuple(float(v) for v in target) + (0,)]
     return SmcController(ControllerParams(**{k: float(v) for k, v in gains.items()}), points,
-                         movers=parse_obstacles(obstacles))
+                         movers=parse_obstacles(obstacles), tracked=parse_movers(movers))

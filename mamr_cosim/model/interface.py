@@ -12,7 +12,8 @@ model object (``read``), so the slave's ``_publish``, the in-process unit's
 from dataclasses import dataclass
 
 from .controller import NO_FAULT_TIME, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
-from .params import CONTROLLER, FAULT_DESCRIPTION, OBSTACLES, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
+from .movers import MAX_MOVERS, mover_inputs
+from .params import CONTROLLER, FAULT_DESCRIPTION, MOVERS, OBSTACLES, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
 
 
 @dataclass(frozen=True)
@@ -84,12 +85,20 @@ def read_plant(plant):
 # ------------------------------------------------------------------ controller
 CONTROLLER_TARGET = parameter_variables(TARGET)
 DEFAULT_TARGET_VALUES = TARGET.defaults()
-CONTROLLER_PARAMETERS = parameter_variables((*TARGET, WAYPOINTS, OBSTACLES, *CONTROLLER))
+CONTROLLER_PARAMETERS = parameter_variables((*TARGET, WAYPOINTS, OBSTACLES, MOVERS, *CONTROLLER))
 CONTROLLER_INPUTS = (
     Variable("x", "Real", "input", "m", "measured x"),
     Variable("y", "Real", "input", "m", "measured y"),
     Variable("theta", "Real", "input", "rad", "measured heading"),
 )
+_MOVER_UNITS = {"x": ("m", "x"), "y": ("m", "y"), "theta": ("rad", "heading"), "vx": ("m/s", "x velocity"),
+                "vy": ("m/s", "y velocity")}
+#: the tracked movers' poses and velocity estimates (the ``movers`` parameter names their shapes)
+MOVER_INPUTS = tuple(
+    Variable(name, "Real", "input", _MOVER_UNITS[name.split("_", 1)[1]][0],
+             f"tracked mover {k}: measured {_MOVER_UNITS[name.split('_', 1)[1]][1]}")
+    for k in range(1, MAX_MOVERS + 1) for name in mover_inputs(k))
+CONTROLLER_INPUTS = CONTROLLER_INPUTS + MOVER_INPUTS
 CONTROLLER_OUTPUTS = (
     Variable("F_d", "Real", "output", "N", "drive force command along x_r"),
     Variable("brake_1", "Boolean", "output", "", "Brake 1 (left wheel) on"),

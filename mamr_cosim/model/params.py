@@ -27,7 +27,7 @@ from .parameter import (
 
 __all__ = [
     "CONTROLLER", "FAULTS", "FAULT_DESCRIPTION", "FRICTION_PAIRS", "MONITOR", "PLANT", "POSE", "SENSOR",
-    "OBSTACLES", "TARGET", "UNSET", "WAYPOINTS", "ControllerParams", "Fault", "MonitorParams",
+    "MOVERS", "OBSTACLES", "TARGET", "UNSET", "WAYPOINTS", "ControllerParams", "Fault", "MonitorParams",
     "ParameterError", "PlantParams", "SensorParams", "check_value", "table_of",
 ]
 
@@ -281,6 +281,9 @@ WAYPOINTS = Parameter("waypoints", "", "", "targets 'x,y,deg[,fwd|back];...' in 
 OBSTACLES = Parameter("obstacles", "", "", "moving obstacles 'circle:X,Y,R@VX,VY;box:X,Y,W,H,DEG@VX,VY' "
                       "(metres, degrees, m/s) the supervisor stops and waits for; fixed ones are "
                       "ignored (the via points are planned around them)", type="String")
+#: the controller FMU's tracked movers: their shapes; their poses and velocities are inputs (model/movers.py)
+MOVERS = Parameter("movers", "", "", "tracked moving obstacles 'NAME:circle:R;NAME:box:W,H' (metres) whose "
+                   "pose and velocity are the inputs mover1_x ... mover4_vy, in this order", type="String")
 
 
 def _threshold(default, unit, description, bounds=POSITIVE):

@@ -24,7 +24,8 @@ from ..model.interface import (
     read_sensor,
     variables,
 )
-from ..model.params import OBSTACLES, POSE, SENSOR, WAYPOINTS
+from ..model.interface import MOVER_INPUTS
+from ..model.params import MOVERS, OBSTACLES, POSE, SENSOR, WAYPOINTS
 
 __all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit"]
 
@@ -247,8 +248,8 @@ class ModelControllerUnit(_ModelUnit):
     """
 
     _VARIABLES = variables(CONTROLLER_PARAMETERS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
-    _READS = ("x", "y", "theta")
-    _RESTING = (0.0, 0.0, 0.0)
+    _READS = ("x", "y", "theta", *(v.name for v in MOVER_INPUTS))
+    _RESTING = (0.0,) * (3 + len(MOVER_INPUTS))
     _read = staticmethod(read_controller)
 
     def __init__(self, name="controller"):
@@ -259,8 +260,9 @@ class ModelControllerUnit(_ModelUnit):
         p = dict(parameters)
         text = p.pop(WAYPOINTS.name, WAYPOINTS.default)
         obstacles = p.pop(OBSTACLES.name, OBSTACLES.default)
+        movers = p.pop(MOVERS.name, MOVERS.default)
         target = tuple(p.pop(k, d) for k, d in DEFAULT_TARGET_VALUES.items())
-        return controller_from_settings(p, text, target, obstacles)
+        return controller_from_settings(p, text, target, obstacles, movers)
 
     def do_step(self, t, h):
         """Update the controller's commands from the pose set last.
@@ -272,8 +274,9 @@ class ModelControllerUnit(_ModelUnit):
         h : float
             Communication step size [s].
         """
-        x, y, th = self._inputs
-        self.model.update(t, x, y, th, h)
+        x, y, th, *movers = self._inputs
+        n = len(self.model.tracked)
+        self.model.update(t, x, y, th, h, [movers[5 * k:5 * k + 5] for k in range(n)])
 
 
 class ModelSensorUnit(_ModelUnit):

@@ -173,7 +173,7 @@ def run_parameters(run, system):
     params = {n: {} for n in system.units}
     params["plant"] = dict(zip(POSE.names, (x0, y0, math.radians(deg0)), strict=True))
     params["controller"] = {WAYPOINTS.name: run.waypoint_string()}
-    movers = [o for o in run.obstacles if o.moving]
+    movers = [o for o in run.obstacles if o.moving and not o.path]
     if movers:      # the controller yields to them (fixed ones are in the planned via points)
         params["controller"][OBSTACLES.name] = ";".join(format_obstacle(o) for o in movers)
     for n, values in system.parameters.items():
@@ -282,10 +282,22 @@ def run_scenario(run, system=None, out_dir=None, progress=False, execution=None,
     return outcome.as_summary(), result
 
 
+def _with_path_movers(run, system):
+    """A mover on a path is tracked: the controller sees its pose and velocity, not its path."""
+    followers = [(i, o) for i, o in enumerate(run.obstacles) if o.path]
+    if not followers:
+        return system
+    from .movers import PathSource, shape_of, with_movers
+    return with_movers(system, [shape_of(o, i) for i, o in followers], PathSource([o for _, o in followers]))
+
+
 def _run(run, system, out, progress, execution, observers, manipulators):
     keep = execution is not None
     if execution is None:
+        system = _with_path_movers(run, system)
         execution = build_execution(system)
+    elif any(o.path for o in run.obstacles) and "movers" not in execution.units:
+        raise ConfigError(f"run '{run.name}': a mover on a path needs its own execution (a movers unit)")
     units = execution.units
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
