@@ -124,6 +124,10 @@ def _scenario_system(args, values):
     system = SystemDescription(plant=plant, controller=controller,
                                parameters={k: v for k, v in values.items() if k != "sensor"},
                                **options.stepping(args))
+    source = getattr(plant, "pose_source", None) if args.pose else None
+    if getattr(source, "obstacle_shapes", None):     # natnet://...&obstacles=: the bodies are tracked movers
+        from ..parking.movers import with_movers
+        system = with_movers(system, source.obstacle_shapes, source.obstacle_source())
     return options.with_sensor(system, values, args, fmu_dir)
 
 

@@ -53,6 +53,13 @@ def add_virtual_robot_parser(sub):
                     help="stop streaming frames this many seconds after the first NatNet client connects")
     mc.add_argument("--mocap-multicast", metavar="GROUP",
                     help="stream to this multicast group instead of unicast")
+    mc.add_argument("--obstacle", action="append", default=[], metavar="SPEC",
+                    help="stream an obstacle body too: circle:X,Y,R or box:X,Y,W,H,DEG, moving with @VX,VY "
+                         "(named o1, o2, ... as in 'run'; repeatable; its clock starts at the first "
+                         "NatNet connect)")
+    mc.add_argument("--obstacle-path", action="append", default=[], metavar="NAME=FILE.csv",
+                    help="stream an obstacle body on the path of FILE.csv (t,x,y,theta), "
+                         "NAME[:circle:R|:box:W,H] as in 'run' (repeatable)")
     mc.add_argument("--natnet-version", default="4.1", choices=["3.0", "3.1", "4.0", "4.1"],
                     help="NatNet bitstream version of the frames (default %(default)s)")
     vr.set_defaults(func=cmd_virtual_robot)
@@ -64,6 +71,8 @@ def _natnet_options(args, report):
     import math
 
     if args.natnet is None:
+        if args.obstacle or args.obstacle_path:
+            raise ConfigError("--obstacle and --obstacle-path stream obstacle bodies over NatNet: give --natnet")
         return None
     host, sep, port = args.natnet.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
@@ -82,7 +91,21 @@ def _natnet_options(args, report):
             "noise": args.mocap_noise, "heading_noise": math.radians(args.mocap_heading_noise),
             "dropout": args.mocap_dropout, "seed": args.seed, "multicast": args.mocap_multicast,
             "version": args.natnet_version, "stop_after": args.mocap_stop_after,
-            "on_stop": lambda t: report("mocap-stopped", t=t)}
+            "on_stop": lambda t: report("mocap-stopped", t=t), "obstacles": _obstacles(args)}
+
+
+def _obstacles(args):
+    """The obstacle bodies of ``--obstacle`` (``o1``, ``o2``, ...) and ``--obstacle-path``."""
+    from ..model.obstacles import parse_obstacle
+    from ..parking.obstacle_path import parse_obstacle_path
+
+    out = [parse_obstacle(spec, name=f"o{i + 1}") for i, spec in enumerate(args.obstacle)]
+    out += [parse_obstacle_path(text) for text in args.obstacle_path]
+    names = [o.name for o in out]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice or "MAMR" in names:
+        raise ConfigError(f"obstacle name {', '.join(twice or ['MAMR'])} given twice (MAMR is the robot's)")
+    return out
 
 
 def plant_params(items):

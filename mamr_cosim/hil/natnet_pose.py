@@ -22,6 +22,7 @@ from .adapter import PoseSource
 from .mocap_check import calibrate_pose, mocap_check
 from .motive_frame import Calibration, motive_to_plane, plane_to_motive
 from .natnet_client import CONNECT_TIMEOUT, NatNetClient
+from .natnet_obstacles import ObstacleTrackers
 from .natnet_tracker import DEFAULT_TIMEOUT, PoseTracker, select_body
 from .natnet_url import NatNetConfig, parse_url
 
@@ -53,6 +54,16 @@ class NatNetPose(PoseSource):
         self.connect_timeout = connect_timeout
         self.client = None
         self.tracker = None
+        self.obstacles = None
+
+    @property
+    def obstacle_shapes(self):
+        """The obstacle bodies the URL names (``obstacles=``), as TrackedShape."""
+        return list(self.cfg.obstacles)
+
+    def obstacle_source(self):
+        """What the run's movers unit samples: the obstacle bodies' newest poses and velocities."""
+        return _ObstacleSource(self)
 
     def start(self, unit=None):
         """Connect, select the body, wait for its first tracked frame."""
@@ -64,13 +75,20 @@ class NatNetPose(PoseSource):
             self.tracker = PoseTracker(body_id, body_name, self.cfg.up, self.cfg.calibration,
                                        self.cfg.timeout, client.info.clock_frequency, client.where)
             client.tracker = self.tracker
+            if self.cfg.obstacles:
+                self.obstacles = ObstacleTrackers(self.cfg.obstacles, client.models, self.url, self.cfg.up)
+                client.on_frame = self.obstacles.feed
             client.start()
             give_up = self.clock() + self.connect_timeout
             while True:
                 with client.lock:
-                    if self.tracker.good is not None and self.tracker.state == "ok":
+                    missing = self.obstacles.missing() if self.obstacles is not None else []
+                    if self.tracker.good is not None and self.tracker.state == "ok" and not missing:
                         break
                     frames = self.tracker.frames
+                if self.clock() >= give_up and self.tracker.good is not None and missing:
+                    raise CosimError(f"pose from {client.where}: obstacle bodies {', '.join(missing)} "
+                                     f"not tracked within {self.connect_timeout:g} s")
                 if self.clock() >= give_up:
                     what = (f"{frames} frames arrived, none with the body tracked" if frames
                             else "no frame of data arrived")
@@ -96,6 +114,9 @@ class NatNetPose(PoseSource):
         with lock:
             out = self.tracker.stats()
         out["url"] = self.url
+        if self.obstacles is not None:
+            with lock:
+                out["obstacle_frames"] = self.obstacles.stats()
         client = self.client or getattr(self, "_last_client", None)
         if client is not None:
             out["natnet_version"] = ".".join(str(v) for v in client.version)
@@ -111,6 +132,26 @@ class NatNetPose(PoseSource):
         if client is not None:
             self._last_client = client
             client.close()
+
+
+class _ObstacleSource:
+    """The obstacle bodies of a :class:`NatNetPose` as a movers unit's source (``start``, ``sample``)."""
+
+    measured = True
+
+    def __init__(self, pose):
+        self.pose = pose
+
+    def start(self, t):
+        """Nothing to do: the pose source (the plant's) connects."""
+
+    def sample(self, t):
+        """``(x, y, theta, vx, vy)`` of every obstacle body now (the last tracked one held)."""
+        trackers = self.pose.obstacles
+        if trackers is None or self.pose.client is None:     # the plant has not connected yet
+            return None
+        with self.pose.client.lock:
+            return [v if v is not None else (0.0,) * 5 for v in trackers.latest]
 
 
 def pose_source_from_url(url):

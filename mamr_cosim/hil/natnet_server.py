@@ -10,6 +10,12 @@ noise, dropouts (the frame number still advances, as when Motive drops a frame) 
 latency (each frame leaves ``latency`` seconds after its mid-exposure time, and its
 timestamps say so).
 
+Obstacles (``obstacles``: :class:`~mamr_cosim.model.obstacles.Circle` or ``Box``, fixed,
+at a constant velocity or on a path, each with a name) are streamed too, each as a named
+rigid body of the model definitions (IDs after the robot's) and in every frame, at its
+pose at the time since the first client's NAT_CONNECT (the run's clock; before it, their
+pose at 0), without noise or dropouts of their own.
+
 The plane pose (x, y, theta) is turned into Motive's frame with the same axis map the
 client uses (:func:`mamr_cosim.hil.motive_frame.plane_to_motive`).
 """
@@ -68,12 +74,15 @@ class NatNetServer:
         without it the pose comes from :meth:`publish`.
     clock : callable
         Monotonic seconds.
+    obstacles : sequence of Circle or Box, optional
+        Obstacle bodies streamed beside the robot's, by their names (IDs ``body_id + 1``
+        on).
     """
 
     def __init__(self, host="127.0.0.1", port=N.COMMAND_PORT, rate=120.0, latency=0.004, noise=0.0,
                  heading_noise=0.0, dropout=0.0, seed=0, multicast=None, data_port=N.DATA_PORT,
                  version=(4, 1), body_name="MAMR", body_id=1, up="y", height=0.1, source=None,
-                 stop_after=None, on_stop=None, clock=time.monotonic):
+                 stop_after=None, on_stop=None, clock=time.monotonic, obstacles=()):
         if not rate > 0:
             raise ValueError(f"frame rate must be positive (got {rate})")
         if not 0.0 <= dropout <= 1.0:
@@ -95,10 +104,16 @@ class NatNetServer:
                                  natnet_version=(*self.version, 0, 0), data_port=self.data_port,
                                  multicast=multicast is not None,
                                  multicast_group=multicast or N.MULTICAST_GROUP)
-        self.models = N.ModelDefinitions(rigid_bodies=[N.RigidBodyDescription(
-            body_name, self.body_id, -1, (0.0, 0.0, 0.0),
-            [(0.05, 0.0, 0.0, 0, "Marker1"), (-0.03, 0.0, 0.04, 0, "Marker2"),
-             (-0.03, 0.0, -0.02, 0, "Marker3")])])
+        self.obstacles = list(obstacles)
+        names = [body_name] + [o.name for o in self.obstacles]
+        if not all(names) or len(set(names)) != len(names):
+            raise ValueError(f"every streamed body needs its own name (got {names})")
+        self.obstacle_ids = [self.body_id + 1 + k for k in range(len(self.obstacles))]
+        markers = [(0.05, 0.0, 0.0, 0, "Marker1"), (-0.03, 0.0, 0.04, 0, "Marker2"),
+                   (-0.03, 0.0, -0.02, 0, "Marker3")]
+        self.models = N.ModelDefinitions(rigid_bodies=[
+            N.RigidBodyDescription(name, i, -1, (0.0, 0.0, 0.0), markers)
+            for name, i in zip(names, [self.body_id, *self.obstacle_ids], strict=True)])
         self._rng = random.Random(seed)
         self._lock = threading.Lock()
         self._pose = None                 # (x, y, theta, tracked) from publish
@@ -216,6 +231,11 @@ class NatNetServer:
             pos, rot = plane_to_motive(x, y, th, self.up, self.height)
             rbs.append(N.RigidBody(self.body_id, pos, rot, 0.0002 if tracked else 0.0,
                                    N.RB_TRACKING_VALID if tracked else 0))
+        if self.obstacles:
+            t_run = t_exp - self._t_connect if self._t_connect is not None else 0.0
+            for body_id, o in zip(self.obstacle_ids, self.obstacles, strict=True):
+                pos, rot = plane_to_motive(*o.pose(t_run), self.up, self.height)
+                rbs.append(N.RigidBody(body_id, pos, rot, 0.0002, N.RB_TRACKING_VALID))
         secs = t_exp - self._t0
         frame = N.Frame(frame_number=k, rigid_bodies=rbs, timestamp=secs,
                         stamp_camera_mid_exposure=self._ticks(t_exp),

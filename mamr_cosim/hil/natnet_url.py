@@ -1,7 +1,9 @@
 """The ``natnet://`` URL of a pose source, parsed and checked (docs/rig.md).
 
 ``natnet://HOST[:PORT]?body=NAME_OR_ID[&up=y|z][&multicast=GROUP][&local=IP][&timeout=S]
-[&offset=DX,DY][&heading=DEG]``.
+[&offset=DX,DY][&heading=DEG][&obstacles=NAME:circle:R,NAME:box:W,H,...]``: the obstacles
+are other rigid bodies of the same frames, by name, with their shapes
+(:func:`parse_obstacle_bodies`).
 """
 
 import math
@@ -14,7 +16,7 @@ from . import natnet as N
 from .motive_frame import Calibration
 from .natnet_tracker import DEFAULT_TIMEOUT
 
-_QUERY_KEYS = ("body", "up", "multicast", "local", "timeout", "offset", "heading")
+_QUERY_KEYS = ("body", "up", "multicast", "local", "timeout", "offset", "heading", "obstacles")
 
 
 @dataclass
@@ -30,6 +32,7 @@ class NatNetConfig:
     local: str = None
     timeout: float = DEFAULT_TIMEOUT
     calibration: Calibration = None
+    obstacles: tuple = ()
 
 
 def parse_url(url, need_body=True):
@@ -83,7 +86,45 @@ def parse_url(url, need_body=True):
             raise ConfigError(f"pose source '{text}': offset must be DX,DY in metres "
                               f"(got {q['offset']!r})") from None
     cfg.calibration = Calibration(dx, dy, math.radians(number("heading", 0.0)))
+    if "obstacles" in q:
+        try:
+            cfg.obstacles = tuple(parse_obstacle_bodies(q["obstacles"]))
+        except ValueError as exc:
+            raise ConfigError(f"pose source '{text}': {exc}") from None
+        if cfg.body is not None and any(s.name == cfg.body for s in cfg.obstacles):
+            raise ConfigError(f"pose source '{text}': the robot's body '{cfg.body}' is named as an obstacle")
     return cfg
+
+
+def parse_obstacle_bodies(text):
+    """The tracked bodies of ``NAME:circle:R,NAME:box:W,H,...`` (a box's size has a comma too).
+
+    Parameters
+    ----------
+    text : str
+        The ``obstacles`` option.
+
+    Returns
+    -------
+    list of TrackedShape
+
+    Raises
+    ------
+    ObstacleError
+        A ``ValueError``, one line: an unknown shape, a wrong count, a name twice.
+    """
+    from ..model.movers import parse_movers
+    from ..model.obstacles import ObstacleError
+
+    entries = []
+    for token in str(text).split(","):
+        if ":" in token or not entries:
+            entries.append(token)
+        else:
+            entries[-1] += "," + token
+    if not any(e.strip() for e in entries):
+        raise ObstacleError("obstacles= names no body (NAME:circle:R or NAME:box:W,H, comma-separated)")
+    return parse_movers(";".join(entries))
 
 
 def _check_ip(text, key, value):

@@ -64,7 +64,7 @@ class TrackedShape:
 
     def spec(self):
         """``NAME:circle:R`` or ``NAME:box:W,H``."""
-        return f"{self.name}:{self.kind}:" + ",".join(f"{v:.17g}" for v in self.size)
+        return f"{self.name}:{self.kind}:" + ",".join(repr(v) for v in self.size)
 
     def __eq__(self, other):
         return isinstance(other, TrackedShape) and (self.name, self.kind, self.size) == (

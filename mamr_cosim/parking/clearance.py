@@ -7,7 +7,9 @@ obstacle where it is at that time (moving ones move).  A clearance of zero or le
 collision and ends the run there: ``stopped_by`` is ``"collision"``, or
 ``"collision_while_at_rest"`` when the robot stood still (``|u|`` and ``|omega|`` of the
 plant below :data:`AT_REST`, or already parked): a mover ran into it, which is never the
-robot's fault.  :class:`ObstaclePoses` gives ``trajectory.csv`` the moving obstacles' poses
+robot's fault.  On the rig the obstacle bodies Motive streams are watched at their measured
+pose (``tracked``: the movers unit's columns ``movers.NAME.x``, ``.y``, ``.theta``), as the
+robot's own pose there is the measured one.  :class:`ObstaclePoses` gives ``trajectory.csv`` the moving obstacles' poses
 (columns ``obstacle.NAME.x``, ``.y``, ``.theta``).
 """
 
@@ -40,6 +42,9 @@ class ClearanceWatch(Manipulator):
         The floor's obstacles, fixed or moving (at their pose at the run's time).
     footprint : Footprint, optional
         The robot's outline (default: the body and its three wheels).
+    tracked : sequence of TrackedShape, optional
+        Obstacles whose pose is read from the run's columns ``movers.NAME.x``, ``.y``,
+        ``.theta`` at every row (the rig's obstacle bodies).
 
     Attributes
     ----------
@@ -51,8 +56,9 @@ class ClearanceWatch(Manipulator):
         When [s].
     """
 
-    def __init__(self, obstacles, footprint=DEFAULT_FOOTPRINT):
+    def __init__(self, obstacles, footprint=DEFAULT_FOOTPRINT, tracked=()):
         self.obstacles = tuple(obstacles)
+        self.tracked = tuple(tracked)
         self.footprint = footprint
         self.min_clearance = math.inf
         self.collision = None
@@ -71,6 +77,8 @@ class ClearanceWatch(Manipulator):
         self._twist = [cols.index(f"plant.{n}") - 1 if f"plant.{n}" in cols else None for n in ("u", "omega")]
         col = "controller.parked"
         self._parked = cols.index(col) - 1 if col in cols else None
+        self._tracked = [(s, [cols.index(f"movers.{s.name}.{n}") - 1 for n in ("x", "y", "theta")])
+                         for s in self.tracked]
         self.min_clearance = math.inf
         self.collision = None
         self.collision_time = None
@@ -102,6 +110,9 @@ class ClearanceWatch(Manipulator):
         v = execution.values
         x, y, th = (v[i] for i in self._i)
         c = min_clearance((x, y, th), self.obstacles, self.footprint, execution.time)
+        if self._tracked:
+            seen = [s.obstacle(*(v[i] for i in idx)) for s, idx in self._tracked]
+            c = min(c, min_clearance((x, y, th), seen, self.footprint))
         self.min_clearance = min(self.min_clearance, c)
         if c <= 0.0 and self.collision is None:
             self.collision = COLLISION_AT_REST if self.at_rest(v) else COLLISION

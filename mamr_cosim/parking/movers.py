@@ -69,7 +69,12 @@ class MoversUnit(Unit):
         The movers (names and shapes), at most :data:`~mamr_cosim.model.movers.MAX_MOVERS`.
     source : object
         ``start(t)`` and ``sample(t)`` -> ``[(x, y, theta, vx, vy), ...]`` in the order of
-        ``shapes`` (:class:`PathSource`, or the NatNet pose source's obstacle bodies).
+        ``shapes``, or None while it cannot say yet (the NatNet bodies before the plant's
+        pose source connected: the first outputs are then read once every unit started);
+        :class:`PathSource`, or the NatNet pose source's obstacle bodies.  ``measured``
+        (an attribute, default False): its poses are measurements, and the run's
+        clearance watch reads them (a path source's obstacles are watched at their true
+        pose instead).
     name : str, optional
         The unit's name.
     """
@@ -84,6 +89,12 @@ class MoversUnit(Unit):
         self._names = [f"{s.name}.{f}" for s in self.shapes for f in INPUT_FIELDS]
         self._values = [0.0] * len(self._names)
         self._picks = []
+        self._due = None
+
+    @property
+    def measured(self):
+        """Whether the poses are measurements (the rig's): the clearance watch reads them."""
+        return bool(getattr(self.source, "measured", False))
 
     def variables(self):
         """``NAME.x``, ``.y``, ``.theta``, ``.vx``, ``.vy`` of every mover (outputs)."""
@@ -114,10 +125,15 @@ class MoversUnit(Unit):
         self._take(t)
 
     def _take(self, t):
-        self._values = [float(v) for row in self.source.sample(t) for v in row]
+        rows = self.source.sample(t)
+        self._due = t if rows is None else None
+        if rows is not None:
+            self._values = [float(v) for row in rows for v in row]
 
     def get_outputs(self):
         """The bound outputs' values."""
+        if self._due is not None:
+            self._take(self._due)
         return [self._values[i] for i in self._picks]
 
 

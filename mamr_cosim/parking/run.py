@@ -302,8 +302,10 @@ def _run(run, system, out, progress, execution, observers, manipulators):
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
     obstacles = run.obstacles
+    movers = units.get("movers")
+    tracked = movers.shapes if getattr(movers, "measured", False) else ()
     # after the controller's own stop, so that a collision at the same step is the reason
-    watch = [ClearanceWatch(obstacles)] if obstacles else []
+    watch = [ClearanceWatch(obstacles, tracked=tracked)] if obstacles or tracked else []
     switch = None
     if out is not None:
         work = run_folder.incoming(out)
