@@ -32,7 +32,8 @@ CROSSING = "t,x,y,theta\n0,1.5,-1.2,0\n8,1.5,1.2,0\n"
 
 def _cli(tmp_path, *args):
     return subprocess.run([*CLI, "run", "--start", "0,0,0", "--target", "3,0,0", *MODEL, "--json",
-                           "--out", str(tmp_path / "run"), *args], capture_output=True, text=True, timeout=300)
+                           "--out", str(tmp_path / "run"), *args], capture_output=True, text=True,
+                          timeout=300)
 
 
 def _write(tmp_path, text, name="path.csv"):
@@ -146,8 +147,8 @@ def test_the_fmus_see_a_path_mover_as_the_in_process_units(tmp_path, fmus):
     for system in (SystemDescription(plant=fmus["plant"], controller=fmus["controller"]),
                    SystemDescription(plant="model", controller="model")):
         s = execute(run, system)[0].as_summary()
-        summaries.append({k: s[k] for k in ("final_pose", "position_error", "heading_error_deg", "time_to_park",
-                                            "phases", "brake_switches", "stopped_by", "min_clearance",
-                                            "collision")})
+        summaries.append({k: s[k] for k in ("final_pose", "position_error", "heading_error_deg",
+                                            "time_to_park", "phases", "brake_switches", "stopped_by",
+                                            "min_clearance", "collision")})
     assert summaries[0] == summaries[1]
     assert summaries[0]["stopped_by"] == "condition" and "RECOVER" in summaries[0]["phases"]

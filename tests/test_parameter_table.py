@@ -21,6 +21,7 @@ from mamr_cosim.model.interface import CONTROLLER_PARAMETERS, PLANT_PARAMETERS, 
 from mamr_cosim.model.params import (
     CONTROLLER,
     MONITOR,
+    MOVERS,
     OBSTACLES,
     PLANT,
     POSE,
@@ -34,7 +35,7 @@ from mamr_cosim.params_file import check_settings
 ROOT = Path(__file__).resolve().parent.parent
 ROOTS = ("mamr_cosim", "fmu_src")
 DECLARATION = "mamr_cosim/model/params.py"
-TABLES = (PLANT, POSE, CONTROLLER, TARGET, (WAYPOINTS, OBSTACLES), SENSOR, MONITOR)
+TABLES = (PLANT, POSE, CONTROLLER, TARGET, (WAYPOINTS, OBSTACLES, MOVERS), SENSOR, MONITOR)
 NAMES = frozenset(p.name for table in TABLES for p in table)
 
 #: literals spelled like a parameter that mean something else there
@@ -64,6 +65,9 @@ OTHER_MEANINGS = {
     ("mamr_cosim/model/fault_monitor.py", "fault_time"): "a key of the monitor's saved state",
     ("mamr_cosim/parking/manoeuvre.py", "obstacles"): "the run record's list of obstacle specs",
     ("mamr_cosim/sweep.py", "obstacles"): "the sweep's [[obstacle]] specs in a worker's job",
+    ("mamr_cosim/parking/movers.py", "movers"): "the movers unit's name in a system (MOVERS_UNIT)",
+    ("mamr_cosim/hil/cli.py", "obstacles"): "NatNetServer's keyword of the obstacle bodies it streams",
+    ("mamr_cosim/hil/natnet_url.py", "obstacles"): "the natnet:// URL's option naming the obstacle bodies",
 }
 
 #: literals in modules that other changes restructure at the same time (issue 19: the
@@ -161,14 +165,14 @@ def test_the_walk_catches_a_planted_literal_and_passes_attributes_and_prose(tmp_
 def test_the_fmu_parameters_are_the_declarations_in_order():
     assert [v.name for v in PLANT_PARAMETERS] == [*PLANT.names, *POSE.names]
     assert [v.name for v in CONTROLLER_PARAMETERS] == [*TARGET.names, WAYPOINTS.name, OBSTACLES.name,
-                                                       *CONTROLLER.names]
+                                                       MOVERS.name, *CONTROLLER.names]
     assert [v.name for v in SENSOR_PARAMETERS] == list(SENSOR.names)
     for v, p in zip(PLANT_PARAMETERS, (*PLANT, *POSE), strict=True):
         assert (v.unit, v.description, v.tunable, v.type) == (p.unit, p.description, p.tunable, p.type)
     tunable = {v.name for v in PLANT_PARAMETERS if v.tunable}
     assert tunable == {"mu_k", "mu_s", "mu_k_1", "mu_s_1", "mu_k_2", "mu_s_2", "c_roll", "F_max",
                        "F_deadzone"}
-    assert all(v.tunable for v in CONTROLLER_PARAMETERS[5:]) and not any(v.tunable for v in SENSOR_PARAMETERS)
+    assert all(v.tunable for v in CONTROLLER_PARAMETERS[6:]) and not any(v.tunable for v in SENSOR_PARAMETERS)
     assert all(v.description for v in (*PLANT_PARAMETERS, *CONTROLLER_PARAMETERS, *SENSOR_PARAMETERS))
 
 

@@ -72,7 +72,8 @@ def _natnet_options(args, report):
 
     if args.natnet is None:
         if args.obstacle or args.obstacle_path:
-            raise ConfigError("--obstacle and --obstacle-path stream obstacle bodies over NatNet: give --natnet")
+            raise ConfigError("--obstacle and --obstacle-path stream obstacle bodies over NatNet: "
+                              "give --natnet")
         return None
     host, sep, port = args.natnet.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:

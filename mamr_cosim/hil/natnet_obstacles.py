@@ -4,8 +4,9 @@
 obstacles (a cart, a second robot): :class:`ObstacleTrackers` follows them through the
 same frames as the robot's body (by name via the model definitions,
 :func:`~mamr_cosim.hil.natnet_tracker.select_body`), in the plane frame (each body's pivot
-point is its centre as Motive has it; the robot's calibration is the robot's own), and estimates each one's velocity over the frames of the last
-:data:`VELOCITY_WINDOW` (by the frames' own timestamps).  A body that loses tracking keeps
+point is its centre as Motive has it; the robot's calibration is the robot's own), and
+estimates each one's velocity over the frames of the last :data:`VELOCITY_WINDOW` (by the
+frames' own timestamps).  A body that loses tracking keeps
 its last pose and velocity.  :meth:`ObstacleTrackers.sample` is what the run's movers unit
 (:class:`~mamr_cosim.parking.movers.MoversUnit`) reads at each step.
 """

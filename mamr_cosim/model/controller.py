@@ -26,13 +26,13 @@ from . import planner, primitives, supervisor, tracker
 from .degraded import BRAKE_OFF_FAULTS, degraded_params, one_brake_halt, usable
 from .fault_monitor import FaultMonitor, MonitorParams
 from .geometry import wrap_angle  # noqa: F401  (part of this module's interface)
+from .movers import parse_movers, tracked_obstacle
 from .params import ControllerParams
 from .phases import PHASE_DESCRIPTION, REPORTED, Event, Phase, next_phase  # noqa: F401
 from .state import ControllerState
 from .stuck_brake import StuckBrakeDriver
 from .supervisor import DRIVE_FAULT_STOP, PROBE_FORCE, STOP_REASONS  # noqa: F401
 from .waypoints import DEFAULT_TARGET, format_waypoints, parse_waypoints  # noqa: F401
-from .movers import parse_movers, tracked_obstacle
 from .yielding import parse_obstacles
 
 #: the ``fault_time`` output while no fault has been concluded [s]

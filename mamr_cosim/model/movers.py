@@ -100,7 +100,8 @@ def parse_shape(name, text):
     try:
         size = [float(v) for v in rest.split(",")] if rest else []
     except ValueError:
-        raise ObstacleError(f"tracked body '{name}': shape '{text}' has a value that is not a number") from None
+        raise ObstacleError(f"tracked body '{name}': shape '{text}' has a value that is not a number"
+                            ) from None
     if len(size) != count:
         raise ObstacleError(f"tracked body '{name}': shape '{text}' must be {form}")
     if not all(math.isfinite(v) and v > 0.0 for v in size):

@@ -9,8 +9,9 @@ collision and ends the run there: ``stopped_by`` is ``"collision"``, or
 plant below :data:`AT_REST`, or already parked): a mover ran into it, which is never the
 robot's fault.  On the rig the obstacle bodies Motive streams are watched at their measured
 pose (``tracked``: the movers unit's columns ``movers.NAME.x``, ``.y``, ``.theta``), as the
-robot's own pose there is the measured one.  :class:`ObstaclePoses` gives ``trajectory.csv`` the moving obstacles' poses
-(columns ``obstacle.NAME.x``, ``.y``, ``.theta``).
+robot's own pose there is the measured one.  :class:`ObstaclePoses` gives
+``trajectory.csv`` the moving obstacles' poses (columns ``obstacle.NAME.x``, ``.y``,
+``.theta``).
 """
 
 import math

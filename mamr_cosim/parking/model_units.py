@@ -13,6 +13,7 @@ from ..model.interface import (
     CONTROLLER_OUTPUTS,
     CONTROLLER_PARAMETERS,
     DEFAULT_TARGET_VALUES,
+    MOVER_INPUTS,
     PLANT_INPUTS,
     PLANT_OUTPUTS,
     PLANT_PARAMETERS,
@@ -24,7 +25,6 @@ from ..model.interface import (
     read_sensor,
     variables,
 )
-from ..model.interface import MOVER_INPUTS
 from ..model.params import MOVERS, OBSTACLES, POSE, SENSOR, WAYPOINTS
 
 __all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit"]

@@ -12,6 +12,7 @@ source's obstacle bodies (:meth:`mamr_cosim.hil.natnet_pose.NatNetPose.obstacle_
 
 from ..cosim.units import Unit, Variable
 from ..errors import ConfigError
+from ..model.interface import MOVER_INPUTS
 from ..model.movers import INPUT_FIELDS, MAX_MOVERS, TrackedShape, format_movers, mover_inputs
 from ..model.obstacles import Circle
 from ..model.params import MOVERS
@@ -21,7 +22,7 @@ __all__ = ["MOVERS_UNIT", "MoversUnit", "PathSource", "shape_of", "with_movers"]
 
 #: the unit's name in the system (its columns are ``movers.NAME.x`` ...)
 MOVERS_UNIT = "movers"
-_UNITS = {"x": "m", "y": "m", "theta": "rad", "vx": "m/s", "vy": "m/s"}
+_UNITS = {f: v.unit for f, v in zip(INPUT_FIELDS, MOVER_INPUTS, strict=False)}
 
 
 def shape_of(obstacle, index=0):
@@ -84,7 +85,8 @@ class MoversUnit(Unit):
     def __init__(self, shapes, source, name=MOVERS_UNIT):
         self.shapes = list(shapes)
         if len(self.shapes) > MAX_MOVERS:
-            raise ConfigError(f"{len(self.shapes)} tracked movers; the controller has inputs for {MAX_MOVERS}")
+            raise ConfigError(f"{len(self.shapes)} tracked movers; the controller has inputs "
+                              f"for {MAX_MOVERS}")
         self.source, self.name = source, name
         self._names = [f"{s.name}.{f}" for s in self.shapes for f in INPUT_FIELDS]
         self._values = [0.0] * len(self._names)
@@ -98,7 +100,8 @@ class MoversUnit(Unit):
 
     def variables(self):
         """``NAME.x``, ``.y``, ``.theta``, ``.vx``, ``.vy`` of every mover (outputs)."""
-        return {n: Variable(n, "Real", "output", _UNITS[n.rsplit(".", 1)[1]], "tracked mover") for n in self._names}
+        return {n: Variable(n, "Real", "output", _UNITS[n.rsplit(".", 1)[1]], "tracked mover")
+                for n in self._names}
 
     def start(self, start_time, parameters):
         """Sample the movers at ``start_time`` (no parameters)."""

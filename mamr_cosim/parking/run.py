@@ -23,6 +23,7 @@ from ..model.obstacles import format_obstacle
 from ..model.params import OBSTACLES, PLANT, POSE, WAYPOINTS
 from . import run_folder
 from .clearance import ClearanceWatch, ObstaclePoses
+from .movers import MOVERS_UNIT, PathSource, shape_of, with_movers
 from .outcome import OutcomeRecorder
 from .system import SystemDescription
 
@@ -287,7 +288,6 @@ def _with_path_movers(run, system):
     followers = [(i, o) for i, o in enumerate(run.obstacles) if o.path]
     if not followers:
         return system
-    from .movers import PathSource, shape_of, with_movers
     return with_movers(system, [shape_of(o, i) for i, o in followers], PathSource([o for _, o in followers]))
 
 
@@ -296,13 +296,13 @@ def _run(run, system, out, progress, execution, observers, manipulators):
     if execution is None:
         system = _with_path_movers(run, system)
         execution = build_execution(system)
-    elif any(o.path for o in run.obstacles) and "movers" not in execution.units:
+    elif any(o.path for o in run.obstacles) and MOVERS_UNIT not in execution.units:
         raise ConfigError(f"run '{run.name}': a mover on a path needs its own execution (a movers unit)")
     units = execution.units
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
     obstacles = run.obstacles
-    movers = units.get("movers")
+    movers = units.get(MOVERS_UNIT)
     tracked = movers.shapes if getattr(movers, "measured", False) else ()
     # after the controller's own stop, so that a collision at the same step is the reason
     watch = [ClearanceWatch(obstacles, tracked=tracked)] if obstacles or tracked else []
