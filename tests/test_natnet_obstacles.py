@@ -93,3 +93,23 @@ def test_the_rig_yields_to_a_mover_from_the_motive_emulator_and_parks(tmp_path, 
     assert "RECOVER" in s["phases"]                      # the robot stopped for the cart
     assert s["collision"] is False and s["min_clearance"] > 0.0
     assert s["link"]["pose_source"]["obstacle_frames"]["o1"] > 100
+
+
+def test_the_emulator_streams_a_path_obstacle_on_its_path_and_refuses_obstacles_without_natnet(tmp_path):
+    path = Circle(0.0, 0.0, 0.2, path=((0.0, 1.0, 2.0, 0.5), (1.0, 2.0, 2.0, 0.5)), name="Cart")
+    with NatNetServer(host="127.0.0.1", port=0, obstacles=[path]) as srv:
+        srv.publish(0.0, 0.0, 0.0, 0.0)
+        src = NatNetPose(f"natnet://127.0.0.1:{srv.address[1]}?body=MAMR&obstacles=Cart:circle:0.2").start()
+        try:
+            time.sleep(1.3)                                  # past the path's last row: held there
+            x, y, th, vx, vy = src.obstacle_source().sample(0.0)[0]
+            assert (x, y, th) == pytest.approx((2.0, 2.0, 0.5), abs=1e-6) and (vx, vy) == (0.0, 0.0)
+        finally:
+            src.stop()
+    csv_path = tmp_path / "p.csv"
+    csv_path.write_text("t,x,y,theta\n0,1,1,0\n")
+    for args in (["--obstacle", "circle:1,1,0.2"], ["--obstacle-path", f"Cart={csv_path}"]):
+        r = run_cli(["virtual-robot", *args], timeout=60)
+        assert r.returncode == 2
+        err = r.stderr.strip().splitlines()
+        assert len(err) == 1 and "give --natnet" in err[0], r.stderr
