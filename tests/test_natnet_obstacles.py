@@ -88,8 +88,6 @@ def test_the_rig_yields_to_a_mover_from_the_motive_emulator_and_parks(tmp_path, 
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout.splitlines()[-1])
     assert s["parked"] and s["position_error"] < 0.05 and abs(s["heading_error_deg"]) < 5.0
-    print(json.dumps({k: s[k] for k in ("time_to_park", "position_error", "heading_error_deg", "phases",
-                                         "min_clearance", "wall_time")}))
     assert "RECOVER" in s["phases"]                      # the robot stopped for the cart
     assert s["collision"] is False and s["min_clearance"] > 0.0
     assert s["link"]["pose_source"]["obstacle_frames"]["o1"] > 100
