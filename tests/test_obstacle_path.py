@@ -113,6 +113,9 @@ def test_the_robot_yields_to_a_mover_on_a_path_and_parks(tmp_path):
     # the controller is told the shape, not the path; the pose comes over the movers unit's wires
     assert system["system"]["parameters"]["controller"] == {"movers": "Cart:circle:0.2"}
     assert "movers.Cart.vy -> controller.mover1_vy" in system["system"]["connections"]
+    assert system["run"]["obstacle_paths"] == [{"name": "Cart", "shape": "circle:0.2",
+                                                "path": [[0.0, 1.5, -1.2, 0.0], [8.0, 1.5, 1.2, 0.0]]}]
+    assert "obstacles" not in system["run"]
     with open(tmp_path / "run" / "custom" / "trajectory.csv") as f:
         rows = list(csv.DictReader(f))
     r = rows[400]                                             # t = 4.00 s

@@ -90,7 +90,8 @@ class Manoeuvre:
         """``{"name", "start", "waypoints"}`` as a run folder's ``system.json`` records it.
 
         With obstacles, also ``"obstacles"``: their specs
-        (:func:`~mamr_cosim.model.obstacles.format_obstacle`).
+        (:func:`~mamr_cosim.model.obstacles.format_obstacle`); a mover on a path is in
+        ``"obstacle_paths"`` instead: ``{"name", "shape", "path"}`` (its rows ``t, x, y, theta``).
 
         Returns
         -------
@@ -99,8 +100,15 @@ class Manoeuvre:
         out = {"name": self.name, "start": self.start, "waypoints": self.waypoints}
         if self.obstacles:
             from ..model.obstacles import format_obstacle
+            from .movers import shape_of
 
-            out["obstacles"] = [format_obstacle(o) for o in self.obstacles]
+            specs = [format_obstacle(o) for o in self.obstacles if not o.path]
+            if specs:
+                out["obstacles"] = specs
+            shapes = [(shape_of(o, i), o.path) for i, o in enumerate(self.obstacles) if o.path]
+            if shapes:
+                out["obstacle_paths"] = [{"name": s.name, "shape": s.spec().split(":", 1)[1],
+                                          "path": [list(r) for r in path]} for s, path in shapes]
         return out
 
 
