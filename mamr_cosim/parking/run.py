@@ -23,6 +23,7 @@ from ..model.obstacles import format_obstacle
 from ..model.params import OBSTACLES, PLANT, POSE, WAYPOINTS
 from . import run_folder
 from .clearance import ClearanceWatch, ObstaclePoses
+from .movers import MOVERS_UNIT, PathSource, shape_of, with_movers
 from .outcome import OutcomeRecorder
 from .system import SystemDescription
 
@@ -173,7 +174,7 @@ def run_parameters(run, system):
     params = {n: {} for n in system.units}
     params["plant"] = dict(zip(POSE.names, (x0, y0, math.radians(deg0)), strict=True))
     params["controller"] = {WAYPOINTS.name: run.waypoint_string()}
-    movers = [o for o in run.obstacles if o.moving]
+    movers = [o for o in run.obstacles if o.moving and not o.path]
     if movers:      # the controller yields to them (fixed ones are in the planned via points)
         params["controller"][OBSTACLES.name] = ";".join(format_obstacle(o) for o in movers)
     for n, values in system.parameters.items():
@@ -282,16 +283,29 @@ def run_scenario(run, system=None, out_dir=None, progress=False, execution=None,
     return outcome.as_summary(), result
 
 
+def _with_path_movers(run, system):
+    """A mover on a path is tracked: the controller sees its pose and velocity, not its path."""
+    followers = [(i, o) for i, o in enumerate(run.obstacles) if o.path]
+    if not followers:
+        return system
+    return with_movers(system, [shape_of(o, i) for i, o in followers], PathSource([o for _, o in followers]))
+
+
 def _run(run, system, out, progress, execution, observers, manipulators):
     keep = execution is not None
     if execution is None:
+        system = _with_path_movers(run, system)
         execution = build_execution(system)
+    elif any(o.path for o in run.obstacles) and MOVERS_UNIT not in execution.units:
+        raise ConfigError(f"run '{run.name}': a mover on a path needs its own execution (a movers unit)")
     units = execution.units
     recorder = OutcomeRecorder(run)
     extra = [*observers, recorder]
     obstacles = run.obstacles
+    movers = units.get(MOVERS_UNIT)
+    tracked = movers.shapes if getattr(movers, "measured", False) else ()
     # after the controller's own stop, so that a collision at the same step is the reason
-    watch = [ClearanceWatch(obstacles)] if obstacles else []
+    watch = [ClearanceWatch(obstacles, tracked=tracked)] if obstacles or tracked else []
     switch = None
     if out is not None:
         work = run_folder.incoming(out)
