@@ -54,6 +54,24 @@ class CsvWriter:
             self._file.flush()
             self._pending = 0
 
+    def write_numbers(self, row):
+        """Append one row of Python numbers (``float``, ``int``, ``bool``) as :meth:`write` would.
+
+        The csv module writes ``str`` of a number, which for these types is its ``repr``, so
+        the text is :meth:`write`'s without a :func:`cell` call per value (the recorder's row
+        at every step).  Not for float subclasses whose ``str`` and ``repr`` differ.
+
+        Parameters
+        ----------
+        row : sequence
+            One number per column.
+        """
+        self._writer.writerow(row)
+        self._pending += 1
+        if self._pending >= self._flush_rows:
+            self._file.flush()
+            self._pending = 0
+
     def close(self):
         """Flush and close the file; safe to call twice."""
         if not self._file.closed:

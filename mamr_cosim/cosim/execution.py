@@ -267,7 +267,7 @@ class CsvRecorder(Observer):
         """
         columns = list(execution.columns) + (list(self.extra.columns) if self.extra is not None else [])
         self._writer = CsvWriter(self.path, columns, self.flush_rows)
-        self._writer.write(self._row(execution))
+        self._writer.write_numbers(self._row(execution))
 
     def stepped(self, execution):
         """Append the row of the point the step ended at.
@@ -277,7 +277,7 @@ class CsvRecorder(Observer):
         execution : Execution
             The running execution.
         """
-        self._writer.write(self._row(execution))
+        self._writer.write_numbers(self._row(execution))
 
     def finished(self, execution, stopped_by):
         """Flush and close the file.
@@ -629,15 +629,22 @@ class Execution:
                 o.started(self)
             n_steps = self.steps_until(stop_time)
             result.stopped_by = "time limit"
+            # the hooks called at every step: those a subclass overrides (the others do nothing)
+            watching = [o.stepped for o in observers
+                        if getattr(o.stepped, "__func__", None) is not Observer.stepped]
+            acting = [m.stepped for m in manipulators
+                      if getattr(m.stepped, "__func__", None) is not Manipulator.stepped]
+            step, pending = self.do_step, interrupt.pending
             t_wall = time.perf_counter()
             while self.step_index < n_steps:
-                self.do_step()
-                interrupt.check()
-                for o in observers:
-                    o.stepped(self)
+                step()
+                if pending[0]:
+                    interrupt.check()
+                for stepped in watching:
+                    stepped(self)
                 reason = None
-                for m in manipulators:
-                    reason = m.stepped(self) or reason
+                for stepped in acting:
+                    reason = stepped(self) or reason
                 if reason:
                     result.stopped_by = reason
                     break

@@ -11,6 +11,8 @@ import contextlib
 import signal
 
 _pending = [False]
+#: the note itself (a one-item list): a loop may test ``pending[0]`` before it calls :func:`check`
+pending = _pending
 
 
 def _note(signum, frame):

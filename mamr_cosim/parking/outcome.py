@@ -8,6 +8,7 @@ brakes and fault): the co-simulation core below knows none of them.
 
 import math
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 from ..cosim.execution import Observer
 from ..model import Phase, wrap_angle
@@ -167,6 +168,11 @@ class OutcomeRecorder(Observer):
         self.switches = 0
         self._phase = None
         self._brakes = None
+        kept = (*self._pose, *self._i_fault)
+        if None in kept:
+            self._kept = lambda v: [v[i] if i is not None else None for i in kept]
+        else:
+            self._kept = itemgetter(*kept)
         self._take(execution)
 
     def stepped(self, execution):
@@ -197,7 +203,7 @@ class OutcomeRecorder(Observer):
             self.switches += 1
         self._brakes = brakes
         # the last row, kept as values (the execution's table is overwritten in place)
-        self._last = (t, *(v[i] if i is not None else None for i in (*self._pose, *self._i_fault)))
+        self._last = (t, *self._kept(v))
 
     def outcome(self, result, wall_time):
         """The :class:`Outcome` of the rows seen, with ``result``'s stop reason, record and metadata.
