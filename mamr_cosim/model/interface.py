@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from .controller import NO_FAULT_TIME, PHASE_DESCRIPTION, STOP_REASON_DESCRIPTION
 from .params import CONTROLLER, FAULT_DESCRIPTION, OBSTACLES, PLANT, POSE, SENSOR, TARGET, WAYPOINTS
+from .phases import REPORTED
 
 
 @dataclass(frozen=True)
@@ -109,9 +110,16 @@ CONTROLLER_OUTPUTS = (
 
 
 def read_controller(c):
-    """The controller's outputs in the order of :data:`CONTROLLER_OUTPUTS` (Booleans as 0/1, as in FMI)."""
-    return [c.F_d, int(c.brake_left), int(c.brake_right), int(c.phase), c.S, c.theta_d,
-            int(c.waypoint), int(c.parked), int(c.stop_reason), int(c.fault), c.fault_time]
+    """The controller's outputs in the order of :data:`CONTROLLER_OUTPUTS` (Booleans as 0/1, as in FMI).
+
+    Read from its command and mode parts (the values of its output properties, without a
+    property call per output at every step).
+    """
+    cmd, mode = c.cmd, c.mode
+    phase = mode.phase
+    return [cmd.F_d, int(cmd.brake_left), int(cmd.brake_right), int(REPORTED.get(phase, phase)), cmd.S,
+            cmd.theta_d, int(mode.waypoint), int(mode.parked), int(mode.stop_reason), int(mode.fault),
+            mode.fault_time]
 
 
 # ------------------------------------------------------------------ motion-capture sensor

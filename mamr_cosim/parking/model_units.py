@@ -110,8 +110,12 @@ class _ModelUnit(Unit):
         self.check_names(outputs, "output")
         super().bind(inputs, outputs)
         self._slots = input_positions(inputs, self._READS)
+        # every input bound, in the model's order: the values are the inputs as they come
+        self._as_given = self._slots == list(range(len(self._READS)))
         order = [v.name for v in self._VARIABLES.values() if v.causality == "output"]
         self._picks = [order.index(n) for n in outputs]
+        # every output, in the table's order (as the execution binds them): no picking
+        self._all = self._picks == list(range(len(order)))
 
     def set_inputs(self, values):
         """Set the inputs the next step reads.
@@ -121,6 +125,9 @@ class _ModelUnit(Unit):
         values : sequence
             One value per bound input, in the order given to :meth:`bind`.
         """
+        if self._as_given and len(values) == len(self._RESTING):
+            self._inputs = list(values)
+            return
         self._inputs = [values[i] if i is not None else r for i, r in zip(self._slots, self._RESTING,
                                                                           strict=True)]
 
@@ -133,6 +140,8 @@ class _ModelUnit(Unit):
             Floats for Reals, 0/1 for Booleans (as through FMI).
         """
         values = self._read(self.model)
+        if self._all:
+            return values
         return [values[i] for i in self._picks]
 
     def get_state(self):
