@@ -214,6 +214,7 @@ class Plant:
         return force_command, brake_left, brake_right
 
     def _integrate(self, force_command, brake_left, brake_right, duration):
+        """Integrate ``duration`` seconds with constant commands, in equal substeps."""
         if not math.isfinite(force_command):
             raise ValueError(f"drive force command must be finite (got {force_command!r})")
         if not duration > 0.0:
@@ -222,40 +223,65 @@ class Plant:
         n = max(1, math.ceil(duration / p.substep - 1e-9))
         h = duration / n
         F = motor_force(force_command, p.F_max, p.F_deadzone)
-        F_max = p.F_max
-        m, Ia, b, alpha = self._m, self._Ia, self._b, self._alpha
+        brakes = self._brake_plan(brake_left, brake_right, h)
+        motor = None if self._ideal_motor else self._motor_plan(h)
+        (self.x, self.y, self.theta, self.u, self.omega, self.stuck_left, self.stuck_right,
+         self.drive_force, brake_left, brake_right, wait_l, wait_r) = self._substeps(n, h, F, brakes, motor)
+        if not self._ideal_brakes:
+            self.brake_state = [brake_left, brake_right]
+            self._brake_wait = [wait_l, wait_r]
+
+    def _brake_plan(self, brake_left, brake_right, h):
+        """The brakes over a step: ``(left, right, wait_l, wait_r, cmd_l, cmd_r, eps)``.
+
+        Ideal brakes take the commands at once (no change pending); else the commands start
+        their delays and a change takes effect at the first substep that starts at least its
+        delay after the command (to ``eps``, a rounding allowance).
+        """
+        if self._ideal_brakes:
+            self.brake_state = [brake_left, brake_right]
+            self._brake_command = [brake_left, brake_right]
+            return brake_left, brake_right, None, None, brake_left, brake_right, 0.0
+        self._command_brakes(brake_left, brake_right)
+        (left, right), (wait_l, wait_r) = self.brake_state, self._brake_wait
+        cmd_l, cmd_r = self._brake_command
+        return left, right, wait_l, wait_r, cmd_l, cmd_r, 1e-6 * h
+
+    def _motor_plan(self, h):
+        """A DC motor's per-substep constants: ``(lag, 1 / v_noload or 0)``."""
+        p = self.params
+        lag = 1.0 - math.exp(-h / p.tau_motor) if p.tau_motor > 0.0 else 1.0
+        return lag, (1.0 / p.v_noload if p.v_noload > 0.0 else 0.0)
+
+    def _substeps(self, n, h, F, brakes, motor):
+        """``n`` substeps of ``h`` from the state held: the Moreau-Jean step of the module docstring.
+
+        Returns the new ``(x, y, theta, u, omega, stuck_left, stuck_right, drive_force,
+        brake_left, brake_right, wait_left, wait_right)``.
+        """
+        p = self.params
+        F_max, m, Ia, b, alpha = p.F_max, self._m, self._Ia, self._b, self._alpha
         sm, sI = math.sqrt(m), math.sqrt(Ia)
         half_gyro = 0.5 * h * self._gyro
-        ideal_motor = self._ideal_motor
-        if ideal_motor:
+        if motor is None:
             du_drive = h * F / m
             Fm = F
         else:
+            lag, inv_v0 = motor
             Fm = self.drive_force
-            lag = 1.0 - math.exp(-h / p.tau_motor) if p.tau_motor > 0.0 else 1.0
-            inv_v0 = 1.0 / p.v_noload if p.v_noload > 0.0 else 0.0
         muN_h = self._N * h
         (mu_k1, mu_s1), (mu_k2, mu_s2) = self._mu1, self._mu2
         ck1, cs1, ck2, cs2 = mu_k1 * muN_h, mu_s1 * muN_h, mu_k2 * muN_h, mu_s2 * muN_h
         roll = p.c_roll > 0.0
         cr = p.c_roll * muN_h
         A, B = self._A, self._B
-        ideal_brakes = self._ideal_brakes
-        if ideal_brakes:
-            self.brake_state = [brake_left, brake_right]
-            self._brake_command = [brake_left, brake_right]
-        else:
-            self._command_brakes(brake_left, brake_right)
-            brake_left, brake_right = self.brake_state
-            wait_l, wait_r = self._brake_wait
-            cmd_l, cmd_r = self._brake_command
-            # a change takes effect at the first substep that starts at least its delay
-            # after the command (to rounding)
-            eps = 1e-6 * h
+        brake_left, brake_right, wait_l, wait_r, cmd_l, cmd_r, eps = brakes
         x, y, th, u, om = self.x, self.y, self.theta, self.u, self.omega
         stuck_l, stuck_r = self.stuck_left, self.stuck_right
+        sin, cos, fabs, one, two, rest = _sin, _cos, abs, solve_one_contact, solve_two_contacts, _REST
+        timed = not self._ideal_brakes
         for _ in range(n):
-            if not ideal_brakes:
+            if timed:
                 if wait_l is not None:
                     if wait_l <= eps:
                         brake_left, wait_l = cmd_l, None
@@ -266,7 +292,7 @@ class Plant:
                         brake_right, wait_r = cmd_r, None
                     else:
                         wait_r -= h
-            if not ideal_motor:
+            if motor is not None:
                 # DC motor: the force available in the direction of motion falls with speed
                 target = F
                 if inv_v0:
@@ -282,13 +308,14 @@ class Plant:
                 du_drive = h * Fm / m
             # a braked wheel at rest at the start of the substep holds with mu_s (Karnopp)
             if brake_left and not stuck_l:
-                stuck_l = abs(u - b * om) < _REST
+                stuck_l = fabs(u - b * om) < rest
             if brake_right and not stuck_r:
-                stuck_r = abs(u + b * om) < _REST
+                stuck_r = fabs(u + b * om) < rest
             # gyroscopic terms: exact-norm Cayley rotation of (sqrt(m) u, sqrt(Ia) omega)
             t = half_gyro * om
-            d = 1.0 / (1.0 + t * t)
-            c, s = (1.0 - t * t) * d, 2.0 * t * d
+            tt = t * t
+            d = 1.0 / (1.0 + tt)
+            c, s = (1.0 - tt) * d, 2.0 * t * d
             pu, po = sm * u, sI * om
             u = (c * pu - s * po) / sm + du_drive
             om = (s * pu + c * po) / sI
@@ -305,9 +332,9 @@ class Plant:
                     if v1 * w1 > 0.0 and v2 * w2 > 0.0:
                         stuck_l = stuck_r = False
                     else:
-                        p1, p2, stuck_l, stuck_r = solve_two_contacts(v1, v2, A, B, c1, c2)
+                        p1, p2, stuck_l, stuck_r = two(v1, v2, A, B, c1, c2)
                 else:
-                    p1, p2, stuck_l, stuck_r = solve_two_contacts(v1, v2, A, B, c1, c2)
+                    p1, p2, stuck_l, stuck_r = two(v1, v2, A, B, c1, c2)
                 if stuck_l and stuck_r:
                     u = om = 0.0        # both contacts at rest: J is invertible
                 else:
@@ -318,12 +345,12 @@ class Plant:
                     elif stuck_r:
                         u = -b * om
             elif brake_left:
-                p1, stuck_l = solve_one_contact(u - b * om, A, cs1 if stuck_l else ck1)
+                p1, stuck_l = one(u - b * om, A, cs1 if stuck_l else ck1)
                 stuck_r = False
                 om -= b * p1 / Ia
                 u = b * om if stuck_l else u + p1 / m
             elif brake_right:
-                p2, stuck_r = solve_one_contact(u + b * om, A, cs2 if stuck_r else ck2)
+                p2, stuck_r = one(u + b * om, A, cs2 if stuck_r else ck2)
                 stuck_l = False
                 om += b * p2 / Ia
                 u = -b * om if stuck_r else u + p2 / m
@@ -332,25 +359,20 @@ class Plant:
             # pose: exact SE(2) exponential of the body twist (u, -alpha omega, omega)
             w = -alpha * om
             dth = om * h
-            if abs(dth) < 1e-4:
+            if fabs(dth) < 1e-4:
                 dth2 = dth * dth
                 sinc = 1.0 - dth2 / 6.0
                 cosc = 0.5 * dth * (1.0 - dth2 / 12.0)
             else:
-                sinc = _sin(dth) / dth
-                cosc = (1.0 - _cos(dth)) / dth
+                sinc = sin(dth) / dth
+                cosc = (1.0 - cos(dth)) / dth
             bx = h * (u * sinc - w * cosc)
             by = h * (u * cosc + w * sinc)
-            ct, st = _cos(th), _sin(th)
+            ct, st = cos(th), sin(th)
             x += ct * bx - st * by
             y += st * bx + ct * by
             th += dth
         # keep theta in (-pi, pi]
         if th > math.pi or th <= -math.pi:
-            th = math.atan2(_sin(th), _cos(th))
-        self.x, self.y, self.theta, self.u, self.omega = x, y, th, u, om
-        self.stuck_left, self.stuck_right = stuck_l, stuck_r
-        self.drive_force = Fm
-        if not ideal_brakes:
-            self.brake_state = [brake_left, brake_right]
-            self._brake_wait = [wait_l, wait_r]
+            th = math.atan2(sin(th), cos(th))
+        return (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right, wait_l, wait_r)
