@@ -27,7 +27,7 @@ from .degraded import BRAKE_OFF_FAULTS, degraded_params, one_brake_halt, usable
 from .fault_monitor import FaultMonitor, MonitorParams
 from .geometry import wrap_angle  # noqa: F401  (part of this module's interface)
 from .params import ControllerParams
-from .phases import PHASE_DESCRIPTION, REPORTED, Event, Phase, next_phase  # noqa: F401
+from .phases import EVENT, PHASE, PHASE_DESCRIPTION, REPORTED, Event, Phase, next_phase  # noqa: F401
 from .state import ControllerState
 from .stuck_brake import StuckBrakeDriver
 from .supervisor import DRIVE_FAULT_STOP, PROBE_FORCE, STOP_REASONS  # noqa: F401
@@ -134,9 +134,9 @@ class SmcController:
 
         Returns ``(F_d, brake_left, brake_right)``.
         """
-        for name, v in (("x", x), ("y", y), ("theta", theta)):
-            if not math.isfinite(v):
-                raise ValueError(f"measured {name} must be finite (got {v!r})")
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
+            name, v = next((n, v) for n, v in (("x", x), ("y", y), ("theta", theta)) if not math.isfinite(v))
+            raise ValueError(f"measured {name} must be finite (got {v!r})")
         t = round(t * TICKS_PER_SECOND) * TICK
         dt = round(dt * TICKS_PER_SECOND) * TICK
         self.transitions = []
@@ -146,11 +146,11 @@ class SmcController:
         tracker.estimate_rates(est, self.laws, x, y, theta, dt, self.params.rate_filter)
         tracker.windowed_rates(est, t, x, y, theta, self.params.stop_window)
         tracker.rest_window(est, t, x, y, theta)
-        if self.mode.phase == Phase.INIT:
-            self.begin_leg(Event.PLAN, x, y, theta)
+        if self.mode.phase == PHASE.INIT:
+            self.begin_leg(EVENT.PLAN, x, y, theta)
         if not supervisor.supervise(self, x, y, theta):
             for _ in range(MAX_STEPS):
-                if self.stuck is not None and self.mode.phase != Phase.PARKED:
+                if self.stuck is not None and self.mode.phase != PHASE.PARKED:
                     primitives.stuck_leg(self, t, x, y, theta)     # a brake stuck on: docs/faults.md
                     break
                 if primitives.STEPS[self.mode.phase](self, t, x, y, theta):
@@ -183,7 +183,7 @@ class SmcController:
         start = planner.plan_leg(self, x, y, th)
         self.go(start)
         self.leg.pivot = 0.0
-        if start == Event.START_TURN:
+        if start == EVENT.START_TURN:
             planner.next_turn_pivot(self, x, y, th)
 
     # ------------------------------------------------------------------ helpers of the parts

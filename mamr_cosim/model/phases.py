@@ -102,6 +102,20 @@ class Event(enum.Enum):
     HALT = "stuck leg: halt"
 
 
+def members(enumeration):
+    """The members of an enumeration as the plain class attributes of a namespace class.
+
+    A member read as an attribute of an enum class goes through the metaclass's
+    ``__getattr__`` hook (about 0.2 us a read in CPython 3.11, several times per control
+    update); read from this namespace it is an ordinary class attribute.  The members are
+    the same objects.
+    """
+    return type(f"{enumeration.__name__}Members", (), dict(enumeration.__members__))
+
+
+#: :class:`Phase` and :class:`Event` members, read fast (``PHASE.SLIDE_S1 is Phase.SLIDE_S1``)
+PHASE, EVENT = members(Phase), members(Event)
+
 P, E = Phase, Event
 _ARRIVING = (P.HALT_S2, *sorted(STUCK))     # (the stuck-brake leg: at the end of any stage)
 

@@ -21,7 +21,7 @@ import math
 
 from .degraded import BRAKE_OFF_FAULTS
 from .geometry import clamp, line_offsets, sign, wrap_angle
-from .phases import Event
+from .phases import EVENT
 
 _PI = math.pi
 #: the pivot start point diverges as the final turn approaches 180 deg; cap the half turn
@@ -60,7 +60,7 @@ def plan_leg(c, x, y, th):
     leg = c.leg
     leg.landing = False
     if c.stuck is not None:
-        return Event.START_STUCK      # the stuck-brake leg begins at STUCK_AIM
+        return EVENT.START_STUCK      # the stuck-brake leg begins at STUCK_AIM
     if leg.approach is not None and not leg.turning and math.hypot(
             leg.approach[0] - x, leg.approach[1] - y) < STAGING_FRACTION * p.approach_distance:
         # the approach point is a staging point: near it the leg goes to the waypoint (a
@@ -95,7 +95,7 @@ def plan_leg(c, x, y, th):
     if on_line:
         return _on_final_line(c, heading_off, along, direction, thf)
     leg.sigma = _direction(th, thf, math.atan2(dy, dx), direction)
-    return Event.START_S1
+    return EVENT.START_S1
 
 
 def approach_point(xf, yf, thf, along, d):
@@ -121,7 +121,7 @@ def _on_final_line(c, heading_off, along, direction, thf):
         # theta_d before the STOP_S2 law sets it (a run that began on the line kept its reset
         # value 0 and stopped with "no progress" at once when the final heading was over 1 rad)
         c.cmd.theta_d = thf
-    return Event.START_SLIDE_S2 if slide else Event.START_S2
+    return EVENT.START_SLIDE_S2 if slide else EVENT.START_S2
 
 
 def _direction(th, thf, bearing, direction):
@@ -168,7 +168,7 @@ def start_turn(c, x, y, th):
         # reads theta_d before the STOP_S2 law sets it)
         c.cmd.theta_d = th
         return plan_leg(c, x, y, th)
-    return Event.START_TURN
+    return EVENT.START_TURN
 
 
 def next_turn_pivot(c, x, y, th):

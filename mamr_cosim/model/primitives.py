@@ -14,7 +14,7 @@ import math
 from . import planner, tracker
 from .degraded import BRAKE_OFF_FAULTS, ONE_BRAKE_REST_RATE
 from .geometry import LEFT, RIGHT, body_point, line_offsets, sign, wheel, wrap_angle
-from .phases import Event, Phase
+from .phases import EVENT, PHASE
 from .stuck_brake import stuck_side
 from .supervisor import NO_PROGRESS, TOO_WEAK, give_up, slipped
 
@@ -81,7 +81,7 @@ def settle(c, e):
         c.leg.pivot = 0.0
         c.leg.anchor = None
         c.laws.e_prev = None
-        c.go(Event.STOPPED)
+        c.go(EVENT.STOPPED)
     return True
 
 
@@ -95,7 +95,7 @@ def reach_s1(c, t, x, y, th):
         return True
     if abs(e) < p.heading_tol and pivot_done(c):
         planner.freeze_s1(c, psi)
-        c.go(Event.ALIGNED)
+        c.go(EVENT.ALIGNED)
         return False
     pivot(c, e, edot, edot + p.lambda1 * e, wrap_angle(psi))
     return True
@@ -117,7 +117,7 @@ def reach_s2(c, t, x, y, th):
     if abs(e) < p.heading_tol and pivot_done(c):
         e_c, lateral = line_offsets(x, y, xf, yf, thf)
         c.leg.sigma = -sign(e_c) if abs(e_c) > p.position_tol else c.leg.sigma
-        c.go(Event.ALIGNED)
+        c.go(EVENT.ALIGNED)
         # the pivot landed on the intermediate waypoint: halt where it is (a creep of a few
         # millimetres at v_coast would turn the landing's scatter into the next leg's time)
         c.leg.landed = c.leg.landing and abs(e_c) <= p.position_tol and abs(lateral) <= p.lateral_tol
@@ -144,7 +144,7 @@ def turn_pivot(c, t, x, y, th):
     # intermediate pivots end within via_heading_tol: the next one is planned from the
     # heading reached, so their errors do not add up
     if abs(e) < (p.heading_tol if last else p.via_heading_tol) and abs(c.est.om) < p.rate_tol:
-        c.go(Event.ALIGNED)
+        c.go(EVENT.ALIGNED)
         c.hold(0.0, goal)
         return True
     pivot(c, e, edot, edot + p.lambda2 * e, goal)
@@ -166,10 +166,10 @@ def turn_wait(c, t, x, y, th):
         c.leg.turning = 0.0
         e_c = line_offsets(x, y, xf, yf, thf)[0]
         c.leg.sigma = -sign(e_c)
-        c.go(Event.TURN_DONE)
+        c.go(EVENT.TURN_DONE)
         return False
     # the next pivot, or first a slide that puts the axle midpoint back on the target
-    c.begin_leg(Event.PLAN, x, y, th)
+    c.begin_leg(EVENT.PLAN, x, y, th)
     return False
 
 
@@ -199,7 +199,7 @@ def slide_law(c, dist, S, theta_d):
     t = c.est.t
     v_top = tracker.BACK_SLOW * p.v_max if leg.no_back and sigma < 0.0 else p.v_max
     v_ref = tracker.speed_reference(laws, p, t, h, dist, v_top,
-                                    leg.landing and c.mode.phase == Phase.SLIDE_S1)
+                                    leg.landing and c.mode.phase == PHASE.SLIDE_S1)
     K2 = tracker.loop_gain(p, h)
     one_brake = c.mode.fault in BRAKE_OFF_FAULTS
     left, right = tracker.slide_brakes(p, S, sigma, v, v_ref, adapt.free or laws.coast or one_brake,
@@ -217,11 +217,11 @@ def slide_law(c, dist, S, theta_d):
 
 def halted(c, dist, S, theta_d):
     """Slide toward a stop point ``dist`` ahead, halting there; True once the halt is at rest."""
-    if c.mode.phase in (Phase.SLIDE_S1, Phase.STOP_S2):
+    if c.mode.phase in (PHASE.SLIDE_S1, PHASE.STOP_S2):
         v = c.leg.sigma * c.est.u
         if tracker.stop_ahead(dist, v, c.adapt.a_hat, c.est.dt, c.params.halt_margin):
             c.adapt.halt_start = (c.est.prev_pose[0], c.est.prev_pose[1], v)
-            c.go(Event.AT_STOP)
+            c.go(EVENT.AT_STOP)
         else:
             slide_law(c, dist, S, theta_d)
             return False
@@ -237,11 +237,11 @@ def slide_s1(c, t, x, y, th):
     p = c.params
     theta_d, dist = planner.s1_stop_distance(c, x, y)
     e = wrap_angle(theta_d - th)
-    frozen = c.mode.phase == Phase.HALT_S1 or c.laws.coast
+    frozen = c.mode.phase == PHASE.HALT_S1 or c.laws.coast
     S = tracker.surface(c.laws, c.est.dt, p, e, slide_rate(c, e), p.lambda1, frozen)
     if not halted(c, dist, S, theta_d):
         return True
-    c.go(Event.STOPPED)
+    c.go(EVENT.STOPPED)
     c.leg.pivot = 0.0
     return False
 
@@ -254,7 +254,7 @@ def stop_s2(c, t, x, y, th):
     theta_d = planner.s2_heading(c, e_c, lateral)
     e_d = wrap_angle(theta_d - th)
     edot = tracker.error_rate(c.laws, c.est, e_d, p.rate_filter)
-    frozen = c.mode.phase == Phase.HALT_S2 or c.laws.coast
+    frozen = c.mode.phase == PHASE.HALT_S2 or c.laws.coast
     S = tracker.surface(c.laws, c.est.dt, p, e_d, edot, p.lambda2, frozen)
     if c.mode.arriving:
         # the halt was accepted: PARKED once at rest (issue 20), not judged again on new noise
@@ -295,15 +295,15 @@ def judge_halt(c, t, x, y, th, e_c, lateral, S, theta_d):
             c.hold(S, theta_d)
             return True
     if abs(e) > heading_tol:
-        c.go(Event.HEADING_OFF)
+        c.go(EVENT.HEADING_OFF)
         c.leg.pivot = 0.0
     elif abs(lateral) > p.lateral_tol:
-        c.begin_leg(Event.OFF_LINE, x, y, th)
+        c.begin_leg(EVENT.OFF_LINE, x, y, th)
     elif abs(e_c) > p.position_tol:
         c.leg.sigma = -sign(e_c)
-        c.go(Event.SHORT)
+        c.go(EVENT.SHORT)
     elif not accept:
-        c.begin_leg(Event.OFF_LINE, x, y, th)     # within both, but too far at the corner
+        c.begin_leg(EVENT.OFF_LINE, x, y, th)     # within both, but too far at the corner
     elif c.leg.approach is None and not c.at_rest():
         c.mode.arriving = True      # PARKED only at rest by the test noise cannot pass (issue 20)
         return True
@@ -319,12 +319,12 @@ def arrive(c, t):
     if leg.approach is not None:
         leg.approach = None
         leg.staged = not leg.turning
-        c.begin_leg(Event.APPROACH_REACHED, *c.est.prev_pose)
+        c.begin_leg(EVENT.APPROACH_REACHED, *c.est.prev_pose)
         return
     mode.attempts = 0
     leg.staged = False
     leg.no_back = False
-    c.go(Event.ARRIVED)
+    c.go(EVENT.ARRIVED)
     if mode.waypoint >= len(c.waypoints) - 1:
         mode.parked = True
     mode.hold_until = t + c.params.hold_time
@@ -335,18 +335,18 @@ def parked(c, t, x, y, th):
     c.hold(0.0, c.target[2])
     if not c.mode.parked and t >= c.mode.hold_until - HOLD_TOL:
         c.mode.waypoint += 1
-        c.begin_leg(Event.HOLD_OVER, x, y, th)
+        c.begin_leg(EVENT.HOLD_OVER, x, y, th)
         return False
     return True
 
 
 # ------------------------------------------------------------------ a brake stuck on
 #: the stuck-brake leg's stage reached -> the event that enters it
-_STUCK_EVENTS = {Phase.STUCK_PIVOT: Event.AIM_PIVOT, Phase.STUCK_FINAL: Event.FINAL_PIVOT,
-                 Phase.STUCK_LAUNCH: Event.LAUNCH, Phase.STUCK_SLIDE: Event.DRIVE,
-                 Phase.STUCK_HALT: Event.HALT}
+_STUCK_EVENTS = {PHASE.STUCK_PIVOT: EVENT.AIM_PIVOT, PHASE.STUCK_FINAL: EVENT.FINAL_PIVOT,
+                 PHASE.STUCK_LAUNCH: EVENT.LAUNCH, PHASE.STUCK_SLIDE: EVENT.DRIVE,
+                 PHASE.STUCK_HALT: EVENT.HALT}
 #: a settle is its pivot's stage to the leg
-_SETTLED = {Phase.STUCK_SETTLE: Phase.STUCK_PIVOT, Phase.STUCK_FINAL_SETTLE: Phase.STUCK_FINAL}
+_SETTLED = {PHASE.STUCK_SETTLE: PHASE.STUCK_PIVOT, PHASE.STUCK_FINAL_SETTLE: PHASE.STUCK_FINAL}
 #: the answers that are a stage's motion (the others: parked, or giving up)
 _MOTIONS = frozenset({"pivot", "launch", "drive", "halt"})
 
@@ -402,10 +402,10 @@ def stuck_drive(c, th, F, heading, side):
 
 #: the step of each phase the controller dispatches to (the supervisor runs the others)
 STEPS = {
-    Phase.REACH_S1: reach_s1, Phase.SETTLE_S1: settle_s1,
-    Phase.SLIDE_S1: slide_s1, Phase.HALT_S1: slide_s1,
-    Phase.REACH_S2: reach_s2, Phase.SETTLE_S2: settle_s2,
-    Phase.STOP_S2: stop_s2, Phase.HALT_S2: stop_s2,
-    Phase.TURN_PIVOT: turn_pivot, Phase.TURN_SETTLE: turn_settle, Phase.TURN_WAIT: turn_wait,
-    Phase.PARKED: parked,
+    PHASE.REACH_S1: reach_s1, PHASE.SETTLE_S1: settle_s1,
+    PHASE.SLIDE_S1: slide_s1, PHASE.HALT_S1: slide_s1,
+    PHASE.REACH_S2: reach_s2, PHASE.SETTLE_S2: settle_s2,
+    PHASE.STOP_S2: stop_s2, PHASE.HALT_S2: stop_s2,
+    PHASE.TURN_PIVOT: turn_pivot, PHASE.TURN_SETTLE: turn_settle, PHASE.TURN_WAIT: turn_wait,
+    PHASE.PARKED: parked,
 }

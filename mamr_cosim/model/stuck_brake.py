@@ -28,7 +28,7 @@ import math
 from .degraded import BRAKE_ON_FAULTS  # noqa: F401  (imported from here too)
 from .geometry import body_point, wrap_angle
 from .params import Fault
-from .phases import Phase
+from .phases import PHASE
 
 #: the launch ends once the stuck wheel's ground point has slid this far [m]
 LAUNCH_SLIP = 0.005
@@ -83,8 +83,8 @@ class StuckBrakeDriver:
     """
 
     #: stages (phases of the controller), in order of a leg
-    STAGES = (Phase.STUCK_AIM, Phase.STUCK_PIVOT, Phase.STUCK_LAUNCH, Phase.STUCK_SLIDE,
-              Phase.STUCK_HALT, Phase.STUCK_FINAL, Phase.PARKED)
+    STAGES = (PHASE.STUCK_AIM, PHASE.STUCK_PIVOT, PHASE.STUCK_LAUNCH, PHASE.STUCK_SLIDE,
+              PHASE.STUCK_HALT, PHASE.STUCK_FINAL, PHASE.PARKED)
 
     def __init__(self, fault, params):
         self.side = stuck_side(fault)
@@ -134,18 +134,18 @@ class StuckBrakeDriver:
         wx, wy = wheel_point(x, y, th, self.side, p.alpha, p.b)
         fx, fy = self.target_wheel(target)
         dx, dy = fx - wx, fy - wy
-        if stage == Phase.STUCK_AIM:
+        if stage == PHASE.STUCK_AIM:
             stage = self._aim(target, dx, dy)
-            if stage == Phase.STUCK_AIM:
+            if stage == PHASE.STUCK_AIM:
                 return stage, "no progress", 0.0, th
-        if stage == Phase.STUCK_PIVOT:
+        if stage == PHASE.STUCK_PIVOT:
             if abs(wrap_angle(self.aim - th)) < p.heading_tol and stopped:
-                stage = Phase.STUCK_LAUNCH
+                stage = PHASE.STUCK_LAUNCH
                 self.launch_heading = th
                 self.launch_wheel = (wx, wy)
             else:
                 return stage, "pivot", None, self.aim
-        if stage == Phase.STUCK_LAUNCH:
+        if stage == PHASE.STUCK_LAUNCH:
             # until the stuck wheel itself slides: its ground point moves (a pivot about it only
             # turns the robot; measured on the pose, not on lagging rate estimates)
             slid = math.hypot(wx - self.launch_wheel[0], wy - self.launch_wheel[1])
@@ -153,30 +153,30 @@ class StuckBrakeDriver:
                 if abs(wrap_angle(th - self.launch_heading)) > LAUNCH_TURN_MAX:
                     return stage, "too weak", 0.0, th      # F_max cannot break the stuck wheel loose
                 return stage, "launch", self.sigma * p.F_max, self.aim
-            stage = Phase.STUCK_SLIDE
-        if stage == Phase.STUCK_SLIDE:
+            stage = PHASE.STUCK_SLIDE
+        if stage == PHASE.STUCK_SLIDE:
             answer = self._slide(x, y, th, u, stopped, dt, dx, dy)
             if answer is not None:
                 return (stage,) + answer
-            stage = Phase.STUCK_HALT
-        if stage == Phase.STUCK_HALT:
+            stage = PHASE.STUCK_HALT
+        if stage == PHASE.STUCK_HALT:
             if not stopped:
                 return stage, "halt", 0.0, th
             self._learn(x, y, th)
-            return self.update(Phase.STUCK_AIM, t, x, y, th, u, stopped, dt, target)
-        if stage == Phase.STUCK_FINAL:
+            return self.update(PHASE.STUCK_AIM, t, x, y, th, u, stopped, dt, target)
+        if stage == PHASE.STUCK_FINAL:
             if not (abs(wrap_angle(target[2] - th)) < p.heading_tol and stopped):
                 return stage, "pivot", None, target[2]
-        return Phase.PARKED, "parked", 0.0, th
+        return PHASE.PARKED, "parked", 0.0, th
 
     def _aim(self, target, dx, dy):
         """A leg begins: the final pivot when the wheel is at its goal, else aim a launch at it."""
         if self.goal != tuple(target[:3]):
             self.goal, self.legs = tuple(target[:3]), 0     # a new waypoint
         if math.hypot(dx, dy) <= STUCK_WHEEL_TOL:
-            return Phase.STUCK_FINAL
+            return PHASE.STUCK_FINAL
         if self.legs >= MAX_LEGS:
-            return Phase.STUCK_AIM
+            return PHASE.STUCK_AIM
         self.legs += 1
         # forward legs only: pushed backward the stuck wheel (behind the centre,
         # alpha < 0) holds at F_max and the robot spins about it instead of sliding
@@ -185,7 +185,7 @@ class StuckBrakeDriver:
         # the launch yaws the robot toward the stuck wheel (left: counter-clockwise):
         # aim that much short
         self.aim = wrap_angle(psi - self.side * self.launch_yaw)
-        return Phase.STUCK_PIVOT
+        return PHASE.STUCK_PIVOT
 
     def _slide(self, x, y, th, u, stopped, dt, dx, dy):
         """The slide on both brakes: ``(kind, F, heading)``, or None when the halt begins."""

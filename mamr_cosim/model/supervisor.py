@@ -15,7 +15,7 @@ import math
 
 from .degraded import BRAKE_OFF_FAULTS, DRIVE_FAULTS, degraded_params
 from .geometry import body_point, sign, wheel, wrap_angle
-from .phases import PIVOTING, RUNNING, Event, Phase
+from .phases import EVENT, PHASE, PIVOTING, RUNNING
 from .stuck_brake import BRAKE_ON_FAULTS, StuckBrakeDriver
 from .yielding import yield_to_movers
 
@@ -50,7 +50,7 @@ CAP_TOL = 1e-9
 def give_up(c, reason):
     """Stop for good: both brakes and no force from now, ``stop_reason`` once at rest."""
     c.mode.stopping = reason
-    c.go(Event.GIVE_UP)
+    c.go(EVENT.GIVE_UP)
     c.hold(c.cmd.S, c.cmd.theta_d)
 
 
@@ -67,22 +67,22 @@ def supervise(c, x, y, th):
         c.hold(0.0, c.cmd.theta_d)
         if c.at_rest():         # a test noise cannot pass by chance (issue 20)
             m.stop_reason = pending
-            c.go(Event.AT_REST)
+            c.go(EVENT.AT_REST)
         return True
-    if m.phase == Phase.PARKED:
+    if m.phase == PHASE.PARKED:
         return False
     if yield_to_movers(c, x, y, th, give_up):      # a mover ahead: halt, wait, plan the leg again
         return True
     if m.phase in RUNNING and _guard(c, th):
         m.replans += 1
-        c.go(Event.GUARD)
-    if m.phase == Phase.RECOVER:
+        c.go(EVENT.GUARD)
+    if m.phase == PHASE.RECOVER:
         c.hold(0.0, c.cmd.theta_d)
         if c.stopped():
             if m.replans > c.params.max_replans:
                 give_up(c, NO_PROGRESS)
             else:
-                c.begin_leg(Event.STOPPED, x, y, th)
+                c.begin_leg(EVENT.STOPPED, x, y, th)
         return True
     return False
 
@@ -98,7 +98,7 @@ def _guard(c, th):
         # wheel with free rolling nothing else takes the energy out (sliding with a 50 ms
         # step turns faster than that, and recovers)
         return True
-    if phase in (Phase.SLIDE_S1, Phase.STOP_S2) and c.stuck is None \
+    if phase in (PHASE.SLIDE_S1, PHASE.STOP_S2) and c.stuck is None \
             and abs(wrap_angle(c.cmd.theta_d - th)) > p.heading_lost:
         # the sliding law has lost the heading (a light robot on weak brakes spun round):
         # it cannot come back from there; halt and plan the leg again (when it was backward,
@@ -162,7 +162,7 @@ def slipped(c, x, y, th):
         give_up(c, PIVOT_SLIPS)
     cap[w] = max(p.F_pivot_min, p.slip_factor * min(cap[w], abs(c.cmd.F_d) or cap[w]))
     if not gave_up:
-        c.go(Event.SLIPPED)
+        c.go(EVENT.SLIPPED)
     c.hold(c.cmd.S, c.cmd.theta_d)
     return True
 
@@ -193,15 +193,15 @@ def watch_faults(c, t, x, y, th):
         return
     m.fault, m.fault_time = code, c.monitor.fault_time
     if code in DRIVE_FAULTS:
-        c.go(Event.DRIVE_FAULT)
+        c.go(EVENT.DRIVE_FAULT)
         supervise(c, x, y, th)      # brake at once, in this step
     c.params = degraded_params(code, c.nominal_params)
-    if (code in BRAKE_ON_FAULTS or code in BRAKE_OFF_FAULTS) and m.phase != Phase.PARKED:
+    if (code in BRAKE_ON_FAULTS or code in BRAKE_OFF_FAULTS) and m.phase != PHASE.PARKED:
         # a brake stuck on: halt on both, then pivots about it and slides on both;
         # one brake dead: halt, then plan the leg again with every pivot on the other
         if code in BRAKE_ON_FAULTS:
             c.stuck = StuckBrakeDriver(code, c.nominal_params)
-        c.go(Event.BRAKE_FAULT)
+        c.go(EVENT.BRAKE_FAULT)
         c.leg.pivot = 0.0
         c.leg.anchor = None
         supervise(c, x, y, th)
