@@ -299,6 +299,14 @@ class FmuUnit(Unit):
                 where[n] = (gi, j)
         self._out_map = [where[n] for n in outputs]
         self._in_map = [[inputs.index(n) for n in g[4]] for g in self._in_groups]
+        # per step: the set calls with their buffers and sources, the get calls, and whether
+        # the outputs are one buffer in order (then its list is the outputs)
+        self._sets = [(fn, fname, vr, vals, len(sel), tuple(idx))
+                      for (fn, fname, vr, vals, sel), idx in zip(self._in_groups, self._in_map, strict=True)]
+        self._gets = [(fn, fname, vr, vals, len(sel)) for fn, fname, vr, vals, sel in self._out_groups]
+        self._one_buffer = (len(self._out_groups) == 1
+                            and self._out_map == [(0, j) for j in range(len(outputs))])
+        self._do_step = self._fmu._functions["fmi2DoStep"]
 
     def _groups(self, names, verb):
         groups = []
@@ -326,10 +334,10 @@ class FmuUnit(Unit):
             When the FMU returns fmi2Error or worse.
         """
         comp = self._fmu.component
-        for (fn, fname, vr, vals, sel), idx in zip(self._in_groups, self._in_map, strict=True):
+        for fn, fname, vr, vals, n, idx in self._sets:
             for j, i in enumerate(idx):
                 vals[j] = values[i]
-            status = fn(comp, vr, len(sel), vals)
+            status = fn(comp, vr, n, vals)
             if status > 1:
                 self._fail(fname, status)
 
@@ -348,7 +356,7 @@ class FmuUnit(Unit):
         FmiError
             When the FMU returns fmi2Error or worse.
         """
-        status = self._fmu._functions["fmi2DoStep"](self._fmu.component, t, h, self._no_set_prior)
+        status = self._do_step(self._fmu.component, t, h, self._no_set_prior)
         if status > 1:
             self._fail(f"fmi2DoStep(t={t:g})", status)
 
@@ -366,12 +374,14 @@ class FmuUnit(Unit):
             When the FMU returns fmi2Error or worse.
         """
         comp = self._fmu.component
-        for fn, fname, vr, vals, sel in self._out_groups:
-            status = fn(comp, vr, len(sel), vals)
+        for fn, fname, vr, vals, n in self._gets:
+            status = fn(comp, vr, n, vals)
             if status > 1:
                 self._fail(fname, status)
-        groups = self._out_groups
-        return [groups[g][3][j] for g, j in self._out_map]
+        if self._one_buffer:
+            return self._gets[0][3][:]
+        buffers = [g[3][:] for g in self._gets]      # each buffer as a list once
+        return [buffers[g][j] for g, j in self._out_map]
 
     # ------------------------------------------------------------ FMU state
     def _can(self, flag):

@@ -35,7 +35,7 @@ def usable_brakes(fault):
     -------
     tuple of bool
     """
-    return fault != Fault.BRAKE_1_OFF, fault != Fault.BRAKE_2_OFF
+    return fault != BRAKE_OFF_FAULTS[0], fault != BRAKE_OFF_FAULTS[1]
 
 
 def usable(fault, side):

@@ -25,9 +25,8 @@ the learnt launch yaw and halting deceleration improve the next one.
 
 import math
 
-from .degraded import BRAKE_ON_FAULTS  # noqa: F401  (imported from here too)
+from .degraded import BRAKE_ON_FAULTS  # (imported from here too)
 from .geometry import body_point, wrap_angle
-from .params import Fault
 from .phases import PHASE
 
 #: the launch ends once the stuck wheel's ground point has slid this far [m]
@@ -62,7 +61,7 @@ _PI = math.pi
 
 def stuck_side(fault):
     """+1 when Brake 1 (left, ``y_r = +b``) is stuck on, -1 for Brake 2."""
-    return 1.0 if fault == Fault.BRAKE_1_ON else -1.0
+    return 1.0 if fault == BRAKE_ON_FAULTS[0] else -1.0
 
 
 def wheel_point(x, y, th, side, alpha, b):
