@@ -43,10 +43,6 @@ from .params import MonitorParams
 __all__ = ["FaultMonitor", "MonitorParams", "direction_of"]
 
 
-def _pattern(brake_1, brake_2):
-    return (1 if brake_1 else 0) | (2 if brake_2 else 0)
-
-
 class FaultMonitor:
     """Detects one actuator fault from the measured pose and the commands sent.
 
@@ -196,7 +192,7 @@ class FaultMonitor:
             :attr:`fault`.
         """
         verdict = self._verdict
-        self._commands.push(t, float(F_d), _pattern(brake_1, brake_2))
+        self._commands.push(t, float(F_d), (1 if brake_1 else 0) | (2 if brake_2 else 0))  # brake pattern
         self._poses.add(t, x, y, theta)
         pose = (x, y, theta)
         if pose != self._last_pose:
@@ -220,7 +216,7 @@ class FaultMonitor:
         found = {}
         if self._commands.covers(t):
             obs = Observation(self.params, self._commands)
-            rules = self._table[obs.key]
+            rules = self._table[obs.pattern, obs.pushing, obs.idle, obs.quiet]     # obs.key
             if rules:
                 obs.see(t, self.u, self.omega, *self._rates.oldest)
                 for rule in rules:

@@ -54,8 +54,9 @@ class Observation:
 
     def __init__(self, p, commands, mean=None):
         self.p, self.commands = p, commands
-        self.pattern, self.patterns = commands.pattern, commands.patterns
-        self.lo, self.hi, self.small = lo, hi, small = commands.lo, commands.hi, commands.small
+        stats = commands.statistics()
+        self.pattern, self.patterns, self.lo, self.hi, self.small = stats
+        lo, hi, small = stats[2:]
         self.on = on = p.F_deadzone + p.F_margin
         # above the dead zone throughout and on average (the PD's noisy sign may flip)
         if small >= on:

@@ -87,9 +87,20 @@ class CommandWindow:
         counts[pattern] -= 1
         if not counts[pattern]:
             self.mask &= ~(1 << pattern)
-        for q in (self._lo, self._hi, self._small):
-            if q[0][0] == head:
-                q.popleft()
+        lo, hi, small = self._lo, self._hi, self._small
+        if lo[0][0] == head:
+            lo.popleft()
+        if hi[0][0] == head:
+            hi.popleft()
+        if small[0][0] == head:
+            small.popleft()
+
+    def statistics(self):
+        """``(pattern, patterns, lo, hi, small)``: :attr:`pattern`, :attr:`patterns`, :attr:`lo`,
+        :attr:`hi` and :attr:`small` in one call (the monitor reads them at every step)."""
+        mask, last = self.mask, self._entries[-1][2]
+        return (last if mask == 1 << last else None, PATTERN_SETS[mask], self._lo[0][1], self._hi[0][1],
+                self._small[0][1])
 
     def covers(self, t):
         """Whether the commands held reach back over the whole span before ``t``.
