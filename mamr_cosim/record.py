@@ -9,6 +9,9 @@ import csv
 import os
 from pathlib import Path
 
+#: the csv module's default (excel) dialect, which :class:`CsvWriter` writes
+_DELIMITER, _TERMINATOR = csv.excel.delimiter, csv.excel.lineterminator
+
 
 def cell(value):
     """How a value is written: ``repr`` for floats (exact round trip), as it is otherwise."""
@@ -55,18 +58,19 @@ class CsvWriter:
             self._pending = 0
 
     def write_numbers(self, row):
-        """Append one row of Python numbers (``float``, ``int``, ``bool``) as :meth:`write` would.
+        """Append one row of Python numbers (``float``, ``int``, ``bool``): :meth:`write`'s text.
 
-        The csv module writes ``str`` of a number, which for these types is its ``repr``, so
-        the text is :meth:`write`'s without a :func:`cell` call per value (the recorder's row
-        at every step).  Not for float subclasses whose ``str`` and ``repr`` differ.
+        A number's text is its ``repr`` (what :func:`cell` and the csv module give these
+        types) and never needs quoting, so the line is the values' ``repr`` joined by the
+        csv dialect's delimiter and ended by its line terminator, written without the csv
+        module's per-field checks (the recorder's row at every step).
 
         Parameters
         ----------
         row : sequence
             One number per column.
         """
-        self._writer.writerow(row)
+        self._file.write(_DELIMITER.join(map(repr, row)) + _TERMINATOR)
         self._pending += 1
         if self._pending >= self._flush_rows:
             self._file.flush()
