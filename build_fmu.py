@@ -1,14 +1,19 @@
-"""Build MamrPlant.fmu, SmcController.fmu and MocapSensor.fmu: ``python build_fmu.py [--out DIR]``."""
+"""Build MamrPlant.fmu, SmcController.fmu and MocapSensor.fmu: ``python build_fmu.py [--out DIR]``.
+
+Without ``--out`` they go to the per-user cache that ``mamr-cosim run`` reads
+(:func:`mamr_cosim.fmu.build.default_fmu_dir`).
+"""
 
 import argparse
 import sys
 
-from mamr_cosim.fmu.build import DEFAULT_OUT, FmuBuildError, build_all
+from mamr_cosim.fmu.build import FmuBuildError, build_all, default_fmu_dir
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default %(default)s)")
+    parser.add_argument("--out", default=None, help=f"output folder (default the per-user cache, now "
+                                                      f"{default_fmu_dir()})")
     args = parser.parse_args(argv)
     try:
         paths = build_all(args.out)

@@ -4,7 +4,7 @@ The public API (see ``docs/api.md``)::
 
     import mamr_cosim as mc
 
-    system = mc.default_system()                    # builds the FMUs into build/fmus if needed
+    system = mc.default_system()                    # builds the FMUs into the per-user cache if needed
     [sim] = mc.simulate("exp1", system, out_dir="runs/exp1")
     x, y = sim.column("plant.x"), sim.column("plant.y")
 
@@ -18,7 +18,7 @@ import importlib
 # public name -> module that defines it
 _EXPORTS = {
     # FMUs
-    "DEFAULT_FMU_DIR": "api", "fmu_paths": "api", "build_fmus": "api", "ensure_fmus": "api",
+    "default_fmu_dir": "api", "fmu_paths": "api", "build_fmus": "api", "ensure_fmus": "api",
     # systems and units
     "SystemDescription": "parking.system", "CONNECTIONS": "parking.roles", "default_system": "api",
     "with_changes": "api", "make_unit": "parking.unit_spec", "unit_kind": "parking.unit_spec",

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError
-from .fmu.build import DEFAULT_OUT as DEFAULT_FMU_DIR
 from .parking.manoeuvre import Manoeuvre
 from .parking.run import execute
 from .parking.scenarios import SCENARIOS, Scenario, get_scenario
@@ -21,13 +20,13 @@ from .parking.system import SystemDescription, default_units
 from .record import CsvWriter
 
 
-def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
+def fmu_paths(fmu_dir=None):
     """Where the loop's two FMUs (plant and controller) are, or would be, in a folder.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
-        Folder of the built FMUs (default ``build/fmus``).
+        Folder of the built FMUs (default :func:`default_fmu_dir`, the per-user cache).
 
     Returns
     -------
@@ -37,14 +36,14 @@ def fmu_paths(fmu_dir=DEFAULT_FMU_DIR):
     return default_units(fmu_dir)
 
 
-def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
+def build_fmus(fmu_dir=None):
     """Build every FMU from the model code now, and check them with fmpy's validator.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
         Folder to write ``MamrPlant.fmu``, ``SmcController.fmu`` and ``MocapSensor.fmu``
-        into (created if missing).
+        into (created if missing; default :func:`default_fmu_dir`, the per-user cache).
 
     Returns
     -------
@@ -57,13 +56,13 @@ def build_fmus(fmu_dir=DEFAULT_FMU_DIR):
     return fmu_paths(fmu_dir)
 
 
-def ensure_fmus(fmu_dir=DEFAULT_FMU_DIR):
+def ensure_fmus(fmu_dir=None):
     """Locate the FMUs, building them first when missing or older than the model code.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
-        Folder of the built FMUs (default ``build/fmus``).
+        Folder of the built FMUs (default :func:`default_fmu_dir`, the per-user cache).
 
     Returns
     -------
@@ -76,13 +75,13 @@ def ensure_fmus(fmu_dir=DEFAULT_FMU_DIR):
     return fmu_paths(fmu_dir)
 
 
-def default_system(fmu_dir=DEFAULT_FMU_DIR, build=True, **fields):
+def default_system(fmu_dir=None, build=True, **fields):
     """The paper's closed loop: MamrPlant.fmu and SmcController.fmu from ``fmu_dir``.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
-        Folder of the built FMUs (default ``build/fmus``).
+        Folder of the built FMUs (default :func:`default_fmu_dir`, the per-user cache).
     build : bool, optional
         Build the FMUs first when they are missing or stale (default True).
     **fields

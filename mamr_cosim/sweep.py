@@ -44,7 +44,6 @@ from pathlib import Path
 from . import defaults
 from .cosim.manipulators import WallClockLimit
 from .errors import ConfigError, CosimError
-from .fmu.build import DEFAULT_OUT
 from .model import ControllerParams, PlantParams, SensorParams
 from .model.interface import CONTROLLER_PARAMETERS, PLANT_PARAMETERS
 from .parking.outcome import ROW_COLUMNS
@@ -642,7 +641,7 @@ def _client(client, workers, scheduler):
     return c, [c, cluster]
 
 
-def run_sweep(sweep, out_dir, fmu_dir=DEFAULT_OUT, client=None, workers=None, scheduler=None, resume=False,
+def run_sweep(sweep, out_dir, fmu_dir=None, client=None, workers=None, scheduler=None, resume=False,
               progress=True, on_row=None):
     """Run every manoeuvre of ``sweep`` not yet in ``out_dir/results.csv``.
 
@@ -653,9 +652,10 @@ def run_sweep(sweep, out_dir, fmu_dir=DEFAULT_OUT, client=None, workers=None, sc
     out_dir : path
         Gets ``results.csv`` (one row per manoeuvre, written as each finishes) and
         ``sweep.json`` (the settings, the model hash, the manoeuvre count).
-    fmu_dir : path
-        Where the FMUs are (built here when missing or stale).  Every worker must
-        be able to read this path.
+    fmu_dir : path, optional
+        Where the FMUs are (built here when missing or stale; default the per-user cache,
+        :func:`~mamr_cosim.fmu.build.default_fmu_dir`).  Every worker must be able to read
+        this path.
     client : dask.distributed.Client, optional
         Use this client; otherwise connect to ``scheduler`` or start a LocalCluster
         of ``workers`` processes (default: one per CPU) with one thread each.
@@ -675,7 +675,7 @@ def run_sweep(sweep, out_dir, fmu_dir=DEFAULT_OUT, client=None, workers=None, sc
         sweep = load_sweep(sweep)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {k: str(Path(p).resolve()) for k, p in ensure_fmus(Path(fmu_dir)).items()}
+    paths = {k: str(Path(p).resolve()) for k, p in ensure_fmus(fmu_dir).items()}
     model_hash = FmuUnit(paths["MamrPlant"], "plant").metadata()["model_hash"]
     fingerprint = _fingerprint(sweep, model_hash)
     manifest = out / MANIFEST

@@ -33,12 +33,13 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .api import DEFAULT_FMU_DIR, default_system, read_trajectory, simulate, with_changes, write_csv
+from .api import default_system, read_trajectory, simulate, with_changes, write_csv
 from .errors import ConfigError, CosimError
 from .parking.scenarios import SCENARIOS
 from .parking.system import with_sensor
+from .shipped import is_packaged
+from .shipped import reference_dir as shipped_references
 
-REFERENCE_DIR = Path("tests") / "reference"
 MANIFEST = "manifest.json"
 FORMAT = 1
 COLUMNS = ("time", "plant.x", "plant.y", "plant.theta")
@@ -210,8 +211,8 @@ def _system(manifest, system, fmu_dir, parameters):
         The reference folder's manifest (None when there is none yet).
     system : SystemDescription or None
         The system under test, used as it is apart from ``parameters``.
-    fmu_dir : str or Path
-        Where the FMUs are built (when ``system`` is None).
+    fmu_dir : str or Path or None
+        Where the FMUs are built (when ``system`` is None; None: the per-user cache).
     parameters : dict or None
         ``{"plant": {...}, "controller": {...}}`` added to the system's parameters.
 
@@ -231,7 +232,9 @@ def _system(manifest, system, fmu_dir, parameters):
         system = default_system(fmu_dir, **fields)
     parameters = parameters or {}
     if "sensor" in parameters and "sensor" not in system.units:
-        system = with_sensor(system, Path(fmu_dir) / "MocapSensor.fmu")
+        from .fmu.build import fmu_paths
+
+        system = with_sensor(system, fmu_paths(fmu_dir)["MocapSensor"])
     unknown = set(parameters) - set(system.units)
     if unknown:
         raise ConfigError(f"parameters given for unknown unit {', '.join(sorted(unknown))} "
@@ -318,14 +321,16 @@ def _manifest_changes(old, new):
     return out
 
 
-def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu_dir=DEFAULT_FMU_DIR,
+def verify_scenarios(reference_dir=None, system=None, update=False, fmu_dir=None,
                      parameters=None):
     """Run every named scenario and compare each run with its stored reference.
 
     Parameters
     ----------
     reference_dir : str or Path, optional
-        Folder of the reference CSVs and ``manifest.json`` (default ``tests/reference``).
+        Folder of the reference CSVs and ``manifest.json`` (default: the paper runs' references the
+        package ships, :func:`mamr_cosim.shipped.reference_dir`: a checkout's ``tests/reference``, or
+        the installed wheel's copy, which ``update`` refuses to rewrite).
     system : SystemDescription, optional
         The system under test (default: the FMUs in ``fmu_dir`` with the step and
         coupling recorded in the manifest; the manifest's parameters are not
@@ -334,7 +339,7 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
         Rewrite the references from these runs instead of checking them, and
         describe what changed in :attr:`VerifyReport.changes`.
     fmu_dir : str or Path, optional
-        Where the FMUs are built (when ``system`` is not given).
+        Where the FMUs are built (when ``system`` is not given; default the per-user cache).
     parameters : dict, optional
         ``{"plant": {...}, "controller": {...}}`` FMU parameters to set on top of
         the system's, e.g. ``{"controller": {"Kp": 30.0}}``.  These (with the
@@ -347,7 +352,10 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
     -------
     VerifyReport
     """
-    ref = Path(reference_dir)
+    ref = shipped_references() if reference_dir is None else Path(reference_dir)
+    if update and is_packaged(ref):
+        raise ConfigError(f"the references in {ref} are the installed package's: --update does not "
+                          "rewrite them; give --reference DIR for a folder of your own")
     manifest = read_manifest(ref)
     if manifest is None and not update:
         raise ConfigError(f"no references in {ref} (no {MANIFEST}); "
@@ -535,7 +543,7 @@ def cmd_verify(args, parameters):
     int
         0 when every run passed (or the references were updated), 1 otherwise.
     """
-    report = verify_scenarios(args.reference, update=args.update, fmu_dir=Path(args.fmu_dir),
+    report = verify_scenarios(args.reference, update=args.update, fmu_dir=args.fmu_dir,
                               parameters=parameters)
     print(format_table(report), flush=True)
     if args.junit:

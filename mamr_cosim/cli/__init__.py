@@ -78,7 +78,26 @@ def _join_pose_values(argv):
     return out
 
 
+def console_main():
+    """The ``mamr-cosim`` console script and ``python -m mamr_cosim.cli``: :func:`main`, then ``os._exit``.
+
+    The process ends with ``os._exit`` once the command has returned and its output is flushed:
+    pythonfmu's library (C++, never unloaded by glibc) can abort a Python host at its very exit
+    with "corrupted double-linked list" after every FMU was freed and every result written
+    (README, "Known defect"); the test suite ends the same way (tests/conftest.py).  The status
+    is :func:`main`'s (0 for None, 1 for anything that is not an int).
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed pipe or stream: nothing more can be said
+            pass
+    os._exit(0 if code is None else code if isinstance(code, int) else 1)
+
+
 def main(argv=None):
+    """Run one command line (default ``sys.argv[1:]``); return its exit status (see the module's)."""
     debug = bool(os.environ.get("MAMR_COSIM_DEBUG"))
     try:
         return _main(argv, debug)

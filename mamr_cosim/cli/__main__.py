@@ -1,17 +1,9 @@
-"""``python -m mamr_cosim.cli``.
+"""``python -m mamr_cosim.cli``: the same entry point as the ``mamr-cosim`` console script.
 
-The process ends with ``os._exit`` once the command has returned and its output is flushed:
-pythonfmu's library (C++, never unloaded by glibc) can abort a Python host at its very exit
-with "corrupted double-linked list" after every FMU was freed and every result written (README,
-"Known defect"); the test suite ends the same way (tests/conftest.py).
+:func:`mamr_cosim.cli.console_main` runs the command and ends the process with ``os._exit`` once
+its output is flushed (pythonfmu's never-unloaded C++ library can abort a Python host at exit).
 """
 
-import os
-import sys
+from . import console_main
 
-from . import main
-
-code = main()
-sys.stdout.flush()
-sys.stderr.flush()
-os._exit(0 if code is None else code if isinstance(code, int) else 1)
+console_main()

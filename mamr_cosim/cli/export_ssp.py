@@ -22,7 +22,7 @@ def add_parser(sub):
 
 def cmd_export_ssp(args):
     """Write the package and print its path."""
-    from ..fmu.build import ensure_fmus
+    from ..fmu.build import ensure_fmus, fmu_dir_or_default
     from ..parking.manoeuvre import custom_run
     from ..parking.scenarios import DEFAULT_SCENARIO, get_scenario
     from ..parking.system import SystemDescription
@@ -32,12 +32,13 @@ def cmd_export_ssp(args):
     run = scenario.runs[0]
     if args.start or args.target or args.via:
         run = custom_run(run, args.start, args.target, args.via)
-    fmus = ensure_fmus(Path(args.fmu_dir))
+    fmu_dir = fmu_dir_or_default(args.fmu_dir)
+    fmus = ensure_fmus(fmu_dir)
     values = options.settings(args)
     system = SystemDescription(plant=fmus["MamrPlant"], controller=fmus["SmcController"],
                                parameters={k: v for k, v in values.items() if k != "sensor"},
                                **options.stepping(args))
-    system = options.with_sensor(system, values, args, Path(args.fmu_dir))
+    system = options.with_sensor(system, values, args, fmu_dir)
     out = Path(args.out) if args.out else Path(f"{run.name}.ssp")
     print(write_ssp(out, run, system))
     return 0

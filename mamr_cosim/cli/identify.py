@@ -36,10 +36,11 @@ def add_parser(sub):
 
 
 def _plant_slot(value, fmu_dir):
+    from ..fmu.build import ensure_fmus, fmu_dir_or_default
+
     if value is None:
-        from ..fmu.build import ensure_fmus
-        return ensure_fmus(Path(fmu_dir))["MamrPlant"]
-    return options.slot(value, Path(fmu_dir), "MamrPlant")
+        return ensure_fmus(fmu_dir)["MamrPlant"]
+    return options.slot(value, fmu_dir_or_default(fmu_dir), "MamrPlant")
 
 
 def _plant_settings(items):

@@ -120,10 +120,10 @@ def add_stepping_options(parser):
 
 
 def add_fmu_dir_option(parser, what="where the FMUs are built"):
-    """``--fmu-dir`` (default ``build/fmus``)."""
-    from ..fmu.build import DEFAULT_OUT
-
-    parser.add_argument("--fmu-dir", default=str(DEFAULT_OUT), help=f"{what} (default %(default)s)")
+    """``--fmu-dir`` (default None: the per-user cache, :func:`~mamr_cosim.fmu.build.default_fmu_dir`)."""
+    parser.add_argument("--fmu-dir", default=None, metavar="DIR",
+                        help=f"{what} (default: the per-user cache, $MAMR_COSIM_CACHE or "
+                             "$XDG_CACHE_HOME/mamr-cosim or ~/.cache/mamr-cosim, under fmus/MODEL_HASH)")
 
 
 def add_pose_options(parser, start="start pose x,y,deg (metres, degrees)",

@@ -110,10 +110,10 @@ def _controller_schedule(system, spec):
 
 def _scenario_system(args, values):
     """The system of a named scenario's runs from the command line's unit slots and settings."""
-    from ..fmu.build import ensure_fmus
+    from ..fmu.build import ensure_fmus, fmu_dir_or_default
     from ..parking.system import SystemDescription
 
-    fmu_dir = Path(args.fmu_dir)
+    fmu_dir = fmu_dir_or_default(args.fmu_dir)
     plant = options.slot(args.plant, fmu_dir, "MamrPlant")
     if args.pose:              # the rig: commands over serial, pose from motion capture
         from ..hil import plant_with_pose

@@ -6,8 +6,10 @@ from . import options
 def add_parser(sub):
     """The ``verify`` subcommand."""
     ve = sub.add_parser("verify", help="run every named scenario and compare with the reference trajectories")
-    ve.add_argument("--reference", default="tests/reference", metavar="DIR",
-                    help="folder of the reference CSVs and manifest.json (default %(default)s)")
+    ve.add_argument("--reference", metavar="DIR",
+                    help="folder of the reference CSVs and manifest.json (default: the paper runs' "
+                         "references shipped with the package: tests/reference of a checkout, or the "
+                         "installed copy)")
     ve.add_argument("--update", action="store_true", help="rewrite the references and say what changed")
     ve.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
     options.add_fmu_dir_option(ve)

@@ -19,6 +19,7 @@ Without gcc, and always for the Windows binary, the FMU carries pythonfmu's libr
 """
 
 import hashlib
+import os
 import shutil
 import subprocess
 import sys
@@ -29,12 +30,12 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
+from ..cache import cache_dir
 from ..defaults import STEP, STOP_TIME
 from ..errors import ConfigError, CosimError
 
 MODEL_PACKAGE = "mamr_cosim.model"
 SLAVE_BASE = "fmu_src.slave_base"
-DEFAULT_OUT = Path("build") / "fmus"
 
 # FMU name -> wrapper module in fmu_src
 FMUS = {"MamrPlant": "mamr_plant", "SmcController": "smc_controller", "MocapSensor": "mocap_sensor"}
@@ -98,15 +99,40 @@ def package_version():
         return "0+unknown"
 
 
-def fmu_paths(out_dir=DEFAULT_OUT):
-    """Paths of the FMUs in ``out_dir``, by FMU name."""
-    return {name: Path(out_dir) / f"{name}.fmu" for name in FMUS}
+def default_fmu_dir(model_root=None):
+    """Where the FMUs are built when no folder is given: the per-user cache, keyed by the model hash.
+
+    ``<cache>/fmus/<model hash>-py<major><minor>`` (:func:`mamr_cosim.cache.cache_dir`: ``$MAMR_COSIM_CACHE``,
+    else ``$XDG_CACHE_HOME/mamr-cosim``, else ``~/.cache/mamr-cosim``); the Python version is in the
+    key because the shim records the libpython it was built with.  Never the current folder.
+    ``model_root`` is another copy of the model package (a variant), keyed by its own hash.
+    """
+    py = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return cache_dir() / "fmus" / f"{model_hash(model_root)}-{py}"
 
 
-def fmus_stale(out_dir=DEFAULT_OUT):
-    """True when an FMU is missing or older than one of its sources."""
+def fmu_dir_or_default(out_dir, model_root=None):
+    """``out_dir`` as a Path, or :func:`default_fmu_dir` (of ``model_root``) when it is None."""
+    return default_fmu_dir(model_root) if out_dir is None else Path(out_dir)
+
+
+def fmu_paths(out_dir=None):
+    """Paths of the FMUs in ``out_dir`` (default :func:`default_fmu_dir`), by FMU name."""
+    out_dir = fmu_dir_or_default(out_dir)
+    return {name: out_dir / f"{name}.fmu" for name in FMUS}
+
+
+def fmus_stale(out_dir=None):
+    """True when an FMU is missing, or, in a folder given (not the cache), older than one of its sources.
+
+    The cache's folder is named after the hash of every source, so there a file that exists is
+    up to date (a reinstall, which renews the sources' times, rebuilds nothing).
+    """
+    paths = fmu_paths(out_dir).values()
+    if out_dir is None or Path(out_dir).resolve() == default_fmu_dir().resolve():
+        return not all(p.exists() for p in paths)
     newest = max(f.stat().st_mtime for f in source_files())
-    return any(not p.exists() or p.stat().st_mtime < newest for p in fmu_paths(out_dir).values())
+    return any(not p.exists() or p.stat().st_mtime < newest for p in paths)
 
 
 def _stage(name, workdir, digest, model_root):
@@ -307,14 +333,17 @@ def validate(fmu):
     return validate_fmu(str(fmu))
 
 
-def build_fmu(name, out_dir=DEFAULT_OUT, model_root=None):
-    """Build one FMU (``MamrPlant`` or ``SmcController``) into ``out_dir``; return its path.
+def build_fmu(name, out_dir=None, model_root=None):
+    """Build one FMU (``MamrPlant``, ``SmcController`` or ``MocapSensor``) into ``out_dir``; return its path.
 
-    ``model_root`` bundles another copy of the model package (a variant) instead of the installed one.
+    ``out_dir`` defaults to :func:`default_fmu_dir`.  ``model_root`` bundles another copy of the
+    model package (a variant) instead of the installed one.  The FMU is validated before it
+    replaces ``out_dir/<name>.fmu`` in one rename, so a process reading the folder (another run
+    sharing the cache) never sees a partly written file.
     """
     from pythonfmu import FmuBuilder
 
-    out_dir = Path(out_dir)
+    out_dir = fmu_dir_or_default(out_dir, model_root)
     out_dir.mkdir(parents=True, exist_ok=True)
     model_root = Path(model_root) if model_root is not None else model_dir()
     digest = model_hash(model_root)
@@ -337,10 +366,12 @@ def build_fmu(name, out_dir=DEFAULT_OUT, model_root=None):
         entries = _shim_entries(Path(built), identifier, workdir)
         _rewrite_fmu(Path(built), {"modelDescription.xml": new_xml, **entries})
         target = out_dir / f"{name}.fmu"
-        shutil.move(str(built), target)
-    problems = validate(target)
-    if problems:
-        raise FmuBuildError(f"{target} does not validate: " + "; ".join(problems))
+        problems = validate(built)
+        if problems:
+            raise FmuBuildError(f"{target} does not validate: " + "; ".join(problems))
+        partial = out_dir / f".{name}.fmu.{os.getpid()}.part"
+        shutil.move(str(built), partial)
+        os.replace(partial, target)
     return target
 
 
@@ -358,13 +389,17 @@ def _slave_class(workdir, script, name):
     return getattr(module, name)
 
 
-def build_all(out_dir=DEFAULT_OUT, model_root=None):
-    """Build every FMU (plant, controller, sensor); return their paths by name."""
+def build_all(out_dir=None, model_root=None):
+    """Build every FMU (plant, controller, sensor) into ``out_dir`` (default :func:`default_fmu_dir`);
+    return their paths by name."""
     return {name: build_fmu(name, out_dir, model_root) for name in FMUS}
 
 
-def ensure_fmus(out_dir=DEFAULT_OUT):
-    """Build the FMUs when missing or older than their sources; return their paths."""
+def ensure_fmus(out_dir=None):
+    """Build the FMUs when missing or stale (:func:`fmus_stale`); return their paths.
+
+    ``out_dir`` defaults to :func:`default_fmu_dir`, the per-user cache.
+    """
     if fmus_stale(out_dir):
         return build_all(out_dir)
     return fmu_paths(out_dir)

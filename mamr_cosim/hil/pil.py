@@ -4,7 +4,8 @@
 runs the ELF that would be flashed on the Uno and reports what the MCU drives on the motor and
 brake pins, stamped with the simulated MCU cycle.  This module
 
-- builds the firmware and the harness (:func:`build`),
+- builds the firmware and the harness (:func:`build`) from the shipped sources
+  (:func:`firmware_dir`) into the per-user cache (:func:`build_dir`),
 - drives the harness in lock step, in MCU time, for the firmware tests (:class:`LockstepMcu`),
 - turns pin states into plant inputs (:func:`plant_inputs`: duty and direction to a force through
   the drive model, brake pins to brakes) and steps :class:`~mamr_cosim.model.Plant` along the MCU's
@@ -14,6 +15,7 @@ brake pins, stamped with the simulated MCU cycle.  This module
 The harness's output lines are documented in docs/firmware.md.
 """
 
+import hashlib
 import math
 import shutil
 import subprocess
@@ -21,8 +23,10 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..cache import cache_dir
 from ..errors import ConfigError, CosimError
 from ..model import Plant, PlantParams
+from ..shipped import firmware_source
 from . import protocol as P
 
 #: the Uno's clock [Hz]
@@ -35,22 +39,47 @@ BRAKE_ON_LEVEL = "1"
 
 
 def firmware_dir():
-    """The ``firmware/`` folder of this source tree."""
-    return Path(__file__).resolve().parents[2] / "firmware"
+    """The firmware's source folder: a checkout's ``firmware/``, or the installed wheel's copy.
+
+    Raises
+    ------
+    ConfigError
+        Neither holds it (:func:`mamr_cosim.shipped.firmware_source`).
+    """
+    return firmware_source()
+
+
+def sources_hash(firmware=None):
+    """Short SHA-256 of the firmware's sources (every file but ``build/``): names a build of them."""
+    fw = Path(firmware) if firmware else firmware_dir()
+    h = hashlib.sha256()
+    for f in sorted(p for p in fw.rglob("*") if p.is_file() and "build" not in p.relative_to(fw).parts):
+        h.update(f.relative_to(fw).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def build_dir(firmware=None):
+    """Where :func:`build` puts the firmware built from ``firmware``: ``<cache>/firmware/<sources hash>``.
+
+    The per-user cache (:func:`mamr_cosim.cache.cache_dir`), never the source folder (read-only in
+    site-packages) or the current folder.
+    """
+    return cache_dir() / "firmware" / sources_hash(firmware)
 
 
 def build(firmware=None):
-    """Build the firmware ELF and the harness (``make -C firmware all pil``) if they are stale.
+    """Build the firmware ELF and the harness (``make -C FIRMWARE BUILD=DIR all pil``) if they are stale.
 
     Parameters
     ----------
     firmware : path, optional
-        The firmware folder (default :func:`firmware_dir`).
+        The firmware source folder (default :func:`firmware_dir`).
 
     Returns
     -------
     (Path, Path)
-        ``build/mamr_hil.elf`` and ``build/mamr_pil``.
+        ``mamr_hil.elf`` and ``mamr_pil`` in :func:`build_dir`.
 
     Raises
     ------
@@ -61,11 +90,13 @@ def build(firmware=None):
     if shutil.which("make") is None or shutil.which("avr-gcc") is None:
         raise ConfigError("building the firmware needs make and avr-gcc: apt-get install -y gcc-avr avr-libc "
                           "arduino-core-avr simavr libsimavr-dev libsimavrparts1")
-    r = subprocess.run(["make", "-C", str(fw), "all", "pil"], capture_output=True, text=True)
+    out = build_dir(fw)
+    out.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["make", "-C", str(fw), f"BUILD={out}", "all", "pil"], capture_output=True, text=True)
     if r.returncode != 0:
         tail = " | ".join((r.stdout + r.stderr).strip().splitlines()[-3:])
         raise ConfigError(f"firmware build failed: {tail}")
-    return fw / "build" / "mamr_hil.elf", fw / "build" / "mamr_pil"
+    return out / "mamr_hil.elf", out / "mamr_pil"
 
 
 def avr_size(elf):

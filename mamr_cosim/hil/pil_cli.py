@@ -21,7 +21,8 @@ def add_pil_parser(sub):
                      help="act as Motive: answer NatNet on this command port and stream rigid body 'MAMR' "
                           "(ID 1); e.g. 127.0.0.1:1510. Without it only the pins drive the model")
     pil.add_argument("--elf", metavar="PATH",
-                     help="firmware ELF (default: firmware/build/mamr_hil.elf, built with make when stale)")
+                     help="firmware ELF (default: the shipped firmware, built with make into the per-user "
+                          "cache when stale)")
     pil.add_argument("--fast", action="store_true",
                      help="run the MCU as fast as the host allows instead of in real time")
     pil.add_argument("--mocap-rate", type=float, default=120.0, metavar="HZ",

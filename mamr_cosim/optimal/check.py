@@ -30,7 +30,7 @@ def play_schedule(schedule, start, plant_params=None, step=0.01, plant=None, fmu
         Plant slot: an FMU path or ``"model"``; default the plant FMU of ``fmu_dir``
         (built if missing).
     fmu_dir : str or Path, optional
-        Folder of the FMUs (default ``build/fmus``).
+        Folder of the FMUs (default: the per-user cache).
     out_dir : str or Path, optional
         Run folder to write.
 
@@ -45,8 +45,8 @@ def play_schedule(schedule, start, plant_params=None, step=0.01, plant=None, fmu
     from ..parking.system import SystemDescription
 
     if plant is None:
-        from ..fmu.build import DEFAULT_OUT, ensure_fmus
-        plant = ensure_fmus(fmu_dir if fmu_dir is not None else DEFAULT_OUT)["MamrPlant"]
+        from ..fmu.build import ensure_fmus
+        plant = ensure_fmus(fmu_dir)["MamrPlant"]
     p = plant_params if plant_params is not None else PlantParams()
     default = PlantParams()
     changed = {f.name: getattr(p, f.name) for f in fields(PlantParams)

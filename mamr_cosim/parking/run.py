@@ -205,7 +205,7 @@ def execute(manoeuvre, system=None, out_dir=None, progress=False, execution=None
     manoeuvre : Manoeuvre
         Start pose and waypoints.
     system : SystemDescription, optional
-        The closed loop (default: the FMUs in ``build/fmus``).
+        The closed loop (default: the FMUs in the per-user cache).
     out_dir : str or Path, optional
         Run folder: ``trajectory.csv`` (written as the run goes), ``system.json``,
         ``summary.json`` (also after a failure), and what units keep there (a HIL frame log).

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..defaults import COUPLING, STEP, STOP_TIME
 from ..errors import ConfigError
-from ..fmu.build import DEFAULT_OUT
+from ..fmu.build import fmu_dir_or_default
 from .roles import CONNECTIONS, ORDER, ROLES, SENSED_CONNECTIONS, SENSED_ORDER, STOP_WHEN
 from .unit_spec import MODEL_UNITS, make_unit
 
@@ -22,19 +22,21 @@ __all__ = ["CONNECTIONS", "MODEL_UNITS", "ORDER", "SENSED_CONNECTIONS", "SENSED_
            "SystemDescription", "default_units", "make_unit", "with_sensor"]
 
 
-def default_units(fmu_dir=DEFAULT_OUT):
+def default_units(fmu_dir=None):
     """The paper's loop from the FMUs in ``fmu_dir``: ``{"controller": ..., "plant": ...}``.
 
     Parameters
     ----------
     fmu_dir : str or Path, optional
-        Folder of the built FMUs (default ``build/fmus``).
+        Folder of the built FMUs (default :func:`~mamr_cosim.fmu.build.default_fmu_dir`, the
+        per-user cache).
 
     Returns
     -------
     dict of str to Path
     """
-    return {role: Path(fmu_dir) / f"{ROLES[role]}.fmu" for role in ORDER}
+    fmu_dir = fmu_dir_or_default(fmu_dir)
+    return {role: fmu_dir / f"{ROLES[role]}.fmu" for role in ORDER}
 
 
 @dataclass(init=False)
@@ -45,7 +47,7 @@ class SystemDescription:
     ----------
     units : dict, optional
         Unit name -> what builds it (see :func:`make_unit`); default the controller and
-        plant FMUs in ``build/fmus``.
+        plant FMUs in the per-user cache (:func:`default_units`).
     parameters : dict, optional
         Unit name -> {parameter: value}, set in every run on top of the run's own
         (start pose on the plant, waypoints on the controller).
