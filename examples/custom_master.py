@@ -29,7 +29,7 @@ def load(path, name):
     return fmu, {v.name: v.valueReference for v in md.modelVariables}, folder
 
 
-paths = mc.ensure_fmus()                  # build/fmus/MamrPlant.fmu and SmcController.fmu
+paths = mc.ensure_fmus()                  # MamrPlant.fmu and SmcController.fmu in the per-user cache
 plant, p, plant_dir = load(paths["plant"], "plant")
 ctrl, c, ctrl_dir = load(paths["controller"], "controller")
 try:

@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 import mamr_cosim as mc
+from mamr_cosim.cache import cache_dir
+from mamr_cosim.fmu.build import default_fmu_dir
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCRIPTS = sorted(p.name for p in EXAMPLES.glob("*.py"))
@@ -18,22 +20,27 @@ NUMBER = r"[-+]?\d+\.\d+"
 
 
 @pytest.fixture(scope="module")
-def workdir(tmp_path_factory, fmu_dir):
-    """A working folder where build/fmus holds the session's FMUs, as in a fresh checkout after a build."""
-    work = tmp_path_factory.mktemp("examples")
-    (work / "build").mkdir()
-    shutil.copytree(fmu_dir, work / "build" / "fmus")
-    return work
+def cache(tmp_path_factory, fmu_dir):
+    """A per-user cache (``MAMR_COSIM_CACHE``) that holds the session's FMUs where the examples look."""
+    root = tmp_path_factory.mktemp("cache")
+    shutil.copytree(fmu_dir, root / default_fmu_dir().relative_to(cache_dir()))
+    return root
 
 
 @pytest.fixture(scope="module")
-def ran(workdir):
+def workdir(tmp_path_factory):
+    """An empty working folder, as a user's."""
+    return tmp_path_factory.mktemp("examples")
+
+
+@pytest.fixture(scope="module")
+def ran(workdir, cache):
     """Run each example once, on demand; keep its completed process."""
     done = {}
 
     def run(name):
         if name not in done:
-            env = dict(os.environ, MPLBACKEND="Agg")
+            env = dict(os.environ, MPLBACKEND="Agg", MAMR_COSIM_CACHE=str(cache))
             done[name] = subprocess.run([sys.executable, str(EXAMPLES / name)], cwd=workdir, env=env,
                                         capture_output=True, text=True, timeout=300)
         return done[name]
@@ -52,10 +59,11 @@ def test_the_examples_are_the_documented_four():
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
-def test_example_runs(ran, name):
+def test_example_runs(ran, workdir, name):
     proc = ran(name)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr and proc.stdout.strip()
+    assert not (workdir / "build").exists()      # the FMUs come from the per-user cache
 
 
 def test_exp1(ran, workdir, exp1):
