@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError
+from .fmu.build import default_fmu_dir  # noqa: F401 - public: where the FMUs go without a folder
 from .parking.manoeuvre import Manoeuvre
 from .parking.run import execute
 from .parking.scenarios import SCENARIOS, Scenario, get_scenario

@@ -105,7 +105,17 @@ def default_fmu_dir(model_root=None):
     ``<cache>/fmus/<model hash>-py<major><minor>`` (:func:`mamr_cosim.cache.cache_dir`: ``$MAMR_COSIM_CACHE``,
     else ``$XDG_CACHE_HOME/mamr-cosim``, else ``~/.cache/mamr-cosim``); the Python version is in the
     key because the shim records the libpython it was built with.  Never the current folder.
-    ``model_root`` is another copy of the model package (a variant), keyed by its own hash.
+
+    Parameters
+    ----------
+    model_root : path, optional
+        Another copy of the model package (a variant), keyed by its own hash (default the
+        installed one).
+
+    Returns
+    -------
+    Path
+        The folder (not created here).
     """
     py = f"py{sys.version_info.major}{sys.version_info.minor}"
     return cache_dir() / "fmus" / f"{model_hash(model_root)}-{py}"
