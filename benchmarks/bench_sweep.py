@@ -70,9 +70,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--manoeuvres", type=int, default=96, help="manoeuvres per trial (multiple of 24)")
     ap.add_argument("--repeats", type=int, default=3, help="trials per worker count")
-    ap.add_argument("--fmu-dir", default=str(ROOT / "build" / "fmus"))
+    ap.add_argument("--fmu-dir", default=None, help="where the FMUs are (default: the per-user cache)")
     args = ap.parse_args(argv)
-    ensure_fmus(Path(args.fmu_dir))
+    ensure_fmus(args.fmu_dir)
     sweep = parse_sweep(SWEEP.format(samples=max(1, args.manoeuvres // 24)))
     print(f"{len(sweep)} manoeuvres per trial, {args.repeats} trials per worker count, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the start", flush=True)
