@@ -127,7 +127,9 @@ def test_the_model_package_uses_the_standard_library_only():
 # ---------------------------------------------------------------------------- the layers
 #: each layer (lowest first) by module-name prefixes; a module may import its own layer and those below
 LAYERS = (
-    ("model", ("mamr_cosim.model", "mamr_cosim.errors", "mamr_cosim.record", "mamr_cosim.defaults")),
+    ("model", ("mamr_cosim.model", "mamr_cosim.errors", "mamr_cosim.record", "mamr_cosim.defaults",
+               # where things are: the per-user cache, the shipped firmware and references (stdlib only)
+               "mamr_cosim.cache", "mamr_cosim.shipped")),
     ("fmu slaves", ("fmu_src", "mamr_cosim.fmu")),
     ("cosim", ("mamr_cosim.cosim",)),
     ("parking", ("mamr_cosim.parking", "mamr_cosim.params_file",
