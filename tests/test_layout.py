@@ -136,7 +136,8 @@ LAYERS = (
     ("top", ("mamr_cosim.hil", "mamr_cosim.sweep", "mamr_cosim.sweep_plots", "mamr_cosim.envelope",
              "mamr_cosim.fault_check", "mamr_cosim.calibrate", "mamr_cosim.calibration",
              "mamr_cosim.parameter_docs", "mamr_cosim.planning", "mamr_cosim.optimal",
-             "mamr_cosim.verify", "mamr_cosim.ssp", "mamr_cosim.plots", "mamr_cosim.api", "mamr_cosim.cli")),
+             "mamr_cosim.verify", "mamr_cosim.ssp", "mamr_cosim.plots", "mamr_cosim.run_view",
+             "mamr_cosim.path_plot", "mamr_cosim.api", "mamr_cosim.cli")),
 )
 #: the package itself only names its exports (imported on first use)
 LAYER_FREE = ("mamr_cosim",)
