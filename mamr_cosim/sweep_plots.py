@@ -71,38 +71,86 @@ def _target(ax, rows):
                 xytext=(tx, ty), arrowprops={"arrowstyle": "->", "color": "k"}, zorder=5)
 
 
-def plot_capture_volume(rows, path):
-    """Heatmaps over start x-y, one column per start heading: parked fraction, final position error."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+#: colours of the two outcomes on a map whose every cell is one manoeuvre: not parked, parked
+OUTCOME_COLOURS = ("#d7301f", "#1a9850")
+ERROR_BINS = 40
+
+
+def _outcome_scale(values):
+    """Colour map, norm and colour-bar ticks of the parked maps: discrete when every value is 0 or 1.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The parked fractions shown (NaN: no manoeuvre).
+
+    Returns
+    -------
+    tuple
+        ``(cmap, norm, ticks, tick_labels)``; ticks and labels are None for a continuous scale.
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap, Normalize
+
+    finite = [v for v in np.ravel(values) if not np.isnan(v)]
+    if all(v in (0.0, 1.0) for v in finite):
+        return (ListedColormap(OUTCOME_COLOURS), BoundaryNorm([-0.5, 0.5, 1.5], 2), [0, 1],
+                ["not parked", "parked"])
+    return "RdYlGn", Normalize(0.0, 1.0), None, None
+
+
+def capture_volume_figure(rows):
+    """Maps over start x-y, one column per start heading: parked (fraction), final position error.
+
+    Where every cell (or scattered start) is one manoeuvre the parked map has two discrete
+    colours, parked and not parked (:data:`OUTCOME_COLOURS`); a grid with several manoeuvres
+    per cell shows the fraction parked on a continuous scale.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The sweep's rows (:func:`~mamr_cosim.sweep.read_results`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
 
     groups = [(title, [r for r in rows if pick(r)]) for title, pick in _headings(rows)]
     groups = [(t, g) for t, g in groups if g]
     n = len(groups)
     ncols = min(n, PANELS_PER_ROW)
     bands = math.ceil(n / ncols)            # each band: a row of parked maps over a row of error maps
-    fig, axes = plt.subplots(2 * bands, ncols, figsize=(3.1 * ncols + 1.6, 5.8 * bands + 0.5), squeeze=False,
-                             sharex=True, sharey=True, constrained_layout=True)
+    fig = Figure(figsize=(3.1 * ncols + 1.6, 5.8 * bands + 0.5), layout="constrained")
+    axes = fig.subplots(2 * bands, ncols, squeeze=False, sharex=True, sharey=True)
     errs = [r["position_error"] for r in rows if r["position_error"] is not None and r["position_error"] > 0]
     lo = max(min(errs), 1e-4) if errs else 1e-3
     hi = max(max(errs), lo * 10) if errs else 1.0
     norm = LogNorm(vmin=1e3 * lo, vmax=1e3 * hi)
     grid = _on_grid(rows)
-    for k, (title, group) in enumerate(groups):
-        band, col = divmod(k, ncols)
-        top, bottom = axes[2 * band, col], axes[2 * band + 1, col]
+    panels = []          # (title, group, parked values, grid cells or None)
+    for title, group in groups:
         if grid:
             xs, ys, parked, error = capture_grid(group)
-            ex, ey = _edges(xs), _edges(ys)
-            m1 = top.pcolormesh(ex, ey, parked, cmap="RdYlGn", vmin=0, vmax=1)
+            panels.append((title, group, parked, (_edges(xs), _edges(ys), error)))
+        else:           # the manoeuvres that did not park drawn last, over the others
+            group = sorted(group, key=lambda r: bool(r["parked"]) and not r["error"], reverse=True)
+            panels.append((title, group, np.array([1.0 if r["parked"] and not r["error"] else 0.0
+                                                   for r in group]), None))
+    cmap, outcome_norm, ticks, tick_labels = _outcome_scale(np.concatenate([np.ravel(p[2]) for p in panels]))
+    for k, (title, group, parked, cells) in enumerate(panels):
+        band, col = divmod(k, ncols)
+        top, bottom = axes[2 * band, col], axes[2 * band + 1, col]
+        if cells is not None:
+            ex, ey, error = cells
+            m1 = top.pcolormesh(ex, ey, parked, cmap=cmap, norm=outcome_norm)
             m2 = bottom.pcolormesh(ex, ey, np.clip(1e3 * error, norm.vmin, None), cmap="viridis", norm=norm)
         else:
             x = [r["start_x"] for r in group]
             y = [r["start_y"] for r in group]
-            ok = [1.0 if r["parked"] and not r["error"] else 0.0 for r in group]
-            m1 = top.scatter(x, y, c=ok, cmap="RdYlGn", vmin=0, vmax=1, s=18, edgecolors="none")
+            m1 = top.scatter(x, y, c=parked, cmap=cmap, norm=outcome_norm, s=np.where(parked > 0, 18, 36),
+                             edgecolors="none")
             e = [max(1e3 * r["position_error"], norm.vmin) if r["position_error"] is not None else np.nan
                  for r in group]
             m2 = bottom.scatter(x, y, c=e, cmap="viridis", norm=norm, s=18, edgecolors="none")
@@ -123,48 +171,103 @@ def plot_capture_volume(rows, path):
         axes[-2, k % ncols].set_visible(False)
         axes[-1, k % ncols].set_visible(False)
     for band in range(bands):
-        fig.colorbar(m1, ax=list(axes[2 * band]), label="fraction parked", shrink=0.9)
+        bar = fig.colorbar(m1, ax=list(axes[2 * band]), label="outcome" if ticks else "fraction parked",
+                           shrink=0.9)
+        if ticks:
+            bar.set_ticks(ticks, labels=tick_labels)
         fig.colorbar(m2, ax=list(axes[2 * band + 1]), label="final position error [mm]\n(median)", shrink=0.9)
     total = len(rows)
     parked = sum(1 for r in rows if r["parked"] and not r["error"])
     fig.suptitle(f"Capture volume: {parked} of {total} manoeuvres parked (star: target pose)", fontsize=11)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def plot_capture_volume(rows, path):
+    """Write :func:`capture_volume_figure` to ``path``; return it."""
+    capture_volume_figure(rows).savefig(path, dpi=110)
     return path
 
 
-def plot_errors(rows, path):
-    """Histograms of the final position and heading errors, parked and not parked apart."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def error_bins(pos_mm, parked_mm):
+    """Linear bins of the final position errors [mm] from 0 over the parked ones' range.
+
+    Parameters
+    ----------
+    pos_mm : numpy.ndarray
+        Every error [mm] (non-negative).
+    parked_mm : numpy.ndarray
+        Those of the parked manoeuvres (they end within the tolerance).
+
+    Returns
+    -------
+    tuple
+        ``(edges, top)``: :data:`ERROR_BINS` equal bins from 0 to ``top``, the largest
+        parked error (the largest of all when none parked); larger errors (a manoeuvre
+        that did not park may end metres away) are counted in the last bin.
+    """
+    ref = parked_mm if len(parked_mm) else pos_mm
+    top = max(float(ref.max()) if len(ref) else 1.0, 1e-3)
+    return np.linspace(0.0, top, ERROR_BINS + 1), top
+
+
+def errors_figure(rows):
+    """Histograms of the final position and heading errors, parked and not parked apart.
+
+    Both count axes are linear.  The position errors are binned linearly from 0 mm, so
+    a manoeuvre that ended exactly on the target is counted in the first bin (and in the
+    legend), not moved to an arbitrary small value on a log axis; errors beyond the
+    largest parked one are counted in the last bin (the legend says how many).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The sweep's rows.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
 
     ran = [r for r in rows if not r["error"]]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
-    if ran:
-        pos = np.array([max(r["position_error"], 1e-6) for r in ran]) * 1e3
-        pos_bins = np.logspace(np.log10(max(pos.min(), 1e-3)), np.log10(max(pos.max(), 1e-2)) + 1e-9, 40)
-        head = np.array([r["heading_error_deg"] for r in ran])
-        span = max(1.0, float(np.abs(head).max()))
-        head_bins = np.linspace(-span, span, 61)
+    fig = Figure(figsize=(10, 3.8), layout="constrained")
+    a, b = fig.subplots(1, 2)
+    pos = np.array([1e3 * r["position_error"] for r in ran], dtype=float)
+    pos_bins, top = error_bins(pos, np.array([1e3 * r["position_error"] for r in ran if r["parked"]]))
+    head = np.array([r["heading_error_deg"] for r in ran], dtype=float)
+    span = max(1.0, float(np.abs(head).max())) if len(head) else 1.0
+    head_bins = np.linspace(-span, span, 61)
     for label, sel, colour in (("parked", True, "tab:green"), ("not parked", False, "tab:red")):
         group = [r for r in ran if bool(r["parked"]) == sel]
         if not group:
             continue
-        a.hist([1e3 * max(r["position_error"], 1e-6) for r in group], bins=pos_bins, alpha=0.7, color=colour,
-               label=f"{label} ({len(group)})")
+        mm = np.array([1e3 * r["position_error"] for r in group])
+        notes = [str(len(group))]
+        zero = int(np.sum(mm == 0.0))
+        if zero:
+            notes.append(f"{zero} at 0 mm")
+        beyond = int(np.sum(mm > top))
+        if beyond:
+            notes.append(f"{beyond} beyond {top:.3g} mm in the last bin")
+        a.hist(np.minimum(mm, top), bins=pos_bins, alpha=0.7, color=colour,
+               label=f"{label} ({'; '.join(notes)})")
         b.hist([r["heading_error_deg"] for r in group], bins=head_bins, alpha=0.7, color=colour,
                label=f"{label} ({len(group)})")
-    a.set_xscale("log")
-    b.set_yscale("log")
+    a.set_xlim(0.0, top)
     a.set_xlabel("final position error [mm]")
     b.set_xlabel("final heading error [deg]")
     for ax in (a, b):
         ax.set_ylabel("manoeuvres")
-        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle(f"Final errors of {len(ran)} manoeuvres that ran", fontsize=11)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def plot_errors(rows, path):
+    """Write :func:`errors_figure` to ``path``; return it."""
+    errors_figure(rows).savefig(path, dpi=110)
     return path
 
 
