@@ -4,12 +4,10 @@ Each run is the paper's first experiment with one FMU parameter of SmcController
 set differently; the FMUs themselves are not rebuilt.
 """
 
-import math
 from pathlib import Path
 
-from matplotlib.figure import Figure
-
 import mamr_cosim as mc
+from mamr_cosim.plots import compare_figure
 
 GAINS = (10.0, 16.0, 24.0)                # Kp [N/rad]; 16 is the default
 OUT = Path("runs/examples/gain_study")
@@ -27,17 +25,9 @@ for kp in GAINS:
     print(f"{kp:10.1f}  {park:>8}  {1000 * s['position_error']:12.1f}  {s['heading_error_deg']:+14.2f}  "
           f"{s['brake_switches']:14d}")
 
-fig = Figure(figsize=(9, 3.4), layout="constrained")
-path_ax, heading_ax = fig.subplots(1, 2)
-for kp, sim in runs.items():
-    d = sim.as_arrays()
-    path_ax.plot(d["plant.x"], d["plant.y"], label=f"Kp = {kp:g}")
-    heading_ax.plot(d["time"], [math.degrees(v) for v in d["plant.theta"]], label=f"Kp = {kp:g}")
-path_ax.set(xlabel="x [m]", ylabel="y [m]", title="path, C0=[0,1,30] to Cf=[2,0,0]", aspect="equal")
-heading_ax.set(xlabel="t [s]", ylabel="theta [deg]", title="heading")
-for ax in (path_ax, heading_ax):
-    ax.grid(alpha=0.3)
-    ax.legend()
+# each run its own colour, line style and end marker: the three paths nearly coincide
+fig = compare_figure({f"Kp = {kp:g}": sim.as_arrays() for kp, sim in runs.items()},
+                     title="path, C0=[0,1,30] to Cf=[2,0,0]")
 OUT.mkdir(parents=True, exist_ok=True)
 fig.savefig(OUT / "gain_study.png", dpi=150)
 print(f"figure: {OUT / 'gain_study.png'}")

@@ -15,8 +15,9 @@ from .model import Phase
 from .path_plot import path_figure, robot_outline
 from .run_view import RunView, read_trajectory, spans
 
-__all__ = ["FAULT_STYLE", "FIGURES", "PAPER_STYLE", "effort_figure", "plot_overlay", "plot_run",
-           "plot_run_dir", "pose_figure", "read_trajectory", "robot_outline"]
+__all__ = ["COMPARE_MARKERS", "COMPARE_STYLES", "FAULT_STYLE", "FIGURES", "PAPER_STYLE", "compare_figure",
+           "effort_figure", "plot_overlay", "plot_run", "plot_run_dir", "pose_figure", "read_trajectory",
+           "robot_outline"]
 
 _PHASE_COLOURS = {
     Phase.REACH_S1: "#dbe9f6", Phase.SLIDE_S1: "#fde5c8", Phase.REACH_S2: "#d9f0d3",
@@ -148,6 +149,68 @@ def effort_figure(view):
     _phase_legend(fig, shaded)
     axes[2].set_xlabel("time [s]")
     fig.align_ylabels(axes)
+    return fig
+
+
+#: the (line style, width) of each run of :func:`compare_figure` in turn, with its colour ``C<k>``:
+#: wide solid under narrower dashed and dotted lines, so paths that lie on each other still show
+COMPARE_STYLES = (("-", 3.0), ("--", 2.0), (":", 1.6), ("-.", 1.3), ((0, (5, 1, 1, 1)), 1.1))
+#: end markers of the runs of :func:`compare_figure` in turn
+COMPARE_MARKERS = ("o", "s", "^", "D", "v")
+
+
+#: half width of the inset of :func:`compare_figure` around the first run's end point [m]
+ZOOM = 0.15
+
+
+def _end_zoom(ax, runs):
+    """An inset of the paths within :data:`ZOOM` of the first run's end, where they part."""
+    first = next(iter(runs.values()))
+    xe, ye = first["plant.x"][-1], first["plant.y"][-1]
+    inset = ax.inset_axes([0.55, 0.45, 0.42, 0.42])
+    for line in ax.get_lines():
+        inset.plot(line.get_xdata(), line.get_ydata(), color=line.get_color(), ls=line.get_linestyle(),
+                   lw=line.get_linewidth(), marker=line.get_marker(), mfc="none", mew=1.4, ms=6)
+    inset.set(xlim=(xe - ZOOM, xe + ZOOM), ylim=(ye - ZOOM, ye + ZOOM), aspect="equal")
+    inset.set_title("near the end", fontsize=7)
+    inset.tick_params(labelsize=6)
+    ax.indicate_inset_zoom(inset, edgecolor="0.4")
+    return inset
+
+
+def compare_figure(runs, title=""):
+    """Paths and headings of several runs, each with its own colour, line style and end marker.
+
+    Parameters
+    ----------
+    runs : dict
+        Legend label -> the run's columns (``plant.x``, ``plant.y``, ``plant.theta``, ``time``).
+    title : str, optional
+        Title of the path panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes: the x-y paths (end points marked, an inset zoomed to within :data:`ZOOM`
+        of the first run's end) and the heading over time, each with a legend naming every run.
+    """
+    import numpy as np
+
+    fig = _figure(figsize=(9, 3.4), layout="constrained")
+    path_ax, heading_ax = fig.subplots(1, 2)
+    for k, (label, d) in enumerate(runs.items()):
+        ls, lw = COMPARE_STYLES[k % len(COMPARE_STYLES)]
+        style = {"color": f"C{k}", "ls": ls, "lw": lw, "label": label}
+        path_ax.plot(d["plant.x"], d["plant.y"], **style)
+        path_ax.plot(d["plant.x"][-1], d["plant.y"][-1], COMPARE_MARKERS[k % len(COMPARE_MARKERS)],
+                     color=f"C{k}", ms=6, mfc="none", mew=1.4)
+        heading_ax.plot(d["time"], np.degrees(d["plant.theta"]), **style)
+    _end_zoom(path_ax, runs)
+    path_ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
+    heading_ax.set(xlabel="t [s]", ylabel="theta [deg]", title="heading")
+    for ax in (path_ax, heading_ax):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left" if ax is path_ax else "best")
     return fig
 
 

@@ -221,3 +221,29 @@ def test_a_run_without_obstacles_draws_none(tmp_path):
     ax = path_figure(RunView.load(write_run(tmp_path / "exp1", PARK_SPAN))).axes[0]
     assert not any(isinstance(p, Circle) for p in ax.patches)
     assert "fixed obstacle" not in legend_texts(ax.get_legend())
+
+
+# ---------------------------------------------------------------------------- comparisons
+def test_compare_figure_gives_every_run_its_own_colour_style_and_legend_entry():
+    import numpy as np
+
+    from mamr_cosim.plots import compare_figure
+
+    t = np.linspace(0.0, 1.0, 11)
+    same = {"time": t, "plant.x": t, "plant.y": 0.0 * t, "plant.theta": 0.0 * t}
+    fig = compare_figure({"Kp = 10": same, "Kp = 16": same, "Kp = 24": same}, title="paths")
+    path_ax, heading_ax = fig.axes
+    for ax in (path_ax, heading_ax):
+        assert legend_texts(ax.get_legend()) == ["Kp = 10", "Kp = 16", "Kp = 24"]
+        runs = [line for line in ax.get_lines() if not line.get_label().startswith("_")]
+        styles = [(line.get_color(), line.get_linestyle(), line.get_linewidth()) for line in runs]
+        assert len({s[0] for s in styles}) == len({s[1] for s in styles}) == 3
+        assert [s[2] for s in styles] == sorted((s[2] for s in styles), reverse=True)   # wide under narrow
+    ends = [line for line in path_ax.get_lines() if line.get_label().startswith("_")]
+    assert [(line.get_marker(), line.get_color()) for line in ends] == [("o", "C0"), ("s", "C1"), ("^", "C2")]
+    assert [(float(e.get_xdata()[0]), float(e.get_ydata()[0])) for e in ends] == [(1.0, 0.0)] * 3
+    [inset] = path_ax.child_axes        # zoomed to the end, the same lines in it
+    assert inset.get_xlim() == pytest.approx((0.85, 1.15))
+    assert inset.get_ylim() == pytest.approx((-0.15, 0.15))
+    assert [(line.get_color(), line.get_linestyle()) for line in inset.get_lines()] == [
+        (line.get_color(), line.get_linestyle()) for line in path_ax.get_lines()]
