@@ -25,7 +25,8 @@ def add_parser(sub):
                      "'identify' is 'mamr-cosim identify'")
     options.add_pose_options(run)
     options.add_obstacle_options(run)
-    run.add_argument("--out", help="output folder (default runs/SCENARIO)")
+    run.add_argument("--out", help="output folder (default runs/SCENARIO; a run with --start, --target, "
+                     "--via or --obstacle: a new runs/NAME/NAME-N each time)")
     run.add_argument("--json", action="store_true", help="print one JSON summary per run on stdout")
     options.add_fmu_dir_option(run)
     run.add_argument("--plant", help="plant unit: an .fmu path, 'model', a serial device path or "
@@ -158,6 +159,7 @@ def cmd_run(args):
     """Run the manoeuvres; exit status 1 when any did not park."""
     from ..parking.manoeuvre import custom_run
     from ..parking.run import execute, tuning_warnings
+    from ..parking.run_folder import claim_numbered, release_if_empty
     from ..parking.scenarios import DEFAULT_SCENARIO, get_scenario
     from ..parking.schedule_unit import is_schedule
 
@@ -188,10 +190,17 @@ def cmd_run(args):
         print(f"mamr-cosim: warning: {line}", file=sys.stderr)
     system, manipulators = _controller_schedule(system, args.controller)
     out_root = Path(args.out) if args.out else Path("runs") / name
+    # without --out, a task the command line made gets a new numbered folder (parking/run_folder.py)
+    numbered = not args.out and bool(args.start or args.target or args.via or getattr(args, "obstacle", None))
     all_parked = True
     for run in runs:
-        run_dir = out_root / run.name
-        outcome, _ = execute(run, system, run_dir, progress=not args.json, manipulators=manipulators)
+        run_dir = claim_numbered(out_root, run.name) if numbered else out_root / run.name
+        try:
+            outcome, _ = execute(run, system, run_dir, progress=not args.json, manipulators=manipulators)
+        except BaseException:
+            if numbered:
+                release_if_empty(run_dir)
+            raise
         summary = outcome.as_summary()
         all_parked &= bool(summary["parked"])
         if args.json:

@@ -9,20 +9,76 @@ move in; from then on the run writes into the folder itself (``trajectory.csv`` 
 ``summary.json`` at the end, also after an error or Ctrl-C).  So a folder always holds one
 run, and a run that fails during setup (a bad port, an invalid parameter, an unreachable
 Motive) leaves it as it was, its error the command's one line.  Subfolders (an SSP run's
-``fmus/``) and the folder's ``.lock`` are kept.
+``fmus/``) and the folder's ``.lock`` are kept.  Figures ``mamr-cosim plot`` wrote into the
+folder are files of the record: a rerun that starts removes them with the rest.
+
+Which folder a run writes (the command line, README "Run records"): ``--out OUT`` gives
+``OUT/RUN``, replaced by a rerun as above; without ``--out`` a named scenario's run goes to
+``runs/SCENARIO/RUN`` (the scenario's newest record), while a run whose task the command line
+made (``--start``, ``--target``, ``--via``, ``--obstacle``) gets a new numbered folder,
+``runs/NAME/NAME-N`` (:func:`claim_numbered`), so no such run replaces another's record or the
+scenario's.
 """
 
+import os
+import re
 import shutil
 from pathlib import Path
 
 from ..cosim.execution import Observer
 
-__all__ = ["INCOMING", "RecordSwitch", "commit", "discard", "incoming"]
+__all__ = ["INCOMING", "RecordSwitch", "claim_numbered", "commit", "discard", "incoming", "release_if_empty"]
 
 #: the subfolder a run writes into until it replaces the record
 INCOMING = ".incoming"
 #: files of the folder a record replacement keeps
 KEEP = (".lock", INCOMING)
+
+
+def claim_numbered(parent, name):
+    """Create and return a new run folder ``parent/name-N``, N one more than the largest there.
+
+    The folder is made with an exclusive ``mkdir``, so two runs started at once never get
+    the same one; a folder a run claimed but never wrote is given back with
+    :func:`release_if_empty`.
+
+    Parameters
+    ----------
+    parent : Path
+        Where the numbered folders are (created).
+    name : str
+        The run's name.
+
+    Returns
+    -------
+    Path
+    """
+    parent = Path(parent)
+    parent.mkdir(parents=True, exist_ok=True)
+    pattern = re.compile(rf"{re.escape(name)}-(\d+)")
+    taken = [int(m[1]) for p in parent.iterdir() if (m := pattern.fullmatch(p.name))]
+    n = max(taken, default=0) + 1
+    while True:
+        folder = parent / f"{name}-{n}"
+        try:
+            os.mkdir(folder)
+            return folder
+        except FileExistsError:
+            n += 1
+
+
+def release_if_empty(folder):
+    """Remove a run folder that holds nothing (a run that failed before it wrote its record).
+
+    Parameters
+    ----------
+    folder : Path
+        The folder; left as it is when it holds anything or is gone.
+    """
+    try:
+        Path(folder).rmdir()
+    except OSError:
+        pass
 
 
 def incoming(run_dir):
