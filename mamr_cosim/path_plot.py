@@ -87,8 +87,6 @@ def obstacle_patch(obstacle, pose, **style):
 
 
 def _obstacles(ax, view, picks):
-    from .run_view import obstacle_pose
-
     fixed = moving = False
     for k, obs in enumerate(view.obstacles):
         if not obs.moving:
@@ -99,7 +97,7 @@ def _obstacles(ax, view, picks):
         for j, i in enumerate(picks):
             shade = 0.2 + 0.8 * j / max(1, len(picks) - 1)
             label = "moving obstacle" if not moving and j == len(picks) - 1 else None
-            ax.add_patch(obstacle_patch(obs, obstacle_pose(obs, k, view.data, i), facecolor="none",
+            ax.add_patch(obstacle_patch(obs, view.obstacle_pose(k, i), facecolor="none",
                                         edgecolor=MOVING_COLOUR, lw=1.0, alpha=shade, zorder=2, label=label))
         moving = True
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from .model.obstacles import DEFAULT_FOOTPRINT, Footprint, parse_obstacle
 from .model.params import PLANT
 
-__all__ = ["NO_FAULT", "RunView", "obstacle_pose", "read_trajectory", "spans"]
+__all__ = ["NO_FAULT", "RunView", "read_trajectory", "recorded_obstacles", "spans"]
 
 #: the plant's ``fault`` when it has none
 NO_FAULT = PLANT.fault.default
@@ -80,30 +80,26 @@ def _json(path):
         return {}
 
 
-def obstacle_pose(obstacle, index, data, row):
-    """Where an obstacle was at a row: its ``obstacle.o<index+1>`` columns, else its own motion.
+def recorded_obstacles(data):
+    """Names of the obstacles with pose columns (``obstacle.NAME.x``, ``.y``, ``.theta``), in column order.
 
     Parameters
     ----------
-    obstacle : Circle or Box
-        The obstacle (from the record's spec).
-    index : int
-        Its position in the record's list.
     data : dict
         The trajectory's columns.
-    row : int
-        The row.
 
     Returns
     -------
-    tuple
-        ``(x, y, theta)`` [m, m, rad].
+    list of str
     """
-    name = obstacle.name or f"o{index + 1}"
-    cols = [f"obstacle.{name}.{k}" for k in ("x", "y", "theta")]
-    if all(c in data for c in cols):
-        return tuple(float(data[c][row]) for c in cols)
-    return obstacle.pose(float(data["time"][row]))
+    names = []
+    for col in data:
+        head, _, axis = col.rpartition(".")
+        if head.startswith("obstacle.") and axis == "x":
+            name = head[len("obstacle."):]
+            if all(f"obstacle.{name}.{k}" in data for k in ("y", "theta")):
+                names.append(name)
+    return names
 
 
 @dataclass
@@ -153,6 +149,33 @@ class RunView:
     def controlled(self):
         """True for a run of the parking controller (it has phases and a target)."""
         return PHASE_COLUMN in self.data
+
+    def obstacle_pose(self, index, row):
+        """Where obstacle ``index`` of :attr:`obstacles` was at a row.
+
+        A moving obstacle's pose is its recorded columns (the run writes them for the moving
+        obstacles in their order, whatever their names); without them, and for a fixed
+        obstacle, its own motion from the spec.
+
+        Parameters
+        ----------
+        index : int
+            Position in :attr:`obstacles`.
+        row : int
+            The trajectory's row.
+
+        Returns
+        -------
+        tuple
+            ``(x, y, theta)`` [m, m, rad].
+        """
+        obstacle = self.obstacles[index]
+        recorded = recorded_obstacles(self.data)
+        movers = [k for k, o in enumerate(self.obstacles) if o.moving]
+        if obstacle.moving and len(recorded) == len(movers):
+            name = recorded[movers.index(index)]
+            return tuple(float(self.data[f"obstacle.{name}.{k}"][row]) for k in ("x", "y", "theta"))
+        return obstacle.pose(float(self.data["time"][row]))
 
     @property
     def target(self):

@@ -14,7 +14,7 @@ from matplotlib.patches import Circle, Polygon, Rectangle
 from mamr_cosim.model import Phase
 from mamr_cosim.path_plot import FIXED_COLOUR, MOVING_COLOUR, OUTLINES, outline_rows, path_figure
 from mamr_cosim.plots import FAULT_STYLE, effort_figure, plot_run_dir, pose_figure
-from mamr_cosim.run_view import RunView, spans
+from mamr_cosim.run_view import RunView, recorded_obstacles, spans
 
 CONTROLLER = ("controller.F_d", "controller.brake_1", "controller.brake_2", "controller.phase",
               "controller.theta_d", "controller.parked", "controller.fault", "controller.fault_time")
@@ -215,6 +215,21 @@ def test_a_mover_without_recorded_columns_is_drawn_from_its_own_velocity(tmp_pat
     picks = outline_rows(n)
     assert [tuple(m.center) for m in movers] == [(1.0, pytest.approx(2.0 - 0.1 * i)) for i in picks]
     assert math.isclose(movers[0].radius, 0.15)
+
+
+def test_a_movers_recorded_columns_are_found_by_their_order_whatever_its_name(tmp_path):
+    n = len(PARK_SPAN)
+    run = {"name": "custom", "start": [0.0, 0.0, 0.0], "waypoints": [[1.4, 0.0, 0.0, 1]],
+           "obstacles": ["circle:0.7,-0.1,0.2", "circle:1.0,2.0,0.15@0,-1"]}
+    cart = {"obstacle.Cart.x": [3.0] * n, "obstacle.Cart.y": [5.0 - 0.2 * i for i in range(n)],
+            "obstacle.Cart.theta": [0.0] * n}
+    view = RunView.load(write_run(tmp_path / "custom", PARK_SPAN, run=run, extra=cart))
+    assert recorded_obstacles(view.data) == ["Cart"]
+    assert view.obstacle_pose(1, 3) == (3.0, pytest.approx(4.4), 0.0)      # recorded, not the spec's motion
+    assert view.obstacle_pose(0, 3) == (0.7, -0.1, 0.0)                     # fixed: where its spec says
+    ax = path_figure(view).axes[0]
+    movers = [p for p in ax.patches if isinstance(p, Circle) and p.get_facecolor()[3] == 0.0]
+    assert [tuple(m.center) for m in movers] == [(3.0, pytest.approx(5.0 - 0.2 * i)) for i in outline_rows(n)]
 
 
 def test_a_run_without_obstacles_draws_none(tmp_path):
