@@ -47,6 +47,7 @@ from .errors import ConfigError, CosimError
 from .fmu.build import DEFAULT_OUT
 from .model import ControllerParams, PlantParams, SensorParams
 from .model.interface import CONTROLLER_PARAMETERS, PLANT_PARAMETERS
+from .parking.clearance import COLLISION_AT_REST
 from .parking.outcome import ROW_COLUMNS
 from .record import CsvWriter
 
@@ -70,6 +71,10 @@ DEFAULTS = {"start": {"x": 0.0, "y": 1.0, "deg": 30.0}, "target": {"x": 2.0, "y"
 OUTCOME_COLUMNS = ROW_COLUMNS + ("setup", "setup_time", "run_time", "cpu_time", "worker", "error")
 #: the columns a sweep with ``[[obstacle]]`` tables adds: the executed clearance of every manoeuvre
 CLEARANCE_COLUMNS = ("min_clearance", "collision", "via_points", "planning_time")
+#: the input columns of a sweep with ``[[course]]`` tables: the set, the draw, its obstacles' specs
+COURSE_COLUMNS = ("course", "pair", "obstacles")
+#: the outcome columns such a sweep adds: the planner's refusal, a mover meeting the robot at rest
+COURSE_OUTCOME_COLUMNS = ("refused", "collision_while_at_rest")
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -178,6 +183,7 @@ class Sweep:
     source: str = ""
     obstacles: tuple = ()      # the specs of the [[obstacle]] tables, the same for every manoeuvre
     clearance: float = 0.05    # what the plan around them keeps [m]
+    course: tuple = ()         # the CourseSet of each [[course]] table: random starts, targets, obstacles
 
     @property
     def random_axes(self):
@@ -200,10 +206,15 @@ class Sweep:
     @property
     def columns(self):
         pose = [_column(s, k) for s in ("start", "target") for k in POSE_KEYS]
+        if self.course:
+            return (["id", "sample", *COURSE_COLUMNS] + pose + self.step_columns + self.parameter_columns
+                    + list(OUTCOME_COLUMNS) + list(CLEARANCE_COLUMNS) + list(COURSE_OUTCOME_COLUMNS))
         return (["id", "sample"] + pose + self.step_columns + self.parameter_columns + list(OUTCOME_COLUMNS)
                 + (list(CLEARANCE_COLUMNS) if self.obstacles else []))
 
     def __len__(self):
+        if self.course:
+            return sum(c.rows for c in self.course)
         n = self.samples
         for a in self.axes:
             if a.kind == "grid":
@@ -215,27 +226,52 @@ class Sweep:
         import numpy as np
 
         rng = np.random.default_rng(self.seed if self.seed is not None else 0)
+        if self.course:
+            return self._course_manoeuvres(rng)
         grid = [a for a in self.axes if a.kind == "grid"]
         out = []
         for point in itertools.product(*(a.values for a in grid)):
             chosen = dict(zip((a.column for a in grid), point, strict=True))
             for sample in range(self.samples):
                 m = {"id": len(out), "sample": sample}
-                for a in self.axes:
-                    if a.kind == "fixed":
-                        m[a.column] = a.values[0]
-                    elif a.kind == "grid":
-                        m[a.column] = chosen[a.column]
-                    elif a.kind == "uniform":
-                        m[a.column] = float(rng.uniform(*a.values))
-                    elif a.kind == "normal":
-                        m[a.column] = float(rng.normal(*a.values))
-                    else:
-                        m[a.column] = float(a.values[int(rng.integers(len(a.values)))])
-                for a in self.axes:
-                    if a.times:
-                        m[a.column] *= m[a.times]      # a factor of another quantity
+                self._draw_axes(m, rng, chosen)
                 out.append(m)
+        return out
+
+    def _draw_axes(self, m, rng, chosen=None):
+        """Set the axes of manoeuvre ``m`` in file order: fixed, the grid point ``chosen``, random draws."""
+        for a in self.axes:
+            if a.kind == "fixed":
+                m[a.column] = a.values[0]
+            elif a.kind == "grid":
+                m[a.column] = chosen[a.column]
+            elif a.kind == "uniform":
+                m[a.column] = float(rng.uniform(*a.values))
+            elif a.kind == "normal":
+                m[a.column] = float(rng.normal(*a.values))
+            elif a.kind == "choice":
+                m[a.column] = float(a.values[int(rng.integers(len(a.values)))])
+        for a in self.axes:
+            if a.times:
+                m[a.column] *= m[a.times]      # a factor of another quantity
+
+    def _course_manoeuvres(self, rng):
+        """The rows of the ``[[course]]`` sets: each draw, then (paired) the same without obstacles."""
+        from .course import draw
+
+        out = []
+        pair = 0
+        for index, spec in enumerate(self.course):
+            for k in range(spec.samples):
+                d = draw(spec, self.seed, index, k, clearance=self.clearance, horizon=self.stop_time)
+                m = {"id": len(out), "sample": k, "course": spec.name, "pair": pair, "obstacles": d.specs}
+                for section, pose in (("start", d.start), ("target", d.target)):
+                    m.update({_column(section, key): v for key, v in zip(POSE_KEYS, pose, strict=True)})
+                self._draw_axes(m, rng)
+                out.append(m)
+                if spec.paired:
+                    out.append({**m, "id": len(out), "obstacles": ""})
+                pair += 1
         return out
 
     def settings(self):
@@ -246,6 +282,8 @@ class Sweep:
                "axes": {a.column: a.describe() for a in self.axes}}
         if self.obstacles:          # (a sweep without obstacles keeps its fingerprint)
             out.update(obstacles=list(self.obstacles), clearance=self.clearance)
+        if self.course:
+            out.update(course=[c.describe() for c in self.course], clearance=self.clearance)
         return out
 
 
@@ -262,10 +300,11 @@ def parse_sweep(text, source="<sweep>"):
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    unknown = set(data) - set(SECTIONS) - {"sweep", "obstacle"}
+    unknown = set(data) - set(SECTIONS) - {"sweep", "obstacle", "course"}
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}; "
-                          f"use [sweep], [start], [target], [plant], [controller], [[obstacle]]")
+                          f"use [sweep], [start], [target], [plant], [controller], [[obstacle]], [[course]]")
+    course = _course_tables(data, source)
     head = data.get("sweep", {})
     if not isinstance(head, dict):
         raise ConfigError(f"{source}: 'sweep' must be a table [sweep]")
@@ -305,6 +344,8 @@ def parse_sweep(text, source="<sweep>"):
         for key in given:
             if key not in keys:
                 raise ConfigError(f"{source}: [{section}] has no quantity '{key}'; known: {', '.join(keys)}")
+        if course and section in DEFAULTS:
+            continue    # the course draws the starts and targets
         values = {**DEFAULTS.get(section, {}), **given}
         for key in (keys if section in DEFAULTS else given):
             sweep.axes.append(_axis(_column(section, key), values[key], section))
@@ -313,6 +354,14 @@ def parse_sweep(text, source="<sweep>"):
         if a.times and (a.times not in columns or columns[a.times].times):
             raise ConfigError(f"{source}: {a.column} is a factor of {a.times}, which must be an "
                               f"absolute axis of the same sweep file")
+    if course:
+        if any(a.kind == "grid" for a in sweep.axes) or "samples" in head:
+            raise ConfigError(f"{source}: a sweep with [[course]] tables has no grid axes and no "
+                              f"sweep.samples (each [[course]] table gives its samples)")
+        if sweep.seed is None:
+            raise ConfigError(f"{source}: [[course]] tables need sweep.seed (a whole number) "
+                              f"so the course is reproducible")
+        sweep.course = course
     if sweep.random_axes and sweep.seed is None:
         raise ConfigError(f"{source}: random axes need sweep.seed (a whole number) "
                           f"so the sweep is reproducible")
@@ -322,6 +371,26 @@ def parse_sweep(text, source="<sweep>"):
     if sweep.clearance < 0:
         raise ConfigError(f"{source}: sweep.clearance must be zero or positive (got {sweep.clearance})")
     return sweep
+
+
+def _course_tables(data, source):
+    """The :class:`~mamr_cosim.course.CourseSet` of every ``[[course]]`` table, checked."""
+    from .course import course_set
+
+    tables = data.get("course", [])
+    if not tables:
+        return ()
+    if not isinstance(tables, list):
+        raise ConfigError(f"{source}: a course is [[course]] tables (one per set of draws)")
+    for section in ("start", "target", "obstacle"):
+        if section in data:
+            raise ConfigError(f"{source}: [[course]] tables draw the starts, targets and obstacles; "
+                              f"remove the [{section}] table")
+    sets = tuple(course_set(t, f"{source}: [[course]] {i + 1}") for i, t in enumerate(tables))
+    names = [c.name for c in sets]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{source}: [[course]] tables need different names (got {', '.join(names)})")
+    return sets
 
 
 def _obstacle_tables(tables, source):
@@ -375,17 +444,26 @@ class _Loop:
             unit, dot, name = col.partition(".")
             if dot:
                 swept.setdefault(unit, {})[name] = value
-        if job.get("obstacles"):    # the via points around them (a refusal is the row's error)
+        obstacles = job.get("obstacles")
+        if "course" in m:           # this draw's obstacles (none on its paired row)
+            obstacles = [spec for spec in m["obstacles"].split(";") if spec]
+        plan = None
+        if obstacles:               # the via points around them (a refusal is the row's error)
             from .planning.route import plan_manoeuvre
 
             controller = {**job.get("parameters", {}).get("controller", {}), **swept.get("controller", {})}
-            run, plan = plan_manoeuvre(run, job["obstacles"], job["clearance"], controller)
+            t_plan = time.perf_counter()
+            try:
+                run, plan = plan_manoeuvre(run, obstacles, job["clearance"], controller)
+            except ConfigError as exc:
+                exc.planning_time = time.perf_counter() - t_plan     # a refusal's time (the course's p99)
+                raise
         setup = "reset" if self.execution.started else "start"
         t0, cpu = time.perf_counter(), time.process_time()
         outcome, result = execute(run, _system(job, swept), execution=self.execution,
                                   manipulators=[WallClockLimit(job["wall_limit"])])
         total, cpu = time.perf_counter() - t0, time.process_time() - cpu
-        if job.get("obstacles"):
+        if plan is not None:
             outcome.extra.update(via_points=len(plan.via), planning_time=plan.planning_time)
         return outcome, setup, total - result.wall_time, result.wall_time, cpu
 
@@ -406,6 +484,8 @@ def _job(sweep, paths):
            "wall_limit": sweep.wall_limit}
     if sweep.obstacles:
         job.update(obstacles=list(sweep.obstacles), clearance=sweep.clearance)
+    if sweep.course:                # every row brings its own obstacles
+        job.update(clearance=sweep.clearance)
     return job
 
 
@@ -444,7 +524,10 @@ def _worker_name():
 def run_manoeuvre(m, job):
     """Run one manoeuvre on this thread's loop; return its CSV row (never raises for a failed run)."""
     row = dict(m)
-    row.update({k: "" for k in OUTCOME_COLUMNS + (CLEARANCE_COLUMNS if job.get("obstacles") else ())})
+    course = "course" in m
+    extra = (CLEARANCE_COLUMNS + COURSE_OUTCOME_COLUMNS if course
+             else CLEARANCE_COLUMNS if job.get("obstacles") else ())
+    row.update({k: "" for k in OUTCOME_COLUMNS + extra})
     row["worker"] = _worker_name()
     if STEP in m:
         job = {**job, "step": m[STEP]}     # this manoeuvre's communication step
@@ -463,14 +546,28 @@ def run_manoeuvre(m, job):
         outcome, setup, setup_time, run_time, cpu_time = loop.run(m, job)
     except Exception as exc:  # an FMU error, the wall-clock limit, bad parameters: a row, not a crash
         text = " ".join(str(exc).split()) or type(exc).__name__
+        if course and _is_refusal(exc):    # refused before anything moved: an outcome of the course
+            row.update(parked=False, refused=text, planning_time=exc.planning_time,
+                       run_time=time.perf_counter() - t0)
+            return row
         row.update(error=f"{type(exc).__name__}: {text}", run_time=time.perf_counter() - t0)
         return row
     row.update(outcome.as_row(), setup=setup, setup_time=setup_time, run_time=run_time, cpu_time=cpu_time)
-    if job.get("obstacles"):
+    if "via_points" in outcome.extra:
         c = outcome.extra.get("min_clearance")
         row.update(min_clearance="" if c is None else c, collision=outcome.extra.get("collision", False),
                    via_points=outcome.extra["via_points"], planning_time=outcome.extra["planning_time"])
+    if course:
+        row.update(collision=outcome.extra.get("collision", False),
+                   collision_while_at_rest=outcome.stopped_by == COLLISION_AT_REST)
     return row
+
+
+def _is_refusal(exc):
+    """The planner refused the manoeuvre (a start or target meeting an obstacle, no route)."""
+    from .planning.planner import PlanningError
+
+    return isinstance(exc, PlanningError) and hasattr(exc, "planning_time")
 
 
 def _check_worker(paths):
@@ -529,7 +626,7 @@ def read_results(path):
     """``results.csv`` as a list of dicts with numbers parsed (``None`` for empty cells)."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    text = {"phases", "stopped_by", "fault", "setup", "worker", "error"}
+    text = {"phases", "stopped_by", "fault", "setup", "worker", "error", "course", "obstacles", "refused"}
     out = []
     for r in rows:
         d = {}
