@@ -74,7 +74,7 @@ CLEARANCE_COLUMNS = ("min_clearance", "collision", "via_points", "planning_time"
 #: the input columns of a sweep with ``[[course]]`` tables: the set, the draw, its obstacles' specs
 COURSE_COLUMNS = ("course", "pair", "obstacles")
 #: the outcome columns such a sweep adds: the planner's refusal, a mover meeting the robot at rest
-COURSE_OUTCOME_COLUMNS = ("refused", "collision_while_at_rest")
+COURSE_OUTCOME_COLUMNS = ("refused", "collision_while_at_rest", "planning_cpu_time")
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -452,11 +452,12 @@ class _Loop:
             from .planning.route import plan_manoeuvre
 
             controller = {**job.get("parameters", {}).get("controller", {}), **swept.get("controller", {})}
-            t_plan = time.perf_counter()
+            t_plan, cpu_plan = time.perf_counter(), time.process_time()
             try:
                 run, plan = plan_manoeuvre(run, obstacles, job["clearance"], controller)
-            except ConfigError as exc:
-                exc.planning_time = time.perf_counter() - t_plan     # a refusal's time (the course's p99)
+            except ConfigError as exc:      # a refusal's time counts too (the course's p99)
+                exc.planning_time = time.perf_counter() - t_plan
+                exc.planning_cpu_time = time.process_time() - cpu_plan
                 raise
         setup = "reset" if self.execution.started else "start"
         t0, cpu = time.perf_counter(), time.process_time()
@@ -464,7 +465,8 @@ class _Loop:
                                   manipulators=[WallClockLimit(job["wall_limit"])])
         total, cpu = time.perf_counter() - t0, time.process_time() - cpu
         if plan is not None:
-            outcome.extra.update(via_points=len(plan.via), planning_time=plan.planning_time)
+            outcome.extra.update(via_points=len(plan.via), planning_time=plan.planning_time,
+                                 planning_cpu_time=plan.cpu_time)
         return outcome, setup, total - result.wall_time, result.wall_time, cpu
 
 
@@ -548,7 +550,7 @@ def run_manoeuvre(m, job):
         text = " ".join(str(exc).split()) or type(exc).__name__
         if course and _is_refusal(exc):    # refused before anything moved: an outcome of the course
             row.update(parked=False, refused=text, planning_time=exc.planning_time,
-                       run_time=time.perf_counter() - t0)
+                       planning_cpu_time=exc.planning_cpu_time, run_time=time.perf_counter() - t0)
             return row
         row.update(error=f"{type(exc).__name__}: {text}", run_time=time.perf_counter() - t0)
         return row
@@ -559,7 +561,8 @@ def run_manoeuvre(m, job):
                    via_points=outcome.extra["via_points"], planning_time=outcome.extra["planning_time"])
     if course:
         row.update(collision=outcome.extra.get("collision", False),
-                   collision_while_at_rest=outcome.stopped_by == COLLISION_AT_REST)
+                   collision_while_at_rest=outcome.stopped_by == COLLISION_AT_REST,
+                   planning_cpu_time=outcome.extra.get("planning_cpu_time", ""))
     return row
 
 

@@ -25,7 +25,7 @@ def add_parser(sub):
 
 
 def cmd_sweep(args):
-    """Run the sweep, write the figures, print one line of counts."""
+    """Run the sweep, write the figures, print one line of counts (and a course's report)."""
     from ..sweep import RESULTS, load_sweep, read_results, run_sweep
 
     if args.workers is not None and args.workers < 1:
@@ -57,4 +57,9 @@ def cmd_sweep(args):
     print(f"{len(rows)} of {report.total} manoeuvres done ({report.ran} now{rate}): {parked} parked, "
           f"{faults} with a fault concluded, {errors} with an error; results in {report.results}"
           + ("" if args.no_plots else f", figures in {out / 'figures'}"), flush=True)
+    if sweep.course and report.complete:    # the obstacle course: its draws paired, issue 21's verdicts
+        from ..course_report import format_report, write_report
+
+        print(format_report(write_report(out, rows)), flush=True)
+        print(f"course report in {out / 'course.csv'} and {out / 'course.json'}", flush=True)
     return 0
