@@ -134,6 +134,7 @@ LAYERS = (
                  # compatibility modules that re-export the parking layer's names
                  "mamr_cosim.system", "mamr_cosim.runner", "mamr_cosim.scenarios", "mamr_cosim.identify")),
     ("top", ("mamr_cosim.hil", "mamr_cosim.sweep", "mamr_cosim.sweep_plots", "mamr_cosim.envelope",
+             "mamr_cosim.course", "mamr_cosim.course_report",
              "mamr_cosim.fault_check", "mamr_cosim.calibrate", "mamr_cosim.calibration",
              "mamr_cosim.parameter_docs", "mamr_cosim.planning", "mamr_cosim.optimal",
              "mamr_cosim.verify", "mamr_cosim.ssp", "mamr_cosim.plots", "mamr_cosim.api", "mamr_cosim.cli")),
