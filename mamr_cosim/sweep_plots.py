@@ -139,7 +139,8 @@ def plot_errors(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ran = [r for r in rows if not r["error"]]
+    # a refused course row did not run: no errors to show
+    ran = [r for r in rows if not r["error"] and r["position_error"] is not None]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
     if ran:
         pos = np.array([max(r["position_error"], 1e-6) for r in ran]) * 1e3
