@@ -19,7 +19,7 @@ __all__ = ["BLOCKED", "CLEAR", "CLEAR_HORIZON", "HORIZON", "MARGIN", "WAIT_LIMIT
 
 #: how far ahead the robot's and the movers' motion is predicted [s]; 2 s, not 1 s: with 1 s a robot
 #: sliding across a mover's track halted inside it, and the mover ran into it at rest (6 of 50
-#: crossings of the obstacle course; 0 of 50 with 2.5 s, examples/obstacles.toml)
+#: crossings of the obstacle course, examples/obstacles.toml; 0 of 50 with 2 s, and with 2.5 s)
 HORIZON = 2.0
 #: how long a waiting robot checks that no mover comes closer [s]
 CLEAR_HORIZON = 1.0
@@ -93,7 +93,7 @@ def yield_to_movers(c, x, y, th, give_up):
 
 
 def _clear(movers, pose, t):
-    """Every mover at least :data:`CLEAR` away now, and not coming closer over the horizon."""
+    """Every mover at least :data:`CLEAR` away now, and not coming closer over :data:`CLEAR_HORIZON`."""
     now = min_clearance(pose, movers, t=t)
     later = min_clearance(pose, movers, t=t + CLEAR_HORIZON)
     return now >= CLEAR and later >= now
