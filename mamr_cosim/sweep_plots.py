@@ -229,7 +229,8 @@ def errors_figure(rows):
     """
     from matplotlib.figure import Figure
 
-    ran = [r for r in rows if not r["error"]]
+    # a refused course row did not run: no errors to show
+    ran = [r for r in rows if not r["error"] and r["position_error"] is not None]
     fig = Figure(figsize=(10, 3.8), layout="constrained")
     a, b = fig.subplots(1, 2)
     pos = np.array([1e3 * r["position_error"] for r in ran], dtype=float)
