@@ -7,7 +7,7 @@ and the schedule run on the same plant) prints one row per manoeuvre: T_lower,
 T_schedule, T_SMC, T_SMC / T_lower, T_schedule / T_lower, the schedule's final error and
 the solver wall time, then the medians, and writes the rows as JSON lines.
 
-    python benchmarks/bench_optimal.py [--draws 50] [--seed 12] [--out bench_optimal.jsonl]
+    python benchmarks/bench_optimal.py [--draws 50] [--seed 12] [--out bench_optimal.jsonl] [--workers 2]
 
 Must (issue 22): every row T_lower <= T_schedule and T_lower <= T_SMC; median solver time
 <= 30 s; the schedule parks within 2 cm / 2 deg.
@@ -15,6 +15,7 @@ Must (issue 22): every row T_lower <= T_schedule and T_lower <= T_SMC; median so
 
 import argparse
 import json
+import multiprocessing
 import statistics
 import sys
 import time
@@ -40,8 +41,8 @@ def cases(draws, seed):
 def run_case(name, man):
     """One row of the table."""
     plant = dict(man.plant)
-    plant.setdefault("brake_delay_on", man.brake_on_delay)
-    plant.setdefault("brake_delay_off", man.brake_off_delay)
+    plant.setdefault("brake_delay_on", man.brake_delay_on)
+    plant.setdefault("brake_delay_off", man.brake_delay_off)
     base = ControllerParams()
     ctrl = {k: v for k, v in man.controller.items() if getattr(base, k) != v}
     target = man.waypoints[-1]
@@ -56,6 +57,10 @@ def run_case(name, man):
     return row
 
 
+def _run_pair(pair):
+    return run_case(*pair)
+
+
 def fmt(v, spec=".2f"):
     return "-" if v is None else format(v, spec)
 
@@ -65,14 +70,20 @@ def main(argv=None):
     ap.add_argument("--draws", type=int, default=50)
     ap.add_argument("--seed", type=int, default=12)
     ap.add_argument("--out", default="bench_optimal.jsonl")
+    ap.add_argument("--workers", type=int, default=1, help="processes (at most 2 on the shared machine)")
     args = ap.parse_args(argv)
     rows = []
     head = (f"{'run':<18} {'T_lower':>7} {'T_sched':>7} {'T_SMC':>7} {'SMC/lb':>6} {'sch/lb':>6} "
             f"{'err mm':>6} {'err deg':>7} {'corr':>4} {'solver s':>8} {'cpu s':>6}")
     print(head, flush=True)
     with open(args.out, "w") as fh:
-        for name, man in cases(args.draws, args.seed):
-            row = run_case(name, man)
+        todo = cases(args.draws, args.seed)
+        if args.workers > 1:
+            pool = multiprocessing.Pool(min(args.workers, 2))
+            results = pool.imap(_run_pair, todo)
+        else:
+            results = map(_run_pair, todo)
+        for (name, _), row in zip(todo, results, strict=True):
             rows.append(row)
             fh.write(json.dumps(row) + "\n")
             fh.flush()

@@ -13,6 +13,8 @@ tolerance, a correction is solved by the same optimisation from that rest pose a
 after it.  The schedule is the concatenation; its time ends when the robot is at rest.
 """
 
+import copy
+import dataclasses
 import math
 
 from ..errors import OptimalError
@@ -199,25 +201,68 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     err, derr = pose_error(plant, target)
     first = (err, derr, len(commands) * step)
     while (err > pos_tol or abs(derr) > deg_tol) and corrections < max_corrections:
-        here = (plant.x, plant.y, math.degrees(plant.theta))
-        fix = None
-        for n in (CORRECTION_INTERVALS, n_intervals):
-            try:
-                fix = solve(here, target, p, variant="realisable", n_intervals=n, max_iter=CORRECTION_ITER)
-                break
-            except OptimalError as exc:
-                log["failures"].append(str(exc))
-        if fix is None:
+        best = _correction(plant, target, p, step, log, opts, pos_tol, deg_tol)
+        if best is None or _score(best[2], pos_tol, deg_tol) >= _score((err, derr), pos_tol, deg_tol):
             break
-        log["solver_time"] += fix.solver_time
+        plant, more, (err, derr) = best
         corrections += 1
-        commands += _drive(plant, fix, target, (), p, step, CORRECTION_INTERVALS, log, **opts)
-        err, derr = pose_error(plant, target)
+        commands += more
     return {"commands": commands, "time": len(commands) * step,
             "final_pose": (plant.x, plant.y, math.degrees(plant.theta)),
             "position_error": err, "heading_error_deg": derr, "corrections": corrections,
             "replans": log["replans"], "solver_time": log["solver_time"], "failures": log["failures"],
             "first_rest": first}
+
+
+#: drive-force limits of the correction candidates, as fractions of F_max (a slower
+#: correction spreads a few millimetres over more steps: less rounding error per step)
+CORRECTION_FORCES = (1.0, 0.5, 0.25)
+
+
+def _score(error, pos_tol, deg_tol):
+    """Size of a rest error in tolerances: max(position / pos_tol, |heading| / deg_tol)."""
+    return max(error[0] / pos_tol, abs(error[1]) / deg_tol)
+
+
+def _correction(plant, target, p, step, log, opts, pos_tol, deg_tol):
+    """The best correction from the plant's rest pose, tried on copies of the exact plant.
+
+    Candidates: the realisable problem from the rest pose with the drive force limited to
+    each fraction of :data:`CORRECTION_FORCES` (at least twice the dead zone), each played on a
+    copy of the plant (with re-plans).  The first that parks within the tolerance is taken,
+    else the one that ends nearest (in tolerances).
+
+    Returns
+    -------
+    tuple or None
+        ``(plant copy after it, commands, (position error, heading error))``; None when no
+        candidate solves.
+    """
+    here = (plant.x, plant.y, math.degrees(plant.theta))
+    best = None
+    for frac in CORRECTION_FORCES:
+        F = frac * p.F_max
+        if frac < 1.0 and F < 2.0 * p.F_deadzone:
+            break
+        q = p if frac == 1.0 else dataclasses.replace(p, F_max=F)
+        fix = None
+        for n in (CORRECTION_INTERVALS, 2 * CORRECTION_INTERVALS):
+            try:
+                fix = solve(here, target, q, variant="realisable", n_intervals=n, max_iter=CORRECTION_ITER)
+                break
+            except OptimalError as exc:
+                log["failures"].append(str(exc))
+        if fix is None:
+            continue
+        log["solver_time"] += fix.solver_time
+        trial = copy.deepcopy(plant)
+        more = _drive(trial, fix, target, (), q, step, CORRECTION_INTERVALS, log, **opts)
+        error = pose_error(trial, target)
+        if best is None or _score(error, pos_tol, deg_tol) < _score(best[2], pos_tol, deg_tol):
+            best = (trial, more, error)
+        if _score(error, pos_tol, deg_tol) <= 1.0:
+            break
+    return best
 
 
 def _drive(plant, sol, target, via, p, step, n_intervals, log, replan_every, replan_until, max_replans):
