@@ -234,3 +234,120 @@ def test_the_command_line_without_the_solver_is_one_line(monkeypatch, capsys):
     assert main(["optimal"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"mamr-cosim: error: {MISSING}"
+
+
+# ------------------------------------------------------------------ fixed obstacles (issue 22, item 1)
+ISSUE21 = ((0.0, 0.0, 0.0), (3.0, 0.0, 0.0), "circle:1.5,0,0.3")
+
+
+def test_outline_points_cover_the_footprint_edges():
+    from mamr_cosim.model.obstacles import DEFAULT_FOOTPRINT as fp
+    from mamr_cosim.optimal.obstacles import SPACING, outline_points
+    pts = outline_points(fp)
+    assert set(fp.corners) <= set(pts)
+    ring = pts + pts[:1]
+    gaps = [math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(ring, ring[1:], strict=False)]
+    assert max(gaps) <= SPACING + 1e-12
+    assert sum(gaps) == pytest.approx(2 * (fp.x_max - fp.x_min + fp.y_max - fp.y_min))
+
+
+@pytest.mark.parametrize("spec", ["circle:0,0,0.3", "circle:0,0,0.05", "box:0,0,0.6,0.2,30",
+                                  "box:0.1,0,0.1,0.1,0"])
+def test_obstacle_constraints_are_necessary_relaxed_and_sufficient_realisable(spec):
+    """Over 3000 random poses about the obstacle: every pose whose footprint clears it satisfies the
+    relaxed constraints (so the lower bound contains every collision-free motion), and every pose
+    that satisfies the realisable ones clears it by the clearance (exact signed distance)."""
+    cs = pytest.importorskip("casadi")
+    import random
+
+    from mamr_cosim.model.obstacles import DEFAULT_FOOTPRINT, min_clearance, parse_obstacle
+    from mamr_cosim.optimal.obstacles import margins
+    o = parse_obstacle(spec)
+    rng = random.Random(3)
+    poses = [(rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(-math.pi, math.pi))
+             for _ in range(3000)]
+    rows = [cs.DM([[q[k] for q in poses]]) for k in range(3)]
+    exact = [min_clearance(q, [o]) for q in poses]
+
+    def feasible(variant):
+        g = margins(*rows, [o], DEFAULT_FOOTPRINT, variant, 0.05)
+        worst = [min(float(e[0, k]) for e in g) for k in range(len(poses))]
+        return [w >= 0.0 for w in worst]
+
+    relaxed, real = feasible("relaxed"), feasible("realisable")
+    clear = [e >= 0.0 for e in exact]
+    assert 300 < sum(clear) < 2900                      # the sample straddles the obstacle
+    assert all(r for r, c in zip(relaxed, clear, strict=True) if c)
+    assert sum(real) > 100
+    assert all(e >= 0.05 - 1e-9 for e, r in zip(exact, real, strict=True) if r)
+
+
+def test_detours_pass_an_obstacle_on_either_side():
+    from mamr_cosim.model.obstacles import parse_obstacle
+    from mamr_cosim.optimal.obstacles import detours
+    start, target, spec = ISSUE21
+    left, right = detours(start, target, [parse_obstacle(spec)], clearance=0.05)
+    assert left[0] == (0.0, 0.0) and left[-1] == (3.0, 0.0) and right[-1] == (3.0, 0.0)
+    assert left[1][0] == pytest.approx(1.5) and left[1][1] > 0.3 + 0.2 and right[1][1] < -0.5
+    assert detours(start, target, [parse_obstacle("circle:1.5,2,0.3")]) == []
+
+
+@pytest.fixture(scope="module")
+def issue21():
+    pytest.importorskip("casadi")
+    from mamr_cosim.model.obstacles import parse_obstacle
+    from mamr_cosim.optimal.benchmark import optimal_benchmark
+    start, target, spec = ISSUE21
+    return optimal_benchmark(start, target, obstacles=(parse_obstacle(spec, "o1"),))
+
+
+def test_issue21_obstacle_bound_schedule_and_smc(issue21):
+    """--start 0,0,0 --target 3,0,0 --obstacle circle:1.5,0,0.3: the bound holds against the
+    schedule and the SMC (through the planner's via point), the schedule clears the obstacle on
+    the exact plant and parks within 2 cm / 2 deg."""
+    r = issue21
+    print(f"issue21: T_lower {r['T_lower']:.3f} s, T_schedule {r['T_schedule']:.2f} s, "
+          f"T_smc {r['T_smc']:.2f} s, "
+          f"clearance schedule {r['schedule_min_clearance']:.3f} m, SMC {r['smc_min_clearance']:.3f} m")
+    assert r["T_lower"] <= r["T_realisable"] <= r["T_schedule"]
+    assert r["T_lower"] <= r["T_smc"]
+    assert 1.6 < r["T_lower"] < 2.0          # the free straight slide takes 1.32 s: the detour costs
+    assert r["schedule_min_clearance"] >= 0.0
+    assert r["smc_min_clearance"] >= 0.0 and len(r["smc_via"]) >= 1
+    assert r["schedule_parked"]
+    assert r["schedule_position_error"] <= 0.02 and abs(r["schedule_heading_error_deg"]) <= 2.0
+    assert r["lower_min_clearance"] > -0.005     # nodes: only between outline samples
+    assert r["obstacles"] == ["circle:1.5,0,0.29999999999999999"] and r["clearance"] == 0.05
+
+
+def test_issue21_schedule_file_clears_the_obstacle_on_the_exact_plant(issue21, tmp_path):
+    from mamr_cosim.model.obstacles import min_clearance, parse_obstacle
+    from mamr_cosim.optimal.benchmark import write_outputs
+    from mamr_cosim.optimal.plot import plot_optimal
+    _, csv_path = write_outputs(issue21, tmp_path)
+    sched = CommandSchedule.from_csv(csv_path)
+    o = parse_obstacle(ISSUE21[2])
+    plant = Plant(PlantParams(), 0.0, 0.0, 0.0)
+    worst = math.inf
+    for k in range(int(round(sched.duration / 0.01))):
+        plant.step(*sched.command_at(k * 0.01), 0.01)
+        worst = min(worst, min_clearance((plant.x, plant.y, plant.theta), [o]))
+    assert worst == pytest.approx(issue21["schedule_min_clearance"], abs=1e-9) and worst >= 0.0
+    assert math.hypot(plant.x - 3.0, plant.y) <= 0.02
+    assert plot_optimal(issue21, tmp_path / "o.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("extra, what", [
+    (["--obstacle", "circle:1.5,0,0.3@0.1,0"], "moves"),
+    (["--obstacle", "circle:0,0,0.3"], "the start (0, 0, 0 deg) footprint meets an obstacle"),
+    (["--obstacle", "circle:1.5,0,0.3", "--via", "1,1,0"], "give the target only"),
+    (["--obstacle", "circle:1.5,0"], "must be circle:X,Y,R"),
+    (["--obstacle", "circle:1.5,0,0.3", "--clearance", "-1"], "--clearance must be zero or positive"),
+])
+def test_the_command_line_refuses_a_bad_obstacle_in_one_line(capsys, extra, what):
+    pytest.importorskip("casadi")
+    from mamr_cosim.cli import main
+    assert main(["optimal", "--start", "0,0,0", "--target", "3,0,0", *extra]) == 2
+    *progress, err = capsys.readouterr().err.strip().splitlines()
+    assert err.startswith("mamr-cosim: error: ") and what in err
+    assert all(line.endswith(": solving ...") for line in progress)

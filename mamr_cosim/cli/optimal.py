@@ -29,7 +29,12 @@ def add_parser(sub):
                     help="communication step: the schedule's grid and the SMC's step [s] (default 0.01)")
     op.add_argument("--intervals", type=int, default=40, help="shooting intervals per leg (default 40)")
     op.add_argument("--obstacle", action="append", default=[], metavar="SPEC",
-                    help="an obstacle (not yet part of the optimal-control problem: refused)")
+                    help="a fixed obstacle circle:X,Y,R or box:X,Y,W,H,DEG (repeatable): the footprint "
+                         "keeps out of it at every node of both problems, the SMC runs through the "
+                         "planner's via points around it (docs/optimal.md)")
+    op.add_argument("--clearance", type=float, default=None, metavar="M",
+                    help="clearance the schedule and the planner keep from the obstacles [m] (default "
+                         "0.05; the lower bound keeps none)")
     op.add_argument("--json", action="store_true", help="print one JSON object per run on stdout")
     op.add_argument("--out", help="write optimal.json, schedule.csv and optimal.png there (DIR/RUN for "
                                   "a scenario of several runs)")
@@ -59,9 +64,13 @@ def _plant_params(values):
 def _line(run, r):
     smc = "did not park" if r["T_smc"] is None else f"{r['T_smc']:.2f} s (x{r['ratio_smc']:.2f})"
     parked = "parks" if r["schedule_parked"] else "MISSES"
+    clear = ""
+    if "schedule_min_clearance" in r:
+        clear = f", clearance {r['schedule_min_clearance']:.3f} m"
+        smc += f", clearance {r['smc_min_clearance']:.3f} m"
     return (f"{run.name}: lower bound {r['T_lower']:.2f} s; schedule {r['T_schedule']:.2f} s "
             f"(x{r['ratio_schedule']:.2f}, {parked}: {1000 * r['schedule_position_error']:.1f} mm, "
-            f"{r['schedule_heading_error_deg']:+.2f} deg); SMC {smc}; solver {r['solver_time']:.1f} s")
+            f"{r['schedule_heading_error_deg']:+.2f} deg{clear}); SMC {smc}; solver {r['solver_time']:.1f} s")
 
 
 def cmd_optimal(args):
@@ -69,14 +78,18 @@ def cmd_optimal(args):
     from ..optimal.benchmark import optimal_benchmark, write_outputs
     from ..optimal.problem import require_casadi
 
-    if args.obstacle:
-        raise ConfigError("optimal: obstacles are not part of the optimal-control problem yet "
-                          "(docs/optimal.md); drop --obstacle")
+    if args.clearance is not None and not args.clearance >= 0:
+        raise ConfigError(f"--clearance must be zero or positive (got {args.clearance})")
     if args.intervals < 4:
         raise ConfigError(f"--intervals must be at least 4 (got {args.intervals})")
     if args.step is not None and not args.step > 0:
         raise ConfigError(f"--step must be positive (got {args.step})")
     require_casadi()
+    obstacles = ()
+    if args.obstacle:
+        from ..optimal.obstacles import check_fixed
+        from ..planning.route import obstacles_of
+        obstacles = check_fixed(obstacles_of(args.obstacle))
     values = options.settings(args)
     plant = _plant_params(values)
     runs = _runs(args)
@@ -85,7 +98,8 @@ def cmd_optimal(args):
         waypoints = [tuple(w) for w in run.waypoints]
         result = optimal_benchmark(run.start, waypoints[-1], via=waypoints[:-1], plant_params=plant,
                                    step=args.step if args.step is not None else 0.01,
-                                   controller=values.get("controller") or None, n_intervals=args.intervals)
+                                   controller=values.get("controller") or None, n_intervals=args.intervals,
+                                   obstacles=obstacles, clearance=args.clearance)
         if args.out:
             out = Path(args.out) / run.name if len(runs) > 1 else Path(args.out)
             write_outputs(result, out)

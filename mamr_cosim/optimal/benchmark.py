@@ -13,6 +13,8 @@ from pathlib import Path
 
 from ..errors import OptimalError
 from ..model import PlantParams
+from ..model.obstacles import DEFAULT_FOOTPRINT, min_clearance
+from .obstacles import check_fixed, detours, path_clearance, polyline_guess
 from .problem import poses_rad, require_casadi, solve
 from .realise import realise, to_schedule
 
@@ -41,7 +43,8 @@ def chain(solutions):
                     sum(s.solver_time for s in solutions), tuple(legs))
 
 
-def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(), turns=True):
+def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(), turns=True, obstacles=(),
+                footprint=DEFAULT_FOOTPRINT):
     """Best optimum of the relaxed problem over several starts (headings either way, warm starts).
 
     Parameters
@@ -56,7 +59,14 @@ def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(),
         Further warm starts (e.g. the realisable optimum, which is feasible for the relaxation).
     turns : bool
         Start from the straight-line guesses too (headings either way round) and, with via
-        points, from the legs solved one by one from rest to rest.
+        points, from the legs solved one by one from rest to rest; with obstacles also from
+        the detours passing them on either side
+        (:func:`~mamr_cosim.optimal.obstacles.detours`).
+    obstacles : sequence of Circle or Box, optional
+        Fixed obstacles: the footprint keeps out of them at every node (the necessary form,
+        docs/optimal.md).
+    footprint : Footprint, optional
+        The robot's outline.
 
     Returns
     -------
@@ -79,11 +89,15 @@ def lower_bound(start, target, plant_params, via=(), n_intervals=40, guesses=(),
         except OptimalError as exc:
             last = exc
         wall += time.perf_counter() - t0
+    if obstacles and turns:
+        starts += [dict(guess=polyline_guess(pl, start, target, plant_params, n_intervals))
+                   for pl in detours(start, target, obstacles, footprint)]
     starts += [dict(guess=g) for g in guesses]
+    extra = dict(obstacles=tuple(obstacles), footprint=footprint) if obstacles else {}
     for kw in starts:
         t0 = time.perf_counter()
         try:
-            found.append(solve(start, target, plant_params, via=via, n_intervals=n_intervals, **kw))
+            found.append(solve(start, target, plant_params, via=via, n_intervals=n_intervals, **kw, **extra))
         except OptimalError as exc:
             last = exc
         wall += time.perf_counter() - t0
@@ -111,7 +125,8 @@ PATHS = ("schedule_rows", "lower_path", "schedule_path", "smc_path")
 
 
 def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, controller=None,
-                      n_intervals=40, smc=True, stop_time=120.0):
+                      n_intervals=40, smc=True, stop_time=120.0, obstacles=(), clearance=None,
+                      footprint=DEFAULT_FOOTPRINT):
     """Lower bound, realised schedule and the SMC's time for one manoeuvre.
 
     Parameters
@@ -134,6 +149,16 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         Also run the SMC (in-process model units, :func:`mamr_cosim.envelope.simulate`).
     stop_time : float
         Simulated-time limit of the SMC run [s].
+    obstacles : sequence of Circle or Box, optional
+        Fixed obstacles (no via points with them): path constraints of both problems at
+        every node, the schedule's re-plans and corrections included; the SMC runs through
+        the planner's via points around them (:func:`~mamr_cosim.planning.planner.plan_route`),
+        as ``mamr-cosim run --obstacle`` does.
+    clearance : float, optional
+        Clearance the realisable problem and the planner keep from the obstacles [m]
+        (default the planner's 0.05); the lower bound keeps none.
+    footprint : Footprint, optional
+        The robot's outline.
 
     Returns
     -------
@@ -149,40 +174,69 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         (wall time of all solves) [s], ``smc_time`` (wall time of the SMC run) [s],
         ``schedule_rows`` (the rows of schedule.csv) and the paths ``lower_path`` (of the
         lower-bound optimum), ``schedule_path`` (the schedule on the exact plant) and
-        ``smc_path`` (the SMC run), each a list of (t, x, y, theta [rad]).
+        ``smc_path`` (the SMC run), each a list of (t, x, y, theta [rad]).  With obstacles also
+        ``obstacles`` (their specs), ``clearance`` [m], ``smc_via`` (the planner's via points,
+        x, y, deg, direction), and the smallest exact clearance [m] of the footprint along
+        ``lower_path`` (its nodes), ``schedule_path`` and ``smc_path``:
+        ``lower_min_clearance``, ``schedule_min_clearance``, ``smc_min_clearance``.
 
     Raises
     ------
     OptimalError
-        No solver installed, the problem infeasible or not converged.
+        No solver installed, the problem infeasible or not converged, a moving obstacle,
+        via points with obstacles, a start or target whose footprint meets an obstacle.
+    PlanningError
+        No route for the SMC around the obstacles (a ``ConfigError``, one line).
     """
     require_casadi()
     p = plant_params if plant_params is not None else PlantParams()
     start = tuple(float(v) for v in start[:3])
     tgt = tuple(float(v) for v in target[:3])
     via3 = tuple(tuple(float(v) for v in q[:3]) for q in via)
+    obstacles = check_fixed(obstacles)
+    if clearance is None:
+        from ..planning.planner import DEFAULT_CLEARANCE as clearance
+    route, smc_via, smc_target = (), via, target
+    if obstacles:
+        route, smc_via, smc_target = _route(start, target, via, obstacles, clearance, footprint, controller)
+    cons = dict(obstacles=obstacles, footprint=footprint, clearance=clearance) if obstacles else {}
+    geo = dict(obstacles=obstacles, footprint=footprint) if obstacles else {}
     t0, c0 = time.perf_counter(), time.process_time()
-    relaxed, first_starts, _ = lower_bound(start, tgt, p, via3, n_intervals)
-    try:
-        real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals, guess=relaxed)
-    except OptimalError:
-        real = solve(start, tgt, p, via=via3, variant="realisable", n_intervals=n_intervals)
+    route_guess = (polyline_guess(route, start, tgt, p, n_intervals),) if len(route) > 2 else ()
+    relaxed, first_starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=route_guess, **geo)
+    polylines = ([route] if len(route) > 2 else []) + detours(start, tgt, obstacles, footprint, clearance)
+    tries = [dict(guess=relaxed)] + ([] if obstacles else [{}]) + [
+        dict(guess=polyline_guess(pl, start, tgt, p, n_intervals)) for pl in polylines]
+    real = _first_solved(start, tgt, p, tries, via=via3, variant="realisable", n_intervals=n_intervals,
+                         **cons)
     try:    # the realisable optimum is feasible for the relaxation: a start from it ends no higher
-        warm, warm_starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real,), turns=False)
+        warm, warm_starts, _ = lower_bound(start, tgt, p, via3, n_intervals, guesses=(real,), turns=False,
+                                           **geo)
     except OptimalError:
         warm, warm_starts = relaxed, []
     best = min((warm, relaxed), key=lambda s: s.T)
     starts = first_starts + warm_starts
-    rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals)
+    rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals, constraints=cons)
     solver_time, solver_cpu = time.perf_counter() - t0, time.process_time() - c0
     t1 = time.perf_counter()
-    T_smc, smc_path = _smc_time(start, target, via, p, step, controller, stop_time) if smc else (None, [])
+    T_smc, smc_path = (_smc_time(start, smc_target, smc_via, p, step, controller, stop_time) if smc
+                       else (None, []))
     smc_time = time.perf_counter() - t1
     sched = to_schedule(rs["commands"], step)
     rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)]
             for t, part in zip(sched.starts, sched.parts, strict=True)]
     rows.append([sched.duration, 0.0, 1, 1])
     T_lower = best.T
+    schedule_path = _replay(sched, start, p, step)
+    lower_path = [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=True)]
+    extra = {}
+    if obstacles:
+        from ..model.obstacles import format_obstacle
+        extra = {"obstacles": [format_obstacle(o) for o in obstacles], "clearance": clearance,
+                 "smc_via": [list(q) for q in smc_via],
+                 "lower_min_clearance": path_clearance(lower_path, obstacles, footprint),
+                 "schedule_min_clearance": path_clearance(schedule_path, obstacles, footprint),
+                 "smc_min_clearance": path_clearance(smc_path, obstacles, footprint)}
     return {
         "T_lower": T_lower, "T_realisable": real.T, "T_schedule": rs["time"], "T_smc": T_smc,
         "ratio_smc": T_smc / T_lower if T_smc is not None else None,
@@ -195,10 +249,46 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         "lower_starts": starts,
         "solver_time": solver_time, "solver_cpu_time": solver_cpu, "smc_time": smc_time,
         "schedule_rows": rows,
-        "lower_path": [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=True)],
-        "schedule_path": _replay(sched, start, p, step), "smc_path": smc_path,
-        "plant_params": asdict(p), "step": step,
+        "lower_path": lower_path, "schedule_path": schedule_path, "smc_path": smc_path,
+        "plant_params": asdict(p), "step": step, **extra,
     }
+
+
+def _first_solved(start, target, p, tries, **kw):
+    """The first of the warm starts ``tries`` (keywords of :func:`solve`) that solves; else its error."""
+    last = None
+    for extra in tries:
+        try:
+            return solve(start, target, p, **extra, **kw)
+        except OptimalError as exc:
+            last = exc
+    raise last
+
+
+def _route(start, target, via, obstacles, clearance, footprint, controller):
+    """The planner's route around the obstacles: (polyline guess, SMC via points, SMC target).
+
+    Raises :class:`OptimalError` for via points or a start / target meeting an obstacle, the
+    planner's ``PlanningError`` when it finds no route.
+    """
+    from ..planning.planner import plan_route
+    from ..planning.route import controller_params
+
+    if via:
+        raise OptimalError("optimal: with obstacles the planner chooses the via points "
+                           "(give the target only)")
+    for what, q in (("start", start), ("target", target)):
+        if min_clearance((q[0], q[1], math.radians(q[2])), obstacles, footprint) <= 0.0:
+            raise OptimalError(f"optimal: the {what} ({q[0]:g}, {q[1]:g}, {q[2]:g} deg) footprint meets "
+                               "an obstacle")
+    direction = int(target[3]) if len(target) > 3 else 0
+    plan = plan_route((start[0], start[1], math.radians(start[2])),
+                      (target[0], target[1], math.radians(target[2]), direction), obstacles,
+                      clearance=clearance, footprint=footprint, params=controller_params(controller))
+    smc_via = tuple((x, y, math.degrees(th), int(d)) for x, y, th, d in plan.via)
+    smc_target = tuple(target[:3]) + (int(plan.waypoints[-1][3]),)
+    route = [tuple(start[:2])] + [tuple(q[:2]) for q in smc_via] + [tuple(target[:2])]
+    return route, smc_via, smc_target
 
 
 def _replay(schedule, start, p, step):

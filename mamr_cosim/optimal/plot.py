@@ -8,7 +8,8 @@ def plot_optimal(result, out_path, target=None):
     """Write the figure of an :func:`~mamr_cosim.optimal.benchmark.optimal_benchmark` result.
 
     Top: the paths of the lower-bound optimum, the realised schedule (exact plant) and the SMC,
-    with the robot's outline at the start, the target and a few poses of each. Bottom: the
+    with the robot's outline at the start, the target and a few poses of each, and the fixed
+    obstacles of the result (grey). Bottom: the
     schedule's drive command and brakes against time.
 
     Parameters
@@ -54,6 +55,13 @@ def plot_optimal(result, out_path, target=None):
             ax.plot([q[1] for q in path], [q[2] for q in path], color=colour, ls=ls, label=label)
             for q in path[:: max(1, len(path) // 6)]:
                 outline(q[1], q[2], q[3], colour, 0.5)
+        for spec in result.get("obstacles") or ():     # fixed obstacles, grey
+            from ..model.obstacles import Circle, parse_obstacle
+            o = parse_obstacle(spec)
+            if isinstance(o, Circle):
+                ax.add_patch(plt.Circle((o.x, o.y), o.r, color="0.6", alpha=0.6, lw=0))
+            else:
+                ax.add_patch(plt.Polygon(o.corners(), color="0.6", alpha=0.6, lw=0))
         first = (result.get("schedule_path") or result["lower_path"])[0]
         outline(first[1], first[2], first[3], "0.3", 1.0)
         if target is None:

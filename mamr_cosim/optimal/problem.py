@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass
 
 from ..errors import OptimalError
+from ..model.obstacles import DEFAULT_FOOTPRINT, min_clearance
 
 #: the one line a missing solver gives
 MISSING = "mamr-cosim optimal needs the optional extra: pip install 'mamr-cosim[optimal]'"
@@ -161,7 +162,8 @@ def poses_rad(start, target, via=()):
 
 
 def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40, sub=2,
-          guess=None, turns=None, start_velocity=(0.0, 0.0, 0.0), max_iter=1500):
+          guess=None, turns=None, start_velocity=(0.0, 0.0, 0.0), max_iter=1500, obstacles=(),
+          footprint=DEFAULT_FOOTPRINT, clearance=0.0):
     """Solve the minimum-time problem once from one initial guess.
 
     Parameters
@@ -186,6 +188,14 @@ def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40
         ``(u, omega, Fm)`` at the start.
     max_iter : int
         IPOPT iteration limit.
+    obstacles : sequence of Circle or Box, optional
+        Fixed obstacles the footprint keeps out of at every node (optimal/obstacles.py).
+    footprint : Footprint, optional
+        The robot's outline.
+    clearance : float, optional
+        Clearance of the ``realisable`` problem from the obstacles [m]; less where the start
+        or the target has less (what they have, less 5 mm); the ``relaxed`` problem keeps
+        none (it contains every collision-free motion).
 
     Returns
     -------
@@ -204,8 +214,12 @@ def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40
     turns = tuple(turns) if turns is not None else (0,) * legs
     for j in range(legs):
         poses[j + 1] = poses[j + 1][:2] + (poses[j + 1][2] + 2 * math.pi * sum(turns[:j + 1]),)
-    nlp = _problem(p, variant, n_intervals, sub, legs, max_iter)
+    obstacles = tuple(obstacles)
+    nlp = _problem(p, variant, n_intervals, sub, legs, max_iter, obstacles, footprint)
     opti, T, X, U = nlp["opti"], nlp["T"], nlp["X"], nlp["U"]
+    if obstacles:
+        ends = [min_clearance((q[0], q[1], q[2]), obstacles, footprint) for q in (poses[0], poses[-1])]
+        opti.set_value(nlp["clearance"], max(0.0, min([clearance] + [e - 0.005 for e in ends])))
     u0, om0, F0 = start_velocity
     init = [poses[0][0], poses[0][1], poses[0][2], u0, om0] + ([F0] if tau > 0.0 else [])
     opti.set_value(nlp["init"], init)
@@ -231,9 +245,12 @@ def solve(start, target, plant_params, via=(), variant="relaxed", n_intervals=40
 _CACHE = {}
 
 
-def _problem(p, variant, n, sub, legs, max_iter):
-    """The NLP of one plant, variant and grid, built once (start and poses are parameters)."""
-    key = (p, variant, n, sub, legs, max_iter)
+def _problem(p, variant, n, sub, legs, max_iter, obstacles=(), footprint=DEFAULT_FOOTPRINT):
+    """The NLP of one plant, variant, grid and obstacles, built once.
+
+    The start, the poses and the clearance are parameters.
+    """
+    key = (p, variant, n, sub, legs, max_iter) + ((obstacles, footprint) if obstacles else ())
     if key in _CACHE:
         return _CACHE[key]
     cs = require_casadi()
@@ -274,10 +291,16 @@ def _problem(p, variant, n, sub, legs, max_iter):
         opti.subject_to(X[5, legs * n] == 0)
     opti.subject_to(X[:, 0] == init)
     opti.subject_to(X[3:5, legs * n] == 0)
+    clearance = None
+    if obstacles:
+        from .obstacles import add_constraints
+        clearance = opti.parameter()
+        add_constraints(opti, X[0:3, 1:], obstacles, footprint, variant, clearance)
     opti.solver("ipopt", {"print_time": False, "expand": True},
                 {"print_level": 0, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-6,
                  "sb": "yes", "mu_strategy": "adaptive"})
-    _CACHE[key] = {"opti": opti, "T": T, "X": X, "U": U, "init": init, "poses": poses, "nx": nx}
+    _CACHE[key] = {"opti": opti, "T": T, "X": X, "U": U, "init": init, "poses": poses, "nx": nx,
+                   "clearance": clearance}
     return _CACHE[key]
 
 

@@ -148,7 +148,8 @@ def tail(sol, t, state, legs=()):
 
 
 def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_tol=0.015,
-            deg_tol=1.5, max_corrections=5, replan_every=0.25, replan_until=0.06, max_replans=40):
+            deg_tol=1.5, max_corrections=5, replan_every=0.25, replan_until=0.06, max_replans=40,
+            constraints=None):
     """Binary schedule from a realisable solution, re-planned and corrected on the exact plant.
 
     The rounded commands are played on the exact plant for ``replan_every`` seconds (a third
@@ -183,6 +184,9 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
         Remaining time below which no re-plan is made [s].
     max_replans : int
         Most re-plans on the way of each plan (the first and each correction).
+    constraints : dict, optional
+        Keywords of :func:`~mamr_cosim.optimal.problem.solve` every re-plan and correction
+        takes too (``obstacles``, ``footprint``, ``clearance``).
 
     Returns
     -------
@@ -195,7 +199,8 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     p = plant_params
     plant = Plant(p, start[0], start[1], math.radians(start[2]))
     log = {"solver_time": 0.0, "replans": 0, "failures": []}
-    opts = dict(replan_every=replan_every, replan_until=replan_until, max_replans=max_replans)
+    opts = dict(replan_every=replan_every, replan_until=replan_until, max_replans=max_replans,
+                constraints=dict(constraints or {}))
     commands = _drive(plant, sol, target, tuple(via), p, step, n_intervals, log, **opts)
     corrections = 0
     err, derr = pose_error(plant, target)
@@ -248,7 +253,8 @@ def _correction(plant, target, p, step, log, opts, pos_tol, deg_tol):
         fix = None
         for n in (CORRECTION_INTERVALS, 2 * CORRECTION_INTERVALS):
             try:
-                fix = solve(here, target, q, variant="realisable", n_intervals=n, max_iter=CORRECTION_ITER)
+                fix = solve(here, target, q, variant="realisable", n_intervals=n, max_iter=CORRECTION_ITER,
+                            **opts["constraints"])
                 break
             except OptimalError as exc:
                 log["failures"].append(str(exc))
@@ -265,7 +271,8 @@ def _correction(plant, target, p, step, log, opts, pos_tol, deg_tol):
     return best
 
 
-def _drive(plant, sol, target, via, p, step, n_intervals, log, replan_every, replan_until, max_replans):
+def _drive(plant, sol, target, via, p, step, n_intervals, log, replan_every, replan_until, max_replans,
+           constraints):
     """Play a plan on the plant with re-plans from its state on the way, then hold until rest.
 
     Returns the commands played; ``log`` collects the solver time, re-plans and failures.
@@ -296,7 +303,7 @@ def _drive(plant, sol, target, via, p, step, n_intervals, log, replan_every, rep
             nxt = solve(here, target, p, via=ahead, variant="realisable",
                         n_intervals=n_intervals if rest > 1.0 else CORRECTION_INTERVALS,
                         guess=tail(sol, played * step, state, legs), start_velocity=vel,
-                        max_iter=REPLAN_ITER)
+                        max_iter=REPLAN_ITER, **constraints)
         except OptimalError as exc:
             log["failures"].append(str(exc))
             continue
