@@ -8,6 +8,7 @@ T_schedule, T_SMC, T_SMC / T_lower, T_schedule / T_lower, the schedule's final e
 the solver wall time, then the medians, and writes the rows as JSON lines.
 
     python benchmarks/bench_optimal.py [--draws 50] [--seed 12] [--out bench_optimal.jsonl] [--workers 2]
+    python benchmarks/bench_optimal.py --markdown --out bench_optimal.jsonl   # the table of docs/optimal.md
 
 Must (issue 22): every row T_lower <= T_schedule and T_lower <= T_SMC; median solver time
 <= 30 s; the schedule parks within 2 cm / 2 deg.
@@ -65,13 +66,54 @@ def fmt(v, spec=".2f"):
     return "-" if v is None else format(v, spec)
 
 
+def markdown(rows):
+    """Print rows as the Markdown table of docs/optimal.md and the summary lines under it."""
+    print("| run | T_lower [s] | T_schedule [s] | T_SMC [s] | T_SMC / T_lower | T_schedule / T_lower | "
+          "schedule error [mm, deg] | corrections | solver wall / CPU [s] |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if "error" in r:
+            print(f"| {r['name']} | error: {r['error']} | | | | | | | |")
+            continue
+        print(f"| {r['name']} | {r['T_lower']:.2f} | {r['T_schedule']:.2f} | {fmt(r['T_smc'])} | "
+              f"{fmt(r['ratio_smc'])} | {r['ratio_schedule']:.2f} | "
+              f"{1000 * r['schedule_position_error']:.1f}, {r['schedule_heading_error_deg']:.2f} | "
+              f"{r['corrections']} | {r['solver_time']:.1f} / {r['solver_cpu_time']:.1f} |")
+    ok = [r for r in rows if "error" not in r]
+    paper = [r for r in ok if not r["name"].startswith("draw")]
+    draws = [r for r in ok if r["name"].startswith("draw")]
+
+    def med(rs, key):
+        vals = [r[key] for r in rs if r.get(key) is not None]
+        return statistics.median(vals) if vals else float("nan")
+
+    print(f"\nrows {len(rows)}, solved {len(ok)}; "
+          f"T_lower <= T_schedule {sum(r['T_lower'] <= r['T_schedule'] for r in ok)}; "
+          f"T_lower <= T_SMC {sum(r['T_smc'] is not None and r['T_lower'] <= r['T_smc'] for r in ok)} "
+          f"(SMC parked {sum(r['T_smc'] is not None for r in ok)}); schedule parks (2 cm / 2 deg) "
+          f"{sum(r['schedule_parked'] for r in ok)}; schedule faster than the SMC "
+          f"{sum(r['T_smc'] is not None and r['T_schedule'] < r['T_smc'] for r in ok)}")
+    for label, rs in (("all", ok), ("paper", paper), ("draws", draws)):
+        smc = [r["ratio_smc"] for r in rs if r["ratio_smc"] is not None]
+        print(f"{label}: median T_SMC/T_lower {med(rs, 'ratio_smc'):.2f} "
+              f"(range {min(smc):.2f}-{max(smc):.2f}), "
+              f"median T_schedule/T_lower {med(rs, 'ratio_schedule'):.2f}, solver median "
+              f"{med(rs, 'solver_time'):.1f} s wall (max {max(r['solver_time'] for r in rs):.1f}), "
+              f"{med(rs, 'solver_cpu_time'):.1f} s CPU (max {max(r['solver_cpu_time'] for r in rs):.1f})")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--draws", type=int, default=50)
     ap.add_argument("--seed", type=int, default=12)
     ap.add_argument("--out", default="bench_optimal.jsonl")
     ap.add_argument("--workers", type=int, default=1, help="processes (at most 2 on the shared machine)")
+    ap.add_argument("--markdown", action="store_true",
+                    help="print the rows of --out (written before) as the Markdown table of docs/optimal.md")
     args = ap.parse_args(argv)
+    if args.markdown:
+        markdown([json.loads(line) for line in open(args.out)])
+        return
     rows = []
     head = (f"{'run':<18} {'T_lower':>7} {'T_sched':>7} {'T_SMC':>7} {'SMC/lb':>6} {'sch/lb':>6} "
             f"{'err mm':>6} {'err deg':>7} {'corr':>4} {'solver s':>8} {'cpu s':>6}")

@@ -301,6 +301,7 @@ def issue21():
     return optimal_benchmark(start, target, obstacles=(parse_obstacle(spec, "o1"),))
 
 
+@pytest.mark.slow
 def test_issue21_obstacle_bound_schedule_and_smc(issue21):
     """--start 0,0,0 --target 3,0,0 --obstacle circle:1.5,0,0.3: the bound holds against the
     schedule and the SMC (through the planner's via point), the schedule clears the obstacle on
@@ -320,6 +321,7 @@ def test_issue21_obstacle_bound_schedule_and_smc(issue21):
     assert r["obstacles"] == ["circle:1.5,0,0.29999999999999999"] and r["clearance"] == 0.05
 
 
+@pytest.mark.slow
 def test_issue21_schedule_file_clears_the_obstacle_on_the_exact_plant(issue21, tmp_path):
     from mamr_cosim.model.obstacles import min_clearance, parse_obstacle
     from mamr_cosim.optimal.benchmark import write_outputs
