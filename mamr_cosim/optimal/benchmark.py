@@ -14,7 +14,8 @@ from pathlib import Path
 from ..errors import OptimalError
 from ..model import PlantParams
 from ..model.obstacles import DEFAULT_FOOTPRINT, min_clearance
-from .obstacles import check_fixed, detours, path_clearance, polyline_guess
+from .guesses import polyline_guess
+from .obstacles import check_fixed, detours, path_clearance
 from .problem import poses_rad, require_casadi, solve
 from .realise import realise, to_schedule
 
