@@ -353,3 +353,17 @@ def test_the_command_line_refuses_a_bad_obstacle_in_one_line(capsys, extra, what
     *progress, err = capsys.readouterr().err.strip().splitlines()
     assert err.startswith("mamr-cosim: error: ") and what in err
     assert all(line.endswith(": solving ...") for line in progress)
+
+
+@pytest.mark.slow
+def test_a_box_across_the_straight_path_bounds_and_is_cleared():
+    """A box (0.4 x 0.5 m, 20 deg) across the issue-21 line: the same bound properties."""
+    pytest.importorskip("casadi")
+    from mamr_cosim.model.obstacles import parse_obstacle
+    from mamr_cosim.optimal.benchmark import optimal_benchmark
+    r = optimal_benchmark((0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                          obstacles=(parse_obstacle("box:1.5,0.1,0.4,0.5,20", "b1"),))
+    assert r["T_lower"] <= r["T_realisable"] <= r["T_schedule"] <= r["T_smc"]
+    assert 1.5 < r["T_lower"] < 2.0
+    assert r["schedule_min_clearance"] >= 0.0 and r["smc_min_clearance"] >= 0.0
+    assert r["schedule_parked"]
