@@ -169,7 +169,8 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
         (T_smc / T_lower), ``ratio_schedule`` (T_schedule / T_lower),
         ``schedule_final_pose`` (x, y, deg), ``schedule_position_error`` [m],
         ``schedule_heading_error_deg``, ``schedule_parked`` (within 2 cm / 2 deg),
-        ``corrections`` (from rest), ``replans`` (on the way), ``failed_solves`` (re-plans or
+        ``corrections`` (from rest, kept), ``replans`` (on the way, the correction candidates' included),
+        ``failed_solves`` (re-plans or
         corrections that did not converge and were skipped), ``lower_starts`` (T of every
         converged start of the relaxation), ``solver_time`` and ``solver_cpu_time``
         (wall time of all solves) [s], ``smc_time`` (wall time of the SMC run) [s],

@@ -192,8 +192,9 @@ def realise(sol, start, target, plant_params, step, via=(), n_intervals=40, pos_
     -------
     dict
         ``commands`` (per step), ``time`` [s], ``final_pose`` (x, y, deg), ``position_error``
-        [m], ``heading_error_deg``, ``corrections``, ``replans``, ``solver_time`` [s] of the
-        re-plans and corrections, ``failures`` (the messages of solves that failed),
+        [m], ``heading_error_deg``, ``corrections`` (kept), ``replans`` (those of the correction
+        candidates not kept included), ``solver_time`` [s] of the re-plans and corrections (all
+        candidates), ``failures`` (the messages of solves that failed),
         ``first_rest`` (position error, heading error, time at the first rest).
     """
     p = plant_params
