@@ -53,7 +53,8 @@ def main(argv=None):
             wall.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
         if not wall:
-            print(f"{spec.name}: no fixed obstacles, nothing to plan (movers are yielded to, not planned around)")
+            print(f"{spec.name}: no fixed obstacles, nothing to plan "
+                  "(movers are yielded to, not planned around)")
             continue
         w, c = np.array(wall), np.array(cpu)
         print(f"{spec.name}: {len(w)} plans, {refused} refused; wall p50 {np.median(w):.3f} s, "

@@ -12,7 +12,15 @@ import pytest
 from mamr_cosim import shipped
 from mamr_cosim.cache import cache_dir
 from mamr_cosim.errors import ConfigError
-from mamr_cosim.fmu.build import FMUS, default_fmu_dir, ensure_fmus, fmu_paths, fmus_stale, model_hash, packer_digest
+from mamr_cosim.fmu.build import (
+    FMUS,
+    default_fmu_dir,
+    ensure_fmus,
+    fmu_paths,
+    fmus_stale,
+    model_hash,
+    packer_digest,
+)
 from mamr_cosim.hil.pil import build_dir, firmware_dir, sources_hash
 from mamr_cosim.verify import verify_scenarios
 
