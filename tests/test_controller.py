@@ -40,6 +40,21 @@ def test_wrap_angle_range():
         assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-12)
 
 
+def test_wrap_angle_outside_keeps_an_angle_in_range_bit_for_bit_and_wraps_the_rest():
+    from mamr_cosim.model.geometry import wrap_angle_outside
+
+    a = 0.1
+    assert wrap_angle(a) != a                  # the controller's wrap rounds: 0.1 + pi - pi
+    for a in (0.1, -3.0, math.pi, 1e-300):
+        assert wrap_angle_outside(a) == a       # the sensor's passes it through unchanged
+    assert wrap_angle_outside(-math.pi) == -math.pi    # atan2(sin(-pi), -1) rounds back to -pi
+    for a in (-7.0, 3 * math.pi, 10.0):
+        w = wrap_angle_outside(a)
+        assert -math.pi < w <= math.pi
+        assert math.isclose(math.sin(w), math.sin(a), abs_tol=1e-12)
+        assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-12)
+
+
 @pytest.mark.parametrize("heading_deg,brake", [(30.0, "right"), (-60.0, "left")])
 def test_reaching_pivots_toward_the_target_and_converges(heading_deg, brake):
     # the paper's F_d = Kp e + Kd de is unstable on Brake 2 (c < 0): the sign follows the pivot side

@@ -14,6 +14,20 @@ def wrap_angle(a):
     return a - _PI
 
 
+def wrap_angle_outside(a):
+    """Wrap an angle to (-pi, pi] only when it lies outside: one in range comes back as it is.
+
+    :func:`wrap_angle` rounds every angle (``a + pi - pi``); this one leaves an angle already
+    in (-pi, pi] bit for bit unchanged and wraps any other by ``atan2(sin a, cos a)``, so a
+    pose passed through the motion-capture sensor without noise reaches the controller as
+    the plant computed it.  (``-pi`` itself comes back as ``-pi``: ``sin(-pi)`` is a hair
+    below zero.)
+    """
+    if a > _PI or a <= -_PI:
+        a = math.atan2(math.sin(a), math.cos(a))
+    return a
+
+
 def sign(v):
     """+1.0 for ``v >= 0`` (zero counts as positive), else -1.0."""
     return 1.0 if v >= 0.0 else -1.0

@@ -15,22 +15,13 @@ sequence frame by frame.
 import math
 import random
 
-from .geometry import body_point
+from .geometry import body_point, wrap_angle_outside
 from .params import SensorParams
 
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
 # a frame instant within this of a communication point counts as reached [frames]
 _FRAME_TOL = 1e-9
 # a pose wanted within this of a stored point is that point's pose, not an interpolation [s]
 _TIME_TOL = 1e-9
-
-
-def _wrap(a):
-    """Angle in (-pi, pi]."""
-    if a > _PI or a <= -_PI:
-        a = math.atan2(math.sin(a), math.cos(a))
-    return a
 
 
 class MocapSensor:
@@ -77,8 +68,8 @@ class MocapSensor:
                 if t <= t0 + _TIME_TOL:
                     return x0, y0, th0
                 s = (t - t0) / (t1 - t0)
-                dth = _wrap(th1 - th0)
-                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), _wrap(th0 + s * dth)
+                dth = wrap_angle_outside(th1 - th0)
+                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), wrap_angle_outside(th0 + s * dth)
         return h[-1][1:]
 
     def update(self, t, x, y, theta):
@@ -130,7 +121,7 @@ class MocapSensor:
             x, y = body_point(x, y, th, p.body_x, p.body_y)
         self.x = x + p.noise_xy * nx
         self.y = y + p.noise_xy * ny
-        self.theta = _wrap(th + p.noise_theta * nth)
+        self.theta = wrap_angle_outside(th + p.noise_theta * nth)
         self.frame_time = t_frame
 
     def get_state(self):
