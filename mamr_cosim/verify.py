@@ -33,8 +33,9 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .api import DEFAULT_FMU_DIR, default_system, read_trajectory, simulate, with_changes, write_csv
+from .api import DEFAULT_FMU_DIR, Simulation, default_system, read_trajectory, with_changes, write_csv
 from .errors import ConfigError, CosimError
+from .parking.run import execute
 from .parking.scenarios import SCENARIOS
 from .parking.system import with_sensor
 
@@ -359,7 +360,8 @@ def verify_scenarios(reference_dir=REFERENCE_DIR, system=None, update=False, fmu
         case = VerifyCase(scenario, run.name)
         wall = time.perf_counter()
         try:
-            [sim] = simulate(run, system)
+            outcome, result = execute(run, system)       # the one run function, no run folder
+            sim = Simulation(run, system, outcome.as_summary(), result)
         except ConfigError:
             raise                       # a user error: a one-line message, not a failed run
         except (CosimError, ValueError) as exc:

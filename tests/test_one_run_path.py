@@ -44,15 +44,15 @@ def test_cli_api_verify_branch_and_sweep_worker_agree_bit_for_bit(fmu_dir, tmp_p
 
     # verify (its runs, as it makes them)
     seen = {}
-    real = verify_module.simulate
+    real = verify_module.execute
 
     def spy(run, system_):
-        result = real(run, system_)
-        seen[run.name] = result[0]
-        return result
-    monkeypatch.setattr(verify_module, "simulate", spy)
+        outcome, result = real(run, system_)
+        seen[run.name] = result
+        return outcome, result
+    monkeypatch.setattr(verify_module, "execute", spy)
     verify_module.verify_scenarios(fmu_dir=fmu_dir)
-    assert seen["exp1"].result.rows == rows
+    assert seen["exp1"].rows == rows
 
     # a branch of a point saved at 5 s
     with BranchingRun(build_execution(system), run_parameters(EXP1, system)) as run:
