@@ -136,23 +136,28 @@ def add_pose_options(parser, start="start pose x,y,deg (metres, degrees)",
 
 
 def add_obstacle_options(parser):
-    """``--obstacle SPEC`` (repeatable) and ``--clearance M``."""
-    from ..planning.planner import DEFAULT_CLEARANCE
+    """``--obstacle SPEC`` (repeatable) and ``--clearance M``.
 
+    The planner (numpy, shapely, scipy) is not imported here: every command builds this
+    parser, and only a run among obstacles plans.  ``--clearance`` left out is None, the
+    planner's ``DEFAULT_CLEARANCE`` when :func:`with_obstacles` plans.
+    """
     parser.add_argument("--obstacle", action="append", default=[], metavar="SPEC",
                         help="an obstacle on the floor: circle:X,Y,R or box:X,Y,W,H,DEG, moving with "
                              "@VX,VY (repeatable); via points around the fixed ones are planned before "
                              "the robot moves (see docs/obstacles.md)")
-    parser.add_argument("--clearance", type=float, default=DEFAULT_CLEARANCE, metavar="M",
+    parser.add_argument("--clearance", type=float, default=None, metavar="M",
                         help="clearance the planned route keeps from the fixed obstacles [m] "
-                             "(default %(default)g)")
+                             "(default: the planner's DEFAULT_CLEARANCE, see docs/obstacles.md)")
 
 
 def with_obstacles(runs, args, values):
     """The runs with the planner's via points around ``--obstacle`` (as they are without any)."""
     if not getattr(args, "obstacle", None):
         return runs
+    from ..planning.planner import DEFAULT_CLEARANCE
     from ..planning.route import obstacles_of, plan_manoeuvre
 
     obstacles = obstacles_of(args.obstacle)
-    return [plan_manoeuvre(r, obstacles, args.clearance, values.get("controller"))[0] for r in runs]
+    clearance = DEFAULT_CLEARANCE if args.clearance is None else args.clearance
+    return [plan_manoeuvre(r, obstacles, clearance, values.get("controller"))[0] for r in runs]
