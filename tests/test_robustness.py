@@ -19,7 +19,13 @@ from mamr_cosim.model import STOP_REASONS, ControllerParams, Phase, Plant, Plant
 from mamr_cosim.model.supervisor import give_up
 
 
-@pytest.mark.parametrize("run", sorted(paper_runs()))
+# the default run keeps the two runs the bound was hardest for (exp1's re-approach, exp5's two
+# legs); the other seven (1.5 s of CPU each) run in CI (-m "slow or not slow")
+_SENSITIVE = ("exp1", "exp5")
+
+
+@pytest.mark.parametrize("run", [r if r in _SENSITIVE else pytest.param(r, marks=pytest.mark.slow)
+                                 for r in sorted(paper_runs())])
 def test_a_tenth_of_a_percent_of_any_parameter_moves_a_paper_run_little(run):
     # issue 12's bound, every paper run, each of the 6 gains and m, I, mu_k, mu_s, alpha, b by
     # +-0.1 %: at most 20 mm between the two paths at equal times, 0.5 s in time to park.
