@@ -299,6 +299,9 @@ def test_a_second_run_on_the_virtual_robots_port_is_refused_and_the_first_parks(
     assert [e["event"] for e in events].count("armed") == 1, events
 
 
+# a real-time exp1 (~12 s): the default run has the same refusal on the virtual robot's port above
+# and a PIL exp1 that parks in test_pil_unit.py; CI runs this one too
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_PIL, reason="needs gcc-avr, avr-libc, arduino-core-avr and libsimavr-dev")
 def test_a_second_run_on_the_pil_pty_is_refused_and_the_first_parks(tmp_path, fmus):
     port = free_udp_port()
