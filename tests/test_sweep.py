@@ -360,6 +360,10 @@ def test_resume_after_an_interruption(client, fmu_dir, tmp_path):
     assert (report.already_done, report.ran) == (48, 0)
 
 
+# the two end-to-end failures of a real cluster (a killed worker, a lost scheduler) start their own
+# LocalCluster and run the 48 manoeuvres again: marked slow, CI runs them; the default run keeps
+# test_only_what_a_task_gave_is_a_row, what the sweep makes of a lost, retried or cancelled task
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep(fmu_dir, tmp_path):
     from dask.distributed import Client, LocalCluster
 
@@ -431,6 +435,7 @@ def test_a_worker_with_two_threads_gives_the_one_thread_results(client, fmu_dir,
             assert r[key] == one[r["id"]][key], (r["id"], key)
 
 
+@pytest.mark.slow
 def test_a_lost_scheduler_connection_stops_the_sweep_and_resume_runs_the_rest(client, fmu_dir, tmp_path):
     from dask.distributed import Client, LocalCluster
 
