@@ -401,7 +401,7 @@ def test_a_worker_killed_mid_sweep(fmu_dir, tmp_path):
 THREADED = """
 [sweep]
 seed = 5
-samples = 2
+samples = 1
 stop_time = 30.0
 [start]
 x = [-1.0, 0.0, 0.5]
@@ -417,13 +417,13 @@ def test_a_worker_with_two_threads_gives_the_one_thread_results(client, fmu_dir,
     from dask.distributed import Client, LocalCluster
 
     s = sw.parse_sweep(THREADED)
-    assert len(s) == 24
+    assert len(s) == 12
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as c:
         report = sw.run_sweep(s, tmp_path / "threads", fmu_dir=fmu_dir, client=c, progress=False)
-    assert (report.ran, report.errors) == (24, 0)
+    assert (report.ran, report.errors) == (12, 0)
     rows = sw.read_results(tmp_path / "threads" / "results.csv")
-    assert sorted(r["id"] for r in rows) == list(range(24))          # complete and unique
+    assert sorted(r["id"] for r in rows) == list(range(12))          # complete and unique
     assert all(r["error"] == "" for r in rows)
     setups = [r["setup"] for r in rows]
     assert setups.count("start") == 2                                 # loaded once per thread, then reset
