@@ -18,7 +18,6 @@ from mamr_cosim.envelope import (
 from mamr_cosim.model import STOP_REASONS, ControllerParams, Phase, Plant, PlantParams, SmcController
 from mamr_cosim.model.supervisor import give_up
 
-
 # the default run keeps the two runs the bound was hardest for (exp1's re-approach, exp5's two
 # legs); the other seven (1.5 s of CPU each) run in CI (-m "slow or not slow")
 _SENSITIVE = ("exp1", "exp5")
