@@ -6,7 +6,7 @@ from pathlib import Path
 
 from mamr_cosim.fmu.build import hashed_files, model_dir, model_hash, source_files
 from mamr_cosim.fmu.code_hash import canonical, code_digest
-from mamr_cosim.verify import MANIFEST, REFERENCE_DIR
+from mamr_cosim.verify import MANIFEST
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -89,7 +89,7 @@ def test_build_script_and_shim_are_staleness_sources_but_not_hashed():
 def test_reference_manifest_names_the_current_model():
     """Else every ``verify`` notes 'model code changed'; a model change that keeps the
     nine runs is recorded with ``mamr-cosim verify --update`` (the trajectories stay)."""
-    manifest = json.loads((ROOT / REFERENCE_DIR / MANIFEST).read_text())
+    manifest = json.loads((ROOT / "tests" / "reference" / MANIFEST).read_text())
     assert manifest["model_hash"] == model_hash(), (
         "tests/reference/manifest.json names another model: run 'mamr-cosim verify' and, "
         "if the runs are unchanged, 'mamr-cosim verify --update'")
