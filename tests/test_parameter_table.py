@@ -72,6 +72,10 @@ OTHER_MEANINGS = {
     ("mamr_cosim/parking/movers.py", "movers"): "the movers unit's name in a system (MOVERS_UNIT)",
     ("mamr_cosim/hil/cli.py", "obstacles"): "NatNetServer's keyword of the obstacle bodies it streams",
     ("mamr_cosim/hil/natnet_url.py", "obstacles"): "the natnet:// URL's option naming the obstacle bodies",
+    ("mamr_cosim/course.py", "movers"): "a [[course]] table's key: how many movers a draw has",
+    ("mamr_cosim/course_report.py", "obstacles"): "the course rows' column of a draw's obstacle specs",
+    ("mamr_cosim/optimal/benchmark.py", "obstacles"): "the optimal result's list of obstacle specs",
+    ("mamr_cosim/optimal/plot.py", "obstacles"): "the optimal result's list of obstacle specs",
 }
 
 #: literals in modules that other changes restructure at the same time (issue 19: the
