@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from mamr_cosim.cli import main
-from mamr_cosim.doc_numbers import Check, Quote, check_docs, check_quotes, doc_paths, find_quotes
+from mamr_cosim.doc_numbers import Check, FreshRuns, Quote, check_docs, check_quotes, doc_paths, find_quotes
 from mamr_cosim.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,8 +42,12 @@ def test_doc_paths_are_the_readme_and_the_docs():
 
 
 # ---------------------------------------------------------------- a planted wrong number is caught
+#: one set of fresh runs for the quotes below (each run is made once, as check_docs makes them)
+_RUNS = FreshRuns()
+
+
 def _checks(text):
-    return check_quotes(find_quotes(text))[0]
+    return check_quotes(find_quotes(text), run=_RUNS)[0]
 
 
 @pytest.mark.parametrize("text, passed", [

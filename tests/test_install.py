@@ -89,6 +89,7 @@ def test_the_installed_package_finds_its_shipped_data_in_site_packages(installed
     assert Path(out[3]).parent == Path(env["MAMR_COSIM_CACHE"]) / "firmware"
 
 
+@pytest.mark.slow  # a wheel install's run and verify; .ci/wheel_check runs every installed command
 def test_the_installed_command_parks_and_verifies_from_an_empty_directory(installed, tmp_path):
     bindir, site, env = installed
     work = tmp_path / "empty"

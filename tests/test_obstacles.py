@@ -196,6 +196,7 @@ def test_twist_pose_keeps_the_axle_midpoint_on_its_line():
     assert math.hypot(mx1 - cx, my1 - cy) == pytest.approx(r, abs=1e-12)
 
 
+@pytest.mark.slow  # the fine reference sweep; test_planning's tight-lower-bound test stays in the default run
 def test_swept_clearance_is_within_half_the_spacing_of_the_fine_sweep():
     rng = random.Random(5)
     for _ in range(40):

@@ -13,6 +13,7 @@ pytestmark = pytest.mark.skipif(
     reason="needs gcc-avr, avr-libc, arduino-core-avr and libsimavr-dev")
 
 
+@pytest.mark.slow  # real time (~10 s); the PIL pieces stay in test_firmware_pil and test_parking
 def test_exp1_parks_with_the_pil_plant_spec(tmp_path):
     r = run_cli(["run", "exp1", "--plant", "pil", "--controller", "model", "--out", str(tmp_path),
                  "--json", *PIL_SETS])

@@ -281,6 +281,7 @@ def _a_line(s):
             f"misses in {s['link']['steps']} steps")
 
 
+@pytest.mark.slow  # real time (~10 s); the lock's refusals stay in this file's other tests
 def test_a_second_run_on_the_virtual_robots_port_is_refused_and_the_first_parks(tmp_path, fmus):
     with virtual_robot(tmp_path) as vr:
         pty = vr["port"]

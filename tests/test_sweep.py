@@ -413,6 +413,7 @@ mu_s = 0.9
 """
 
 
+@pytest.mark.slow  # a second cluster; test_small_sweep_on_two_workers stays in the default run
 def test_a_worker_with_two_threads_gives_the_one_thread_results(client, fmu_dir, tmp_path):
     from dask.distributed import Client, LocalCluster
 
@@ -508,6 +509,7 @@ def _messages(err):
     return [p for p in parts if p.strip() and not re.search(r"\d+/\d+ \[", p)]
 
 
+@pytest.mark.slow  # three CLI sweeps, each with its cluster; test_resume_after_an_interruption stays
 def test_cli_ctrl_c_keeps_rows_and_resume_finishes(fmu_dir, tmp_path):
     out = tmp_path / "out"
     args = ["sweep", str(SMALL), "--out", str(out), "--workers", "2", "--fmu-dir", str(fmu_dir), "--no-plots"]

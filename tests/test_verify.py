@@ -112,6 +112,7 @@ def test_a_corrupted_reference_fails_only_its_run(fmu_dir, tmp_path, capsys):
     assert float(table["exp3"][2]) == pytest.approx(1000 * 3 * POSITION_TOL, abs=1e-3)
 
 
+@pytest.mark.slow  # a second full update; test_changed_gain_fails_then_update_passes stays
 def test_update_reports_new_and_removed(fmu_dir, tmp_path, capsys):
     ref = tmp_path / "reference"
     shutil.copytree(REFERENCE, ref)
