@@ -241,3 +241,12 @@ def test_the_cosim_core_does_not_import_the_fmu_builder():
     bad = [m for m, deps in graph.items() if m.startswith("mamr_cosim.cosim")
            for t, _ in deps if t.startswith("mamr_cosim.fmu")]
     assert not bad, bad
+
+
+def test_the_cosim_core_imports_nothing_of_the_robots_model():
+    """Its Variable is its own: the model's tables are turned into it by the parking layer
+    (``parking.model_units.unit_variables``)."""
+    _, graph = _graph()
+    bad = [(m, t) for m, deps in graph.items() if m.startswith("mamr_cosim.cosim")
+           for t, _ in deps if t.startswith("mamr_cosim.model")]
+    assert not bad, bad

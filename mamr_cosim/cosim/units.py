@@ -10,11 +10,40 @@ another, a subclass of :class:`Unit` in a layer above this one.  The master only
 """
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 from ..errors import ConfigError, CosimError
-from ..model.interface import Variable
 
 __all__ = ["Unit", "Variable", "input_positions"]
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A unit's variable as the master sees it (an FMU's model description entry, or a
+    Python unit's own).
+
+    Parameters
+    ----------
+    name : str
+        Variable name, as in the FMU's model description.
+    type : str
+        ``"Real"``, ``"Integer"``, ``"Boolean"`` or ``"String"``.
+    causality : str
+        ``"input"``, ``"output"`` or ``"parameter"``.
+    unit : str, optional
+        Unit of a Real (``"m"``, ``"rad"``, ...).
+    description : str, optional
+        One line of what it is.
+    tunable : bool, optional
+        A parameter that may change between steps.
+    """
+
+    name: str
+    type: str
+    causality: str
+    unit: str = ""
+    description: str = ""
+    tunable: bool = False
 
 
 class Unit(ABC):

@@ -16,6 +16,7 @@ from ..cosim.units import Unit, Variable, input_positions
 from ..errors import ConfigError, CosimError
 from ..model.interface import PLANT_INPUTS, PLANT_OUTPUT_NAMES, PLANT_OUTPUTS, PLANT_PARAMETERS
 from ..model.params import PLANT, POSE
+from ..parking.model_units import unit_variables
 from . import protocol as P
 from .clock import WALL_CLOCK
 from .link import FrameLog, Link, open_serial
@@ -122,7 +123,7 @@ class SerialPlantUnit(Unit):
     """
 
     # MamrPlant.fmu's variables, plus the link settings as parameters
-    VARIABLES = {v.name: v for v in (*PLANT_PARAMETERS, *PLANT_INPUTS, *PLANT_OUTPUTS)} | {
+    VARIABLES = unit_variables(PLANT_PARAMETERS, PLANT_INPUTS, PLANT_OUTPUTS) | {
         n: Variable(n, "Real", "parameter", "", "serial link setting") for n in LINK_PARAMETERS}
     uses_run_dir = True
     has_link_stats = True

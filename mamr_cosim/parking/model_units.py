@@ -5,7 +5,7 @@ the same variables as MamrPlant.fmu, SmcController.fmu and MocapSensor.fmu (one 
 :mod:`mamr_cosim.model.interface`), bit-identical results, no FMI in between.
 """
 
-from ..cosim.units import Unit, input_positions
+from ..cosim.units import Unit, Variable, input_positions
 from ..errors import ConfigError
 from ..model import MocapSensor, ParameterError, Plant, PlantParams, SensorParams, controller_from_settings
 from ..model.interface import (
@@ -23,11 +23,27 @@ from ..model.interface import (
     read_controller,
     read_plant,
     read_sensor,
-    variables,
 )
 from ..model.params import MOVERS, OBSTACLES, POSE, SENSOR, WAYPOINTS
 
-__all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit"]
+__all__ = ["ModelControllerUnit", "ModelPlantUnit", "ModelSensorUnit", "unit_variables"]
+
+
+def unit_variables(*tables):
+    """The core's :class:`~mamr_cosim.cosim.units.Variable` of every variable the model's
+    tables declare (:class:`~mamr_cosim.model.interface.Declared`), by name, in their order.
+
+    Parameters
+    ----------
+    *tables : iterable of Declared
+        Tables of :mod:`mamr_cosim.model.interface` (parameters, inputs, outputs).
+
+    Returns
+    -------
+    dict of str to Variable
+    """
+    return {v.name: Variable(v.name, v.type, v.causality, v.unit, v.description, v.tunable)
+            for table in tables for v in table}
 
 
 class _ModelUnit(Unit):
@@ -219,7 +235,7 @@ class ModelPlantUnit(_ModelUnit):
         Instance name (default ``"plant"``).
     """
 
-    _VARIABLES = variables(PLANT_PARAMETERS, PLANT_INPUTS, PLANT_OUTPUTS)
+    _VARIABLES = unit_variables(PLANT_PARAMETERS, PLANT_INPUTS, PLANT_OUTPUTS)
     _READS = ("F_d", "brake_1", "brake_2")
     _RESTING = (0.0, False, False)
     _read = staticmethod(read_plant)
@@ -256,7 +272,7 @@ class ModelControllerUnit(_ModelUnit):
         Instance name (default ``"controller"``).
     """
 
-    _VARIABLES = variables(CONTROLLER_PARAMETERS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
+    _VARIABLES = unit_variables(CONTROLLER_PARAMETERS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
     _READS = ("x", "y", "theta", *(v.name for v in MOVER_INPUTS))
     _RESTING = (0.0,) * (3 + len(MOVER_INPUTS))
     _read = staticmethod(read_controller)
@@ -297,7 +313,7 @@ class ModelSensorUnit(_ModelUnit):
         Instance name (default ``"sensor"``).
     """
 
-    _VARIABLES = variables(SENSOR_PARAMETERS, SENSOR_INPUTS, SENSOR_OUTPUTS)
+    _VARIABLES = unit_variables(SENSOR_PARAMETERS, SENSOR_INPUTS, SENSOR_OUTPUTS)
     _READS = ("x_true", "y_true", "theta_true")
     _RESTING = (0.0, 0.0, 0.0)
 
