@@ -201,6 +201,49 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     route, smc_via, smc_target = (), via, target
     if obstacles:
         route, smc_via, smc_target = _route(start, target, via, obstacles, clearance, footprint, controller)
+    best, real, rs, starts, solver_time, solver_cpu = _solve(start, tgt, p, via3, step, n_intervals, route,
+                                                             obstacles, footprint, clearance)
+    t1 = time.perf_counter()
+    T_smc, smc_path = (_smc_time(start, smc_target, smc_via, p, step, controller, stop_time) if smc
+                       else (None, []))
+    smc_time = time.perf_counter() - t1
+    sched = to_schedule(rs["commands"], step)
+    rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)]
+            for t, part in zip(sched.starts, sched.parts, strict=True)]
+    rows.append([sched.duration, 0.0, 1, 1])
+    T_lower = best.T
+    schedule_path = _replay(sched, start, p, step)
+    lower_path = [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=True)]
+    extra = _obstacle_record(obstacles, clearance, smc_via, footprint, lower_path, schedule_path,
+                             smc_path) if obstacles else {}
+    return {
+        "T_lower": T_lower, "T_realisable": real.T, "T_schedule": rs["time"], "T_smc": T_smc,
+        "ratio_smc": T_smc / T_lower if T_smc is not None else None,
+        "ratio_schedule": rs["time"] / T_lower,
+        "schedule_final_pose": list(rs["final_pose"]),
+        "schedule_position_error": rs["position_error"],
+        "schedule_heading_error_deg": rs["heading_error_deg"],
+        "schedule_parked": rs["position_error"] <= 0.02 and abs(rs["heading_error_deg"]) <= 2.0,
+        "corrections": rs["corrections"], "replans": rs["replans"], "failed_solves": len(rs["failures"]),
+        "lower_starts": starts,
+        "solver_time": solver_time, "solver_cpu_time": solver_cpu, "smc_time": smc_time,
+        "schedule_rows": rows,
+        "lower_path": lower_path, "schedule_path": schedule_path, "smc_path": smc_path,
+        "plant_params": asdict(p), "step": step, **extra,
+    }
+
+
+def _solve(start, tgt, p, via3, step, n_intervals, route, obstacles, footprint, clearance):
+    """Both problems and the realisation: the bound from every start, the realisable optimum,
+    its rounded schedule on the exact plant, and the solvers' wall and CPU time.
+
+    Returns
+    -------
+    tuple
+        ``(best, real, realised, starts, solver_time, solver_cpu_time)``: the lowest converged
+        relaxation, the realisable optimum, :func:`realise`'s result and the T of every
+        converged start of the relaxation.
+    """
     cons = dict(obstacles=obstacles, footprint=footprint, clearance=clearance) if obstacles else {}
     geo = dict(obstacles=obstacles, footprint=footprint) if obstacles else {}
     t0, c0 = time.perf_counter(), time.process_time()
@@ -219,41 +262,19 @@ def optimal_benchmark(start, target, via=(), plant_params=None, step=0.01, contr
     best = min((warm, relaxed), key=lambda s: s.T)
     starts = first_starts + warm_starts
     rs = realise(real, start, tgt, p, step, via=via3, n_intervals=n_intervals, constraints=cons)
-    solver_time, solver_cpu = time.perf_counter() - t0, time.process_time() - c0
-    t1 = time.perf_counter()
-    T_smc, smc_path = (_smc_time(start, smc_target, smc_via, p, step, controller, stop_time) if smc
-                       else (None, []))
-    smc_time = time.perf_counter() - t1
-    sched = to_schedule(rs["commands"], step)
-    rows = [[t, part.F_d, int(part.brake_1), int(part.brake_2)]
-            for t, part in zip(sched.starts, sched.parts, strict=True)]
-    rows.append([sched.duration, 0.0, 1, 1])
-    T_lower = best.T
-    schedule_path = _replay(sched, start, p, step)
-    lower_path = [[t, s[0], s[1], s[2]] for t, s in zip(best.times, best.states, strict=True)]
-    extra = {}
-    if obstacles:
-        from ..model.obstacles import format_obstacle
-        extra = {"obstacles": [format_obstacle(o) for o in obstacles], "clearance": clearance,
-                 "smc_via": [list(q) for q in smc_via],
-                 "lower_min_clearance": path_clearance(lower_path, obstacles, footprint),
-                 "schedule_min_clearance": path_clearance(schedule_path, obstacles, footprint),
-                 "smc_min_clearance": path_clearance(smc_path, obstacles, footprint)}
-    return {
-        "T_lower": T_lower, "T_realisable": real.T, "T_schedule": rs["time"], "T_smc": T_smc,
-        "ratio_smc": T_smc / T_lower if T_smc is not None else None,
-        "ratio_schedule": rs["time"] / T_lower,
-        "schedule_final_pose": list(rs["final_pose"]),
-        "schedule_position_error": rs["position_error"],
-        "schedule_heading_error_deg": rs["heading_error_deg"],
-        "schedule_parked": rs["position_error"] <= 0.02 and abs(rs["heading_error_deg"]) <= 2.0,
-        "corrections": rs["corrections"], "replans": rs["replans"], "failed_solves": len(rs["failures"]),
-        "lower_starts": starts,
-        "solver_time": solver_time, "solver_cpu_time": solver_cpu, "smc_time": smc_time,
-        "schedule_rows": rows,
-        "lower_path": lower_path, "schedule_path": schedule_path, "smc_path": smc_path,
-        "plant_params": asdict(p), "step": step, **extra,
-    }
+    return best, real, rs, starts, time.perf_counter() - t0, time.process_time() - c0
+
+
+def _obstacle_record(obstacles, clearance, smc_via, footprint, lower_path, schedule_path, smc_path):
+    """The result's obstacle fields: the specs, the clearance, the SMC's via points and the
+    smallest exact clearance of the footprint along each of the three paths [m]."""
+    from ..model.obstacles import format_obstacle
+
+    return {"obstacles": [format_obstacle(o) for o in obstacles], "clearance": clearance,
+            "smc_via": [list(q) for q in smc_via],
+            "lower_min_clearance": path_clearance(lower_path, obstacles, footprint),
+            "schedule_min_clearance": path_clearance(schedule_path, obstacles, footprint),
+            "smc_min_clearance": path_clearance(smc_path, obstacles, footprint)}
 
 
 def _first_solved(start, target, p, tries, **kw):
