@@ -15,9 +15,9 @@ import sys
 import pytest
 
 from mamr_cosim.errors import ConfigError
-from mamr_cosim.model.controller import controller_from_settings
 from mamr_cosim.model.movers import parse_movers
 from mamr_cosim.model.obstacles import Circle, ObstacleError
+from mamr_cosim.model.settings import controller_from_settings
 from mamr_cosim.parking.manoeuvre import Manoeuvre
 from mamr_cosim.parking.movers import MoversUnit, PathSource
 from mamr_cosim.parking.obstacle_path import parse_obstacle_path, read_path

@@ -10,7 +10,6 @@ from .controller import (
     STOP_REASONS,
     Phase,
     SmcController,
-    controller_from_settings,
     format_waypoints,
     parse_waypoints,
     wrap_angle,
@@ -18,6 +17,7 @@ from .controller import (
 from .params import ControllerParams, ParameterError, PlantParams
 from .plant import Plant, motor_force
 from .sensor import MocapSensor, SensorParams
+from .settings import controller_from_settings
 
 __all__ = [
     "DEFAULT_TARGET", "MocapSensor", "SensorParams", "controller_from_settings",

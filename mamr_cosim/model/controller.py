@@ -26,14 +26,13 @@ from . import planner, primitives, supervisor, tracker
 from .degraded import BRAKE_OFF_FAULTS, degraded_params, one_brake_halt, usable
 from .fault_monitor import FaultMonitor, MonitorParams
 from .geometry import wrap_angle  # noqa: F401  (part of this module's interface)
-from .movers import parse_movers, tracked_obstacle
+from .movers import tracked_obstacle
 from .params import ControllerParams
 from .phases import EVENT, PHASE, PHASE_DESCRIPTION, REPORTED, Event, Phase, next_phase  # noqa: F401
 from .state import ControllerState
 from .stuck_brake import StuckBrakeDriver
 from .supervisor import DRIVE_FAULT_STOP, PROBE_FORCE, STOP_REASONS  # noqa: F401
 from .waypoints import DEFAULT_TARGET, format_waypoints, parse_waypoints  # noqa: F401
-from .yielding import parse_obstacles
 
 #: the ``fault_time`` output while no fault has been concluded [s]
 NO_FAULT_TIME = -1.0
@@ -241,25 +240,3 @@ def monitor_params(p):
     monitor's defaults (docs/faults.md).
     """
     return MonitorParams(alpha=p.alpha, b=p.b, F_max=p.F_max)
-
-
-def controller_from_settings(gains, waypoints="", target=DEFAULT_TARGET, obstacles="", movers=""):
-    """The controller as the FMU parameters describe it (shared by the FMU and the in-process unit).
-
-    Parameters
-    ----------
-    gains : dict
-        Fields of :class:`ControllerParams` by name.
-    waypoints : str
-        A waypoint string (:func:`parse_waypoints`); when not blank it replaces ``target``.
-    target : tuple
-        ``(x_f, y_f, theta_f)`` in metres and radians.
-    obstacles : str, optional
-        The moving obstacles to yield to (:func:`~.yielding.parse_obstacles`).
-    movers : str, optional
-        The tracked movers' shapes (:func:`~.movers.parse_movers`); their poses are inputs.
-    """
-    text = str(waypoints or "")
-    points = parse_waypoints(text) if text.strip() else [tuple(float(v) for v in target) + (0,)]
-    return SmcController(ControllerParams(**{k: float(v) for k, v in gains.items()}), points,
-                         movers=parse_obstacles(obstacles), tracked=parse_movers(movers))
