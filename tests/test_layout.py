@@ -129,7 +129,9 @@ def test_the_model_package_uses_the_standard_library_only():
 LAYERS = (
     ("model", ("mamr_cosim.model", "mamr_cosim.errors", "mamr_cosim.record", "mamr_cosim.defaults",
                # where things are: the per-user cache, the shipped firmware and references (stdlib only)
-               "mamr_cosim.cache", "mamr_cosim.shipped")),
+               "mamr_cosim.cache", "mamr_cosim.shipped",
+               # the model compiled by Cython and the import hook that serves it (stdlib only)
+               "mamr_cosim.compiled")),
     ("fmu slaves", ("fmu_src", "mamr_cosim.fmu")),
     ("cosim", ("mamr_cosim.cosim",)),
     ("parking", ("mamr_cosim.parking", "mamr_cosim.params_file",
@@ -250,3 +252,23 @@ def test_the_cosim_core_imports_nothing_of_the_robots_model():
     bad = [(m, t) for m, deps in graph.items() if m.startswith("mamr_cosim.cosim")
            for t, _ in deps if t.startswith("mamr_cosim.model")]
     assert not bad, bad
+
+
+# ---------------------------------------------------------------------------- sizes (issue 19)
+#: the controller's parts whose functions stay short enough to read at once
+CONTROLLER_PARTS = ("planner", "tracker", "supervisor", "primitives", "phases", "stuck_brake", "degraded",
+                    "yielding", "fault_monitor", "monitor_rules", "monitor_stall", "monitor_verdict",
+                    "monitor_windows")
+
+
+def test_the_controller_loop_is_small_and_its_parts_functions_short():
+    model = ROOT / "mamr_cosim" / "model"
+    assert len((model / "controller.py").read_text().splitlines()) < 250
+    long = []
+    for part in CONTROLLER_PARTS:
+        for node in ast.walk(ast.parse((model / f"{part}.py").read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > 60:
+                    long.append(f"{part}.{node.name}: {lines} lines")
+    assert not long, long
