@@ -20,5 +20,7 @@ SHIPPED = {
 setup(
     packages=find_packages(include=["mamr_cosim*", "fmu_src"]) + sorted(SHIPPED),
     package_dir={name: folder for name, (folder, _) in SHIPPED.items()},
-    package_data={"fmu_src": ["*.c"]} | {name: files for name, (_, files) in SHIPPED.items()},
+    # the model's .pxd files: the types ``mamr-cosim compile`` gives Cython (mamr_cosim.compiled)
+    package_data={"fmu_src": ["*.c"], "mamr_cosim.model": ["*.pxd"]}
+    | {name: files for name, (_, files) in SHIPPED.items()},
 )

@@ -5,7 +5,9 @@
 Prints, for the paper's first experiment at 10 ms communication and 1 ms substep:
 wall time and real-time factor through the two FMUs; the same run through the
 same master on the model code without FMI; the FMI overhead as a ratio; and the
-cost of one plant substep in microseconds (per friction regime).  FMU and
+cost of one plant substep in microseconds (per friction regime).  Both sides run the
+model build that is there: compiled after ``mamr-cosim compile`` (the line "model build"
+says which), else the Python sources.  FMU and
 in-process runs alternate round by round and the medians are reported, so both
 sides see the same machine load.
 """
@@ -21,6 +23,16 @@ from mamr_cosim.model import Plant, PlantParams
 from mamr_cosim.runner import run_scenario
 from mamr_cosim.scenarios import SCENARIOS
 from mamr_cosim.system import SystemDescription
+
+
+def _build():
+    """``compiled`` or ``python``: which build of the model ran (a revision before the compiled
+    build existed ran Python)."""
+    try:
+        from mamr_cosim.compiled import active
+    except ImportError:
+        return "python"
+    return active()
 
 
 def substep_cost(n=20000):
@@ -71,6 +83,7 @@ def main():
     steps = round(sim_time / 0.01)
     print(f"exp1: {sim_time:.2f} s simulated, {steps} communication steps of 10 ms, 1 ms substep, "
           f"median of {args.rounds} alternating rounds")
+    print(f"model build: {_build()} (mamr-cosim compile; MAMR_COSIM_COMPILED=0 for the Python sources)")
     print(f"{'':28s}{'loop wall [s]':>14s}{'RTF':>10s}{'us/step':>10s}{'incl. setup [s]':>17s}")
     for name in systems:
         w = statistics.median(loop[name])

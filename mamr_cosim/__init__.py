@@ -15,6 +15,12 @@ this file first).
 
 import importlib
 
+from . import compiled as _compiled
+
+# the model modules compiled by ``mamr-cosim compile`` for these sources, when there are
+# (mamr_cosim.compiled: same results, faster); before any of them is imported
+_compiled.install()
+
 # public name -> module that defines it
 _EXPORTS = {
     # FMUs

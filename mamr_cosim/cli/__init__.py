@@ -43,7 +43,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 def build_parser():
     """The argument parser: one subcommand per module of this package (and of hil, calibrate)."""
-    from . import export_ssp, fmu_env, identify, optimal, plot, run, scenarios, sweep, verify
+    from . import compile, export_ssp, fmu_env, identify, optimal, plot, run, scenarios, sweep, verify
 
     parser = OneLineParser(prog="mamr-cosim", description=(
         "Co-simulate sliding mode parking control of the MAMR through FMI 2.0 FMUs."))
@@ -60,7 +60,7 @@ def build_parser():
     from ..calibrate import add_calibrate_parser  # issue 13: calibration from logged runs
     add_calibrate_parser(sub)
 
-    for command in (plot, verify, optimal):
+    for command in (plot, verify, optimal, compile):
         command.add_parser(sub)
     return parser
 

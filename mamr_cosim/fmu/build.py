@@ -30,6 +30,7 @@ import zipfile
 from importlib import metadata, resources
 from pathlib import Path
 
+from .. import compiled
 from ..cache import cache_dir
 from ..defaults import STEP, STOP_TIME
 from ..errors import ConfigError, CosimError
@@ -77,7 +78,8 @@ def source_files(model_root=None):
     """Every file an FMU is built from (for staleness checks; :func:`model_hash` reads the Python ones)."""
     here = Path(__file__).resolve()
     shim = sorted(source_dir().glob("*.c"))
-    return hashed_files(model_root) + shim + [here, here.with_name("code_hash.py")]
+    return hashed_files(model_root) + shim + [here, here.with_name("code_hash.py"),
+                                              Path(compiled.__file__)]
 
 
 def hashed_files(model_root=None):
@@ -142,7 +144,9 @@ def default_fmu_dir(model_root=None):
         The folder (not created here).
     """
     py = f"py{sys.version_info.major}{sys.version_info.minor}"
-    return cache_dir() / "fmus" / f"{model_hash(model_root)}-{packer_digest()}-{py}"
+    root = Path(model_root) if model_root is not None else model_dir()
+    built = "-compiled" if compiled.enabled() and compiled.available(root) else ""
+    return cache_dir() / "fmus" / f"{model_hash(model_root)}-{packer_digest()}-{py}{built}"
 
 
 def fmu_dir_or_default(out_dir, model_root=None):
@@ -175,6 +179,9 @@ def _stage(name, workdir, digest, model_root):
     pkg_dir = workdir / package
     pkg_dir.mkdir()
     for f in Path(model_root).glob("*.py"):
+        shutil.copy2(f, pkg_dir / f.name)
+    # the model compiled under the FMU's package name, beside its sources (mamr_cosim.compiled)
+    for f in compiled.for_fmu(model_root, package).values():
         shutil.copy2(f, pkg_dir / f.name)
     base = workdir / f"mamr_slave_base_{digest}.py"
     shutil.copy2(source_dir() / "slave_base.py", base)
