@@ -66,6 +66,18 @@ def code_digest(files):
     SyntaxError
         When a file is not valid Python.
     """
+    files = [Path(f) for f in files]
+    stamp = tuple((str(f), st.st_mtime_ns, st.st_size, st.st_ino) for f in files for st in (f.stat(),))
+    if stamp not in _DIGESTS:       # every run names the model hash (3 ms to read and hash each time)
+        _DIGESTS[stamp] = _digest(files)
+    return _DIGESTS[stamp]
+
+
+#: digests by the files' names, modification times, sizes and inodes
+_DIGESTS = {}
+
+
+def _digest(files):
     h = hashlib.sha256()
     for f in files:
         source = Path(f).read_bytes()
