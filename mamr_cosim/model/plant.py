@@ -15,12 +15,22 @@ import math
 
 from .params import POSE, PlantParams
 
-_cos = math.cos
+try:
+    import cython
+except ImportError:             # no Cython installed: the pure-Python build
+    import types
+    cython = types.SimpleNamespace(compiled=False)
+if cython.compiled:             # (Cython decides this when it compiles and drops the other branch)
+    # the compiled build (plant.pxd types the loop): C's libm, the functions math wraps
+    from cython.cimports.libc.math import atan2, cos, sin, sqrt
+else:
+    from math import atan2, cos, sin, sqrt
+
+_PI = math.pi
 # rounding allowance on the sign conditions of a sliding contact [m/s]
 _TOL = 1e-12
 # contact speed below which a braked wheel counts as at rest [m/s]
 _REST = 1e-12
-_sin = math.sin
 
 
 def motor_force(command, F_max, F_deadzone):
@@ -254,125 +264,170 @@ class Plant:
         return lag, (1.0 / p.v_noload if p.v_noload > 0.0 else 0.0)
 
     def _substeps(self, n, h, F, brakes, motor):
-        """``n`` substeps of ``h`` from the state held: the Moreau-Jean step of the module docstring.
+        """``n`` substeps of ``h`` from the state held: :func:`substeps` on the parameters.
 
         Returns the new ``(x, y, theta, u, omega, stuck_left, stuck_right, drive_force,
-        brake_left, brake_right, wait_left, wait_right)``.
+        brake_left, brake_right, wait_left, wait_right)`` (a wait None: no change pending).
         """
         p = self.params
-        F_max, m, Ia, b, alpha = p.F_max, self._m, self._Ia, self._b, self._alpha
-        sm, sI = math.sqrt(m), math.sqrt(Ia)
-        half_gyro = 0.5 * h * self._gyro
-        if motor is None:
-            du_drive = h * F / m
-            Fm = F
-        else:
-            lag, inv_v0 = motor
-            Fm = self.drive_force
-        muN_h = self._N * h
-        (mu_k1, mu_s1), (mu_k2, mu_s2) = self._mu1, self._mu2
-        ck1, cs1, ck2, cs2 = mu_k1 * muN_h, mu_s1 * muN_h, mu_k2 * muN_h, mu_s2 * muN_h
-        roll = p.c_roll > 0.0
-        cr = p.c_roll * muN_h
-        A, B = self._A, self._B
         brake_left, brake_right, wait_l, wait_r, cmd_l, cmd_r, eps = brakes
-        x, y, th, u, om = self.x, self.y, self.theta, self.u, self.omega
-        stuck_l, stuck_r = self.stuck_left, self.stuck_right
-        sin, cos, fabs, one, two, rest = _sin, _cos, abs, solve_one_contact, solve_two_contacts, _REST
-        timed = not self._ideal_brakes
-        for _ in range(n):
-            if timed:
-                if wait_l is not None:
-                    if wait_l <= eps:
-                        brake_left, wait_l = cmd_l, None
-                    else:
-                        wait_l -= h
-                if wait_r is not None:
-                    if wait_r <= eps:
-                        brake_right, wait_r = cmd_r, None
-                    else:
-                        wait_r -= h
-            if motor is not None:
-                # DC motor: the force available in the direction of motion falls with speed
-                target = F
-                if inv_v0:
-                    if target > 0.0:
-                        limit = F_max * (1.0 - u * inv_v0)
-                        if limit < target:
-                            target = limit if limit > 0.0 else 0.0
-                    elif target < 0.0:
-                        limit = F_max * (1.0 + u * inv_v0)
-                        if limit < -target:
-                            target = -limit if limit > 0.0 else 0.0
-                Fm += (target - Fm) * lag
-                du_drive = h * Fm / m
-            # a braked wheel at rest at the start of the substep holds with mu_s (Karnopp)
-            if brake_left and not stuck_l:
-                stuck_l = fabs(u - b * om) < rest
-            if brake_right and not stuck_r:
-                stuck_r = fabs(u + b * om) < rest
-            # gyroscopic terms: exact-norm Cayley rotation of (sqrt(m) u, sqrt(Ia) omega)
-            t = half_gyro * om
-            tt = t * t
-            d = 1.0 / (1.0 + tt)
-            c, s = (1.0 - tt) * d, 2.0 * t * d
-            pu, po = sm * u, sI * om
-            u = (c * pu - s * po) / sm + du_drive
-            om = (s * pu + c * po) / sI
-            # friction impulses of the braked wheels (and rolling resistance of free ones)
-            if roll or (brake_left and brake_right):
-                v1, v2 = u - b * om, u + b * om
-                c1 = (cs1 if stuck_l else ck1) if brake_left else cr
-                c2 = (cs2 if stuck_r else ck2) if brake_right else cr
-                if roll:
-                    # the common case first: both wheels keep rolling (sliding) the same way
-                    p1 = -c1 if v1 > 0.0 else c1
-                    p2 = -c2 if v2 > 0.0 else c2
-                    w1, w2 = v1 + A * p1 + B * p2, v2 + B * p1 + A * p2
-                    if v1 * w1 > 0.0 and v2 * w2 > 0.0:
-                        stuck_l = stuck_r = False
-                    else:
-                        p1, p2, stuck_l, stuck_r = two(v1, v2, A, B, c1, c2)
+        lag, inv_v0 = (0.0, 0.0) if motor is None else motor
+        (mu_k1, mu_s1), (mu_k2, mu_s2) = self._mu1, self._mu2
+        (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right,
+         pend_l, wait_l, pend_r, wait_r) = substeps(
+            n, h, self.x, self.y, self.theta, self.u, self.omega, self.stuck_left, self.stuck_right,
+            F, motor is not None, self.drive_force, lag, inv_v0,
+            brake_left, brake_right, not self._ideal_brakes, wait_l is not None,
+            0.0 if wait_l is None else wait_l, wait_r is not None, 0.0 if wait_r is None else wait_r,
+            cmd_l, cmd_r, eps, p.F_max, self._m, self._Ia, self._b, self._alpha, self._gyro,
+            self._N, mu_k1, mu_s1, mu_k2, mu_s2, p.c_roll, self._A, self._B)
+        return (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right,
+                wait_l if pend_l else None, wait_r if pend_r else None)
+
+
+def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, inv_v0,
+             brake_left, brake_right, timed, pend_l, wait_l, pend_r, wait_r, cmd_l, cmd_r, eps,
+             F_max, m, Ia, b, alpha, gyro, N, mu_k1, mu_s1, mu_k2, mu_s2, c_roll, A, B):
+    """``n`` substeps of ``h``: the Moreau-Jean step of the module docstring.
+
+    Plain numbers in and out, so that the compiled build (``plant.pxd``) runs it as a C
+    loop on C doubles, with the same operations in the same order as the pure-Python one.
+
+    Parameters
+    ----------
+    n, h : int, float
+        Number and length of the substeps [s].
+    x, y, th, u, om : float
+        Pose [m, m, rad] and velocities [m/s, rad/s] at the start.
+    stuck_l, stuck_r : bool
+        Whether each braked wheel sticks at the start.
+    F : float
+        Drive force after dead zone and saturation [N].
+    dc : bool
+        Whether the drive is a DC motor (``lag``, ``inv_v0``: its per-substep lag and
+        1 / v_noload or 0, ``drive_force``: the force it gives at the start); else it
+        gives ``F`` at once.
+    brake_left, brake_right : bool
+        Whether each brake grips at the start.
+    timed : bool
+        Whether brake changes take their delays (``pend_*``: a change pending, ``wait_*``:
+        its time left [s], ``cmd_*``: the state it brings, ``eps``: rounding allowance [s]).
+    F_max, m, Ia, b, alpha, gyro, N, mu_k1, mu_s1, mu_k2, mu_s2, c_roll, A, B : float
+        The plant's constants: see :class:`Plant` (``gyro``: gyroscopic rate per unit omega,
+        ``N``: normal load, ``A``, ``B``: the entries of W).
+
+    Returns
+    -------
+    tuple
+        ``(x, y, th, u, om, stuck_l, stuck_r, drive_force, brake_left, brake_right,
+        pend_l, wait_l, pend_r, wait_r)`` at the end (theta in (-pi, pi]).
+    """
+    sm, sI = sqrt(m), sqrt(Ia)
+    half_gyro = 0.5 * h * gyro
+    if dc:
+        du_drive = 0.0              # set in each substep
+        Fm = drive_force
+    else:
+        du_drive = h * F / m
+        Fm = F
+    muN_h = N * h
+    ck1, cs1, ck2, cs2 = mu_k1 * muN_h, mu_s1 * muN_h, mu_k2 * muN_h, mu_s2 * muN_h
+    roll = c_roll > 0.0
+    cr = c_roll * muN_h
+    rest = _REST
+    for _k in range(n):
+        if timed:
+            if pend_l:
+                if wait_l <= eps:
+                    brake_left, pend_l = cmd_l, False
                 else:
-                    p1, p2, stuck_l, stuck_r = two(v1, v2, A, B, c1, c2)
-                if stuck_l and stuck_r:
-                    u = om = 0.0        # both contacts at rest: J is invertible
+                    wait_l -= h
+            if pend_r:
+                if wait_r <= eps:
+                    brake_right, pend_r = cmd_r, False
                 else:
-                    u += (p1 + p2) / m
-                    om += b * (p2 - p1) / Ia
-                    if stuck_l:
-                        u = b * om      # v_left = 0 exactly, not only to rounding
-                    elif stuck_r:
-                        u = -b * om
-            elif brake_left:
-                p1, stuck_l = one(u - b * om, A, cs1 if stuck_l else ck1)
-                stuck_r = False
-                om -= b * p1 / Ia
-                u = b * om if stuck_l else u + p1 / m
-            elif brake_right:
-                p2, stuck_r = one(u + b * om, A, cs2 if stuck_r else ck2)
-                stuck_l = False
-                om += b * p2 / Ia
-                u = -b * om if stuck_r else u + p2 / m
+                    wait_r -= h
+        if dc:
+            # DC motor: the force available in the direction of motion falls with speed
+            target = F
+            if inv_v0:
+                if target > 0.0:
+                    limit = F_max * (1.0 - u * inv_v0)
+                    if limit < target:
+                        target = limit if limit > 0.0 else 0.0
+                elif target < 0.0:
+                    limit = F_max * (1.0 + u * inv_v0)
+                    if limit < -target:
+                        target = -limit if limit > 0.0 else 0.0
+            Fm += (target - Fm) * lag
+            du_drive = h * Fm / m
+        # a braked wheel at rest at the start of the substep holds with mu_s (Karnopp)
+        if brake_left and not stuck_l:
+            stuck_l = abs(u - b * om) < rest
+        if brake_right and not stuck_r:
+            stuck_r = abs(u + b * om) < rest
+        # gyroscopic terms: exact-norm Cayley rotation of (sqrt(m) u, sqrt(Ia) omega)
+        t = half_gyro * om
+        tt = t * t
+        d = 1.0 / (1.0 + tt)
+        c, s = (1.0 - tt) * d, 2.0 * t * d
+        pu, po = sm * u, sI * om
+        u = (c * pu - s * po) / sm + du_drive
+        om = (s * pu + c * po) / sI
+        # friction impulses of the braked wheels (and rolling resistance of free ones)
+        if roll or (brake_left and brake_right):
+            v1, v2 = u - b * om, u + b * om
+            c1 = (cs1 if stuck_l else ck1) if brake_left else cr
+            c2 = (cs2 if stuck_r else ck2) if brake_right else cr
+            if roll:
+                # the common case first: both wheels keep rolling (sliding) the same way
+                p1 = -c1 if v1 > 0.0 else c1
+                p2 = -c2 if v2 > 0.0 else c2
+                w1, w2 = v1 + A * p1 + B * p2, v2 + B * p1 + A * p2
+                if v1 * w1 > 0.0 and v2 * w2 > 0.0:
+                    stuck_l = stuck_r = False
+                else:
+                    p1, p2, stuck_l, stuck_r = solve_two_contacts(v1, v2, A, B, c1, c2)
             else:
-                stuck_l = stuck_r = False
-            # pose: exact SE(2) exponential of the body twist (u, -alpha omega, omega)
-            w = -alpha * om
-            dth = om * h
-            if fabs(dth) < 1e-4:
-                dth2 = dth * dth
-                sinc = 1.0 - dth2 / 6.0
-                cosc = 0.5 * dth * (1.0 - dth2 / 12.0)
+                p1, p2, stuck_l, stuck_r = solve_two_contacts(v1, v2, A, B, c1, c2)
+            if stuck_l and stuck_r:
+                u = om = 0.0        # both contacts at rest: J is invertible
             else:
-                sinc = sin(dth) / dth
-                cosc = (1.0 - cos(dth)) / dth
-            bx = h * (u * sinc - w * cosc)
-            by = h * (u * cosc + w * sinc)
-            ct, st = cos(th), sin(th)
-            x += ct * bx - st * by
-            y += st * bx + ct * by
-            th += dth
-        # keep theta in (-pi, pi]
-        if th > math.pi or th <= -math.pi:
-            th = math.atan2(sin(th), cos(th))
-        return (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right, wait_l, wait_r)
+                u += (p1 + p2) / m
+                om += b * (p2 - p1) / Ia
+                if stuck_l:
+                    u = b * om      # v_left = 0 exactly, not only to rounding
+                elif stuck_r:
+                    u = -b * om
+        elif brake_left:
+            p1, stuck_l = solve_one_contact(u - b * om, A, cs1 if stuck_l else ck1)
+            stuck_r = False
+            om -= b * p1 / Ia
+            u = b * om if stuck_l else u + p1 / m
+        elif brake_right:
+            p2, stuck_r = solve_one_contact(u + b * om, A, cs2 if stuck_r else ck2)
+            stuck_l = False
+            om += b * p2 / Ia
+            u = -b * om if stuck_r else u + p2 / m
+        else:
+            stuck_l = stuck_r = False
+        # pose: exact SE(2) exponential of the body twist (u, -alpha omega, omega)
+        w = -alpha * om
+        dth = om * h
+        if abs(dth) < 1e-4:
+            dth2 = dth * dth
+            sinc = 1.0 - dth2 / 6.0
+            cosc = 0.5 * dth * (1.0 - dth2 / 12.0)
+        else:
+            sinc = sin(dth) / dth
+            cosc = (1.0 - cos(dth)) / dth
+        bx = h * (u * sinc - w * cosc)
+        by = h * (u * cosc + w * sinc)
+        ct, st = cos(th), sin(th)
+        x += ct * bx - st * by
+        y += st * bx + ct * by
+        th += dth
+    # keep theta in (-pi, pi]
+    if th > _PI or th <= -_PI:
+        th = atan2(sin(th), cos(th))
+    return (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right, pend_l, wait_l, pend_r, wait_r)
