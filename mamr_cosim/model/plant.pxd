@@ -2,6 +2,8 @@
 # pure-Python build ignores it).  They make the substep loop a C loop on C doubles: the same
 # IEEE operations in the same order as in Python (compile with -ffp-contract=off).
 
+cimport cython
+
 cdef double _PI, _TOL, _REST
 
 @cython.locals(p=cython.double)
