@@ -22,9 +22,10 @@ except ImportError:             # no Cython installed: the pure-Python build
     cython = types.SimpleNamespace(compiled=False)
 if cython.compiled:             # (Cython decides this when it compiles and drops the other branch)
     # the compiled build (plant.pxd types the loop): C's libm, the functions math wraps
-    from cython.cimports.libc.math import atan2, cos, sin, sqrt
+    from cython.cimports.libc.math import atan2, cos, fabs, sin, sqrt
 else:
     from math import atan2, cos, sin, sqrt
+    fabs = abs                  # on floats the same as C's fabs, and quicker than math.fabs
 
 _PI = math.pi
 # rounding allowance on the sign conditions of a sliding contact [m/s]
@@ -86,6 +87,12 @@ def solve_two_contacts(v1, v2, A, B, c1, c2):
             if s1 * (v1 + A * q1 + B * q2) >= -_TOL and s2 * (v2 + B * q1 + A * q2) >= -_TOL:
                 return q1, q2, False, False
     raise ArithmeticError(f"no solution of the contact problem for v=({v1}, {v2})")
+
+
+if not cython.compiled:
+    # what the loop of substeps calls, for the pure-Python build to bind as locals (a local
+    # is looked up faster than a global); the compiled build calls the C functions instead
+    _LOOP_FUNCTIONS = (sin, cos, fabs, solve_one_contact, solve_two_contacts)
 
 
 class Plant:
@@ -236,10 +243,11 @@ class Plant:
         brakes = self._brake_plan(brake_left, brake_right, h)
         motor = None if self._ideal_motor else self._motor_plan(h)
         (self.x, self.y, self.theta, self.u, self.omega, self.stuck_left, self.stuck_right,
-         self.drive_force, brake_left, brake_right, wait_l, wait_r) = self._substeps(n, h, F, brakes, motor)
+         self.drive_force, brake_left, brake_right,
+         pend_l, wait_l, pend_r, wait_r) = self._substeps(n, h, F, brakes, motor)
         if not self._ideal_brakes:
             self.brake_state = [brake_left, brake_right]
-            self._brake_wait = [wait_l, wait_r]
+            self._brake_wait = [wait_l if pend_l else None, wait_r if pend_r else None]
 
     def _brake_plan(self, brake_left, brake_right, h):
         """The brakes over a step: ``(left, right, wait_l, wait_r, cmd_l, cmd_r, eps)``.
@@ -267,22 +275,20 @@ class Plant:
         """``n`` substeps of ``h`` from the state held: :func:`substeps` on the parameters.
 
         Returns the new ``(x, y, theta, u, omega, stuck_left, stuck_right, drive_force,
-        brake_left, brake_right, wait_left, wait_right)`` (a wait None: no change pending).
+        brake_left, brake_right, pending_left, wait_left, pending_right, wait_right)``
+        (a wait counts only while its change is pending).
         """
         p = self.params
         brake_left, brake_right, wait_l, wait_r, cmd_l, cmd_r, eps = brakes
         lag, inv_v0 = (0.0, 0.0) if motor is None else motor
         (mu_k1, mu_s1), (mu_k2, mu_s2) = self._mu1, self._mu2
-        (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right,
-         pend_l, wait_l, pend_r, wait_r) = substeps(
+        return substeps(
             n, h, self.x, self.y, self.theta, self.u, self.omega, self.stuck_left, self.stuck_right,
             F, motor is not None, self.drive_force, lag, inv_v0,
             brake_left, brake_right, not self._ideal_brakes, wait_l is not None,
             0.0 if wait_l is None else wait_l, wait_r is not None, 0.0 if wait_r is None else wait_r,
             cmd_l, cmd_r, eps, p.F_max, self._m, self._Ia, self._b, self._alpha, self._gyro,
             self._N, mu_k1, mu_s1, mu_k2, mu_s2, p.c_roll, self._A, self._B)
-        return (x, y, th, u, om, stuck_l, stuck_r, Fm, brake_left, brake_right,
-                wait_l if pend_l else None, wait_r if pend_r else None)
 
 
 def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, inv_v0,
@@ -322,6 +328,8 @@ def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, i
         ``(x, y, th, u, om, stuck_l, stuck_r, drive_force, brake_left, brake_right,
         pend_l, wait_l, pend_r, wait_r)`` at the end (theta in (-pi, pi]).
     """
+    if not cython.compiled:
+        sin, cos, fabs, solve_one_contact, solve_two_contacts = _LOOP_FUNCTIONS
     sm, sI = sqrt(m), sqrt(Ia)
     half_gyro = 0.5 * h * gyro
     if dc:
@@ -363,9 +371,9 @@ def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, i
             du_drive = h * Fm / m
         # a braked wheel at rest at the start of the substep holds with mu_s (Karnopp)
         if brake_left and not stuck_l:
-            stuck_l = abs(u - b * om) < rest
+            stuck_l = fabs(u - b * om) < rest
         if brake_right and not stuck_r:
-            stuck_r = abs(u + b * om) < rest
+            stuck_r = fabs(u + b * om) < rest
         # gyroscopic terms: exact-norm Cayley rotation of (sqrt(m) u, sqrt(Ia) omega)
         t = half_gyro * om
         tt = t * t
@@ -414,7 +422,7 @@ def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, i
         # pose: exact SE(2) exponential of the body twist (u, -alpha omega, omega)
         w = -alpha * om
         dth = om * h
-        if abs(dth) < 1e-4:
+        if fabs(dth) < 1e-4:
             dth2 = dth * dth
             sinc = 1.0 - dth2 / 6.0
             cosc = 0.5 * dth * (1.0 - dth2 / 12.0)
