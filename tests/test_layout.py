@@ -4,9 +4,13 @@ private names, the model package on the standard library only (it runs inside th
 co-simulation core that names no role or variable of this robot."""
 
 import ast
+import os
 import re
+import subprocess
 import sys
 from pathlib import Path
+
+from mamr_cosim.model import Plant, PlantParams
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("mamr_cosim", "fmu_src")
@@ -109,11 +113,36 @@ def test_no_module_imports_another_modules_private_names():
     assert not bad, "; ".join(bad)
 
 
+def _optional_cython(tree):
+    """The import statements of the one optional package the model may name: Cython.
+
+    An optional compiled build types the plant's loop (model/plant.pxd); the source stays
+    the pure-Python model.  Allowed: ``import cython`` in a ``try`` that catches
+    ImportError (the FMUs and the pure build run without Cython), and ``from
+    cython.cimports... import`` under ``if cython.compiled:`` (Cython resolves that branch
+    when it compiles; Python never runs it).
+    """
+    allowed = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Try) and any(isinstance(h.type, ast.Name) and h.type.id == "ImportError"
+                                             for h in node.handlers):
+            allowed |= {id(n) for n in node.body
+                        if isinstance(n, ast.Import) and [a.name for a in n.names] == ["cython"]}
+        elif isinstance(node, ast.If) and ast.unparse(node.test) == "cython.compiled":
+            allowed |= {id(n) for n in node.body
+                        if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("cython.cimports.")}
+    return allowed
+
+
 def test_the_model_package_uses_the_standard_library_only():
     modules, graph = _graph()
     model = {m: p for m, p in modules.items() if m.startswith("mamr_cosim.model")}
     for name, path in model.items():
-        for node in ast.walk(ast.parse(path.read_text())):
+        tree = ast.parse(path.read_text())
+        optional = _optional_cython(tree)
+        for node in ast.walk(tree):
+            if id(node) in optional:
+                continue
             if isinstance(node, ast.ImportFrom) and node.level == 0:
                 top = (node.module or "").split(".")[0]
                 assert top in sys.stdlib_module_names, f"{name} imports {node.module}"
@@ -122,6 +151,26 @@ def test_the_model_package_uses_the_standard_library_only():
                     assert a.name.split(".")[0] in sys.stdlib_module_names, f"{name} imports {a.name}"
             elif isinstance(node, ast.ImportFrom) and node.level > 1:
                 raise AssertionError(f"{name} imports from outside the model package")
+
+
+def test_the_optional_cython_import_is_only_that_form():
+    tree = ast.parse("try:\n    import cython\nexcept ImportError:\n    cython = None\n"
+                     "if cython.compiled:\n    from cython.cimports.libc.math import sin\n"
+                     "import cython\nfrom cython.cimports.libc.math import cos\n")
+    imports = sorted((n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))),
+                     key=lambda n: n.lineno)
+    assert [id(n) in _optional_cython(tree) for n in imports] == [True, True, False, False]
+
+
+def test_the_model_runs_without_cython():
+    code = ("import sys; sys.modules['cython'] = None\n"
+            "from mamr_cosim.model import Plant, PlantParams\n"
+            "plant = Plant(PlantParams()); plant.step(6.0, False, False, 0.01); print(repr(plant.u))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    plant = Plant(PlantParams())
+    plant.step(6.0, False, False, 0.01)
+    assert out.stdout.strip() == repr(plant.u) and plant.u > 0.0
 
 
 # ---------------------------------------------------------------------------- the layers
