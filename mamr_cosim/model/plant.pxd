@@ -14,7 +14,7 @@ cpdef (double, bint) solve_one_contact(double v, double w, double c)
 cpdef (double, double, bint, bint) solve_two_contacts(double v1, double v2, double A, double B,
                                                       double c1, double c2)
 
-@cython.locals(_k=cython.int, sm=cython.double, sI=cython.double, half_gyro=cython.double,
+@cython.locals(_k=cython.int, half_gyro=cython.double,
                du_drive=cython.double, Fm=cython.double, muN_h=cython.double,
                ck1=cython.double, cs1=cython.double, ck2=cython.double, cs2=cython.double,
                roll=cython.bint, cr=cython.double, rest=cython.double,
@@ -30,6 +30,6 @@ cpdef tuple substeps(int n, double h, double x, double y, double th, double u, d
                      bint stuck_l, bint stuck_r, double F, bint dc, double drive_force,
                      double lag, double inv_v0, bint brake_left, bint brake_right, bint timed,
                      bint pend_l, double wait_l, bint pend_r, double wait_r, bint cmd_l,
-                     bint cmd_r, double eps, double F_max, double m, double Ia, double b,
-                     double alpha, double gyro, double N, double mu_k1, double mu_s1,
-                     double mu_k2, double mu_s2, double c_roll, double A, double B)
+                     bint cmd_r, double eps, double F_max, double m, double Ia, double sm,
+                     double sI, double b, double alpha, double gyro, double N, double mu_k1,
+                     double mu_s1, double mu_k2, double mu_s2, double c_roll, double A, double B)

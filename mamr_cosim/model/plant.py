@@ -22,9 +22,9 @@ except ImportError:             # no Cython installed: the pure-Python build
     cython = types.SimpleNamespace(compiled=False)
 if cython.compiled:             # (Cython decides this when it compiles and drops the other branch)
     # the compiled build (plant.pxd types the loop): C's libm, the functions math wraps
-    from cython.cimports.libc.math import atan2, cos, fabs, sin, sqrt
+    from cython.cimports.libc.math import atan2, cos, fabs, sin
 else:
-    from math import atan2, cos, sin, sqrt
+    from math import atan2, cos, sin
     fabs = abs                  # on floats the same as C's fabs, and quicker than math.fabs
 
 _PI = math.pi
@@ -108,7 +108,7 @@ class Plant:
 
     __slots__ = ("params", "x", "y", "theta", "u", "omega", "stuck_left", "stuck_right",
                  "drive_force", "brake_state", "_brake_command", "_brake_wait",
-                 "_m", "_Ia", "_b", "_alpha", "_N", "_gyro", "_A", "_B",
+                 "_m", "_Ia", "_sm", "_sI", "_b", "_alpha", "_N", "_gyro", "_A", "_B",
                  "_ideal_motor", "_ideal_brakes", "_mu1", "_mu2", "time", "_stuck_force")
 
     def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
@@ -116,6 +116,8 @@ class Plant:
         p = self.params
         self._m = p.m
         self._Ia = p.yaw_inertia_axle
+        # the scales of the gyroscopic rotation's coordinates (sqrt(m) u, sqrt(Ia) omega)
+        self._sm, self._sI = math.sqrt(p.m), math.sqrt(self._Ia)
         self._b = p.b
         self._alpha = p.alpha
         self._N = p.normal_load
@@ -250,20 +252,22 @@ class Plant:
             self._brake_wait = [wait_l if pend_l else None, wait_r if pend_r else None]
 
     def _brake_plan(self, brake_left, brake_right, h):
-        """The brakes over a step: ``(left, right, wait_l, wait_r, cmd_l, cmd_r, eps)``.
+        """The brakes over a step: ``(left, right, pend_l, wait_l, pend_r, wait_r, cmd_l, cmd_r, eps)``.
 
         Ideal brakes take the commands at once (no change pending); else the commands start
         their delays and a change takes effect at the first substep that starts at least its
-        delay after the command (to ``eps``, a rounding allowance).
+        delay after the command (to ``eps``, a rounding allowance).  ``pend_*``: whether a
+        change is pending, ``wait_*``: its time left (0.0 when none is).
         """
         if self._ideal_brakes:
             self.brake_state = [brake_left, brake_right]
             self._brake_command = [brake_left, brake_right]
-            return brake_left, brake_right, None, None, brake_left, brake_right, 0.0
+            return brake_left, brake_right, False, 0.0, False, 0.0, brake_left, brake_right, 0.0
         self._command_brakes(brake_left, brake_right)
         (left, right), (wait_l, wait_r) = self.brake_state, self._brake_wait
         cmd_l, cmd_r = self._brake_command
-        return left, right, wait_l, wait_r, cmd_l, cmd_r, 1e-6 * h
+        return (left, right, wait_l is not None, 0.0 if wait_l is None else wait_l,
+                wait_r is not None, 0.0 if wait_r is None else wait_r, cmd_l, cmd_r, 1e-6 * h)
 
     def _motor_plan(self, h):
         """A DC motor's per-substep constants: ``(lag, 1 / v_noload or 0)``."""
@@ -279,21 +283,20 @@ class Plant:
         (a wait counts only while its change is pending).
         """
         p = self.params
-        brake_left, brake_right, wait_l, wait_r, cmd_l, cmd_r, eps = brakes
+        brake_left, brake_right, pend_l, wait_l, pend_r, wait_r, cmd_l, cmd_r, eps = brakes
         lag, inv_v0 = (0.0, 0.0) if motor is None else motor
         (mu_k1, mu_s1), (mu_k2, mu_s2) = self._mu1, self._mu2
         return substeps(
             n, h, self.x, self.y, self.theta, self.u, self.omega, self.stuck_left, self.stuck_right,
             F, motor is not None, self.drive_force, lag, inv_v0,
-            brake_left, brake_right, not self._ideal_brakes, wait_l is not None,
-            0.0 if wait_l is None else wait_l, wait_r is not None, 0.0 if wait_r is None else wait_r,
-            cmd_l, cmd_r, eps, p.F_max, self._m, self._Ia, self._b, self._alpha, self._gyro,
-            self._N, mu_k1, mu_s1, mu_k2, mu_s2, p.c_roll, self._A, self._B)
+            brake_left, brake_right, not self._ideal_brakes, pend_l, wait_l, pend_r, wait_r,
+            cmd_l, cmd_r, eps, p.F_max, self._m, self._Ia, self._sm, self._sI, self._b, self._alpha,
+            self._gyro, self._N, mu_k1, mu_s1, mu_k2, mu_s2, p.c_roll, self._A, self._B)
 
 
 def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, inv_v0,
              brake_left, brake_right, timed, pend_l, wait_l, pend_r, wait_r, cmd_l, cmd_r, eps,
-             F_max, m, Ia, b, alpha, gyro, N, mu_k1, mu_s1, mu_k2, mu_s2, c_roll, A, B):
+             F_max, m, Ia, sm, sI, b, alpha, gyro, N, mu_k1, mu_s1, mu_k2, mu_s2, c_roll, A, B):
     """``n`` substeps of ``h``: the Moreau-Jean step of the module docstring.
 
     Plain numbers in and out, so that the compiled build (``plant.pxd``) runs it as a C
@@ -318,9 +321,10 @@ def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, i
     timed : bool
         Whether brake changes take their delays (``pend_*``: a change pending, ``wait_*``:
         its time left [s], ``cmd_*``: the state it brings, ``eps``: rounding allowance [s]).
-    F_max, m, Ia, b, alpha, gyro, N, mu_k1, mu_s1, mu_k2, mu_s2, c_roll, A, B : float
-        The plant's constants: see :class:`Plant` (``gyro``: gyroscopic rate per unit omega,
-        ``N``: normal load, ``A``, ``B``: the entries of W).
+    F_max, m, Ia, sm, sI, b, alpha, gyro, N, mu_k1, mu_s1, mu_k2, mu_s2, c_roll, A, B : float
+        The plant's constants: see :class:`Plant` (``sm``, ``sI``: sqrt(m), sqrt(Ia),
+        ``gyro``: gyroscopic rate per unit omega, ``N``: normal load, ``A``, ``B``: the
+        entries of W).
 
     Returns
     -------
@@ -330,7 +334,6 @@ def substeps(n, h, x, y, th, u, om, stuck_l, stuck_r, F, dc, drive_force, lag, i
     """
     if not cython.compiled:
         sin, cos, fabs, solve_one_contact, solve_two_contacts = _LOOP_FUNCTIONS
-    sm, sI = sqrt(m), sqrt(Ia)
     half_gyro = 0.5 * h * gyro
     if dc:
         du_drive = 0.0              # set in each substep
