@@ -1,12 +1,15 @@
 """Run a benchmark script of this checkout and of an earlier git revision side by side.
 
-    python benchmarks/compare_revisions.py REV [--rounds 3] [--script bench_cosim.py] [-- ARGS...]
+    python benchmarks/compare_revisions.py REV [--rounds 3] [--script bench_cosim.py] [--same-script]
+                                               [-- ARGS...]
 
 The revision is extracted with ``git archive`` into a temporary folder and run from there
 with ``PYTHONPATH`` set to it (an old layout that mapped ``fmu_src`` to
 ``mamr_cosim._fmu_src`` gets that mapping as a symlink).  The two versions' runs alternate
 round by round, so both see the same machine load; every round's output is printed, then
-the lines that carry numbers, old and new one above the other.
+the lines that carry numbers, old and new one above the other.  ``--same-script`` runs this
+checkout's copy of the script against both trees (for a benchmark the old revision did not
+have; the script must take the package from ``PYTHONPATH``).
 """
 
 import argparse
@@ -34,10 +37,11 @@ def extract(rev, dest):
     return dest
 
 
-def run(tree, script, args):
+def run(tree, script, args, script_tree=None):
     env = dict(os.environ, PYTHONPATH=str(tree))
-    out = subprocess.run([sys.executable, str(tree / "benchmarks" / script), *args], cwd=tree, env=env,
-                         capture_output=True, text=True)
+    path = (script_tree or tree) / "benchmarks" / script
+    out = subprocess.run([sys.executable, str(path), *args], cwd=tree, env=env, capture_output=True,
+                         text=True)
     if out.returncode != 0:
         raise SystemExit(f"{script} failed in {tree}:\n{out.stderr[-2000:]}")
     return out.stdout
@@ -48,6 +52,8 @@ def main():
     ap.add_argument("rev", help="git revision to compare with (e.g. a commit before a change)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--script", default="bench_cosim.py")
+    ap.add_argument("--same-script", action="store_true",
+                    help="run this checkout's copy of the script against both trees")
     ap.add_argument("args", nargs="*", help="arguments for the benchmark script (after --)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -56,7 +62,7 @@ def main():
         for i in range(a.rounds):
             pair = ((a.rev, old), ("now", ROOT))
             for label, tree in (pair if i % 2 == 0 else pair[::-1]):
-                text = run(tree, a.script, a.args)
+                text = run(tree, a.script, a.args, ROOT if a.same_script else None)
                 outputs[label].append(text)
                 print(f"--- round {i + 1}, {label}\n{text}", flush=True)
     print(f"=== side by side ({a.script}, {a.rounds} rounds each; every round's lines with numbers)")

@@ -145,7 +145,10 @@ def default_fmu_dir(model_root=None):
     """
     py = f"py{sys.version_info.major}{sys.version_info.minor}"
     root = Path(model_root) if model_root is not None else model_dir()
-    built = "-compiled" if compiled.enabled() and compiled.available(root) else ""
+    # FMUs that bundle the compiled model: keyed by its sources too (a .pxd is in no model hash)
+    built = ""
+    if compiled.enabled() and compiled.available(root):
+        built = f"-compiled-{compiled.source_key(root)[:8]}"
     return cache_dir() / "fmus" / f"{model_hash(model_root)}-{packer_digest()}-{py}{built}"
 
 
