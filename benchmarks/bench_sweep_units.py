@@ -4,13 +4,16 @@
 
 Runs ``mamr-cosim sweep SWEEP --units model --workers 2`` of the checkout it is run in (the
 current folder's ``mamr_cosim`` on ``PYTHONPATH``, so ``compare_revisions.py --same-script``
-can run it against an older revision) into a scratch folder and prints the manoeuvres, the
-wall time of the whole command and the manoeuvres per second, and how many parked.  The
+can run it against an older revision) into a scratch folder and prints the manoeuvres, how
+many parked, the sweep's own rate (manoeuvres per second from its summary line: the stepping,
+without the cluster's start and the figures at the end) and the wall time and rate of the
+whole command.  The
 model build is whatever that checkout runs (compiled after ``mamr-cosim compile``).
 """
 
 import argparse
 import csv
+import re
 import subprocess
 import sys
 import tempfile
@@ -35,8 +38,12 @@ def main():
             raise SystemExit(f"the sweep failed:\n{run.stderr[-2000:]}")
         rows = list(csv.DictReader(open(Path(tmp) / "sweep" / "results.csv", newline="")))
     parked = sum(r.get("parked") in ("True", "true", "1") for r in rows)
+    # the sweep's own rate (from its first manoeuvre to its last), without the cluster's start
+    # and the figures at the end, which the whole command's wall time includes
+    own = re.search(r"([\d.]+) manoeuvres/s on", run.stdout + run.stderr)
     print(f"sweep {a.sweep}{' --params ' + a.params if a.params else ''}: {len(rows)} manoeuvres, "
-          f"{parked} parked, {wall:.2f} s wall, {len(rows) / wall:.2f} manoeuvres/s on 2 workers")
+          f"{parked} parked; sweep {float(own.group(1)) if own else float('nan'):.2f} manoeuvres/s on "
+          f"2 workers; whole command {wall:.2f} s wall, {len(rows) / wall:.2f} manoeuvres/s")
     return 0
 
 
