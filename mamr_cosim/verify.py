@@ -363,6 +363,21 @@ def verify_scenarios(reference_dir=None, system=None, update=False, fmu_dir=None
                           "create them with 'mamr-cosim verify --update'")
     system = _system(manifest, system, fmu_dir, parameters)
     old_runs = (manifest or {}).get("runs", {})
+    cases, sims = _run_cases(system, ref, old_runs, update)
+    model_hash = next((s.summary.get("model_hash") for _, s, _, _ in sims if s.summary.get("model_hash")), "")
+    stale = sorted(set(old_runs) - {run.name for _, run in _runs()})
+    if not update:
+        return VerifyReport(ref, cases, manifest, _notes(manifest, system, model_hash, stale))
+    return _rewrite(ref, manifest, system, model_hash, cases, sims, stale)
+
+
+def _run_cases(system, ref, old_runs, update):
+    """Every scenario's runs on ``system``, each checked against its reference.
+
+    Returns ``(cases, sims)``: a :class:`VerifyCase` per run, and ``(scenario, Simulation,
+    reference entry, reference data)`` per run that ran.  A run that fails is a failed case
+    (with ``update``: an error, the references stay as they are).
+    """
     cases, sims = [], []
     for scenario, run in _runs():
         case = VerifyCase(scenario, run.name)
@@ -385,20 +400,26 @@ def verify_scenarios(reference_dir=None, system=None, update=False, fmu_dir=None
         _check(case, sim, entry, data, missing_fails=not update)
         cases.append(case)
         sims.append((scenario, sim, entry, data))
-    model_hash = next((s.summary.get("model_hash") for _, s, _, _ in sims if s.summary.get("model_hash")), "")
+    return cases, sims
+
+
+def _notes(manifest, system, model_hash, stale):
+    """What a check notes beside its cases: another model, other parameters, stale references."""
     notes = []
-    names = {run.name for _, run in _runs()}
-    stale = sorted(set(old_runs) - names)
-    if not update:
-        if manifest.get("model_hash") and model_hash and manifest["model_hash"] != model_hash:
-            notes.append(f"model code changed since the references were written "
-                         f"({manifest['model_hash']} -> {model_hash})")
-        if manifest.get("parameters") != _parameters(system):
-            notes.append(f"parameters differ from the references': {json.dumps(_parameters(system))} "
-                         f"vs {json.dumps(manifest.get('parameters'))}")
-        if stale:
-            notes.append(f"references without a scenario: {', '.join(stale)} (--update removes them)")
-        return VerifyReport(ref, cases, manifest, notes)
+    if manifest.get("model_hash") and model_hash and manifest["model_hash"] != model_hash:
+        notes.append(f"model code changed since the references were written "
+                     f"({manifest['model_hash']} -> {model_hash})")
+    if manifest.get("parameters") != _parameters(system):
+        notes.append(f"parameters differ from the references': {json.dumps(_parameters(system))} "
+                     f"vs {json.dumps(manifest.get('parameters'))}")
+    if stale:
+        notes.append(f"references without a scenario: {', '.join(stale)} (--update removes them)")
+    return notes
+
+
+def _rewrite(ref, manifest, system, model_hash, cases, sims, stale):
+    """Write the references and the manifest from these runs; the report says what changed."""
+    old_runs = (manifest or {}).get("runs", {})
     new = {"format": FORMAT, "model_hash": model_hash, "step": system.step, "coupling": system.coupling,
            "every": EVERY, "columns": list(COLUMNS), "parameters": _parameters(system),
            "tolerances": {"position_m": POSITION_TOL, "heading_deg": HEADING_TOL_DEG,
@@ -415,7 +436,7 @@ def verify_scenarios(reference_dir=None, system=None, update=False, fmu_dir=None
         (ref / old_runs[name].get("csv", f"{name}.csv")).unlink(missing_ok=True)
         changes.append(f"{name}: removed (no such scenario any more)")
     (ref / MANIFEST).write_text(json.dumps(new, indent=2) + "\n")
-    return VerifyReport(ref, cases, new, notes, updated=True, changes=changes)
+    return VerifyReport(ref, cases, new, [], updated=True, changes=changes)
 
 
 def _parameters(system):
