@@ -627,28 +627,7 @@ class Execution:
             for o in (*observers, *manipulators):
                 notified.append(o)
                 o.started(self)
-            n_steps = self.steps_until(stop_time)
-            result.stopped_by = "time limit"
-            # the hooks called at every step: those a subclass overrides (the others do nothing)
-            watching = [o.stepped for o in observers
-                        if getattr(o.stepped, "__func__", None) is not Observer.stepped]
-            acting = [m.stepped for m in manipulators
-                      if getattr(m.stepped, "__func__", None) is not Manipulator.stepped]
-            step, pending = self.do_step, interrupt.pending
-            t_wall = time.perf_counter()
-            while self.step_index < n_steps:
-                step()
-                if pending[0]:
-                    interrupt.check()
-                for stepped in watching:
-                    stepped(self)
-                reason = None
-                for stepped in acting:
-                    reason = stepped(self) or reason
-                if reason:
-                    result.stopped_by = reason
-                    break
-            result.wall_time = time.perf_counter() - t_wall
+            self._step_until(self.steps_until(stop_time), observers, manipulators, result)
             finished = True
         except BaseException as exc:
             # what was computed stays reachable from the error (and is on disk in the CSV)
@@ -664,3 +643,29 @@ class Execution:
             if not (resume or (keep_started and finished)):
                 self.stop()
         return result
+
+    def _step_until(self, n_steps, observers, manipulators, result):
+        """Step until step ``n_steps`` or a manipulator's reason; record the reason and the wall time.
+
+        Only the hooks a subclass overrides are called at every step (the others do nothing).
+        """
+        result.stopped_by = "time limit"
+        watching = [o.stepped for o in observers
+                    if getattr(o.stepped, "__func__", None) is not Observer.stepped]
+        acting = [m.stepped for m in manipulators
+                  if getattr(m.stepped, "__func__", None) is not Manipulator.stepped]
+        step, pending = self.do_step, interrupt.pending
+        t_wall = time.perf_counter()
+        while self.step_index < n_steps:
+            step()
+            if pending[0]:
+                interrupt.check()
+            for stepped in watching:
+                stepped(self)
+            reason = None
+            for stepped in acting:
+                reason = stepped(self) or reason
+            if reason:
+                result.stopped_by = reason
+                break
+        result.wall_time = time.perf_counter() - t_wall
