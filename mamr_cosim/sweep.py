@@ -288,17 +288,7 @@ class Sweep:
 
 def parse_sweep(text, source="<sweep>"):
     """Parse sweep-file TOML text into a :class:`Sweep`."""
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10
-        try:
-            import tomli as tomllib
-        except ImportError:
-            raise ConfigError("sweep files need Python 3.11 (tomllib) or the tomli package") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    data = _load_toml(text, source)
     unknown = set(data) - set(SECTIONS) - {"sweep", "obstacle", "course"}
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}; "
@@ -308,6 +298,32 @@ def parse_sweep(text, source="<sweep>"):
     if not isinstance(head, dict):
         raise ConfigError(f"{source}: 'sweep' must be a table [sweep]")
     sweep = Sweep(name=Path(source).stem if source != "<sweep>" else "sweep", source=str(source))
+    _read_settings(sweep, head, source)
+    _read_quantities(sweep, data, course, source)
+    _check_draws(sweep, head, course, source)
+    sweep.obstacles = _obstacle_tables(data.get("obstacle", []), source)
+    if sweep.clearance < 0:
+        raise ConfigError(f"{source}: sweep.clearance must be zero or positive (got {sweep.clearance})")
+    return sweep
+
+
+def _load_toml(text, source):
+    """The TOML text as a dict (tomllib; tomli on Python 3.10)."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ImportError:
+            raise ConfigError("sweep files need Python 3.11 (tomllib) or the tomli package") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+
+
+def _read_settings(sweep, head, source):
+    """The ``[sweep]`` table onto ``sweep``, checked (a swept ``step`` becomes an axis)."""
     for key, value in head.items():
         typ = SWEEP_KEYS.get(key)
         if key == STEP and isinstance(value, (list, dict)):
@@ -336,6 +352,11 @@ def parse_sweep(text, source="<sweep>"):
         raise ConfigError(f"{source}: sweep.coupling must be gauss-seidel or jacobi (got {sweep.coupling!r})")
     if sweep.units not in UNIT_KINDS:
         raise ConfigError(f"{source}: sweep.units must be {' or '.join(UNIT_KINDS)} (got {sweep.units!r})")
+
+
+def _read_quantities(sweep, data, course, source):
+    """An axis per quantity of ``[start]``, ``[target]``, ``[plant]``, ... (a course draws the
+    starts and targets itself); a factor's axis must name an absolute one."""
     for section, keys in SECTIONS.items():
         given = data.get(section, {})
         if not isinstance(given, dict):
@@ -353,6 +374,10 @@ def parse_sweep(text, source="<sweep>"):
         if a.times and (a.times not in columns or columns[a.times].times):
             raise ConfigError(f"{source}: {a.column} is a factor of {a.times}, which must be an "
                               f"absolute axis of the same sweep file")
+
+
+def _check_draws(sweep, head, course, source):
+    """A course's draws (no grid, its own samples, a seed), a seed for random axes, some manoeuvres."""
     if course:
         if any(a.kind == "grid" for a in sweep.axes) or "samples" in head:
             raise ConfigError(f"{source}: a sweep with [[course]] tables has no grid axes and no "
@@ -366,10 +391,6 @@ def parse_sweep(text, source="<sweep>"):
                           f"so the sweep is reproducible")
     if len(sweep) == 0:
         raise ConfigError(f"{source}: the sweep has no manoeuvres")
-    sweep.obstacles = _obstacle_tables(data.get("obstacle", []), source)
-    if sweep.clearance < 0:
-        raise ConfigError(f"{source}: sweep.clearance must be zero or positive (got {sweep.clearance})")
-    return sweep
 
 
 def _course_tables(data, source):
