@@ -128,40 +128,12 @@ def capture_volume_figure(rows):
     lo = max(min(errs), 1e-4) if errs else 1e-3
     hi = max(max(errs), lo * 10) if errs else 1.0
     norm = LogNorm(vmin=1e3 * lo, vmax=1e3 * hi)
-    grid = _on_grid(rows)
-    panels = []          # (title, group, parked values, grid cells or None)
-    for title, group in groups:
-        if grid:
-            xs, ys, parked, error = capture_grid(group)
-            panels.append((title, group, parked, (_edges(xs), _edges(ys), error)))
-        else:           # the manoeuvres that did not park drawn last, over the others
-            group = sorted(group, key=lambda r: bool(r["parked"]) and not r["error"], reverse=True)
-            panels.append((title, group, np.array([1.0 if r["parked"] and not r["error"] else 0.0
-                                                   for r in group]), None))
+    panels = _panels(groups, _on_grid(rows))
     cmap, outcome_norm, ticks, tick_labels = _outcome_scale(np.concatenate([np.ravel(p[2]) for p in panels]))
     for k, (title, group, parked, cells) in enumerate(panels):
         band, col = divmod(k, ncols)
         top, bottom = axes[2 * band, col], axes[2 * band + 1, col]
-        if cells is not None:
-            ex, ey, error = cells
-            m1 = top.pcolormesh(ex, ey, parked, cmap=cmap, norm=outcome_norm)
-            m2 = bottom.pcolormesh(ex, ey, np.clip(1e3 * error, norm.vmin, None), cmap="viridis", norm=norm)
-        else:
-            x = [r["start_x"] for r in group]
-            y = [r["start_y"] for r in group]
-            m1 = top.scatter(x, y, c=parked, cmap=cmap, norm=outcome_norm, s=np.where(parked > 0, 18, 36),
-                             edgecolors="none")
-            e = [max(1e3 * r["position_error"], norm.vmin) if r["position_error"] is not None else np.nan
-                 for r in group]
-            m2 = bottom.scatter(x, y, c=e, cmap="viridis", norm=norm, s=18, edgecolors="none")
-        failed = [r for r in group if r["error"]]
-        if failed:
-            top.plot([r["start_x"] for r in failed], [r["start_y"] for r in failed], "kx", markersize=5,
-                     label="error")
-            top.legend(loc="lower right", fontsize=7)
-        for ax in (top, bottom):
-            _target(ax, group)
-            ax.set_aspect("equal")
+        m1, m2 = _draw_panel(top, bottom, group, parked, cells, (cmap, outcome_norm), norm)
         top.set_title(title, fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("start x [m]")
@@ -180,6 +152,48 @@ def capture_volume_figure(rows):
     parked = sum(1 for r in rows if r["parked"] and not r["error"])
     fig.suptitle(f"Capture volume: {parked} of {total} manoeuvres parked (star: target pose)", fontsize=11)
     return fig
+
+
+def _panels(groups, grid):
+    """``(title, group, parked values, grid cells or None)`` per start heading: on a grid the
+    cells' fractions and median errors, else the starts, those that did not park last (on top)."""
+    panels = []
+    for title, group in groups:
+        if grid:
+            xs, ys, parked, error = capture_grid(group)
+            panels.append((title, group, parked, (_edges(xs), _edges(ys), error)))
+        else:           # the manoeuvres that did not park drawn last, over the others
+            group = sorted(group, key=lambda r: bool(r["parked"]) and not r["error"], reverse=True)
+            panels.append((title, group, np.array([1.0 if r["parked"] and not r["error"] else 0.0
+                                                   for r in group]), None))
+    return panels
+
+
+def _draw_panel(top, bottom, group, parked, cells, outcome, norm):
+    """One heading's outcome map (``top``, ``outcome`` = (colour map, norm)) over its error map
+    (``bottom``, log ``norm`` in mm); the failed runs crossed; returns the two mappables."""
+    cmap, outcome_norm = outcome
+    if cells is not None:
+        ex, ey, error = cells
+        m1 = top.pcolormesh(ex, ey, parked, cmap=cmap, norm=outcome_norm)
+        m2 = bottom.pcolormesh(ex, ey, np.clip(1e3 * error, norm.vmin, None), cmap="viridis", norm=norm)
+    else:
+        x = [r["start_x"] for r in group]
+        y = [r["start_y"] for r in group]
+        m1 = top.scatter(x, y, c=parked, cmap=cmap, norm=outcome_norm, s=np.where(parked > 0, 18, 36),
+                         edgecolors="none")
+        e = [max(1e3 * r["position_error"], norm.vmin) if r["position_error"] is not None else np.nan
+             for r in group]
+        m2 = bottom.scatter(x, y, c=e, cmap="viridis", norm=norm, s=18, edgecolors="none")
+    failed = [r for r in group if r["error"]]
+    if failed:
+        top.plot([r["start_x"] for r in failed], [r["start_y"] for r in failed], "kx", markersize=5,
+                 label="error")
+        top.legend(loc="lower right", fontsize=7)
+    for ax in (top, bottom):
+        _target(ax, group)
+        ax.set_aspect("equal")
+    return m1, m2
 
 
 def plot_capture_volume(rows, path):
