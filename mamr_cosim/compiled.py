@@ -26,11 +26,11 @@ import importlib.util
 import os
 import shutil
 import sys
-import sysconfig
 import tempfile
 from pathlib import Path
 
 from .cache import cache_dir
+from .errors import CompileError  # noqa: F401  (raised here; part of this module's interface)
 
 #: environment variable: ``0`` runs the model as pure Python even when a compiled set exists
 COMPILED_ENV = "MAMR_COSIM_COMPILED"
@@ -41,10 +41,6 @@ PACKAGE = "mamr_cosim.model"
 #: own -O3 -g for the same speed of these modules
 EXTRA_COMPILE_ARGS = [] if os.name == "nt" else ["-ffp-contract=off", "-O2", "-g0"]
 SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
-
-
-class CompileError(RuntimeError):
-    """Cython or the C compiler is missing or failed."""
 
 
 def source_dir():
@@ -171,7 +167,8 @@ def for_fmu(src, package):
 
     An FMU carries compiled modules when the in-process model is compiled for the same sources
     (``mamr-cosim compile`` was run) and the hook is not turned off; the set under the FMU's
-    package name is compiled here when ``mamr-cosim compile`` did not already.
+    package name is compiled here when ``mamr-cosim compile`` did not already (a failure is a
+    :class:`CompileError`: ``MAMR_COSIM_COMPILED=0`` builds Python FMUs instead).
     """
     if not enabled() or not available(src):
         return {}
@@ -222,13 +219,9 @@ def install():
 
 def active():
     """``"compiled"`` when the model modules imported so far came from the compiled set, else
-    ``"python"`` (what a benchmark or a run summary reports)."""
+    ``"python"`` (what the benchmarks report)."""
     mod = sys.modules.get(f"{PACKAGE}.plant")
     if mod is None:
         return "compiled" if any(isinstance(f, _CompiledFinder) for f in sys.meta_path) else "python"
     return "compiled" if str(getattr(mod, "__file__", "")).endswith(SUFFIX) else "python"
 
-
-def compiler_info():
-    """The C compiler setuptools would use (for messages)."""
-    return sysconfig.get_config_var("CC") or "the platform's C compiler"

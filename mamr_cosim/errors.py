@@ -7,11 +7,17 @@
   failed while it ran (an FMU call, a serial link, a pose stream).
 - :class:`OptimalError` (a ``ConfigError``): the minimum-time parking problem
   (``mamr_cosim.optimal``) has no solver installed, is infeasible or did not converge.
+- :class:`CompileError` (a ``CosimError``): ``mamr-cosim compile`` (``mamr_cosim.compiled``)
+  has no Cython, or Cython or the C compiler failed.
 """
 
 
 class CosimError(RuntimeError):
     """A co-simulation could not be set up or a unit failed while it ran."""
+
+
+class CompileError(CosimError):
+    """Compiling the model needs Cython and a C compiler; one of them is missing or failed."""
 
 
 class ConfigError(ValueError):
