@@ -31,6 +31,7 @@ from pathlib import Path
 
 from .cache import cache_dir
 from .errors import CompileError  # noqa: F401  (raised here; part of this module's interface)
+from .file_memo import remembered
 
 #: environment variable: ``0`` runs the model as pure Python even when a compiled set exists
 COMPILED_ENV = "MAMR_COSIM_COMPILED"
@@ -69,8 +70,12 @@ def source_key(src=None, package=PACKAGE):
     Bytes rather than syntax trees: a compiled module carries line numbers for its tracebacks.
     """
     src = Path(src) if src is not None else source_dir()
+    return remembered(sorted(src.glob("*.py")) + sorted(src.glob("*.pxd")), _key, package)
+
+
+def _key(files, package):
     h = hashlib.sha256()
-    for p in sorted(src.glob("*.py")) + sorted(src.glob("*.pxd")):
+    for p in files:
         h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
     h.update(f"{package}\0{cython_version()}\0{SUFFIX}\0{EXTRA_COMPILE_ARGS}".encode())
     return h.hexdigest()[:16]

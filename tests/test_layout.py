@@ -180,7 +180,9 @@ LAYERS = (
                # where things are: the per-user cache, the shipped firmware and references (stdlib only)
                "mamr_cosim.cache", "mamr_cosim.shipped",
                # the model compiled by Cython and the import hook that serves it (stdlib only)
-               "mamr_cosim.compiled")),
+               "mamr_cosim.compiled",
+               # values computed from files, remembered while the files are unchanged (stdlib only)
+               "mamr_cosim.file_memo")),
     ("fmu slaves", ("fmu_src", "mamr_cosim.fmu")),
     ("cosim", ("mamr_cosim.cosim",)),
     ("parking", ("mamr_cosim.parking", "mamr_cosim.params_file",

@@ -34,6 +34,7 @@ from .. import compiled
 from ..cache import cache_dir
 from ..defaults import STEP, STOP_TIME
 from ..errors import ConfigError, CosimError
+from ..file_memo import remembered
 from .code_hash import code_digest
 
 MODEL_PACKAGE = "mamr_cosim.model"
@@ -117,8 +118,12 @@ def packer_digest():
     The build script, the model-hash code and the C shim: a change to them changes the FMU
     (its files, the status a call returns) without changing the model hash.
     """
+    return remembered(source_files()[len(hashed_files()):], _bytes_digest)
+
+
+def _bytes_digest(files):
     h = hashlib.sha256()
-    for f in source_files()[len(hashed_files()):]:
+    for f in files:
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     return h.hexdigest()[:8]
 

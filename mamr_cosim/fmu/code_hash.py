@@ -14,6 +14,8 @@ import ast
 import hashlib
 from pathlib import Path
 
+from ..file_memo import remembered
+
 
 def _is_bare_string(node):
     return (isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
@@ -66,15 +68,7 @@ def code_digest(files):
     SyntaxError
         When a file is not valid Python.
     """
-    files = [Path(f) for f in files]
-    stamp = tuple((str(f), st.st_mtime_ns, st.st_size, st.st_ino) for f in files for st in (f.stat(),))
-    if stamp not in _DIGESTS:       # every run names the model hash (3 ms to read and hash each time)
-        _DIGESTS[stamp] = _digest(files)
-    return _DIGESTS[stamp]
-
-
-#: digests by the files' names, modification times, sizes and inodes
-_DIGESTS = {}
+    return remembered(files, _digest)       # every run names the model hash
 
 
 def _digest(files):
