@@ -93,7 +93,7 @@ def available(src=None, package=PACKAGE):
     return found if all(p.is_file() for p in found.values()) else {}
 
 
-def compile_package(src=None, package=PACKAGE, jobs=None, quiet=True):
+def compile_package(src=None, package=PACKAGE, jobs=None):
     """Compile the modules of ``src`` as ``package``; return the folder of the ``.so`` files.
 
     Nothing is compiled when the set exists.  The set is built in a scratch folder and
@@ -120,7 +120,7 @@ def compile_package(src=None, package=PACKAGE, jobs=None, quiet=True):
             (tmp / "src" / "/".join(package.split(".")[:part]) / "__init__.py").touch()
         for p in sorted(src.glob("*.py")) + sorted(src.glob("*.pxd")):
             shutil.copy2(p, pkg / p.name)
-        _build(tmp, package, sorted(modules), jobs or os.cpu_count() or 1, quiet)
+        _build(tmp, package, sorted(modules), jobs or os.cpu_count() or 1)
         built = tmp / "lib" / package.replace(".", "/")
         missing = [m for m in modules if not (built / f"{m}{SUFFIX}").is_file()]
         if missing:
@@ -150,7 +150,7 @@ setup(name="compiled", ext_modules=cythonize(exts, language_level=3, nthreads=jo
 """
 
 
-def _build(tmp, package, modules, jobs, quiet):
+def _build(tmp, package, modules, jobs):
     """Cython and setuptools' build_ext on the scratch copy, in a child process (setuptools and
     the compiler write to stdout and may exit)."""
     import json
@@ -163,8 +163,6 @@ def _build(tmp, package, modules, jobs, quiet):
         log.write_text(run.stdout + run.stderr)
         last = ((run.stderr or run.stdout).strip().splitlines() or ["(no output)"])[-1]
         raise CompileError(f"compiling the model failed: {last} (the whole output: {log})")
-    if not quiet:
-        sys.stdout.write(run.stdout)
 
 
 def for_fmu(src, package):
