@@ -202,9 +202,9 @@ class FaultMonitor:
         rates = self._poses.rates()
         if rates is None:
             return verdict.fault
-        self.u, self.omega = rates
+        self.u, self.omega = u, omega = rates
         self.estimate_ready = True
-        if not self._rates.push(t, *rates):
+        if not self._rates.push(t, u, omega):
             return verdict.fault
         if verdict.open:
             self._judge(t)
@@ -218,7 +218,8 @@ class FaultMonitor:
             obs = Observation(self.params, self._commands)
             rules = self._table[obs.pattern, obs.pushing, obs.idle, obs.quiet]     # obs.key
             if rules:
-                obs.see(t, self.u, self.omega, *self._rates.oldest)
+                t0, u0, omega0 = self._rates.oldest
+                obs.see(t, self.u, self.omega, t0, u0, omega0)
                 for rule in rules:
                     rule.check(obs, found)
             self._stall.observe(t, obs)

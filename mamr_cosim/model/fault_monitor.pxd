@@ -1,0 +1,18 @@
+# Types for the optional compiled build of fault_monitor.py (Cython reads this beside the .py;
+# the pure-Python build ignores it): the monitor's windows are called as C methods.
+
+from .monitor_windows cimport CommandWindow, PoseWindow, RateHistory
+from .monitor_rules cimport Observation
+
+cdef class FaultMonitor:
+    cdef public object params
+    cdef public double u, omega
+    cdef public bint estimate_ready
+    cdef object _verdict, _lost, _table, _persistence, _stall, _last_pose
+    cdef double _new_since
+    cdef CommandWindow _commands
+    cdef PoseWindow _poses
+    cdef RateHistory _rates
+
+    cpdef update(self, double t, double x, double y, double theta, double F_d, bint brake_1, bint brake_2)
+    cdef _judge(self, double t)
