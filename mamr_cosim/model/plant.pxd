@@ -33,3 +33,17 @@ cpdef tuple substeps(int n, double h, double x, double y, double th, double u, d
                      bint cmd_r, double eps, double F_max, double m, double Ia, double sm,
                      double sI, double b, double alpha, double gyro, double N, double mu_k1,
                      double mu_s1, double mu_k2, double mu_s2, double c_roll, double A, double B)
+
+
+# The plant an extension type: its state and constants C fields, handed to substeps as C values.
+cdef class Plant:
+    cdef public object params
+    cdef public double x, y, theta, u, omega, drive_force, time
+    cdef public bint stuck_left, stuck_right
+    cdef public list brake_state
+    # (the constants readable from Python, as on the Python class)
+    cdef readonly list _brake_command, _brake_wait
+    cdef readonly double _m, _Ia, _sm, _sI, _b, _alpha, _N, _gyro, _A, _B
+    cdef readonly bint _ideal_motor, _ideal_brakes
+    cdef readonly tuple _mu1, _mu2
+    cdef readonly object _stuck_force
