@@ -1,9 +1,11 @@
 # Types for the optional compiled build of controller.py (Cython reads this beside the .py;
 # the pure-Python build ignores it): the controller is an extension type whose state parts
-# are typed, so the parts' functions that take it typed read them as C fields.
+# are typed, so the parts' functions that take it typed read them as C fields; it calls the
+# parts' functions, and they its methods, as C functions.
 
 from .state cimport Adaptation, Command, ControllerState, Estimates, LawMemory, Leg, Mode
 from .fault_monitor cimport FaultMonitor
+from . cimport planner, primitives, supervisor, tracker
 
 cdef class SmcController:
     cdef public object params, nominal_params, monitor_params, stuck
@@ -16,3 +18,12 @@ cdef class SmcController:
     cdef public Mode mode
     cdef public Command cmd
     cdef public FaultMonitor monitor
+
+    cpdef update(self, t, x, y, theta, dt, movers=*)
+    cpdef go(self, event)
+    cpdef begin_leg(self, event, x, y, th)
+    cpdef set(self, F, left, right, S, theta_d)
+    cpdef hold(self, S, theta_d)
+    cpdef stopped(self)
+    cpdef at_rest(self)
+    cpdef usable(self, side)

@@ -144,8 +144,7 @@ class SmcController:
         Returns ``(F_d, brake_left, brake_right)``.
         """
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
-            name, v = next((n, v) for n, v in (("x", x), ("y", y), ("theta", theta)) if not math.isfinite(v))
-            raise ValueError(f"measured {name} must be finite (got {v!r})")
+            raise not_finite(x, y, theta)
         t = round(t * TICKS_PER_SECOND) * TICK
         dt = round(dt * TICKS_PER_SECOND) * TICK
         self.transitions = []
@@ -231,6 +230,12 @@ class SmcController:
     def usable(self, side):
         """Whether the brake on ``side`` (+1 left) can act alone with the fault concluded."""
         return usable(self.mode.fault, side)
+
+
+def not_finite(x, y, theta):
+    """The ValueError naming the first of a measured pose's coordinates that is not finite."""
+    name, v = next((n, v) for n, v in (("x", x), ("y", y), ("theta", theta)) if not math.isfinite(v))
+    return ValueError(f"measured {name} must be finite (got {v!r})")
 
 
 def monitor_params(p):

@@ -3,6 +3,7 @@
 # and write the state's fields as C fields; the numbers they are given stay Python objects.
 
 from .controller cimport SmcController
+from . cimport planner, tracker
 
 cpdef pivot_done(SmcController c)
 cpdef pivot_force(SmcController c, e, edot)

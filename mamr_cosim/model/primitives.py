@@ -319,7 +319,8 @@ def arrive(c, t):
     if leg.approach is not None:
         leg.approach = None
         leg.staged = not leg.turning
-        c.begin_leg(EVENT.APPROACH_REACHED, *c.est.prev_pose)
+        x, y, th = c.est.prev_pose
+        c.begin_leg(EVENT.APPROACH_REACHED, x, y, th)
         return
     mode.attempts = 0
     leg.staged = False
