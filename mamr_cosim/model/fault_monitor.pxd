@@ -3,12 +3,17 @@
 
 from .monitor_windows cimport CommandWindow, PoseWindow, RateHistory
 from .monitor_rules cimport Observation
+from .monitor_stall cimport StallRule
+from .monitor_verdict cimport Persistence, Verdict
 
 cdef class FaultMonitor:
     cdef public object params
     cdef public double u, omega
     cdef public bint estimate_ready
-    cdef object _verdict, _lost, _table, _persistence, _stall, _last_pose
+    cdef object _lost, _table, _last_pose
+    cdef Verdict _verdict
+    cdef Persistence _persistence
+    cdef StallRule _stall
     cdef double _new_since
     cdef CommandWindow _commands
     cdef PoseWindow _poses

@@ -1,0 +1,12 @@
+# Types for the optional compiled build of monitor_stall.py (Cython reads this beside the .py;
+# the pure-Python build ignores it): the stall rule as an extension type.
+
+from .monitor_verdict cimport Verdict
+
+cdef class StallRule:
+    cdef public object params, since, stall, run_pattern, text
+    cdef public set patterns, moved
+    cdef public double run_start
+
+    cpdef observe(self, t, obs)
+    cpdef update(self, t, stall, Verdict verdict)

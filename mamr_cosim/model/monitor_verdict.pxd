@@ -1,0 +1,15 @@
+# Types for the optional compiled build of monitor_verdict.py (Cython reads this beside the
+# .py; the pure-Python build ignores it): the verdict and the persistence as extension types.
+
+cdef class Verdict:
+    cdef public object fault, evidence, suspects
+    cdef public double fault_time
+    cdef public bint revisable
+
+    cpdef conclude(self, code, t, text, revisable=*)
+
+cdef class Persistence:
+    cdef public object params
+    cdef public dict since
+
+    cpdef update(self, t, found, Verdict verdict)
