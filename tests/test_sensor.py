@@ -2,6 +2,7 @@
 
 import json
 import math
+import random
 import statistics
 
 import pytest
@@ -9,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mamr_cosim.model import MocapSensor, ParameterError, SensorParams
+from mamr_cosim.model.sensor import normal_triple
 
 
 def _ramp(t):
@@ -51,7 +53,7 @@ def test_latency_shows_the_pose_of_latency_seconds_before_the_frame(latency):
         assert measured == pytest.approx(_ramp(shown), abs=1e-12)
         assert age == pytest.approx(t - t_frame + latency, abs=1e-12)
     # the history holds only what later frames can need
-    assert len(s._history) <= math.ceil(latency / 0.01) + 2
+    assert len(s.get_state()[6]) <= math.ceil(latency / 0.01) + 2
 
 
 def test_heading_is_interpolated_along_the_shorter_arc():
@@ -94,6 +96,38 @@ def test_noise_is_reproducible_by_seed_and_independent_of_the_step():
             coarse.update(k * 0.001, 1.0, 2.0, 0.5)
             assert (coarse.x, coarse.y) == (fine.x, fine.y)
             assert coarse.frame_time == fine.frame_time
+
+
+@pytest.mark.parametrize("seed", [0, 1, 7, 2 ** 31 - 1])
+@pytest.mark.parametrize("primed", [False, True])
+def test_normal_triple_is_three_calls_of_random_gauss_bit_for_bit(seed, primed):
+    ours, ref = random.Random(seed), random.Random(seed)
+    if primed:                  # start with a deviate kept in gauss_next
+        ours.gauss(0.0, 1.0)
+        ref.gauss(0.0, 1.0)
+    got, expected = [], []
+    for _ in range(3000):
+        got.extend(normal_triple(ours))
+        expected.extend(ref.gauss(0.0, 1.0) for _ in range(3))
+        assert ours.getstate() == ref.getstate()
+    assert [math.copysign(1.0, v) for v in got] == [math.copysign(1.0, v) for v in expected]
+    assert got == expected
+
+
+def test_the_noise_of_a_frame_is_the_standard_librarys_gauss_draws():
+    """Each frame draws random() (dropped?) then gauss three times: x, y, heading."""
+    s = MocapSensor(SensorParams(frame_rate=100.0, seed=21, noise_xy=0.01, noise_theta=0.1,
+                                 drop_probability=0.2))
+    ref = random.Random(21)
+    shown = (1.0, 2.0, 0.5)
+    for k in range(2000):
+        s.update(k * 0.01, 1.0, 2.0, 0.5)
+        lost = ref.random() < 0.2
+        nx, ny, nth = ref.gauss(0.0, 1.0), ref.gauss(0.0, 1.0), ref.gauss(0.0, 1.0)
+        if not lost or k == 0:
+            shown = (1.0 + 0.01 * nx, 2.0 + 0.01 * ny, 0.5 + 0.1 * nth)
+        assert (s.x, s.y, s.theta) == shown
+        assert tuple(s.get_state()[7]) == ref.getstate()
 
 
 def test_dropped_frames_keep_the_previous_value_at_the_set_rate():

@@ -18,10 +18,68 @@ import random
 from .geometry import body_point, wrap_angle_outside
 from .params import SensorParams
 
+try:
+    import cython
+except ImportError:             # no Cython installed: the pure-Python build
+    import types
+    cython = types.SimpleNamespace(compiled=False)
+if cython.compiled:             # (Cython decides this when it compiles and drops the other branch)
+    # the compiled build (sensor.pxd types the class): C's libm, the functions math wraps
+    from cython.cimports.libc.math import cos, floor, log, sin, sqrt
+else:
+    from math import cos, floor, log, sin, sqrt
+
 # a frame instant within this of a communication point counts as reached [frames]
 _FRAME_TOL = 1e-9
 # a pose wanted within this of a stored point is that point's pose, not an interpolation [s]
 _TIME_TOL = 1e-9
+_PI = math.pi
+_TWOPI = math.tau
+
+
+def normal_triple(rng):
+    """Three draws of ``rng.gauss(0.0, 1.0)``, bit for bit, with the same effect on ``rng``.
+
+    CPython's :meth:`random.Random.gauss` inline: two calls of ``rng.random()`` give a pair
+    of deviates (the cosine one returned, the sine one kept in ``rng.gauss_next`` for the
+    next draw), and each draw returns ``mu + z * sigma``, here ``0.0 + z * 1.0`` (which
+    turns ``-0.0`` into ``0.0``, as ``gauss`` does); ``rng.getstate()`` afterwards is the
+    one three calls of ``gauss`` leave.
+
+    Parameters
+    ----------
+    rng : random.Random
+        The generator drawn from.
+
+    Returns
+    -------
+    tuple of float
+        The three draws in order.
+    """
+    z = rng.gauss_next
+    if z is None:
+        a, b = _normal_pair(rng)
+        c, z = _normal_pair(rng)
+    else:
+        a = z
+        b, c = _normal_pair(rng)
+        z = None
+    rng.gauss_next = z
+    return 0.0 + a * 1.0, 0.0 + b * 1.0, 0.0 + c * 1.0
+
+
+def _normal_pair(rng):
+    """The two deviates ``Random.gauss`` makes from two calls of ``rng.random()``."""
+    x2pi = rng.random() * _TWOPI
+    g2rad = sqrt(-2.0 * log(1.0 - rng.random()))
+    return cos(x2pi) * g2rad, sin(x2pi) * g2rad
+
+
+def _inside(a):
+    """:func:`wrap_angle_outside` of ``a``, with no call when ``a`` is in (-pi, pi] already."""
+    if a > _PI or a <= -_PI:
+        return wrap_angle_outside(a)
+    return a
 
 
 class MocapSensor:
@@ -56,8 +114,9 @@ class MocapSensor:
     def pose_at(self, t):
         """True pose at ``t`` from the stored points (held before the first and after the last)."""
         h = self._history
-        if t <= h[0][0] + _TIME_TOL:
-            return h[0][1:]
+        t0, x0, y0, th0 = h[0]
+        if t <= t0 + _TIME_TOL:
+            return x0, y0, th0
         for i in range(len(h) - 1, 0, -1):
             t0 = h[i - 1][0]
             if t0 <= t:
@@ -68,9 +127,10 @@ class MocapSensor:
                 if t <= t0 + _TIME_TOL:
                     return x0, y0, th0
                 s = (t - t0) / (t1 - t0)
-                dth = wrap_angle_outside(th1 - th0)
-                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), wrap_angle_outside(th0 + s * dth)
-        return h[-1][1:]
+                dth = _inside(th1 - th0)
+                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), _inside(th0 + s * dth)
+        _, x1, y1, th1 = h[-1]
+        return x1, y1, th1
 
     def update(self, t, x, y, theta):
         """Record the true pose at ``t``; take the frames due by ``t``; return the held value.
@@ -96,11 +156,12 @@ class MocapSensor:
         else:
             h.append((t, x, y, theta))
         rate = p.frame_rate
-        last = math.floor(t * rate + _FRAME_TOL)
-        first = last if self.frame is None else self.frame + 1
+        last = int(floor(t * rate + _FRAME_TOL))
+        frame = self.frame
+        first = last if frame is None else frame + 1
         for k in range(first, last + 1):
-            self._take(k, k / rate)
-        if self.frame is None or last > self.frame:
+            self._take(k / rate)
+        if frame is None or last > frame:
             self.frame = last
         # keep the newest point at or before t - latency (later frames need nothing older)
         keep_from = t - p.latency
@@ -108,11 +169,11 @@ class MocapSensor:
             del h[0]
         return self.x, self.y, self.theta
 
-    def _take(self, k, t_frame):
+    def _take(self, t_frame):
         p = self.params
         rng = self._rng
         lost = rng.random() < p.drop_probability
-        nx, ny, nth = rng.gauss(0.0, 1.0), rng.gauss(0.0, 1.0), rng.gauss(0.0, 1.0)
+        nx, ny, nth = normal_triple(rng)
         if lost and self.frame_time is not None:     # the first frame always arrives
             self.frames_dropped += 1
             return
@@ -121,7 +182,7 @@ class MocapSensor:
             x, y = body_point(x, y, th, p.body_x, p.body_y)
         self.x = x + p.noise_xy * nx
         self.y = y + p.noise_xy * ny
-        self.theta = wrap_angle_outside(th + p.noise_theta * nth)
+        self.theta = _inside(th + p.noise_theta * nth)
         self.frame_time = t_frame
 
     def get_state(self):
