@@ -107,7 +107,7 @@ def test_normal_triple_is_three_calls_of_random_gauss_bit_for_bit(seed, primed):
         ref.gauss(0.0, 1.0)
     got, expected = [], []
     for _ in range(3000):
-        got.extend(normal_triple(ours))
+        got.extend(normal_triple(ours, ours.random))
         expected.extend(ref.gauss(0.0, 1.0) for _ in range(3))
         assert ours.getstate() == ref.getstate()
     assert [math.copysign(1.0, v) for v in got] == [math.copysign(1.0, v) for v in expected]

@@ -9,10 +9,10 @@ cimport cython
 cdef double _FRAME_TOL, _TIME_TOL, _PI, _TWOPI
 
 @cython.locals(a=cython.double, b=cython.double, c=cython.double)
-cpdef (double, double, double) normal_triple(object rng)
+cpdef (double, double, double) normal_triple(object rng, object draw)
 
-@cython.locals(x2pi=cython.double, g2rad=cython.double)
-cdef (double, double) _normal_pair(object rng)
+@cython.locals(u1=cython.double, u2=cython.double, x2pi=cython.double, g2rad=cython.double)
+cdef (double, double) _normal_pair(object draw)
 
 cdef double _inside(double a)
 
@@ -23,17 +23,20 @@ cdef class MocapSensor:
     cdef public object frame, frame_time          # None before the first frame
     cdef public long frames_dropped
     cdef list _history
-    cdef object _rng
+    cdef object _rng, _draw
 
     @cython.locals(i=cython.Py_ssize_t, t0=cython.double, x0=cython.double, y0=cython.double,
                    th0=cython.double, t1=cython.double, x1=cython.double, y1=cython.double,
                    th1=cython.double, s=cython.double, dth=cython.double)
     cpdef (double, double, double) pose_at(self, double t)
 
-    @cython.locals(h=list, rate=cython.double, last=cython.long, first=cython.long,
-                   k=cython.long, keep_from=cython.double)
+    @cython.locals(h=list, t_last=cython.double, rate=cython.double, last=cython.long,
+                   first=cython.long, k=cython.long, latency=cython.double, keep_from=cython.double,
+                   t_next=cython.double)
     cpdef tuple update(self, double t, double x, double y, double theta)
 
-    @cython.locals(lost=cython.bint, nx=cython.double, ny=cython.double, nth=cython.double,
+    @cython.locals(u=cython.double, drop=cython.double, lost=cython.bint, nx=cython.double,
+                   ny=cython.double, nth=cython.double, latency=cython.double, bx=cython.double,
+                   by=cython.double, noise_xy=cython.double, noise_th=cython.double,
                    x=cython.double, y=cython.double, th=cython.double)
     cdef _take(self, double t_frame)

@@ -37,7 +37,7 @@ _PI = math.pi
 _TWOPI = math.tau
 
 
-def normal_triple(rng):
+def normal_triple(rng, draw):
     """Three draws of ``rng.gauss(0.0, 1.0)``, bit for bit, with the same effect on ``rng``.
 
     CPython's :meth:`random.Random.gauss` inline: two calls of ``rng.random()`` give a pair
@@ -50,6 +50,8 @@ def normal_triple(rng):
     ----------
     rng : random.Random
         The generator drawn from.
+    draw : callable
+        ``rng.random`` (bound once by the caller: a frame calls it four times on average).
 
     Returns
     -------
@@ -58,20 +60,22 @@ def normal_triple(rng):
     """
     z = rng.gauss_next
     if z is None:
-        a, b = _normal_pair(rng)
-        c, z = _normal_pair(rng)
+        a, b = _normal_pair(draw)
+        c, z = _normal_pair(draw)
     else:
         a = z
-        b, c = _normal_pair(rng)
+        b, c = _normal_pair(draw)
         z = None
     rng.gauss_next = z
     return 0.0 + a * 1.0, 0.0 + b * 1.0, 0.0 + c * 1.0
 
 
-def _normal_pair(rng):
-    """The two deviates ``Random.gauss`` makes from two calls of ``rng.random()``."""
-    x2pi = rng.random() * _TWOPI
-    g2rad = sqrt(-2.0 * log(1.0 - rng.random()))
+def _normal_pair(draw):
+    """The two deviates ``Random.gauss`` makes from two calls of ``draw`` (its ``random()``)."""
+    u1 = draw()
+    u2 = draw()
+    x2pi = u1 * _TWOPI
+    g2rad = sqrt(-2.0 * log(1.0 - u2))
     return cos(x2pi) * g2rad, sin(x2pi) * g2rad
 
 
@@ -94,11 +98,12 @@ class MocapSensor:
     """
 
     __slots__ = ("params", "x", "y", "theta", "frame", "frame_time", "frames_dropped",
-                 "_history", "_rng")
+                 "_history", "_rng", "_draw")
 
     def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
         self.params = params if params is not None else SensorParams()
         self._rng = random.Random(int(self.params.seed))
+        self._draw = self._rng.random     # (set_state restores into this same generator)
         self.x, self.y, self.theta = float(x0), float(y0), float(theta0)
         self.frame = None           # index of the last frame taken (None: none yet)
         self.frame_time = None      # instant of the frame whose value is held [s]
@@ -149,9 +154,10 @@ class MocapSensor:
         """
         p = self.params
         h = self._history
-        if h and t < h[-1][0]:
-            raise ValueError(f"sensor time went back from {h[-1][0]!r} to {t!r}")
-        if h and t == h[-1][0]:
+        t_last = h[-1][0] if h else t
+        if t < t_last:
+            raise ValueError(f"sensor time went back from {t_last!r} to {t!r}")
+        if h and t == t_last:
             h[-1] = (t, x, y, theta)
         else:
             h.append((t, x, y, theta))
@@ -164,25 +170,31 @@ class MocapSensor:
         if frame is None or last > frame:
             self.frame = last
         # keep the newest point at or before t - latency (later frames need nothing older)
-        keep_from = t - p.latency
-        while len(h) >= 2 and h[1][0] <= keep_from:
+        latency = p.latency
+        keep_from = t - latency
+        while len(h) >= 2:
+            t_next = h[1][0]
+            if t_next > keep_from:
+                break
             del h[0]
         return self.x, self.y, self.theta
 
     def _take(self, t_frame):
         p = self.params
-        rng = self._rng
-        lost = rng.random() < p.drop_probability
-        nx, ny, nth = normal_triple(rng)
+        draw = self._draw
+        u, drop = draw(), p.drop_probability
+        lost = u < drop
+        nx, ny, nth = normal_triple(self._rng, draw)
         if lost and self.frame_time is not None:     # the first frame always arrives
             self.frames_dropped += 1
             return
-        x, y, th = self.pose_at(t_frame - p.latency)
-        if p.body_x or p.body_y:        # the rigid body's point, not the centre of mass
-            x, y = body_point(x, y, th, p.body_x, p.body_y)
-        self.x = x + p.noise_xy * nx
-        self.y = y + p.noise_xy * ny
-        self.theta = _inside(th + p.noise_theta * nth)
+        latency, bx, by, noise_xy, noise_th = p.latency, p.body_x, p.body_y, p.noise_xy, p.noise_theta
+        x, y, th = self.pose_at(t_frame - latency)
+        if bx or by:                    # the rigid body's point, not the centre of mass
+            x, y = body_point(x, y, th, bx, by)
+        self.x = x + noise_xy * nx
+        self.y = y + noise_xy * ny
+        self.theta = _inside(th + noise_th * nth)
         self.frame_time = t_frame
 
     def get_state(self):
