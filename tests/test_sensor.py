@@ -56,6 +56,16 @@ def test_latency_shows_the_pose_of_latency_seconds_before_the_frame(latency):
     assert len(s.get_state()[6]) <= math.ceil(latency / 0.01) + 2
 
 
+def test_new_parameters_take_effect_from_the_next_frame():
+    s = MocapSensor(SensorParams(frame_rate=100.0))
+    s.update(0.0, *_ramp(0.0))
+    s.update(0.01, *_ramp(0.01))
+    s.params = SensorParams(frame_rate=100.0, latency=0.01)
+    assert s.params.latency == 0.01
+    assert s.update(0.02, *_ramp(0.02)) == pytest.approx(_ramp(0.01), abs=1e-12)
+    assert s.frame_age(0.02) == pytest.approx(0.01, abs=1e-12)
+
+
 def test_heading_is_interpolated_along_the_shorter_arc():
     s = MocapSensor(SensorParams(frame_rate=200.0, latency=0.005))
     s.update(0.0, 0.0, 0.0, math.pi - 0.01)

@@ -18,7 +18,8 @@ cdef double _inside(double a)
 
 
 cdef class MocapSensor:
-    cdef public object params
+    cdef object _params                           # (the property params sets the copies)
+    cdef double _rate, _latency, _drop, _noise_xy, _noise_theta, _body_x, _body_y
     cdef public double x, y, theta
     cdef public object frame, frame_time          # None before the first frame
     cdef public long frames_dropped
@@ -31,12 +32,9 @@ cdef class MocapSensor:
     cpdef (double, double, double) pose_at(self, double t)
 
     @cython.locals(h=list, t_last=cython.double, rate=cython.double, last=cython.long,
-                   first=cython.long, k=cython.long, latency=cython.double, keep_from=cython.double,
-                   t_next=cython.double)
+                   first=cython.long, k=cython.long, keep_from=cython.double, t_next=cython.double)
     cpdef tuple update(self, double t, double x, double y, double theta)
 
-    @cython.locals(u=cython.double, drop=cython.double, lost=cython.bint, nx=cython.double,
-                   ny=cython.double, nth=cython.double, latency=cython.double, bx=cython.double,
-                   by=cython.double, noise_xy=cython.double, noise_th=cython.double,
-                   x=cython.double, y=cython.double, th=cython.double)
+    @cython.locals(u=cython.double, lost=cython.bint, nx=cython.double, ny=cython.double,
+                   nth=cython.double, x=cython.double, y=cython.double, th=cython.double)
     cdef _take(self, double t_frame)

@@ -97,12 +97,13 @@ class MocapSensor:
         Value shown before the first frame [m, m, rad].
     """
 
-    __slots__ = ("params", "x", "y", "theta", "frame", "frame_time", "frames_dropped",
-                 "_history", "_rng", "_draw")
+    __slots__ = ("_params", "x", "y", "theta", "frame", "frame_time", "frames_dropped",
+                 "_history", "_rng", "_draw", "_rate", "_latency", "_drop", "_noise_xy",
+                 "_noise_theta", "_body_x", "_body_y")
 
     def __init__(self, params=None, x0=0.0, y0=0.0, theta0=0.0):
         self.params = params if params is not None else SensorParams()
-        self._rng = random.Random(int(self.params.seed))
+        self._rng = random.Random(int(self._params.seed))
         self._draw = self._rng.random     # (set_state restores into this same generator)
         self.x, self.y, self.theta = float(x0), float(y0), float(theta0)
         self.frame = None           # index of the last frame taken (None: none yet)
@@ -110,11 +111,24 @@ class MocapSensor:
         self.frames_dropped = 0
         self._history = []          # (t, x, y, theta) of the recent communication points
 
+    @property
+    def params(self):
+        """The sensor parameters (a :class:`SensorParams`)."""
+        return self._params
+
+    @params.setter
+    def params(self, params):
+        self._params = params
+        # the values the frames read, kept beside them (C doubles in the compiled build)
+        self._rate, self._latency, self._drop = params.frame_rate, params.latency, params.drop_probability
+        self._noise_xy, self._noise_theta = params.noise_xy, params.noise_theta
+        self._body_x, self._body_y = params.body_x, params.body_y
+
     def frame_age(self, t):
         """Age at ``t`` of the pose the held value shows, latency included [s]."""
         if self.frame_time is None:
             return 0.0
-        return t - self.frame_time + self.params.latency
+        return t - self.frame_time + self._latency
 
     def pose_at(self, t):
         """True pose at ``t`` from the stored points (held before the first and after the last)."""
@@ -152,7 +166,6 @@ class MocapSensor:
         tuple of float
             Measured (x, y, theta) held at ``t``.
         """
-        p = self.params
         h = self._history
         t_last = h[-1][0] if h else t
         if t < t_last:
@@ -161,7 +174,7 @@ class MocapSensor:
             h[-1] = (t, x, y, theta)
         else:
             h.append((t, x, y, theta))
-        rate = p.frame_rate
+        rate = self._rate
         last = int(floor(t * rate + _FRAME_TOL))
         frame = self.frame
         first = last if frame is None else frame + 1
@@ -170,8 +183,7 @@ class MocapSensor:
         if frame is None or last > frame:
             self.frame = last
         # keep the newest point at or before t - latency (later frames need nothing older)
-        latency = p.latency
-        keep_from = t - latency
+        keep_from = t - self._latency
         while len(h) >= 2:
             t_next = h[1][0]
             if t_next > keep_from:
@@ -180,21 +192,19 @@ class MocapSensor:
         return self.x, self.y, self.theta
 
     def _take(self, t_frame):
-        p = self.params
         draw = self._draw
-        u, drop = draw(), p.drop_probability
-        lost = u < drop
+        u = draw()
+        lost = u < self._drop
         nx, ny, nth = normal_triple(self._rng, draw)
         if lost and self.frame_time is not None:     # the first frame always arrives
             self.frames_dropped += 1
             return
-        latency, bx, by, noise_xy, noise_th = p.latency, p.body_x, p.body_y, p.noise_xy, p.noise_theta
-        x, y, th = self.pose_at(t_frame - latency)
-        if bx or by:                    # the rigid body's point, not the centre of mass
-            x, y = body_point(x, y, th, bx, by)
-        self.x = x + noise_xy * nx
-        self.y = y + noise_xy * ny
-        self.theta = _inside(th + noise_th * nth)
+        x, y, th = self.pose_at(t_frame - self._latency)
+        if self._body_x or self._body_y:        # the rigid body's point, not the centre of mass
+            x, y = body_point(x, y, th, self._body_x, self._body_y)
+        self.x = x + self._noise_xy * nx
+        self.y = y + self._noise_xy * ny
+        self.theta = _inside(th + self._noise_theta * nth)
         self.frame_time = t_frame
 
     def get_state(self):
