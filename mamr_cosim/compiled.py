@@ -1,11 +1,11 @@
 """The model package compiled by Cython: the same Python source, three times faster, bit for bit.
 
 ``mamr-cosim compile`` runs Cython on the unmodified modules of :mod:`mamr_cosim.model` (and
-their augmenting ``.pxd`` files, which give the plant's substep loop C types) and a C compiler
-on the result, through setuptools' ``build_ext`` (the compiler and flags this Python was built
-with, plus ``-ffp-contract=off``: no fused multiply-add, so every floating-point operation is
-the one the Python source does, in the same order, and the results are the pure-Python build's
-to the last bit; the tests compare whole runs).
+their augmenting ``.pxd`` files, which give the plant's substep loop and the sensor C types) and
+a C compiler on the result, through setuptools' ``build_ext`` (the compiler and flags this
+Python was built with, plus ``-ffp-contract=off``: no fused multiply-add, so every
+floating-point operation is the one the Python source does, in the same order, and the results
+are the pure-Python build's to the last bit; the tests compare whole runs).
 
 The compiled modules never sit beside the sources, where an edited ``.py`` would silently lose
 to an older ``.so``.  They go into the per-user cache under a key of the sources' bytes, the

@@ -116,7 +116,8 @@ def test_no_module_imports_another_modules_private_names():
 def _optional_cython(tree):
     """The import statements of the one optional package the model may name: Cython.
 
-    An optional compiled build types the plant's loop (model/plant.pxd); the source stays
+    An optional compiled build types the plant's loop and the sensor (model/plant.pxd,
+    model/sensor.pxd); the source stays
     the pure-Python model.  Allowed: ``import cython`` in a ``try`` that catches
     ImportError (the FMUs and the pure build run without Cython), and ``from
     cython.cimports... import`` under ``if cython.compiled:`` (Cython resolves that branch
