@@ -3,6 +3,14 @@
 Floats are written with ``repr`` so that they read back bit for bit; rows are
 flushed every ``flush_rows`` rows and on :meth:`CsvWriter.close`, so a crash or
 Ctrl-C keeps what was written.
+
+A row of numbers (the recorder's, at every step) is the numbers' ``repr`` joined by commas.
+Python's ``repr`` of a float (David Gay's shortest round trip, on big integers) costs
+~0.6 us, so with the optional msgspec (``pip install 'mamr-cosim[fast]'``) the row is first
+encoded as a JSON array by msgspec, in C: its floats are Ryu's shortest round-trip digits,
+the digits ``repr`` gives, and where its notation is not ``repr``'s (exponents, fixed
+notation below 1e-4, nan and inf, booleans, anything else but plain numbers) the row is
+written by ``repr`` instead: the text is the same either way (:func:`number_line`).
 """
 
 import csv
@@ -11,6 +19,49 @@ from pathlib import Path
 
 #: the csv module's default (excel) dialect, which :class:`CsvWriter` writes
 _DELIMITER, _TERMINATOR = csv.excel.delimiter, csv.excel.lineterminator
+
+
+#: the characters of a msgspec JSON array of numbers whose text is ``repr``'s (digits, point,
+#: minus, the delimiter, the brackets): any other (an exponent, ``true``, ``null``) means not
+_PLAIN = b"0123456789.-,[]"
+#: msgspec writes 1e-5 <= |x| < 1e-4 in fixed notation (``0.00001``), repr with an exponent
+_SMALL = (b",0.0000", b",-0.0000")
+_SMALL_FIRST = (b"[0.0000", b"[-0.0000")
+_encode = None       # msgspec's JSON encoder once looked for; False: not installed
+
+
+def _encoder():
+    global _encode
+    try:
+        from msgspec.json import Encoder
+    except ImportError:
+        _encode = False
+    else:
+        _encode = Encoder().encode
+    return _encode
+
+
+def number_line(row):
+    """The numbers of ``row`` (``float``, ``int``, ``bool``) as their ``repr`` joined by commas.
+
+    By msgspec's encoder when it is installed and its text is ``repr``'s (see the module's
+    docstring), else by ``repr``; the text is the same.
+
+    Parameters
+    ----------
+    row : sequence
+        Python numbers.
+    """
+    encode = _encode if _encode is not None else _encoder()
+    if encode:
+        try:
+            text = encode(row)
+        except (TypeError, OverflowError, ValueError):   # not plain numbers: repr decides
+            text = b"x"
+        if not (text.translate(None, _PLAIN) or _SMALL[0] in text or _SMALL[1] in text
+                or text.startswith(_SMALL_FIRST)):
+            return text[1:-1].decode()
+    return _DELIMITER.join(map(repr, row))
 
 
 def cell(value):
@@ -61,16 +112,16 @@ class CsvWriter:
         """Append one row of Python numbers (``float``, ``int``, ``bool``): :meth:`write`'s text.
 
         A number's text is its ``repr`` (what :func:`cell` and the csv module give these
-        types) and never needs quoting, so the line is the values' ``repr`` joined by the
-        csv dialect's delimiter and ended by its line terminator, written without the csv
-        module's per-field checks (the recorder's row at every step).
+        types) and never needs quoting, so the line is :func:`number_line` (the values'
+        ``repr`` joined by the csv dialect's delimiter) ended by its line terminator, written
+        without the csv module's per-field checks (the recorder's row at every step).
 
         Parameters
         ----------
         row : sequence
             One number per column.
         """
-        self._file.write(_DELIMITER.join(map(repr, row)) + _TERMINATOR)
+        self._file.write(number_line(row) + _TERMINATOR)
         self._pending += 1
         if self._pending >= self._flush_rows:
             self._file.flush()
