@@ -1,7 +1,9 @@
 """The model package compiled by Cython: the same Python source, three times faster, bit for bit.
 
 ``mamr-cosim compile`` runs Cython on the unmodified modules of :mod:`mamr_cosim.model` (and
-their augmenting ``.pxd`` files, which give the plant's substep loop and the sensor C types) and
+their augmenting ``.pxd`` files, which make the plant, the sensor, the controller's state parts
+and the controller, and the fault monitor's classes extension types with C fields, and the
+functions of the planner, tracker and supervisor C functions over them) and
 a C compiler on the result, through setuptools' ``build_ext`` (the compiler and flags this
 Python was built with, plus ``-ffp-contract=off``: no fused multiply-add, so every
 floating-point operation is the one the Python source does, in the same order, and the results
