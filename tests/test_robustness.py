@@ -1,6 +1,7 @@
 """Issue 12: the controller parks outside the nominal robot, or stops safely, and its path
 depends continuously on the parameters (in-process runs through mamr_cosim.envelope)."""
 
+import json
 import math
 
 import pytest
@@ -219,9 +220,11 @@ def test_state_round_trip_keeps_the_adaptation():
     saved = ctrl.get_state()
     other = SmcController(ControllerParams(), [(2.0, 0.0, 0.0, 0)])
     other.set_state(saved)
-    assert other.get_state() == saved
+    # (as JSON text: a fault time of nan is not equal to itself once it is a new float, as it
+    # is when the compiled build keeps it as a C double)
+    assert json.dumps(other.get_state()) == json.dumps(saved)
     ctrl.update(4.0, plant.x, plant.y, plant.theta, 0.01)
-    assert other.get_state() == saved          # the saved state is a copy
+    assert json.dumps(other.get_state()) == json.dumps(saved)          # the saved state is a copy
     assert other.phase == Phase(saved["mode"]["phase"])
 
 
