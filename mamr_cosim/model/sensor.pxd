@@ -6,7 +6,7 @@
 
 cimport cython
 
-cdef double _FRAME_TOL, _TIME_TOL, _PI, _TWOPI
+cdef double _FRAME_TOL, _TIME_TOL, _TWOPI
 
 @cython.locals(a=cython.double, b=cython.double, c=cython.double)
 cpdef (double, double, double) normal_triple(object rng, object draw)
@@ -14,7 +14,7 @@ cpdef (double, double, double) normal_triple(object rng, object draw)
 @cython.locals(u1=cython.double, u2=cython.double, x2pi=cython.double, g2rad=cython.double)
 cdef (double, double) _normal_pair(object draw)
 
-cdef double _inside(double a)
+from .geometry cimport wrap_angle_outside
 
 
 cdef class MocapSensor:

@@ -33,7 +33,6 @@ else:
 _FRAME_TOL = 1e-9
 # a pose wanted within this of a stored point is that point's pose, not an interpolation [s]
 _TIME_TOL = 1e-9
-_PI = math.pi
 _TWOPI = math.tau
 
 
@@ -77,13 +76,6 @@ def _normal_pair(draw):
     x2pi = u1 * _TWOPI
     g2rad = sqrt(-2.0 * log(1.0 - u2))
     return cos(x2pi) * g2rad, sin(x2pi) * g2rad
-
-
-def _inside(a):
-    """:func:`wrap_angle_outside` of ``a``, with no call when ``a`` is in (-pi, pi] already."""
-    if a > _PI or a <= -_PI:
-        return wrap_angle_outside(a)
-    return a
 
 
 class MocapSensor:
@@ -146,8 +138,8 @@ class MocapSensor:
                 if t <= t0 + _TIME_TOL:
                     return x0, y0, th0
                 s = (t - t0) / (t1 - t0)
-                dth = _inside(th1 - th0)
-                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), _inside(th0 + s * dth)
+                dth = wrap_angle_outside(th1 - th0)
+                return x0 + s * (x1 - x0), y0 + s * (y1 - y0), wrap_angle_outside(th0 + s * dth)
         _, x1, y1, th1 = h[-1]
         return x1, y1, th1
 
@@ -204,7 +196,7 @@ class MocapSensor:
             x, y = body_point(x, y, th, self._body_x, self._body_y)
         self.x = x + self._noise_xy * nx
         self.y = y + self._noise_xy * ny
-        self.theta = _inside(th + self._noise_theta * nth)
+        self.theta = wrap_angle_outside(th + self._noise_theta * nth)
         self.frame_time = t_frame
 
     def get_state(self):
