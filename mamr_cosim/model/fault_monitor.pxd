@@ -1,8 +1,9 @@
 # Types for the optional compiled build of fault_monitor.py (Cython reads this beside the .py;
 # the pure-Python build ignores it): the monitor's windows are called as C methods.
 
+cimport cython
 from .monitor_windows cimport CommandWindow, PoseWindow, RateHistory
-from .monitor_rules cimport Observation
+from .monitor_rules cimport Observation, Rule
 from .monitor_stall cimport StallRule
 from .monitor_verdict cimport Persistence, Verdict
 
@@ -20,4 +21,5 @@ cdef class FaultMonitor:
     cdef RateHistory _rates
 
     cpdef update(self, double t, double x, double y, double theta, double F_d, bint brake_1, bint brake_2)
+    @cython.locals(obs=Observation, rule=Rule)
     cdef _judge(self, double t)

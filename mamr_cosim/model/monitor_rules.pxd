@@ -12,3 +12,38 @@ cdef class Observation:
 
     @cython.locals(b=double, om=double, om0=double, v1=double, v2=double, a=double)
     cpdef Observation see(self, double t, double u, double omega, double t0, double u0, double omega0)
+
+
+# The rules as extension types reading the observation's C fields.
+cdef class Rule:
+    cdef public object params
+    cpdef check(self, Observation obs, dict found)
+
+cdef class IdleOneBrake(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class DrivenOneBrake(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class BothBrakesOn(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class BothBrakesOff(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class StallEvidence(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class AgainstTheMotion(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class UncommandedAcceleration(Rule):
+    cpdef check(self, Observation obs, dict found)
+
+cdef class LostDrive(Rule):
+    cdef public object cruise
+    cpdef check(self, Observation obs, dict found)
+    cpdef recent_force(self, Observation obs)
+    cpdef lost(self, Observation obs)
+
+cpdef against(p, Observation obs)

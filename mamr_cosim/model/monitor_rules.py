@@ -293,7 +293,7 @@ class StallEvidence(Rule):
 
     def check(self, obs, found):
         if obs.pushing and obs.pattern in (0, 1, 2) and obs.at_rest:
-            names = "/".join(PATTERN_NAMES[q] for q in sorted(obs.patterns))
+            names = "/".join([PATTERN_NAMES[q] for q in sorted(obs.patterns)])
             found["stall"] = (obs.pattern, f"drive {obs.lo:+.2f}..{obs.hi:+.2f} N, brakes {names}: "
                                            f"at rest (u {obs.u:+.4f} m/s, omega {obs.om:+.4f} rad/s)")
 

@@ -127,8 +127,11 @@ class _ModelUnit(Unit):
         self.check_names(outputs, "output")
         super().bind(inputs, outputs)
         self._slots = input_positions(inputs, self._READS)
-        # every input bound, in the model's order: the values are the inputs as they come
-        self._as_given = self._slots == list(range(len(self._READS)))
+        # the bound inputs are the model's first ones, in its order (all of them, or the pose
+        # of a controller that tracks no mover): the values come as they are, the rest rest
+        n = len(inputs)
+        self._leading = n if self._slots == [*range(n), *[None] * (len(self._READS) - n)] else None
+        self._rest = list(self._RESTING[n:])
         order = [v.name for v in self._VARIABLES.values() if v.causality == "output"]
         self._picks = [order.index(n) for n in outputs]
         # every output, in the table's order (as the execution binds them): no picking
@@ -142,8 +145,8 @@ class _ModelUnit(Unit):
         values : sequence
             One value per bound input, in the order given to :meth:`bind`.
         """
-        if self._as_given and len(values) == len(self._RESTING):
-            self._inputs = list(values)
+        if len(values) == self._leading:
+            self._inputs = [*values, *self._rest]
             return
         self._inputs = [values[i] if i is not None else r for i, r in zip(self._slots, self._RESTING,
                                                                           strict=True)]
@@ -299,9 +302,10 @@ class ModelControllerUnit(_ModelUnit):
         h : float
             Communication step size [s].
         """
-        x, y, th, *movers = self._inputs
+        inputs = self._inputs
         n = len(self.model.tracked)
-        self.model.update(t, x, y, th, h, [movers[5 * k:5 * k + 5] for k in range(n)])
+        self.model.update(t, inputs[0], inputs[1], inputs[2], h,
+                          [inputs[3 + 5 * k:8 + 5 * k] for k in range(n)])
 
 
 class ModelSensorUnit(_ModelUnit):
