@@ -57,7 +57,7 @@ def number_line(row):
         try:
             text = encode(row)
         except (TypeError, OverflowError, ValueError):   # not plain numbers: repr decides
-            text = b"x"
+            return _DELIMITER.join(map(repr, row))
         if not (text.translate(None, _PLAIN) or _SMALL[0] in text or _SMALL[1] in text
                 or text.startswith(_SMALL_FIRST)):
             return text[1:-1].decode()

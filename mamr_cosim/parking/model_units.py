@@ -128,7 +128,8 @@ class _ModelUnit(Unit):
         super().bind(inputs, outputs)
         self._slots = input_positions(inputs, self._READS)
         # the bound inputs are the model's first ones, in its order (all of them, or the pose
-        # of a controller that tracks no mover): the values come as they are, the rest rest
+        # of a controller that tracks no mover): the values as they come, then the resting
+        # values of the inputs not bound
         n = len(inputs)
         self._leading = n if self._slots == [*range(n), *[None] * (len(self._READS) - n)] else None
         self._rest = list(self._RESTING[n:])
