@@ -3,6 +3,7 @@
 # and write the state's fields as C fields; the numbers they are given stay Python objects.
 
 from .controller cimport SmcController
+from .geometry cimport clamp, sign, wrap_angle
 
 cpdef plan_leg(SmcController c, x, y, th)
 cpdef _on_final_line(SmcController c, heading_off, along, direction, thf)

@@ -3,6 +3,7 @@
 # and write the state's fields as C fields; the numbers they are given stay Python objects.
 
 from .controller cimport SmcController
+from .geometry cimport sign, wrap_angle
 
 cpdef give_up(SmcController c, reason)
 cpdef supervise(SmcController c, x, y, th)

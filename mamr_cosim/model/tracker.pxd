@@ -3,6 +3,7 @@
 # and write the state's fields as C fields; the numbers they are given stay Python objects.
 
 from .state cimport Adaptation, Estimates, LawMemory
+from .geometry cimport clamp, wrap_angle
 
 cpdef estimate_rates(Estimates est, LawMemory laws, x, y, th, dt, rate_filter)
 cpdef windowed_rates(Estimates est, t, x, y, th, stop_window)
