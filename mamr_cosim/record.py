@@ -24,9 +24,10 @@ _DELIMITER, _TERMINATOR = csv.excel.delimiter, csv.excel.lineterminator
 #: the characters of a msgspec JSON array of numbers whose text is ``repr``'s (digits, point,
 #: minus, the delimiter, the brackets): any other (an exponent, ``true``, ``null``) means not
 _PLAIN = b"0123456789.-,[]"
-#: msgspec writes 1e-5 <= |x| < 1e-4 in fixed notation (``0.00001``), repr with an exponent
-_SMALL = (b",0.0000", b",-0.0000")
-_SMALL_FIRST = (b"[0.0000", b"[-0.0000")
+#: msgspec writes 1e-5 <= |x| < 1e-4 in fixed notation (``0.00001``), repr with an exponent:
+#: a text holding this anywhere goes to repr (one search; a number such as 10.00001 that
+#: holds it too is written by repr as well, the same text)
+_SMALL = b"0.0000"
 _encode = None       # msgspec's JSON encoder once looked for; False: not installed
 
 
@@ -58,8 +59,7 @@ def number_line(row):
             text = encode(row)
         except (TypeError, OverflowError, ValueError):   # not plain numbers: repr decides
             return _DELIMITER.join(map(repr, row))
-        if not (text.translate(None, _PLAIN) or _SMALL[0] in text or _SMALL[1] in text
-                or text.startswith(_SMALL_FIRST)):
+        if not (text.translate(None, _PLAIN) or _SMALL in text):
             return text[1:-1].decode()
     return _DELIMITER.join(map(repr, row))
 
