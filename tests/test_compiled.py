@@ -16,11 +16,15 @@ from mamr_cosim import compiled
 ROOT = Path(__file__).resolve().parents[1]
 
 #: one run in-process (the three-point parking: every phase of the nominal controller) and
-#: exp1 through freshly built FMUs; prints the build, the FMUs' compiled modules, the outcomes
+#: exp1 through freshly built FMUs; prints the build, the FMUs' compiled modules, the outcomes,
+#: and whether every field of the controller's and the monitor's parameter sets is a C slot of
+#: its base (params.pxd declares them; a field missing there would live in a dict)
 SCRIPT = r"""
-import json, sys, zipfile
+import json, sys, types, zipfile
+from dataclasses import fields
 from pathlib import Path
 from mamr_cosim import compiled
+from mamr_cosim.model import params as P
 from mamr_cosim.fmu.build import build_all
 from mamr_cosim.parking.run import run_scenario
 from mamr_cosim.parking.scenarios import SCENARIOS
@@ -35,7 +39,11 @@ in_fmu = sorted(n for n in zipfile.ZipFile(fmus["SmcController"]).namelist() if 
 fmu_summary, _ = run_scenario(SCENARIOS["exp1"].runs[0],
                               SystemDescription(plant=fmus["MamrPlant"], controller=fmus["SmcController"]),
                               out / "fmu")
-print(json.dumps({"build": compiled.active(), "in_fmu": len(in_fmu), "inproc": summary, "fmu": fmu_summary}))
+slots = [isinstance(vars(base).get(f.name), (types.GetSetDescriptorType, types.MemberDescriptorType))
+         for base, cls in ((P.ControllerFields, P.ControllerParams), (P.MonitorFields, P.MonitorParams))
+         for f in fields(cls)]
+print(json.dumps({"build": compiled.active(), "in_fmu": len(in_fmu), "inproc": summary, "fmu": fmu_summary,
+                  "slots": [all(slots), any(slots)]}))
 """
 
 #: summary fields that are timings of this machine or paths of this run, not results
@@ -89,13 +97,13 @@ def test_without_cython_compiling_is_a_one_line_error(tmp_path, monkeypatch):
 def test_the_compiled_model_gives_the_python_results_bit_for_bit(tmp_path):
     cache = tmp_path / "cache"
     pure = _run(tmp_path / "pure", cache, compiled_on=True)         # nothing compiled yet
-    assert pure["build"] == "python" and pure["in_fmu"] == 0
+    assert pure["build"] == "python" and pure["in_fmu"] == 0 and pure["slots"] == [False, False]
     env = dict(os.environ, MAMR_COSIM_CACHE=str(cache), PYTHONPATH=str(ROOT))
     done = subprocess.run([sys.executable, "-m", "mamr_cosim.cli", "compile", "--jobs", "2"], env=env,
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     fast = _run(tmp_path / "fast", cache, compiled_on=True)
-    assert fast["build"] == "compiled"
+    assert fast["build"] == "compiled" and fast["slots"] == [True, True]
     assert fast["in_fmu"] == len(compiled.sources())                # every model module, in the FMU
     assert fast["inproc"] == pure["inproc"] and fast["fmu"] == pure["fmu"]
     assert fast["inproc"]["parked"] and fast["fmu"]["parked"]

@@ -5,10 +5,13 @@
 
 from .state cimport Adaptation, Command, ControllerState, Estimates, LawMemory, Leg, Mode
 from .fault_monitor cimport FaultMonitor
+from .params cimport ControllerFields, MonitorFields
 from . cimport planner, primitives, supervisor, tracker
 
 cdef class SmcController:
-    cdef public object params, nominal_params, monitor_params, stuck
+    cdef public ControllerFields params, nominal_params
+    cdef public MonitorFields monitor_params
+    cdef public object stuck
     cdef public list waypoints, known_movers, tracked, movers, transitions
     cdef public ControllerState state
     cdef public Estimates est

@@ -6,9 +6,10 @@ from .monitor_windows cimport CommandWindow, PoseWindow, RateHistory
 from .monitor_rules cimport Observation, Rule
 from .monitor_stall cimport StallRule
 from .monitor_verdict cimport Persistence, Verdict
+from .params cimport MonitorFields
 
 cdef class FaultMonitor:
-    cdef public object params
+    cdef public MonitorFields params
     cdef public double u, omega
     cdef public bint estimate_ready
     cdef object _lost, _table, _last_pose

@@ -3,9 +3,11 @@
 
 cimport cython
 from .monitor_windows cimport CommandWindow
+from .params cimport MonitorFields
 
 cdef class Observation:
-    cdef public object p, pattern, patterns, mean
+    cdef public MonitorFields p
+    cdef public object pattern, patterns, mean
     cdef public CommandWindow commands
     cdef public double lo, hi, small, on, sign, t, t0, u, om, u0, om0, v1, v2, a, along
     cdef public bint pushing, idle, quiet, at_rest, moving, straight, spinning
@@ -16,7 +18,7 @@ cdef class Observation:
 
 # The rules as extension types reading the observation's C fields.
 cdef class Rule:
-    cdef public object params
+    cdef public MonitorFields params
     cpdef check(self, Observation obs, dict found)
 
 cdef class IdleOneBrake(Rule):
@@ -46,4 +48,4 @@ cdef class LostDrive(Rule):
     cpdef recent_force(self, Observation obs)
     cpdef lost(self, Observation obs)
 
-cpdef against(p, Observation obs)
+cpdef against(MonitorFields p, Observation obs)

@@ -53,21 +53,22 @@ class Observation:
                  "moving", "a", "along", "straight", "spinning")
 
     def __init__(self, p, commands, mean=None):
+        # read back through self: the fields are typed in the compiled build, the arguments not
         self.p, self.commands = p, commands
-        stats = commands.statistics()
+        stats = self.commands.statistics()
         self.pattern, self.patterns, self.lo, self.hi, self.small = stats
         lo, hi, small = stats[2:]
-        self.on = on = p.F_deadzone + p.F_margin
+        self.on = on = self.p.F_deadzone + self.p.F_margin
         # above the dead zone throughout and on average (the PD's noisy sign may flip)
         if small >= on:
-            mean = commands.mean() if mean is None else mean
+            mean = self.commands.mean() if mean is None else mean
             self.pushing = abs(mean) >= on
         else:
             self.pushing = False
         self.mean = mean
         self.sign = 1.0 if mean is not None and mean >= 0.0 else -1.0
         peak = max(abs(lo), abs(hi))
-        self.idle = peak < p.F_deadzone
+        self.idle = peak < self.p.F_deadzone
         self.quiet = peak < on
 
     @property

@@ -2,9 +2,11 @@
 # the pure-Python build ignores it): the stall rule as an extension type.
 
 from .monitor_verdict cimport Verdict
+from .params cimport MonitorFields
 
 cdef class StallRule:
-    cdef public object params, since, stall, run_pattern, text
+    cdef public MonitorFields params
+    cdef public object since, stall, run_pattern, text
     cdef public set patterns, moved
     cdef public double run_start
 

@@ -272,12 +272,31 @@ def parameter_set(summary):
     """
     def make(cls):
         cls = dataclass(frozen=True)(cls)
+        _unshadow(cls)
         table = ParameterTable(
             Parameter(f.name, f.default, type=_FMI_TYPES[f.type], **f.metadata[_KEY]) for f in fields(cls))
         cls.__doc__ = f"{summary}\n\n{table.numpydoc()}\n"
         cls.__parameter_table__ = table
         return cls
     return make
+
+
+def _unshadow(cls):
+    """Drop the class attributes (the fields' defaults) that would hide a base's slot of the field.
+
+    The compiled build gives the controller's and the monitor's parameter sets a base whose
+    fields are C slots (``model/params.pxd``), so that the control laws read them without a
+    dict lookup; the dataclass leaves each default as a class attribute of the same name,
+    which would shadow the slot. In the pure-Python build the bases are empty: nothing is
+    dropped.
+    """
+    for f in fields(cls):
+        for base in cls.__mro__[1:]:
+            slot = vars(base).get(f.name)
+            if slot is not None:
+                if hasattr(type(slot), "__set__"):
+                    delattr(cls, f.name)
+                break
 
 
 def table_of(cls):

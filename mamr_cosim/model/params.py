@@ -149,8 +149,13 @@ def _gain(default, unit, description, bounds=POSITIVE):
     return param(default, unit, description, bounds, tunable=True)
 
 
+class ControllerFields:
+    """The base of :class:`ControllerParams`: empty here; in the compiled build its fields are C
+    slots (``params.pxd``) the control laws read directly."""
+
+
 @parameter_set("Gains and thresholds of the sliding mode parking controller.")
-class ControllerParams:
+class ControllerParams(ControllerFields):
     lambda1: float = _gain(2.0, "1/s", "slope of the sliding surface S1 = de/dt + lambda1 e")
     lambda2: float = _gain(2.0, "1/s", "slope of the sliding surface S2 = de/dt + lambda2 e")
     Kp: float = _gain(16.0, "N/rad", "reaching-phase proportional gain on the heading error")
@@ -290,8 +295,13 @@ def _threshold(default, unit, description, bounds=POSITIVE):
     return param(default, unit, description, bounds)
 
 
+class MonitorFields:
+    """The base of :class:`MonitorParams`: empty here; in the compiled build its fields are C slots
+    (``params.pxd``) the fault monitor's rules read directly."""
+
+
 @parameter_set("Thresholds of the fault monitor (docs/faults.md argues each value).")
-class MonitorParams:
+class MonitorParams(MonitorFields):
     alpha: float = _threshold(-0.10, "m", "body x of the braked-wheel axle the controller assumes", ANY)
     b: float = _threshold(0.12, "m", "half track the controller assumes")
     F_deadzone: float = _threshold(1.5, "N", "drive dead zone the controller assumes", NON_NEGATIVE)
