@@ -3,11 +3,10 @@ it holds, the least-squares rates of exact lines, and the acceleration span's ol
 
 import math
 import random
-from collections import deque
 
 import pytest
 
-from mamr_cosim.model.monitor_windows import CommandWindow, Fifo, PoseWindow, RateHistory
+from mamr_cosim.model.monitor_windows import CommandWindow, PoseWindow, RateHistory
 
 
 def _scan(entries):
@@ -122,29 +121,3 @@ def test_the_rate_history_keeps_the_estimate_one_span_back():
     ready = [r.push(k * H, 0.5 * k, -0.5 * k) for k in range(30)]
     assert ready.index(True) == 16
     assert r.oldest == (12 * H, 6.0, -6.0)          # the one before 29 H - 0.25 s = 13 H
-
-
-def test_the_fifo_keeps_rows_in_order_through_growth_and_wraparound():
-    """Against a deque: pushes, drops at both ends and reads by position, past several doublings
-    of the ring and with its start wrapped around."""
-    rng = random.Random(7)
-    fifo, ref = Fifo(), deque()
-    for k in range(5000):
-        fifo.push(k, -k, 0.5 * k, k % 7)
-        ref.append((k, -k, 0.5 * k, k % 7))
-        r = rng.random()
-        if r < 0.3 and ref:
-            fifo.popleft()
-            ref.popleft()
-        elif r < 0.4 and ref:
-            fifo.pop()
-            ref.pop()
-        if k % 97 == 0 and len(ref) > 200:        # fall back, so the start wraps around
-            for _ in range(150):
-                fifo.popleft()
-                ref.popleft()
-        assert fifo.count == len(ref)
-        if ref:
-            assert (fifo.first(0), fifo.last(3)) == (ref[0][0], ref[-1][3])
-    assert fifo.rows() == [list(r) for r in ref]
-    assert [fifo.at(i, 2) for i in range(fifo.count)] == [r[2] for r in ref]
