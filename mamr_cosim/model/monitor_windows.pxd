@@ -1,7 +1,5 @@
 cimport cython
-# math.atan2, sin and cos as the C functions (Python's call them for the finite poses the
-# controller lets through; math.inf, not in libc.math, stays the Python module's)
-from libc cimport math
+from . cimport _libm as math      # math.sin and the like as libm's C functions (_libm.pxd)
 
 # Types for the optional compiled build of monitor_windows.py (Cython reads this beside the
 # .py; the pure-Python build ignores it): the windows become extension types whose numbers

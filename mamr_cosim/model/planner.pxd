@@ -3,7 +3,8 @@
 # and write the state's fields as C fields; the numbers they are given stay Python objects.
 
 from .controller cimport SmcController
-from .geometry cimport clamp, sign, wrap_angle
+from .geometry cimport clamp, line_offsets, sign, wrap_angle
+from . cimport _libm as math      # math.sin and the like as libm's C functions (_libm.pxd)
 
 cpdef plan_leg(SmcController c, x, y, th)
 cpdef _on_final_line(SmcController c, heading_off, along, direction, thf)

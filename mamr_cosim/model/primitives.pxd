@@ -4,7 +4,7 @@
 
 from .controller cimport SmcController
 from . cimport planner, tracker
-from .geometry cimport sign, wrap_angle
+from .geometry cimport body_point, line_offsets, sign, wrap_angle
 
 cpdef pivot_done(SmcController c)
 cpdef pivot_force(SmcController c, e, edot)

@@ -14,7 +14,7 @@ cpdef (double, double, double) normal_triple(object rng, object draw)
 @cython.locals(u1=cython.double, u2=cython.double, x2pi=cython.double, g2rad=cython.double)
 cdef (double, double) _normal_pair(object draw)
 
-from .geometry cimport wrap_angle_outside
+from .geometry cimport body_point, wrap_angle_outside
 
 
 cdef class MocapSensor:

@@ -3,7 +3,8 @@
 # and write the state's fields as C fields; the numbers they are given stay Python objects.
 
 from .controller cimport SmcController
-from .geometry cimport sign, wrap_angle
+from .geometry cimport body_point, sign, wrap_angle
+from . cimport _libm as math      # math.sin and the like as libm's C functions (_libm.pxd)
 
 cpdef give_up(SmcController c, reason)
 cpdef supervise(SmcController c, x, y, th)

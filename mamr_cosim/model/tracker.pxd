@@ -5,6 +5,7 @@
 from .state cimport Adaptation, Estimates, LawMemory
 from .geometry cimport clamp, wrap_angle
 from .params cimport ControllerFields
+from . cimport _libm as math      # math.sin and the like as libm's C functions (_libm.pxd)
 
 cpdef estimate_rates(Estimates est, LawMemory laws, x, y, th, dt, rate_filter)
 cpdef windowed_rates(Estimates est, t, x, y, th, stop_window)
