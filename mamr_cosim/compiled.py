@@ -2,8 +2,10 @@
 
 ``mamr-cosim compile`` runs Cython on the unmodified modules of :mod:`mamr_cosim.model` (and
 their augmenting ``.pxd`` files, which make the plant, the sensor, the controller's state parts
-and the controller, and the fault monitor's classes extension types with C fields, and the
-functions of the planner, tracker and supervisor C functions over them) and
+and the controller, and the fault monitor's classes extension types with C fields, the
+controller's and the monitor's parameter sets dataclasses on bases of C slots, and the
+functions of the planner, tracker, supervisor and geometry C functions over them, calling
+libm for the ``math`` functions Python's module passes straight to it, ``_libm.pxd``) and
 a C compiler on the result, through setuptools' ``build_ext`` (the compiler and flags this
 Python was built with, plus ``-ffp-contract=off``: no fused multiply-add, so every
 floating-point operation is the one the Python source does, in the same order, and the results
