@@ -45,6 +45,8 @@ cdef class PoseWindow:
                    Sty=double, Stth=double, tau=double, xi=double, eta=double, phi=double,
                    tk=double, xk=double, yk=double, thk=double)
     cdef _rebuild(self)
+    cdef _store(self, double St, double Sx, double Sy, double Sth, double Stt, double Stx, double Sty,
+                double Stth)
     @cython.locals(n=Py_ssize_t, St=double, Sx=double, Sy=double, Sth=double, Stt=double,
                    Stx=double, Sty=double, Stth=double, tm=double, stt=double, vx=double,
                    vy=double, om=double, thm=double)

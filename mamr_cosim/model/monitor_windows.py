@@ -205,8 +205,7 @@ class PoseWindow:
         self.theta = None           # unwrapped heading of the last pose [rad]
         self.theta_raw = 0.0        # that pose's heading as measured [rad]
         self._ref = None            # (t, x, y, theta) the sums are taken from
-        # St, Sx, Sy, Sth, Stt, Stx, Sty, Stth of the shifted poses
-        self._St = self._Sx = self._Sy = self._Sth = self._Stt = self._Stx = self._Sty = self._Stth = 0.0
+        self._store(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)   # St, Sx, Sy, Sth, Stt, Stx, Sty, Stth
         self._left = 0              # poses that left since the last rebuild
 
     def add(self, t, x, y, theta):
@@ -264,21 +263,26 @@ class PoseWindow:
         """The sums afresh from the poses held, taken from the oldest."""
         poses = self._poses
         self._left = 0
-        St = Sx = Sy = Sth = Stt = Stx = Sty = Stth = 0.0
         if not poses:
             self._ref = None
-        else:
-            self._ref = rt, rx, ry, rth = poses[0]
-            for tk, xk, yk, thk in poses:
-                tau, xi, eta, phi = tk - rt, xk - rx, yk - ry, thk - rth
-                St += tau
-                Sx += xi
-                Sy += eta
-                Sth += phi
-                Stt += tau * tau
-                Stx += tau * xi
-                Sty += tau * eta
-                Stth += tau * phi
+            self._store(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            return
+        self._ref = rt, rx, ry, rth = poses[0]
+        St = Sx = Sy = Sth = Stt = Stx = Sty = Stth = 0.0
+        for tk, xk, yk, thk in poses:
+            tau, xi, eta, phi = tk - rt, xk - rx, yk - ry, thk - rth
+            St += tau
+            Sx += xi
+            Sy += eta
+            Sth += phi
+            Stt += tau * tau
+            Stx += tau * xi
+            Sty += tau * eta
+            Stth += tau * phi
+        self._store(St, Sx, Sy, Sth, Stt, Stx, Sty, Stth)
+
+    def _store(self, St, Sx, Sy, Sth, Stt, Stx, Sty, Stth):
+        """Keep the eight sums (fields, not a tuple: C doubles in the compiled build)."""
         self._St, self._Sx, self._Sy, self._Sth = St, Sx, Sy, Sth
         self._Stt, self._Stx, self._Sty, self._Stth = Stt, Stx, Sty, Stth
 
@@ -325,8 +329,8 @@ class PoseWindow:
         self._poses = deque(tuple(q) for q in state["poses"])
         self.theta, self.theta_raw = state["theta"], state["theta_raw"]
         self._ref = None if state["ref"] is None else tuple(state["ref"])
-        (self._St, self._Sx, self._Sy, self._Sth, self._Stt, self._Stx, self._Sty,
-         self._Stth) = state["sums"]
+        S = state["sums"]
+        self._store(S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7])
         self._left = state["left"]
 
 
