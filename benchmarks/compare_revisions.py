@@ -54,8 +54,12 @@ def main():
     ap.add_argument("--script", default="bench_cosim.py")
     ap.add_argument("--same-script", action="store_true",
                     help="run this checkout's copy of the script against both trees")
-    ap.add_argument("args", nargs="*", help="arguments for the benchmark script (after --)")
-    a = ap.parse_args()
+    # what follows "--" is the script's: split it off first (argparse would have ended the
+    # positionals at the revision and refused "--python" and the like)
+    argv = sys.argv[1:]
+    cut = argv.index("--") if "--" in argv else len(argv)
+    a = ap.parse_args(argv[:cut])
+    a.args = argv[cut + 1:]
     with tempfile.TemporaryDirectory() as tmp:
         old = extract(a.rev, Path(tmp) / "old")
         outputs = {a.rev: [], "now": []}
