@@ -6,7 +6,7 @@ rule compares are exact: ``T`` is just beyond ``T`` on the side the rule fires.
 """
 
 import math
-from dataclasses import asdict
+from dataclasses import replace
 
 import pytest
 
@@ -172,7 +172,7 @@ def test_one_brake_driven_lagging_the_drive_means_the_other_brake_grips_too():
 @pytest.mark.parametrize("v_rest,fires", [(2.0 ** -6, False), (2.0 ** -6 + math.ulp(0.046875), True)])
 def test_one_brake_driven_pivoting_about_the_other_wheel_means_that_brake_grips(v_rest, fires):
     # wheel 1 (braked) at 0.25 m/s, wheel 2 at 0.046875 = v_rest + pivot_ratio 0.25
-    p = MonitorParams(**{**asdict(P), "v_rest": v_rest})
+    p = replace(P, v_rest=v_rest)
     obs = seen(window([4.0], 1), 0.1484375, om=-0.8125, p=p)
     assert (obs.v1, obs.v2) == (0.25, 0.046875)
     found = {}
@@ -206,7 +206,7 @@ def test_both_brakes_on_judged_only_without_a_drive_force():
 
 @pytest.mark.parametrize("v_rest,fires", [(2.0 ** -6, False), (2.0 ** -6 + math.ulp(0.046875), True)])
 def test_both_brakes_off_pivoting_about_a_wheel_means_its_brake_grips(v_rest, fires):
-    p = MonitorParams(**{**asdict(P), "v_rest": v_rest})
+    p = replace(P, v_rest=v_rest)
     obs = seen(window([5.0], 0), 0.1484375, om=0.8125, p=p)      # wheel 1 at 0.046875, wheel 2 at 0.25
     found = {}
     BothBrakesOff(p).check(obs, found)
